@@ -1,0 +1,54 @@
+"""Time integration of spheres (symplectic Euler) and the motion of glued grains.
+
+kind 0: free sphere. kind 1: glued to the rotating disc (pose from the reference position and
+the disc angle). kind 2: glued to a static surface. Glued grains add the axial torque they
+transmit to the disc to `torque_acc` (kind 1 only).
+"""
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.kernel
+def integrate_spheres(
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    w: wp.array(dtype=wp.vec3),
+    force: wp.array(dtype=wp.vec3),
+    torque: wp.array(dtype=wp.vec3),
+    inv_mass: wp.array(dtype=float),
+    inv_inertia: wp.array(dtype=float),
+    kind: wp.array(dtype=wp.int32),
+    x_glued: wp.array(dtype=wp.vec3),
+    gravity: wp.vec3,
+    dt: float,
+    disc_angle: float,
+    disc_omega: float,
+    torque_acc: wp.array(dtype=float),
+    x_ref: wp.array(dtype=wp.vec3),
+    half_skin: float,
+    rebuild: wp.array(dtype=wp.int32),
+):
+    """Advance one step; disc_angle and disc_omega are the disc's pose at the end of the step."""
+    i = wp.tid()
+    k = kind[i]
+    if k == 0:
+        vn = v[i] + (force[i] * inv_mass[i] + gravity) * dt
+        v[i] = vn
+        x[i] = x[i] + vn * dt
+        w[i] = w[i] + torque[i] * (inv_inertia[i] * dt)
+    elif k == 1:
+        p = x[i]
+        f = force[i]
+        torque_acc[i] = torque_acc[i] + p[0] * f[1] - p[1] * f[0] + torque[i][2]
+        c = wp.cos(disc_angle)
+        s = wp.sin(disc_angle)
+        r = x_glued[i]
+        pn = wp.vec3(c * r[0] - s * r[1], s * r[0] + c * r[1], r[2])
+        x[i] = pn
+        v[i] = wp.vec3(-disc_omega * pn[1], disc_omega * pn[0], 0.0)
+        w[i] = wp.vec3(0.0, 0.0, disc_omega)
+    d = x[i] - x_ref[i]
+    if wp.dot(d, d) > half_skin * half_skin:
+        rebuild[0] = 1

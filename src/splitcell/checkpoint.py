@@ -1,0 +1,52 @@
+"""Checkpoints: the whole dynamic state of a run in one .npz, written atomically."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import warp as wp
+
+from .model import Contacts, State
+
+
+def save(path: Path, *, state: State, contacts: Contacts, arrays: dict, extra: dict) -> None:
+    """Write arrays and scalars; a crash during the write leaves the previous checkpoint intact."""
+    data = {f"state.{k}": getattr(state, k).numpy() for k in State.ARRAYS}
+    data.update({f"contacts.{k}": getattr(contacts, k).numpy() for k in Contacts.ARRAYS})
+    data.update(arrays)  # host arrays under their full names ("layout.x", "profile.sum", ...)
+    scalars = dict(
+        step=state.step,
+        time=state.time,
+        capacity=contacts.capacity,
+        builds=contacts.builds,
+        torque_steps=contacts.torque_steps,
+    )
+    scalars.update(extra)
+    for k, v in scalars.items():
+        data[f"scalar.{k}"] = np.asarray(v)
+    tmp = path.with_name(path.name + ".tmp.npz")
+    np.savez(tmp, **data)
+    os.replace(tmp, path)
+
+
+def load(path: Path) -> dict:
+    with np.load(path, allow_pickle=False) as f:
+        return {k: f[k] for k in f.files}
+
+
+def restore(data: dict, *, state: State, contacts: Contacts) -> None:
+    """Put a checkpoint's arrays into freshly built State and Contacts of the same model."""
+    contacts.capacity = int(data["scalar.capacity"])
+    dev = contacts.device
+    for k in Contacts.ARRAYS:
+        old = getattr(contacts, k)
+        setattr(contacts, k, wp.array(data[f"contacts.{k}"], dtype=old.dtype, device=dev))
+    for k in State.ARRAYS:
+        old = getattr(state, k)
+        setattr(state, k, wp.array(data[f"state.{k}"], dtype=old.dtype, device=dev))
+    state.step = int(data["scalar.step"])
+    state.time = float(data["scalar.time"])
+    contacts.builds = int(data["scalar.builds"])
+    contacts.torque_steps = int(data["scalar.torque_steps"])

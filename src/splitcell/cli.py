@@ -1,0 +1,84 @@
+"""Command line: `splitcell validate SCENE`, `splitcell run SCENE [--device] [--out] [--resume]`."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def _err(msg: str) -> int:
+    print(f"error: {msg}", file=sys.stderr)
+    return 2
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    from .scene import SceneError, load_scene
+
+    try:
+        scene = load_scene(args.scene)
+    except SceneError as exc:
+        print(str(exc), file=sys.stderr)
+        return 2
+    from .simulation import SetupError, layout, particle_count, time_step
+
+    try:
+        n = particle_count(scene)
+        lay = layout(scene) if args.build else None
+        ts = time_step(scene, lay.cloud_top if lay else scene.geometry.container_height or 0.1)
+    except SetupError as exc:
+        return _err(f"{args.scene}: {exc}")
+    print(f"{args.scene}: valid scene '{scene.name}': {n} free grains")
+    print("  " + ts.describe())
+    return 0
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from .scene import SceneError, load_scene
+
+    try:
+        scene = load_scene(args.scene)
+    except SceneError as exc:
+        print(str(exc), file=sys.stderr)
+        return 2
+    from .runner import RunError, Runner, format_summary
+    from .simulation import SetupError
+
+    out = Path(args.out) if args.out else Path("runs") / scene.name
+    device = args.device or scene.device
+    try:
+        runner = Runner(scene, out, device=device, resume=args.resume, progress=not args.quiet)
+        summary = runner.run(max_steps=args.max_steps)
+    except (RunError, SetupError) as exc:
+        return _err(str(exc))
+    if "stopped_at_step" in summary:
+        print(f"stopped after --max-steps at step {summary['stopped_at_step']}; continue with --resume (checkpoint in {out})")
+        return 0
+    print(format_summary(summary))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="splitcell", description="DEM of the split-bottom shear cell on NVIDIA Warp")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    v = sub.add_parser("validate", help="check a scene file and report every problem")
+    v.add_argument("scene")
+    v.add_argument("--build", action="store_true", help="also build the initial fill (checks it fits the container)")
+    v.set_defaults(func=cmd_validate)
+
+    r = sub.add_parser("run", help="run a scene: fill, settle, drive the disc; write VTK, HDF5, summary")
+    r.add_argument("scene")
+    r.add_argument("--device", help="cpu, cuda or cuda:N (default: the scene's device; auto = CUDA if present)")
+    r.add_argument("--out", help="output folder (default runs/<scene name>)")
+    r.add_argument("--resume", action="store_true", help="continue a killed run from its last checkpoint")
+    r.add_argument("--max-steps", type=int, help="stop after this many steps, leaving a checkpoint")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.set_defaults(func=cmd_run)
+
+    args = p.parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,201 @@
+"""Seeded, reproducible initial configurations: grain sizes, non-overlapping insertion, glued layers."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .scene import FillMethod, Particles, SizeDistribution
+
+
+class FillError(ValueError):
+    pass
+
+
+def sample_diameters(p: Particles, count: int, rng: np.random.Generator) -> np.ndarray:
+    """Diameters, m, drawn from the scene's size distribution (clipped at +-2.5 sigma)."""
+    d, w = p.diameter, p.width
+    if p.distribution == SizeDistribution.mono:
+        return np.full(count, d)
+    if p.distribution == SizeDistribution.uniform:
+        return rng.uniform(d * (1 - w), d * (1 + w), count)
+    z = np.clip(rng.standard_normal(count), -2.5, 2.5)
+    if p.distribution == SizeDistribution.normal:
+        return d * (1 + w * z)
+    return d * np.exp(w * z)
+
+
+def diameter_range(p: Particles) -> tuple[float, float]:
+    """Smallest and largest diameter the distribution can produce, m."""
+    d, w = p.diameter, p.width
+    if p.distribution == SizeDistribution.mono:
+        return d, d
+    if p.distribution == SizeDistribution.uniform:
+        return d * (1 - w), d * (1 + w)
+    if p.distribution == SizeDistribution.normal:
+        return d * (1 - 2.5 * w), d * (1 + 2.5 * w)
+    return d * math.exp(-2.5 * w), d * math.exp(2.5 * w)
+
+
+def mean_volume(p: Particles, rng_seed: int = 12345) -> float:
+    """Mean grain volume, m^3 (Monte Carlo for polydisperse distributions)."""
+    if p.distribution == SizeDistribution.mono:
+        return math.pi / 6 * p.diameter**3
+    d = sample_diameters(p, 200_000, np.random.default_rng(rng_seed))
+    return float(np.mean(math.pi / 6 * d**3))
+
+
+def _rsa(
+    count: int, radii: np.ndarray, sample, rng: np.random.Generator, max_rounds: int = 400
+) -> np.ndarray:
+    """Random sequential addition: uniform candidates, each accepted if it overlaps nothing placed.
+
+    `sample(n)` draws n candidate centres. Candidates are tested in batches against the placed
+    grains (k-d tree) and against earlier candidates of the same batch, in order.
+    """
+    placed = np.empty((0, 3))
+    placed_r = np.empty(0)
+    r_max = float(radii.max())
+    for _ in range(max_rounds):
+        k = len(placed)
+        if k == count:
+            return placed
+        want = count - k
+        batch = sample(min(max(2 * want, 256), 200_000))
+        br = radii[k : k + len(batch)]
+        batch = batch[: len(br)]
+        ok = np.ones(len(batch), bool)
+        if k:
+            tree = cKDTree(placed)
+            dist, idx = tree.query(batch, k=min(8, k), distance_upper_bound=br[:, None].max() + r_max)
+            dist = np.atleast_2d(dist.T).T if dist.ndim == 1 else dist
+            idx = np.atleast_2d(idx.T).T if idx.ndim == 1 else idx
+            valid = idx < k
+            rr = np.where(valid, placed_r[np.minimum(idx, k - 1)], 0.0)
+            ok &= ~np.any(valid & (dist < br[:, None] + rr), axis=1)
+        cand = np.flatnonzero(ok)
+        if len(cand):
+            tree_b = cKDTree(batch[cand])
+            pairs = tree_b.query_pairs(2 * r_max, output_type="ndarray")
+            keep = np.ones(len(cand), bool)
+            if len(pairs):
+                a, b = cand[pairs[:, 0]], cand[pairs[:, 1]]
+                bad = np.linalg.norm(batch[a] - batch[b], axis=1) < br[a] + br[b]
+                for p, q in zip(pairs[bad, 0], pairs[bad, 1]):
+                    if keep[p] and keep[q]:
+                        keep[max(p, q)] = False
+            cand = cand[keep]
+        take = cand[:want]
+        placed = np.vstack([placed, batch[take]])
+        placed_r = np.concatenate([placed_r, br[take]])
+    raise FillError(
+        f"random insertion placed only {len(placed)} of {count} grains: raise "
+        "fill.insert_packing_fraction's headroom (lower it) or the container height"
+    )
+
+
+def fill_cylinder(
+    diameters: np.ndarray,
+    *,
+    radius: float,
+    z_bottom: float,
+    method: FillMethod,
+    packing_fraction: float,
+    rng: np.random.Generator,
+) -> tuple[np.ndarray, float]:
+    """Centres of non-overlapping grains in a cylinder of `radius` above `z_bottom`.
+
+    Returns (positions (N,3), top of the cloud, m). `packing_fraction` sets the height of the
+    loose cloud (random method); the lattice uses a cubic lattice of pitch 1.05 d_max with a
+    random jitter of 0.02 d_max and a random assignment of sizes to sites.
+    """
+    n = len(diameters)
+    r = 0.5 * diameters
+    r_max = float(r.max())
+    r_in = radius - r_max * 1.02
+    if r_in <= 0:
+        raise FillError("the container is narrower than one grain")
+    if method == FillMethod.lattice:
+        pitch = 2.1 * r_max
+        g = np.arange(-r_in + r_max, r_in - r_max + 1e-12, pitch)
+        gx, gy = np.meshgrid(g, g)
+        inside = gx**2 + gy**2 <= (r_in - 0.05 * pitch) ** 2
+        layer = np.column_stack([gx[inside], gy[inside]])
+        if len(layer) == 0:
+            raise FillError("the container is too narrow for a lattice fill")
+        layers = int(math.ceil(n / len(layer)))
+        z = z_bottom + r_max * 1.02 + pitch * np.arange(layers)
+        pos = np.column_stack(
+            [np.tile(layer, (layers, 1)), np.repeat(z, len(layer))]
+        )[:n]
+        pos += rng.uniform(-0.02 * r_max, 0.02 * r_max, pos.shape)
+        rng.shuffle(pos)
+        return pos, float(pos[:, 2].max() + r_max)
+    vol = float(np.sum(4.0 / 3.0 * math.pi * r**3))
+    height = vol / (packing_fraction * math.pi * r_in**2)
+    z0 = z_bottom + r_max * 1.02
+
+    def sample(m: int) -> np.ndarray:
+        rad = r_in * np.sqrt(rng.uniform(0, 1, m))
+        phi = rng.uniform(0, 2 * np.pi, m)
+        return np.column_stack([rad * np.cos(phi), rad * np.sin(phi), rng.uniform(z0, z0 + height, m)])
+
+    pos = _rsa(n, r, sample, rng)
+    return pos, float(z0 + height + r_max)
+
+
+def glued_layer(
+    diameters_fn,
+    *,
+    r_in: float,
+    r_out: float,
+    area_fraction: float,
+    rng: np.random.Generator,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Grains resting on the plane z = 0 with centres in r_in + r .. r_out - r, randomly placed
+    without overlap up to `area_fraction` of the annulus (capped by what RSA reaches, ~0.54).
+
+    Returns (positions, diameters).
+    """
+    area = math.pi * (r_out**2 - r_in**2)
+    d_mean = float(np.mean(diameters_fn(1000)))
+    target = max(1, int(area_fraction * area / (math.pi * d_mean**2 / 4)))
+    cand_d = diameters_fn(20 * target + 1000)
+    pos = []
+    dia = []
+    tree_pts: list[np.ndarray] = []
+    cell = {}
+    h = float(cand_d.max())
+    tries = 0
+    for dk in cand_d:
+        tries += 1
+        rk = 0.5 * dk
+        lo, hi = r_in + rk, r_out - rk
+        if hi <= lo:
+            continue
+        rad = math.sqrt(rng.uniform(lo * lo, hi * hi))
+        phi = rng.uniform(0, 2 * math.pi)
+        p = np.array([rad * math.cos(phi), rad * math.sin(phi), rk])
+        key = (int(math.floor(p[0] / h)), int(math.floor(p[1] / h)))
+        clash = False
+        for ix in (-1, 0, 1):
+            for iy in (-1, 0, 1):
+                for q, rq in cell.get((key[0] + ix, key[1] + iy), ()):
+                    if (p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2 + (p[2] - q[2]) ** 2 < (rk + rq) ** 2:
+                        clash = True
+                        break
+                if clash:
+                    break
+            if clash:
+                break
+        if clash:
+            continue
+        cell.setdefault(key, []).append((p, rk))
+        pos.append(p)
+        dia.append(dk)
+        tree_pts.append(p)
+        if len(pos) >= target:
+            break
+    return np.asarray(pos).reshape(-1, 3), np.asarray(dia)

@@ -1,0 +1,253 @@
+"""HDF5 output: one file per run with static data, provenance and scalar time series.
+
+File layout written by :class:`HDF5Writer`::
+
+    /                   attribute "resumed_at_step" (int64 array), present once a run was resumed
+    /static/<name>      datasets written once, each with attribute "unit"
+    /provenance         group whose attributes are strings (scene text, versions, device, ...)
+    /series/step        resizable 1-D int64 dataset, attribute "unit" = "1"
+    /series/<name>      resizable 1-D float64 datasets, one row per step, attribute "unit"
+    /snapshots/<name>   groups of gzip-compressed arrays plus attributes
+
+Units are given as strings (SI, e.g. "m", "s", "m/s", "J", "N m"); "1" means dimensionless.
+"""
+
+from __future__ import annotations
+
+import pathlib
+import h5py
+import numpy as np
+
+STEP_SERIES = "step"
+"""Name of the always-present int64 step series."""
+
+STEP_UNIT = "1"
+"""Unit attribute of the step series (dimensionless count)."""
+
+SERIES_CHUNK = 1024
+"""Chunk length (rows) of the resizable series datasets."""
+
+
+class HDF5Writer:
+    """One HDF5 file per run. Static data once, provenance as attributes, time series in resizable chunked datasets.
+
+    Parameters
+    ----------
+    path:
+        The HDF5 file. Without ``resume_step`` it is created (an existing file is overwritten).
+    static:
+        ``name -> (array, unit)`` written once as datasets of group ``/static`` with attribute
+        ``"unit"``. Ignored when resuming (the stored ``/static`` is kept untouched).
+    provenance:
+        ``name -> str`` written as attributes of group ``/provenance`` (e.g. ``"scene_yaml"``,
+        ``"splitcell_version"``, ``"warp_version"``, ``"device"``, ``"git_hash"``, ``"created"``).
+        Ignored when resuming (the stored ``/provenance`` is kept untouched).
+    series:
+        ``name -> unit`` of the scalar time series; each becomes a resizable 1-D float64 dataset
+        ``/series/<name>`` with attribute ``"unit"``. ``"step"`` (int64) is always added and may
+        not be given here.
+    resume_step:
+        Continue a killed run: open the existing file in ``"a"`` mode, truncate every series to
+        its leading rows with ``step <= resume_step`` (also dropping a half-written last row),
+        and append ``resume_step`` to the root attribute ``"resumed_at_step"``. The stored series
+        names and units must equal ``series``. Raises :class:`FileNotFoundError` when the file
+        does not exist.
+
+    Steps appended must be strictly increasing. The file is flushed after every write, so a
+    killed run loses at most the row being written.
+    """
+
+    def __init__(
+        self,
+        path: pathlib.Path,
+        *,
+        static: dict[str, tuple[np.ndarray, str]],
+        provenance: dict[str, str],
+        series: dict[str, str],
+        resume_step: int | None = None,
+    ) -> None:
+        self.path = pathlib.Path(path)
+        if STEP_SERIES in series:
+            raise ValueError(f"series name {STEP_SERIES!r} is reserved; the step series is always written")
+        for name, unit in series.items():
+            if not isinstance(unit, str):
+                raise TypeError(f"unit of series {name!r} must be a str, got {type(unit).__name__}")
+        self._names = list(series)
+        self._units = dict(series)
+        self._file: h5py.File | None = None
+        self._rows = 0
+        self._last_step: int | None = None
+
+        if resume_step is None:
+            for name, value in provenance.items():
+                if not isinstance(value, str):
+                    raise TypeError(f"provenance {name!r} must be a str, got {type(value).__name__}")
+            for name, (_, unit) in static.items():
+                if not isinstance(unit, str):
+                    raise TypeError(f"unit of static {name!r} must be a str, got {type(unit).__name__}")
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._file = h5py.File(self.path, "w")
+            try:
+                self._create(static, provenance)
+            except BaseException:
+                self._file.close()
+                self._file = None
+                raise
+        else:
+            if not self.path.is_file():
+                raise FileNotFoundError(
+                    f"cannot resume HDF5 output at step {resume_step}: {self.path} does not exist"
+                )
+            self._file = h5py.File(self.path, "a")
+            try:
+                self._resume(int(resume_step))
+            except BaseException:
+                self._file.close()
+                self._file = None
+                raise
+        self._file.flush()
+
+    # ------------------------------------------------------------------ setup
+
+    def _create(self, static: dict[str, tuple[np.ndarray, str]], provenance: dict[str, str]) -> None:
+        f = self._file
+        g_static = f.create_group("static")
+        for name, (array, unit) in static.items():
+            ds = g_static.create_dataset(name, data=np.asarray(array))
+            ds.attrs["unit"] = unit
+        g_prov = f.create_group("provenance")
+        for name, value in provenance.items():
+            g_prov.attrs[name] = value
+        g_series = f.create_group("series")
+        step = g_series.create_dataset(
+            STEP_SERIES, shape=(0,), maxshape=(None,), chunks=(SERIES_CHUNK,), dtype=np.int64
+        )
+        step.attrs["unit"] = STEP_UNIT
+        for name in self._names:
+            ds = g_series.create_dataset(
+                name, shape=(0,), maxshape=(None,), chunks=(SERIES_CHUNK,), dtype=np.float64
+            )
+            ds.attrs["unit"] = self._units[name]
+
+    def _resume(self, resume_step: int) -> None:
+        f = self._file
+        if "series" not in f or STEP_SERIES not in f["series"]:
+            raise ValueError(f"{self.path} has no /series/{STEP_SERIES}; it was not written by HDF5Writer")
+        g_series = f["series"]
+        stored = sorted(k for k in g_series.keys() if k != STEP_SERIES)
+        if stored != sorted(self._names):
+            raise ValueError(f"{self.path}: stored series {stored} differ from requested {sorted(self._names)}")
+        for name in self._names:
+            stored_unit = g_series[name].attrs.get("unit")
+            if stored_unit != self._units[name]:
+                raise ValueError(
+                    f"{self.path}: series {name!r} is stored in unit {stored_unit!r}, requested {self._units[name]!r}"
+                )
+        # A run killed inside append() may leave the datasets with different lengths; only rows
+        # present in every dataset are complete.
+        complete = min(g_series[k].shape[0] for k in g_series.keys())
+        steps = g_series[STEP_SERIES][:complete]
+        beyond = np.nonzero(steps > resume_step)[0]
+        n_keep = int(beyond[0]) if beyond.size else complete
+        for key in g_series.keys():
+            g_series[key].resize((n_keep,))
+        history = np.asarray(f.attrs.get("resumed_at_step", np.zeros(0, dtype=np.int64)), dtype=np.int64)
+        f.attrs["resumed_at_step"] = np.append(history.ravel(), np.int64(resume_step))
+        self._rows = n_keep
+        self._last_step = int(steps[n_keep - 1]) if n_keep else None
+
+    # ------------------------------------------------------------------ public API
+
+    @property
+    def n_rows(self) -> int:
+        """Number of rows currently in every series."""
+        return self._rows
+
+    @property
+    def series_names(self) -> list[str]:
+        """Names of the float64 series (without ``"step"``), in creation order."""
+        return list(self._names)
+
+    def append(self, step: int, values: dict[str, float]) -> None:
+        """Append one row: ``step`` to ``/series/step`` and ``values[name]`` (in the series' unit)
+        to every other series, then flush.
+
+        Raises :class:`KeyError` naming any series missing from ``values`` or any name in
+        ``values`` that is not a series, and :class:`ValueError` if ``step`` does not exceed the
+        previous step.
+        """
+        f = self._require_open()
+        unknown = sorted(set(values) - set(self._names))
+        if unknown:
+            raise KeyError(f"unknown series {unknown}; known series are {self._names}")
+        missing = [name for name in self._names if name not in values]
+        if missing:
+            raise KeyError(f"missing values for series {missing}")
+        step = int(step)
+        if self._last_step is not None and step <= self._last_step:
+            raise ValueError(f"step {step} does not exceed the previous step {self._last_step}")
+        row = {name: float(values[name]) for name in self._names}
+
+        g_series = f["series"]
+        n = self._rows + 1
+        for name in self._names:
+            ds = g_series[name]
+            ds.resize((n,))
+            ds[n - 1] = row[name]
+        # The step is written last: a row counts as complete once its step is stored.
+        ds = g_series[STEP_SERIES]
+        ds.resize((n,))
+        ds[n - 1] = step
+        self._rows = n
+        self._last_step = step
+        f.flush()
+
+    def write_snapshot(self, name: str, arrays: dict[str, np.ndarray], attrs: dict[str, float | int | str]) -> None:
+        """Write group ``/snapshots/<name>`` holding ``arrays`` (gzip-compressed; scalars stored
+        uncompressed) and ``attrs`` as its attributes, replacing an existing group of that name;
+        then flush. Units belong in ``attrs`` or the array names, e.g. ``{"time_s": 1.5}``."""
+        f = self._require_open()
+        g_snaps = f.require_group("snapshots")
+        if name in g_snaps:
+            del g_snaps[name]
+        group = g_snaps.create_group(name)
+        for key, array in arrays.items():
+            a = np.asarray(array)
+            if a.ndim == 0 or a.size == 0:
+                group.create_dataset(key, data=a)
+            else:
+                group.create_dataset(key, data=a, compression="gzip")
+        for key, value in attrs.items():
+            group.attrs[key] = value
+        f.flush()
+
+    def close(self) -> None:
+        """Flush and close the file. Idempotent."""
+        if self._file is not None:
+            self._file.flush()
+            self._file.close()
+            self._file = None
+
+    def __enter__(self) -> HDF5Writer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _require_open(self) -> h5py.File:
+        if self._file is None:
+            raise RuntimeError(f"HDF5Writer for {self.path} is closed")
+        return self._file
+
+
+def read_series(path: pathlib.Path) -> dict[str, np.ndarray]:
+    """Read every dataset of ``/series`` (including ``"step"``) of an HDF5Writer file into memory.
+
+    Only rows present in every series are returned, so a file of a run killed inside
+    :meth:`HDF5Writer.append` yields equal-length arrays. Units are the datasets' ``"unit"``
+    attributes (not returned).
+    """
+    with h5py.File(path, "r") as f:
+        g_series = f["series"]
+        n = min((g_series[k].shape[0] for k in g_series.keys()), default=0)
+        return {k: np.asarray(g_series[k][:n]) for k in g_series.keys()}

@@ -1,0 +1,160 @@
+"""Model (static device data), State (dynamic arrays) and Contacts (neighbour buffers).
+
+`ModelBuilder` collects host data; `finalize(device)` is the one place it becomes device arrays.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import warp as wp
+
+from splitcell.kernels.contact_law import ContactParams
+
+from .geometry import Wall
+
+KIND_FREE = 0
+KIND_DISC = 1  # glued to the rotating disc
+KIND_STATIC = 2  # glued to a static surface
+
+
+@dataclass
+class Material:
+    """Contact constants (SI)."""
+
+    density: float
+    e_star: float  # grain-grain E*, Pa
+    g_star: float  # grain-grain G*, Pa
+    e_star_wall: float
+    g_star_wall: float
+    alpha: float  # dashpot constant for the asked restitution
+    friction: float
+    wall_friction: float
+
+
+@dataclass
+class ModelBuilder:
+    """Host-side description of a system of spheres and walls."""
+
+    material: Material
+    gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
+    positions: list[np.ndarray] = field(default_factory=list)
+    radii: list[np.ndarray] = field(default_factory=list)
+    kinds: list[np.ndarray] = field(default_factory=list)
+    walls: list[Wall] = field(default_factory=list)
+
+    def add_spheres(self, positions: np.ndarray, radii: np.ndarray, kind: int = KIND_FREE) -> None:
+        positions = np.asarray(positions, float).reshape(-1, 3)
+        self.positions.append(positions)
+        self.radii.append(np.broadcast_to(np.asarray(radii, float), len(positions)).copy())
+        self.kinds.append(np.full(len(positions), kind, np.int32))
+
+    def add_wall(self, wall: Wall) -> None:
+        self.walls.append(wall)
+
+    def finalize(self, device: str) -> Model:
+        x = np.vstack(self.positions) if self.positions else np.zeros((0, 3))
+        r = np.concatenate(self.radii) if self.radii else np.zeros(0)
+        kind = np.concatenate(self.kinds) if self.kinds else np.zeros(0, np.int32)
+        m = self.material.density * 4.0 / 3.0 * math.pi * r**3
+        inv_m = np.where(kind == KIND_FREE, 1.0 / np.maximum(m, 1e-300), 0.0)
+        inv_i = np.where(kind == KIND_FREE, 1.0 / np.maximum(0.4 * m * r**2, 1e-300), 0.0)
+        return Model(self, x, r, kind, m, inv_m, inv_i, device)
+
+
+class Model:
+    """Static device data of one system: per-sphere constants, walls, contact parameters."""
+
+    def __init__(self, b: ModelBuilder, x0, r, kind, mass, inv_m, inv_i, device: str):
+        self.device = device
+        self.sphere_count = len(r)
+        self.free_count = int(np.sum(kind == KIND_FREE))
+        self.material = b.material
+        self.gravity = b.gravity
+        self.host_radius = r
+        self.host_mass = mass
+        self.host_kind = kind
+        self.host_x0 = x0
+        with wp.ScopedDevice(device):
+            self.radius = wp.array(r.astype(np.float32), dtype=float)
+            self.inv_mass = wp.array(inv_m.astype(np.float32), dtype=float)
+            self.inv_inertia = wp.array(inv_i.astype(np.float32), dtype=float)
+            self.kind = wp.array(kind.astype(np.int32), dtype=wp.int32)
+            self.x_glued = wp.array(x0.astype(np.float32), dtype=wp.vec3)
+            self.walls = list(b.walls)
+            self.wall_count = len(self.walls)
+            self.meshes = [
+                wp.Mesh(
+                    points=wp.array(np.asarray(w.mesh.vertices, np.float32), dtype=wp.vec3),
+                    indices=wp.array(np.asarray(w.mesh.faces, np.int32).ravel(), dtype=int),
+                )
+                for w in self.walls
+            ]
+            self.mesh_ids = wp.array(np.array([m.id for m in self.meshes], np.uint64), dtype=wp.uint64)
+            self.wall_rotating = wp.array(np.array([int(w.rotating) for w in self.walls], np.int32), dtype=wp.int32)
+            self.wall_centre = wp.array(
+                np.array([[w.centre[0], w.centre[1], 0.0] for w in self.walls], np.float32).reshape(-1, 3),
+                dtype=wp.vec3,
+            )
+        self.r_max = float(r.max()) if len(r) else 0.0
+        mat = b.material
+        self.pair_params = ContactParams()
+        self.pair_params.e_star = mat.e_star
+        self.pair_params.g_star = mat.g_star
+        self.pair_params.alpha = mat.alpha
+        self.pair_params.mu = mat.friction
+        self.wall_params = ContactParams()
+        self.wall_params.e_star = mat.e_star_wall
+        self.wall_params.g_star = mat.g_star_wall
+        self.wall_params.alpha = mat.alpha
+        self.wall_params.mu = mat.wall_friction
+
+    def wall_index(self, name: str) -> int:
+        for k, w in enumerate(self.walls):
+            if w.name == name:
+                return k
+        return -1
+
+
+class State:
+    """Dynamic arrays of the spheres (positions, velocities, angular velocities, forces)."""
+
+    def __init__(self, model: Model):
+        n = model.sphere_count
+        with wp.ScopedDevice(model.device):
+            self.x = wp.array(model.host_x0.astype(np.float32), dtype=wp.vec3)
+            self.v = wp.zeros(n, dtype=wp.vec3)
+            self.w = wp.zeros(n, dtype=wp.vec3)
+            self.force = wp.zeros(n, dtype=wp.vec3)
+            self.torque = wp.zeros(n, dtype=wp.vec3)
+        self.time = 0.0
+        self.step = 0
+
+    ARRAYS = ("x", "v", "w", "force", "torque")
+
+
+class Contacts:
+    """Neighbour lists with per-slot tangential springs, per-wall springs, diagnostics."""
+
+    def __init__(self, model: Model, capacity: int = 16):
+        n = model.sphere_count
+        self.device = model.device
+        self.capacity = capacity
+        with wp.ScopedDevice(model.device):
+            self.count = wp.zeros(n, dtype=wp.int32)
+            self.idx = wp.zeros(n * capacity, dtype=wp.int32)
+            self.hist = wp.zeros(n * capacity, dtype=wp.vec3)
+            self.wall_hist = wp.zeros(max(n * model.wall_count, 1), dtype=wp.vec3)
+            self.x_ref = wp.zeros(n, dtype=wp.vec3)
+            self.rebuild = wp.ones(1, dtype=wp.int32)
+            self.overflow = wp.zeros(1, dtype=wp.int32)
+            self.pair_count = wp.zeros(n, dtype=wp.int32)
+            self.wall_count = wp.zeros(n, dtype=wp.int32)
+            self.max_overlap = wp.zeros(n, dtype=float)
+            self.torque_acc = wp.zeros(n, dtype=float)
+        self.builds = 0
+        self.torque_steps = 0
+
+    ARRAYS = ("count", "idx", "hist", "wall_hist", "x_ref", "rebuild", "torque_acc")

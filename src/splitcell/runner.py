@@ -1,0 +1,501 @@
+"""One run of a scene, from the random fill to the results summary.
+
+    load scene (fail fast) -> build Simulation (fill, walls, dt) -> write static data, provenance
+    settle: step until the mean kinetic energy per grain < fill.settle_energy x m g d
+            (checked at every series row, after at least the free-fall time of the cloud)
+    drive:  the disc turns for run.duration
+    at every due step: series row (HDF5), VTK frame, checkpoint
+    end:    final snapshot, checkpoint, summary.json, printed summary
+
+Everything due is scheduled in steps, so a resumed run takes the same steps as an
+uninterrupted one; on the CPU it reproduces the trajectory exactly.
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+import math
+import subprocess
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import warp as wp
+
+from . import __version__, checkpoint
+from .io.hdf5 import HDF5Writer
+from .model import KIND_DISC, KIND_FREE
+from .scene import Scene, driven_time, scene_to_yaml
+from .simulation import Layout, Simulation
+from .solver import kinetic_energy
+
+SERIES = {
+    "time": "s",
+    "phase": "1",  # 0 settling, 1 driven
+    "disc_angle": "rad",
+    "disc_omega": "rad/s",
+    "drive_torque": "N m",  # mean axial torque the motor applies to keep the disc at Omega, since the previous row
+    "kinetic_energy": "J",
+    "contacts": "1",
+    "wall_contacts": "1",
+    "max_overlap": "m",
+    "max_overlap_ratio": "1",  # max overlap / mean diameter
+    "neighbour_builds": "1",
+    "neighbour_capacity": "1",
+}
+
+PHASE_SETTLE, PHASE_DRIVE, PHASE_DONE = 0, 1, 2
+
+
+class RunError(RuntimeError):
+    pass
+
+
+def resolve_device(requested: str) -> str:
+    """auto -> cuda:0 when a CUDA device is present, else cpu; check that a named one exists."""
+    wp.init()
+    if requested == "auto":
+        return "cuda:0" if wp.is_cuda_available() else "cpu"
+    if requested == "cuda":
+        requested = "cuda:0"
+    names = [d.alias for d in wp.get_devices()]
+    if requested not in names:
+        raise RunError(f"device '{requested}' is not available here; available: {', '.join(names)}")
+    return requested
+
+
+def block_error(x: np.ndarray, blocks: int = 10) -> float:
+    """Standard error of the mean from `blocks` contiguous block means (correlated samples)."""
+    x = np.asarray(x, float)
+    if len(x) < 2 * blocks:
+        blocks = max(2, len(x) // 2)
+    if len(x) < 4:
+        return float("nan")
+    m = np.array([b.mean() for b in np.array_split(x, blocks)])
+    return float(m.std(ddof=1) / math.sqrt(len(m)))
+
+
+def _git_hash() -> str:
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], cwd=Path(__file__).parent, capture_output=True, text=True, timeout=5
+        )
+        return out.stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+@dataclass
+class Schedule:
+    """Due steps of every periodic task (absolute step numbers)."""
+
+    series_every: int
+    vtk_every: int | None
+    ckpt_every: int | None
+
+    def next_after(self, step: int, every: int | None) -> int | None:
+        return None if every is None else (step // every + 1) * every
+
+
+class SurfaceProfile:
+    """Time-averaged azimuthal angular velocity omega(r) of the free grains in the top layer
+    (centres above the surface height minus 2 d), in radial bins of width d."""
+
+    def __init__(self, r_max: float, d: float):
+        self.edges = np.arange(0.0, r_max + d, d)
+        self.sum = np.zeros(len(self.edges) - 1)
+        self.count = np.zeros(len(self.edges) - 1)
+        self.d = d
+
+    def observe(self, x: np.ndarray, v: np.ndarray) -> None:
+        z_top = surface_height(x, self.d)
+        sel = x[:, 2] > z_top - 2 * self.d
+        r = np.hypot(x[sel, 0], x[sel, 1])
+        ok = r > 0
+        omega = (x[sel, 0] * v[sel, 1] - x[sel, 1] * v[sel, 0])[ok] / r[ok] ** 2
+        k = np.digitize(r[ok], self.edges) - 1
+        good = (k >= 0) & (k < len(self.sum))
+        np.add.at(self.sum, k[good], omega[good])
+        np.add.at(self.count, k[good], 1)
+
+    @property
+    def profile(self) -> tuple[np.ndarray, np.ndarray]:
+        c = 0.5 * (self.edges[1:] + self.edges[:-1])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return c, self.sum / self.count
+
+
+def surface_height(x: np.ndarray, d: float) -> float:
+    """Median over 2d x 2d columns of the highest grain centre: the free-surface height, m."""
+    key = np.floor(x[:, :2] / (2 * d)).astype(np.int64)
+    _, inv = np.unique(key, axis=0, return_inverse=True)
+    top = np.full(inv.max() + 1, -np.inf)
+    np.maximum.at(top, inv.ravel(), x[:, 2])
+    return float(np.median(top))
+
+
+class Runner:
+    """Runs one scene into an output folder (run.h5, cell.pvd + vtk/, checkpoint.npz, summary.json)."""
+
+    def __init__(self, scene: Scene, out_dir: Path, *, device: str, resume: bool = False, progress: bool = True):
+        self.scene = scene
+        self.out = Path(out_dir)
+        self.device = resolve_device(device)
+        self.progress = progress
+        self.ckpt_path = self.out / "checkpoint.npz"
+        self.h5_path = self.out / "run.h5"
+        self.resume_data = None
+        if resume:
+            if not self.ckpt_path.is_file():
+                raise RunError(f"--resume: no checkpoint in {self.out} (expected {self.ckpt_path}); run without --resume")
+            self.resume_data = checkpoint.load(self.ckpt_path)
+            saved = str(self.resume_data["scalar.scene_yaml"])
+            if saved != scene_to_yaml(scene):
+                raise RunError(
+                    f"--resume: the scene differs from the one the checkpoint in {self.out} was made with; "
+                    "resume with the same scene file, or start a new run in another --out folder"
+                )
+        self.out.mkdir(parents=True, exist_ok=True)
+        lay = None
+        if self.resume_data is not None:
+            r = self.resume_data
+            lay = Layout(
+                r["layout.x"], r["layout.radius"], r["layout.kind"], float(r["scalar.cloud_top"]), float(r["scalar.container_height"])
+            )
+        self.sim = Simulation(scene, self.device, lay)
+
+    # ------------------------------------------------------------------ setup
+
+    def _provenance(self) -> dict[str, str]:
+        return {
+            "scene_yaml": scene_to_yaml(self.scene),
+            "splitcell_version": __version__,
+            "warp_version": wp.config.version,
+            "device": f"{self.device} ({wp.get_device(self.device).name})",
+            "git_hash": _git_hash(),
+            "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+            "time_step": self.sim.timestep.describe(),
+        }
+
+    def _static(self) -> dict:
+        m = self.sim.model
+        st = {
+            "radius": (m.host_radius, "m"),
+            "mass": (m.host_mass, "kg"),
+            "kind": (m.host_kind, "1 (0 free, 1 glued to disc, 2 glued static)"),
+            "initial_position": (m.host_x0, "m"),
+            "dt": (np.array(self.sim.dt), "s"),
+            "container_height": (np.array(self.sim.layout.container_height), "m"),
+        }
+        for w in self.sim.walls:
+            st[f"wall_{w.name}_vertices"] = (np.asarray(w.mesh.vertices), "m")
+            st[f"wall_{w.name}_faces"] = (np.asarray(w.mesh.faces), "1")
+        return st
+
+    def _vtk_writer(self, resume_time: float | None):
+        from .io.vtk import VTKWriter
+
+        walls = {w.name: (np.asarray(w.mesh.vertices), np.asarray(w.mesh.faces)) for w in self.sim.walls}
+        rotating = {w.name: w.centre for w in self.sim.walls if w.rotating}
+        return VTKWriter(self.out, walls, rotating, resume_time=resume_time)
+
+    # ------------------------------------------------------------------ the loop
+
+    def run(self, *, max_steps: int | None = None) -> dict:
+        """Run to the end (or stop after `max_steps` more steps, leaving a checkpoint)."""
+        sim, sc = self.sim, self.scene
+        dt = sim.dt
+        steps_of = lambda s: max(1, int(round(s / dt)))  # noqa: E731
+        sched = Schedule(
+            steps_of(sc.outputs.hdf5.series_every),
+            steps_of(sc.outputs.vtk.every) if sc.outputs.vtk.every else None,
+            steps_of(sc.outputs.checkpoint_every) if sc.outputs.checkpoint_every else None,
+        )
+        d = sc.particles.diameter
+        prof = SurfaceProfile(0.5 * sc.geometry.container_diameter, d)
+        torque_rows: list[float] = []
+        phase = PHASE_SETTLE
+        t_drive = math.inf
+        settle_time = math.nan
+        wall_before = 0.0
+        drive_steps = 0
+        m_mean = float(np.mean(sim.model.host_mass[sim.model.host_kind == KIND_FREE]))
+        ke_limit = sc.fill.settle_energy * m_mean * abs(sc.run.gravity) * d * sim.model.free_count
+        t_fall = math.sqrt(2 * sim.layout.cloud_top / max(abs(sc.run.gravity), 1e-9))
+        settle_max = max(steps_of(sc.fill.settle_max_time), steps_of(t_fall))
+        settle_min = steps_of(t_fall)
+
+        if self.resume_data is not None:
+            r = self.resume_data
+            checkpoint.restore(r, state=sim.state, contacts=sim.contacts)
+            phase = int(r["scalar.phase"])
+            t_drive = float(r["scalar.t_drive"])
+            settle_time = float(r["scalar.settle_time"])
+            wall_before = float(r["scalar.wall_s"])
+            drive_steps = int(r["scalar.drive_steps"])
+            prof.sum, prof.count = r["profile.sum"].copy(), r["profile.count"].copy()
+            torque_rows = list(r["profile.torque_rows"])
+            if phase >= PHASE_DRIVE:
+                sim.start_drive(t_drive)
+            h5 = HDF5Writer(self.h5_path, static=self._static(), provenance=self._provenance(), series=SERIES, resume_step=sim.state.step)
+            vtk = self._vtk_writer(sim.state.time) if sched.vtk_every else None
+        else:
+            h5 = HDF5Writer(self.h5_path, static=self._static(), provenance=self._provenance(), series=SERIES)
+            vtk = self._vtk_writer(None) if sched.vtk_every else None
+
+        drive_total = 0  # driven steps
+        t_end = 0  # last step of the run
+
+        def set_drive_end():
+            nonlocal drive_total, t_end
+            drive_total = steps_of(driven_time(sc, sim.fill_height))
+            t_end = int(round(t_drive / dt)) + drive_total
+
+        if phase >= PHASE_DRIVE:
+            set_drive_end()
+
+        def save_all():
+            checkpoint.save(
+                self.ckpt_path,
+                state=sim.state,
+                contacts=sim.contacts,
+                arrays={
+                    "layout.x": sim.layout.x,
+                    "layout.radius": sim.layout.radius,
+                    "layout.kind": sim.layout.kind,
+                    "profile.sum": prof.sum,
+                    "profile.count": prof.count,
+                    "profile.torque_rows": np.asarray(torque_rows, float),
+                },
+                extra={
+                    "phase": phase,
+                    "t_drive": t_drive,
+                    "settle_time": settle_time,
+                    "wall_s": wall_before + (time.perf_counter() - t0),
+                    "drive_steps": drive_steps,
+                    "cloud_top": sim.layout.cloud_top,
+                    "container_height": sim.layout.container_height,
+                    "scene_yaml": scene_to_yaml(sc),
+                },
+            )
+
+        if self.resume_data is None:
+            print(sim.timestep.describe())
+            print(
+                f"{sim.model.free_count} free grains, {sim.model.sphere_count - sim.model.free_count} glued; "
+                f"fill height H = {sim.fill_height:.4g} m; device {self.device}"
+            )
+        bar = None
+        t0 = time.perf_counter()
+        budget = max_steps
+        try:
+            from tqdm import tqdm
+
+            while phase != PHASE_DONE:
+                step = sim.state.step
+                if phase == PHASE_SETTLE:
+                    target = settle_max
+                else:
+                    target = t_end
+                if bar is None and self.progress:
+                    label = "settle" if phase == PHASE_SETTLE else "drive"
+                    bar = tqdm(total=target, initial=step, desc=label, unit="step", dynamic_ncols=True, mininterval=1.0)
+                due = [target, sched.next_after(step, sched.series_every)]
+                for every in (sched.vtk_every, sched.ckpt_every):
+                    nxt = sched.next_after(step, every)
+                    if nxt is not None:
+                        due.append(nxt)
+                nxt = min(x for x in due if x is not None)
+                n = nxt - step
+                if budget is not None:
+                    n = min(n, budget)
+                if n > 0:
+                    sim.stepper.step(sim.state, sim.contacts, n)
+                    if budget is not None:
+                        budget -= n
+                    if phase == PHASE_DRIVE:
+                        drive_steps += n
+                    if bar is not None:
+                        bar.update(n)
+                        bar.set_postfix(t=f"{sim.state.time:.4f}s", refresh=False)
+                step = sim.state.step
+                row = None
+                if step % sched.series_every == 0 or step == target:
+                    row = self._series_row(phase)
+                    h5.append(step, row)
+                    if phase == PHASE_DRIVE and sim.state.time >= t_drive:
+                        torque_rows.append(row["drive_torque"])
+                        if step >= t_end - drive_total // 2:
+                            prof.observe(sim.state.x.numpy()[: sim.model.free_count], sim.state.v.numpy()[: sim.model.free_count])
+                if sched.vtk_every and step % sched.vtk_every == 0:
+                    self._vtk_frame(vtk)
+                if phase == PHASE_SETTLE and row is not None:
+                    settled = step >= settle_min and row["kinetic_energy"] < ke_limit
+                    if settled or step >= settle_max:
+                        if not settled:
+                            print(
+                                f"warning: settling stopped at fill.settle_max_time = {sc.fill.settle_max_time} s "
+                                f"with kinetic energy {row['kinetic_energy']:.3e} J above the threshold {ke_limit:.3e} J"
+                            )
+                        settle_time = sim.state.time
+                        t_drive = settle_time + sc.drive.start
+                        sim.start_drive(t_drive)
+                        phase = PHASE_DRIVE
+                        set_drive_end()
+                        if bar is not None:
+                            bar.close()
+                            bar = None
+                        save_all()
+                        continue
+                if phase == PHASE_DRIVE and step >= t_end:
+                    phase = PHASE_DONE
+                    if bar is not None:
+                        bar.close()
+                        bar = None
+                if sched.ckpt_every and step % sched.ckpt_every == 0:
+                    save_all()
+                if budget is not None and budget <= 0 and phase != PHASE_DONE:
+                    save_all()
+                    if bar is not None:
+                        bar.close()
+                    h5.close()
+                    if vtk is not None:
+                        vtk.close()
+                    return {"stopped_at_step": sim.state.step}
+        except KeyboardInterrupt:
+            if bar is not None:
+                bar.close()
+            h5.close()
+            if vtk is not None:
+                vtk.close()
+            raise RunError(
+                f"interrupted at step {sim.state.step}; continue with --resume from the last checkpoint in {self.out}"
+            ) from None
+        wall = wall_before + (time.perf_counter() - t0)
+        x = sim.state.x.numpy()
+        v = sim.state.v.numpy()
+        h5.write_snapshot(
+            "final",
+            {"position": x, "velocity": v, "angular_velocity": sim.state.w.numpy()},
+            {"time": sim.state.time, "step": sim.state.step},
+        )
+        h5.close()
+        if vtk is not None:
+            if sched.vtk_every and sim.state.step % sched.vtk_every != 0:
+                self._vtk_frame(vtk)
+            vtk.close()
+        save_all()
+        summary = self._summary(wall, settle_time, t_drive, drive_steps, torque_rows, prof)
+        (self.out / "summary.json").write_text(json.dumps(summary, indent=2))
+        return summary
+
+    # ------------------------------------------------------------------ observers
+
+    def _series_row(self, phase: int) -> dict[str, float]:
+        sim = self.sim
+        c = sim.contacts
+        t = sim.state.time
+        ov = float(np.max(c.max_overlap.numpy())) if sim.model.sphere_count else 0.0
+        return {
+            "time": t,
+            "phase": float(phase),
+            "disc_angle": sim.stepper.drive.angle_at(t),
+            "disc_omega": sim.stepper.drive.omega_at(t),
+            "drive_torque": -sim.stepper.disc_torque(c),
+            "kinetic_energy": kinetic_energy(sim.model, sim.state),
+            "contacts": float(np.sum(c.pair_count.numpy())) / 2,
+            "wall_contacts": float(np.sum(c.wall_count.numpy())),
+            "max_overlap": ov,
+            "max_overlap_ratio": ov / self.scene.particles.diameter,
+            "neighbour_builds": float(c.builds),
+            "neighbour_capacity": float(c.capacity),
+        }
+
+    def _vtk_frame(self, vtk) -> None:
+        sim = self.sim
+        m = sim.model
+        vtk.write_frame(
+            sim.state.time,
+            sim.state.x.numpy().astype(np.float64),
+            m.host_radius,
+            point_data={
+                "velocity": sim.state.v.numpy(),
+                "angular_velocity": sim.state.w.numpy(),
+                "id": np.arange(m.sphere_count, dtype=np.int64),
+                "kind": m.host_kind.astype(np.uint8),
+            },
+            wall_angles={w.name: sim.stepper.drive.angle_at(sim.state.time) for w in sim.walls if w.rotating},
+        )
+
+    def _summary(self, wall, settle_time, t_drive, drive_steps, torque_rows, prof) -> dict:
+        sim, sc = self.sim, self.scene
+        steps = sim.state.step
+        n = sim.model.sphere_count
+        half = np.asarray(torque_rows[len(torque_rows) // 2 :], float)
+        r_c, om = prof.profile
+        omega = sc.drive.omega
+        r_p = 0.5 * sc.geometry.disc_diameter
+        inner = (r_c < 0.5 * r_p) & np.isfinite(om)
+        outer = (r_c > r_p + 0.5 * (0.5 * sc.geometry.container_diameter - r_p)) & np.isfinite(om)
+
+        def ratio(sel):
+            if not np.any(sel) or omega == 0:
+                return None
+            w = prof.count[sel]
+            return float(np.sum(om[sel] * w) / np.sum(w) / omega)
+
+        return {
+            "scene": sc.name,
+            "device": f"{self.device} ({wp.get_device(self.device).name})",
+            "free_grains": sim.model.free_count,
+            "glued_grains": n - sim.model.free_count,
+            "dt_s": sim.dt,
+            "contact_time_s": sim.timestep.contact_time,
+            "rayleigh_time_s": sim.timestep.rayleigh_time,
+            "settle_time_s": settle_time,
+            "drive_start_s": t_drive,
+            "end_time_s": sim.state.time,
+            "steps": steps,
+            "drive_steps": drive_steps,
+            "wall_s": wall,
+            "sphere_steps": steps * n,
+            "sphere_steps_per_s": steps * n / wall if wall > 0 else None,
+            "drive_torque_Nm": {
+                "value": float(np.mean(half)) if len(half) else None,
+                "error": block_error(half) if len(half) >= 4 else None,
+                "unit": "N m",
+                "window": "second half of the driven time",
+            },
+            "surface_omega_over_Omega": {
+                "inner": ratio(inner),
+                "outer": ratio(outer),
+                "note": "mean omega/Omega of top-layer grains at r < R_p/2 (inner) and beyond the middle of the ring (outer), second half of the drive",
+                "r_m": [float(v) for v in r_c],
+                "omega_over_Omega": [None if not np.isfinite(v) or omega == 0 else float(v / omega) for v in om],
+            },
+            "max_overlap_ratio": float(np.max(sim.contacts.max_overlap.numpy())) / sc.particles.diameter,
+            "neighbour_builds": sim.contacts.builds,
+            "output": str(self.out),
+        }
+
+
+def format_summary(s: dict) -> str:
+    """A short human-readable table of a summary dict."""
+    t = s["drive_torque_Nm"]
+    so = s["surface_omega_over_Omega"]
+    lines = [
+        f"scene {s['scene']} on {s['device']}",
+        f"  grains: {s['free_grains']} free + {s['glued_grains']} glued; dt = {s['dt_s']:.3e} s",
+        f"  settled at t = {s['settle_time_s']:.4f} s; driven until t = {s['end_time_s']:.4f} s ({s['steps']} steps)",
+        f"  wall time {s['wall_s']:.1f} s, {s['sphere_steps_per_s'] or 0:.3e} sphere-steps/s",
+    ]
+    if t["value"] is not None:
+        err = f" +- {t['error']:.2e}" if t["error"] is not None else ""
+        lines.append(f"  drive torque {t['value']:.3e}{err} N m ({t['window']})")
+    if so["inner"] is not None:
+        lines.append(f"  surface omega/Omega: {so['inner']:.3f} over the disc centre, {so['outer']:.3f} over the outer ring")
+    lines.append(f"  max overlap / d = {s['max_overlap_ratio']:.2e}; neighbour builds {s['neighbour_builds']}")
+    lines.append(f"  output in {s['output']}")
+    return "\n".join(lines)

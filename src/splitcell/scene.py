@@ -1,0 +1,421 @@
+"""Scene files: the validated configuration of one run.
+
+A scene is a YAML file. Every physical quantity is in SI units (metres, kilograms, seconds,
+pascals, radians). Unknown keys are errors. `load_scene` reports *every* problem at once, each
+with its key path, the offending value, what is allowed and the line in the YAML file.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+PositiveFloat = Annotated[float, Field(gt=0)]
+NonNegFloat = Annotated[float, Field(ge=0)]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_default=True, use_enum_values=False)
+
+
+class Roughness(str, enum.Enum):
+    """How a bottom surface grips the grains."""
+
+    glued = "glued"  # a layer of grains glued to the surface, moving with it (as in the experiment)
+    smooth = "smooth"  # the bare frictional mesh
+
+
+class ExtraWall(_Strict):
+    """A static wall mesh read from an STL file (metres after `scale`)."""
+
+    stl: str = Field(description="path to an STL file, relative to the scene file")
+    scale: PositiveFloat = Field(1.0, description="factor applied to the STL coordinates to get metres")
+    offset: tuple[float, float, float] = Field((0.0, 0.0, 0.0), description="translation after scaling, m")
+
+
+class Geometry(_Strict):
+    """The split-bottom cell: a static container (side wall and bottom ring from D_p to D_c) and a
+    rotating disc of diameter D_p at the bottom, all centred on the z axis with the bottom at z = 0."""
+
+    container_diameter: PositiveFloat = Field(description="D_c, inner diameter of the container, m")
+    disc_diameter: PositiveFloat = Field(description="D_p, diameter of the rotating bottom disc, m")
+    container_height: PositiveFloat | None = Field(
+        None, description="height of the side wall, m (default: 3 x the fill height, at least 10 d)"
+    )
+    fill_height: PositiveFloat | None = Field(
+        None, description="H, settled fill height, m; converted to a particle count with fill.packing_fraction"
+    )
+    particle_count: Annotated[int, Field(gt=0)] | None = Field(None, description="number of free grains (instead of H)")
+    wall_segments: Annotated[int, Field(ge=12, le=4096)] = Field(
+        128, description="facets around the circumference of the cylinder meshes"
+    )
+    disc_roughness: Roughness = Field(Roughness.glued, description="glued (grains fixed on the disc) or smooth")
+    ring_roughness: Roughness = Field(Roughness.smooth, description="glued or smooth static bottom ring")
+    glued_fraction: Annotated[float, Field(gt=0.1, le=0.9)] = Field(
+        0.55, description="area fraction covered by glued grains on a glued surface (random, seeded)"
+    )
+    extra_walls: list[ExtraWall] = Field(default_factory=list, description="additional static STL walls")
+
+    @model_validator(mode="after")
+    def _check(self) -> Geometry:
+        if (self.fill_height is None) == (self.particle_count is None):
+            raise ValueError("give exactly one of geometry.fill_height (m) or geometry.particle_count")
+        if self.disc_diameter >= self.container_diameter:
+            raise ValueError(
+                f"disc_diameter ({self.disc_diameter} m) must be smaller than container_diameter "
+                f"({self.container_diameter} m): the static ring lies between them"
+            )
+        return self
+
+
+class Material(_Strict):
+    """Grain material and contact law parameters (Hertz-Mindlin with Coulomb friction)."""
+
+    density: PositiveFloat = Field(description="grain density rho, kg/m^3")
+    youngs_modulus: PositiveFloat = Field(description="Young's modulus E of the grains, Pa")
+    poisson_ratio: Annotated[float, Field(ge=0.0, lt=0.5)] = Field(description="Poisson ratio nu of the grains")
+    restitution: Annotated[float, Field(ge=0.05, le=1.0)] = Field(
+        description="normal coefficient of restitution e of a head-on collision (0.05..1)"
+    )
+    friction: NonNegFloat = Field(description="grain-grain sliding friction coefficient mu")
+    wall_friction: NonNegFloat = Field(description="grain-wall sliding friction coefficient")
+    wall_youngs_modulus: PositiveFloat | None = Field(None, description="E of the walls, Pa (default: grains')")
+    wall_poisson_ratio: Annotated[float, Field(ge=0.0, lt=0.5)] | None = Field(
+        None, description="nu of the walls (default: grains')"
+    )
+
+
+class SizeDistribution(str, enum.Enum):
+    mono = "mono"
+    uniform = "uniform"  # diameters uniform in [d (1 - width), d (1 + width)]
+    normal = "normal"  # Gaussian of relative standard deviation `width`, clipped at +-2.5 sigma
+    lognormal = "lognormal"  # log-normal with median d and sigma of ln(d) = `width`, clipped at +-2.5 sigma
+
+
+class Particles(_Strict):
+    """The grains. (Spheres; clumps of spheres for elongated grains come with their own shapes.)"""
+
+    shape: Literal["sphere"] = Field("sphere", description="grain shape")
+    diameter: PositiveFloat = Field(description="mean (median for lognormal) grain diameter d, m")
+    distribution: SizeDistribution = Field(SizeDistribution.mono, description="size distribution")
+    width: Annotated[float, Field(ge=0.0, lt=0.9)] = Field(0.0, description="relative width of the distribution")
+
+    @model_validator(mode="after")
+    def _check(self) -> Particles:
+        if self.distribution != SizeDistribution.mono and self.width == 0.0:
+            raise ValueError(f"distribution '{self.distribution.value}' needs particles.width > 0")
+        return self
+
+
+class FillMethod(str, enum.Enum):
+    lattice = "lattice"  # jittered lattice in the cell above the bottom, shuffled sizes: fast, O(N)
+    random = "random"  # random sequential addition (uniform random positions, no overlaps)
+
+
+class Fill(_Strict):
+    """Random non-overlapping insertion, then settling under gravity."""
+
+    method: FillMethod = Field(FillMethod.random, description="insertion method")
+    seed: Annotated[int, Field(ge=0)] = Field(0, description="random seed (positions, sizes, glued grains)")
+    packing_fraction: Annotated[float, Field(gt=0.3, lt=0.75)] = Field(
+        0.6, description="assumed settled packing fraction, used to turn fill_height into a particle count"
+    )
+    insert_packing_fraction: Annotated[float, Field(gt=0.01, le=0.35)] = Field(
+        0.25, description="packing fraction of the loose inserted cloud (random method)"
+    )
+    settle_energy: PositiveFloat = Field(
+        1e-5,
+        description="settling ends when the mean kinetic energy per grain falls below this fraction of m g d",
+    )
+    settle_max_time: PositiveFloat = Field(2.0, description="longest settling time, s (a warning if reached)")
+
+
+class Drive(_Strict):
+    """Rotation of the bottom disc (counterclockwise about +z for omega > 0)."""
+
+    omega: float = Field(description="angular velocity Omega of the disc, rad/s")
+    start: NonNegFloat = Field(0.0, description="delay after settling before the disc starts, s")
+    ramp: NonNegFloat = Field(0.0, description="linear ramp from 0 to Omega, s (0: a step)")
+
+
+class Duration(_Strict):
+    """How long the disc is driven; give exactly one. The nominal strain is Omega R_p t / H (disc-rim
+    displacement over the fill height)."""
+
+    time: PositiveFloat | None = Field(None, description="driven time, s")
+    turns: PositiveFloat | None = Field(None, description="disc revolutions")
+    strain: PositiveFloat | None = Field(None, description="nominal strain Omega R_p t / H")
+
+    @model_validator(mode="after")
+    def _check(self) -> Duration:
+        given = [k for k in ("time", "turns", "strain") if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError(f"give exactly one of run.duration.time, .turns, .strain (got {given or 'none'})")
+        return self
+
+
+class Run(_Strict):
+    """Time integration."""
+
+    duration: Duration = Field(description="driven duration")
+    dt: PositiveFloat | None = Field(None, description="time step, s (default: dt_fraction x the smaller of t_c, t_R)")
+    dt_fraction: Annotated[float, Field(gt=0.0, le=0.2)] = Field(
+        0.05, description="dt as a fraction of min(Hertz contact time, Rayleigh time), at most 0.2"
+    )
+    gravity: float = Field(9.81, description="gravitational acceleration along -z, m/s^2")
+    skin: Annotated[float, Field(gt=0.0, le=1.0)] = Field(
+        0.2, description="neighbour-list skin as a fraction of the mean diameter"
+    )
+
+
+class VtkOutput(_Strict):
+    every: PositiveFloat | None = Field(None, description="simulated seconds between VTK frames (null: no VTK)")
+
+
+class Hdf5Output(_Strict):
+    series_every: PositiveFloat = Field(
+        1e-3, description="simulated seconds between time-series rows (torque, energy, contacts, overlap)"
+    )
+    snapshot_every: PositiveFloat | None = Field(
+        None, description="simulated seconds between full particle snapshots in the HDF5 file (null: final only)"
+    )
+
+
+class Outputs(_Strict):
+    vtk: VtkOutput = Field(default_factory=VtkOutput)
+    hdf5: Hdf5Output = Field(default_factory=Hdf5Output)
+    checkpoint_every: PositiveFloat | None = Field(
+        None, description="simulated seconds between checkpoints (null: at the end of each phase only)"
+    )
+
+
+class Scene(_Strict):
+    """One run of the split-bottom cell."""
+
+    name: str = Field(description="short name of the scene")
+    description: str = Field("", description="what the scene is for")
+    assumptions: list[str] = Field(default_factory=list, description="every assumption the scene makes, in words")
+    device: str = Field("auto", description="auto (CUDA if present, else CPU), cpu, cuda or cuda:N")
+    geometry: Geometry
+    material: Material
+    particles: Particles
+    fill: Fill = Field(default_factory=Fill)
+    drive: Drive
+    run: Run
+    outputs: Outputs = Field(default_factory=Outputs)
+
+    @field_validator("device")
+    @classmethod
+    def _device(cls, v: str) -> str:
+        if v in ("auto", "cpu", "cuda") or (v.startswith("cuda:") and v[5:].isdigit()):
+            return v
+        raise ValueError("device must be auto, cpu, cuda or cuda:N")
+
+    @model_validator(mode="after")
+    def _check(self) -> Scene:
+        d = self.particles.diameter
+        g = self.geometry
+        if g.disc_diameter < 4 * d:
+            raise ValueError(f"geometry.disc_diameter ({g.disc_diameter} m) must be at least 4 grain diameters ({4 * d} m)")
+        if (g.container_diameter - g.disc_diameter) < 2 * d:
+            raise ValueError("the static ring (container_diameter - disc_diameter)/2 must be at least one grain diameter")
+        if self.run.duration.strain is not None and g.fill_height is None:
+            raise ValueError("run.duration.strain needs geometry.fill_height (strain = Omega R_p t / H)")
+        if self.drive.omega == 0 and self.run.duration.time is None:
+            raise ValueError("drive.omega is 0: give run.duration.time, since turns and strain never elapse")
+        return self
+
+
+# ---------------------------------------------------------------------------------------------
+# loading with line numbers and readable errors
+
+
+class SceneError(Exception):
+    """Every problem found in a scene file, one per line, ready to print."""
+
+    def __init__(self, path: str | Path, problems: list[str]):
+        self.path = str(path)
+        self.problems = problems
+        super().__init__(f"{self.path}: {len(problems)} problem(s)\n" + "\n".join(f"  - {p}" for p in problems))
+
+
+class _LineLoader(yaml.SafeLoader):
+    """SafeLoader that remembers the line of every mapping key and sequence item."""
+
+
+def _construct_mapping(loader: _LineLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
+    loader.flatten_mapping(node)
+    out = _LineDict()
+    for key_node, value_node in node.value:
+        key = loader.construct_object(key_node, deep=True)
+        if key in out:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"duplicate key '{key}'", key_node.start_mark
+            )
+        out[key] = loader.construct_object(value_node, deep=True)
+        out.lines[key] = key_node.start_mark.line + 1
+    out.line = node.start_mark.line + 1
+    return out
+
+
+def _construct_sequence(loader: _LineLoader, node: yaml.SequenceNode, deep: bool = False) -> list:
+    out = _LineList(loader.construct_object(v, deep=True) for v in node.value)
+    out.lines = [v.start_mark.line + 1 for v in node.value]
+    out.line = node.start_mark.line + 1
+    return out
+
+
+class _LineDict(dict):
+    def __init__(self, *a: Any):
+        super().__init__(*a)
+        self.lines: dict[Any, int] = {}
+        self.line = 0
+
+
+class _LineList(list):
+    lines: list[int]
+    line: int = 0
+
+
+_LineLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+_LineLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_SEQUENCE_TAG, _construct_sequence)
+
+
+def _line_of(data: Any, loc: tuple) -> int | None:
+    """Line of the deepest existing node along a pydantic error location."""
+    line = getattr(data, "line", None)
+    node = data
+    for part in loc:
+        if isinstance(node, _LineDict) and part in node:
+            line = node.lines.get(part, line)
+            node = node[part]
+        elif isinstance(node, _LineList) and isinstance(part, int) and part < len(node):
+            line = node.lines[part]
+            node = node[part]
+        else:
+            break
+    return line
+
+
+def _value_at(data: Any, loc: tuple) -> tuple[bool, Any]:
+    node = data
+    for part in loc:
+        if isinstance(node, dict) and part in node:
+            node = node[part]
+        elif isinstance(node, list) and isinstance(part, int) and part < len(node):
+            node = node[part]
+        else:
+            return False, None
+    return True, node
+
+
+def _model_at(loc: tuple) -> type[BaseModel] | None:
+    """The pydantic model whose field set applies at a key path (for listing allowed keys)."""
+    model: Any = Scene
+    for part in loc:
+        if isinstance(part, int):
+            continue
+        fields = getattr(model, "model_fields", None)
+        if fields is None or part not in fields:
+            return None
+        ann = fields[part].annotation
+        model = _unwrap_model(ann)
+        if model is None:
+            return None
+    return model
+
+
+def _unwrap_model(ann: Any) -> type[BaseModel] | None:
+    if isinstance(ann, type) and issubclass(ann, BaseModel):
+        return ann
+    for a in getattr(ann, "__args__", ()) or ():
+        m = _unwrap_model(a)
+        if m is not None:
+            return m
+    return None
+
+
+def _describe(err: dict, data: Any) -> str:
+    loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and ("[" in p or p.startswith("function-"))))
+    path = ".".join(str(p) for p in loc) or "(top level)"
+    line = _line_of(data, loc)
+    where = f"line {line}: " if line else ""
+    kind = err["type"]
+    found, value = _value_at(data, loc)
+    if kind == "extra_forbidden":
+        parent = _model_at(loc[:-1])
+        allowed = ", ".join(parent.model_fields) if parent else "see docs/scenes.md"
+        return f"{where}{path}: unknown key '{loc[-1]}'; allowed keys here: {allowed}"
+    if kind == "missing":
+        model = _model_at(loc[:-1])
+        desc = ""
+        if model is not None and loc and loc[-1] in model.model_fields:
+            desc = model.model_fields[loc[-1]].description or ""
+        return f"{where}{path}: required key is missing" + (f" ({desc})" if desc else "")
+    msg = err["msg"]
+    if msg.startswith("Value error, "):
+        msg = msg[len("Value error, "):]
+    shown = f"got {value!r}; " if found and not isinstance(value, dict) else ""
+    model = _model_at(loc[:-1]) if loc else None
+    desc = ""
+    if model is not None and loc and loc[-1] in model.model_fields:
+        desc = model.model_fields[loc[-1]].description or ""
+    return f"{where}{path}: {shown}{msg}" + (f" [{desc}]" if desc else "")
+
+
+def parse_scene(text: str, path: str | Path = "<scene>") -> Scene:
+    """Validate scene YAML text; raise SceneError listing every problem."""
+    try:
+        data = yaml.load(text, Loader=_LineLoader)  # noqa: S506 - SafeLoader subclass
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
+        where = f"line {mark.line + 1}: " if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise SceneError(path, [f"{where}YAML syntax error: {problem}"]) from None
+    if not isinstance(data, dict):
+        raise SceneError(path, ["the file must be a YAML mapping of keys (name, geometry, material, ...)"])
+    try:
+        scene = Scene.model_validate(data)
+    except ValidationError as exc:
+        raise SceneError(path, [_describe(e, data) for e in exc.errors()]) from None
+    for i, wall in enumerate(scene.geometry.extra_walls):
+        stl = Path(wall.stl)
+        if not stl.is_absolute():
+            stl = Path(path).parent / stl
+        if not stl.is_file():
+            raise SceneError(path, [f"geometry.extra_walls.{i}.stl: file not found: {stl}"])
+        wall.stl = str(stl)
+    return scene
+
+
+def load_scene(path: str | Path) -> Scene:
+    """Read and validate a scene file."""
+    p = Path(path)
+    if not p.is_file():
+        raise SceneError(p, [f"scene file not found: {p}"])
+    return parse_scene(p.read_text(), p)
+
+
+def scene_to_yaml(scene: Scene) -> str:
+    """The resolved scene (defaults filled in) as YAML text, for provenance and reproduction."""
+    return yaml.safe_dump(scene.model_dump(mode="json"), sort_keys=False)
+
+
+def nominal_strain_rate(scene: Scene, fill_height: float) -> float:
+    """Omega R_p / H, 1/s: the nominal strain rate that `run.duration.strain` refers to."""
+    return abs(scene.drive.omega) * 0.5 * scene.geometry.disc_diameter / fill_height
+
+
+def driven_time(scene: Scene, fill_height: float) -> float:
+    """Driven duration in seconds from run.duration."""
+    dur = scene.run.duration
+    if dur.time is not None:
+        return dur.time
+    if dur.turns is not None:
+        return dur.turns * 2 * math.pi / abs(scene.drive.omega) + scene.drive.ramp / 2
+    return dur.strain / nominal_strain_rate(scene, fill_height) + scene.drive.ramp / 2

@@ -1,0 +1,175 @@
+"""From a Scene to a ready Simulation: sizes, fill, glued layers, walls, time step, Model."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import contact, fill
+from .geometry import Wall, split_bottom_walls
+from .model import KIND_DISC, KIND_FREE, KIND_STATIC, Contacts, Material, Model, ModelBuilder, State
+from .scene import Roughness, Scene
+from .solver import DriveSchedule, Stepper
+
+
+class SetupError(ValueError):
+    """A scene that validates but cannot be built (e.g. the cloud does not fit the container)."""
+
+
+@dataclass
+class Layout:
+    """Host arrays of every sphere before the run: positions (m), radii (m), kinds."""
+
+    x: np.ndarray
+    radius: np.ndarray
+    kind: np.ndarray
+    cloud_top: float  # m, top of the inserted cloud
+    container_height: float  # m
+
+    @property
+    def free(self) -> np.ndarray:
+        return self.kind == KIND_FREE
+
+
+def material_of(scene: Scene) -> Material:
+    m = scene.material
+    e_w = m.wall_youngs_modulus or m.youngs_modulus
+    nu_w = m.wall_poisson_ratio if m.wall_poisson_ratio is not None else m.poisson_ratio
+    return Material(
+        density=m.density,
+        e_star=contact.effective_modulus(m.youngs_modulus, m.poisson_ratio, m.youngs_modulus, m.poisson_ratio),
+        g_star=contact.effective_shear_modulus(m.youngs_modulus, m.poisson_ratio, m.youngs_modulus, m.poisson_ratio),
+        e_star_wall=contact.effective_modulus(m.youngs_modulus, m.poisson_ratio, e_w, nu_w),
+        g_star_wall=contact.effective_shear_modulus(m.youngs_modulus, m.poisson_ratio, e_w, nu_w),
+        alpha=contact.alpha_for_restitution(m.restitution),
+        friction=m.friction,
+        wall_friction=m.wall_friction,
+    )
+
+
+def particle_count(scene: Scene) -> int:
+    """Free grains: given, or pi R_c^2 H phi / <V> from the fill height."""
+    g = scene.geometry
+    if g.particle_count is not None:
+        return g.particle_count
+    vol = math.pi * (0.5 * g.container_diameter) ** 2 * g.fill_height * scene.fill.packing_fraction
+    return max(1, int(round(vol / fill.mean_volume(scene.particles))))
+
+
+def nominal_fill_height(scene: Scene, count: int) -> float:
+    """H, m: given, or the height `count` grains fill at fill.packing_fraction."""
+    g = scene.geometry
+    if g.fill_height is not None:
+        return g.fill_height
+    vol = count * fill.mean_volume(scene.particles) / scene.fill.packing_fraction
+    return vol / (math.pi * (0.5 * g.container_diameter) ** 2)
+
+
+def layout(scene: Scene) -> Layout:
+    """Seeded initial positions of glued and free grains (reproducible from fill.seed)."""
+    g = scene.geometry
+    rng = np.random.default_rng(scene.fill.seed)
+    r_c, r_p = 0.5 * g.container_diameter, 0.5 * g.disc_diameter
+    xs, rs, ks = [], [], []
+
+    def draw(k: int) -> np.ndarray:
+        return fill.sample_diameters(scene.particles, k, rng)
+
+    if g.disc_roughness == Roughness.glued:
+        p, d = fill.glued_layer(draw, r_in=0.0, r_out=r_p, area_fraction=g.glued_fraction, rng=rng)
+        xs.append(p), rs.append(0.5 * d), ks.append(np.full(len(p), KIND_DISC, np.int32))
+    if g.ring_roughness == Roughness.glued:
+        p, d = fill.glued_layer(draw, r_in=r_p, r_out=r_c, area_fraction=g.glued_fraction, rng=rng)
+        xs.append(p), rs.append(0.5 * d), ks.append(np.full(len(p), KIND_STATIC, np.int32))
+    z_bottom = float(max((2 * r.max() for r in rs), default=0.0))
+    n = particle_count(scene)
+    d_free = draw(n)
+    try:
+        p, top = fill.fill_cylinder(
+            d_free,
+            radius=r_c,
+            z_bottom=z_bottom,
+            method=scene.fill.method,
+            packing_fraction=scene.fill.insert_packing_fraction,
+            rng=rng,
+        )
+    except fill.FillError as exc:
+        raise SetupError(str(exc)) from None
+    xs.append(p), rs.append(0.5 * d_free), ks.append(np.full(n, KIND_FREE, np.int32))
+    d_max = fill.diameter_range(scene.particles)[1]
+    h_nom = nominal_fill_height(scene, n)
+    height = g.container_height or max(3 * h_nom, top + d_max, 10 * scene.particles.diameter)
+    if top > height:
+        raise SetupError(
+            f"the inserted cloud reaches z = {top:.4g} m, above geometry.container_height = {height:.4g} m; "
+            f"raise geometry.container_height to at least {top + d_max:.4g} m or fill.insert_packing_fraction "
+            f"(now {scene.fill.insert_packing_fraction})"
+        )
+    kind = np.concatenate(ks)
+    order = np.argsort(kind, kind="stable")  # free grains first, then glued: the Model's order
+    return Layout(np.vstack(xs)[order], np.concatenate(rs)[order], kind[order], top, height)
+
+
+def walls_of(scene: Scene, container_height: float) -> list[Wall]:
+    g = scene.geometry
+    return split_bottom_walls(
+        container_diameter=g.container_diameter,
+        disc_diameter=g.disc_diameter,
+        container_height=container_height,
+        segments=g.wall_segments,
+        extra=[(w.stl, w.scale, tuple(w.offset)) for w in g.extra_walls],
+    )
+
+
+def time_step(scene: Scene, cloud_top: float) -> contact.TimeStep:
+    """dt for the scene. The characteristic impact speed is the larger of the disc rim speed
+    Omega R_p and the free-fall speed from the top of the inserted cloud, sqrt(2 g z_top)."""
+    m = scene.material
+    v_char = max(abs(scene.drive.omega) * 0.5 * scene.geometry.disc_diameter, math.sqrt(2 * abs(scene.run.gravity) * cloud_top), 1e-3)
+    return contact.choose_time_step(
+        d_min=fill.diameter_range(scene.particles)[0],
+        density=m.density,
+        youngs=min(m.youngs_modulus, m.wall_youngs_modulus or m.youngs_modulus),
+        poisson=m.poisson_ratio,
+        v_char=v_char,
+        fraction=scene.run.dt_fraction,
+        dt=scene.run.dt,
+    )
+
+
+class Simulation:
+    """Everything a run needs, built from a scene: Model, State, Contacts, Stepper, dt."""
+
+    def __init__(self, scene: Scene, device: str, lay: Layout | None = None):
+        self.scene = scene
+        self.device = device
+        self.layout = lay if lay is not None else layout(scene)
+        try:
+            self.timestep = time_step(scene, self.layout.cloud_top)
+        except contact.TimeStepError as exc:
+            raise SetupError(str(exc)) from None
+        self.walls = walls_of(scene, self.layout.container_height)
+        b = ModelBuilder(material_of(scene), gravity=(0.0, 0.0, -scene.run.gravity))
+        for k in (KIND_FREE, KIND_DISC, KIND_STATIC):
+            sel = self.layout.kind == k
+            if np.any(sel):
+                b.add_spheres(self.layout.x[sel], self.layout.radius[sel], kind=k)
+        for w in self.walls:
+            b.add_wall(w)
+        self.model: Model = b.finalize(device)
+        self.state = State(self.model)
+        self.contacts = Contacts(self.model)
+        self.stepper = Stepper(
+            self.model, dt=self.timestep.dt, skin=scene.run.skin * scene.particles.diameter, drive=DriveSchedule(scene.drive.omega)
+        )
+        self.fill_count = int(np.sum(self.layout.free))
+        self.fill_height = nominal_fill_height(scene, self.fill_count)
+
+    @property
+    def dt(self) -> float:
+        return self.timestep.dt
+
+    def start_drive(self, t_start: float) -> None:
+        self.stepper.drive = DriveSchedule(self.scene.drive.omega, t_start=t_start, ramp=self.scene.drive.ramp)

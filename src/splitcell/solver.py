@@ -1,0 +1,174 @@
+"""The time stepper: one step of the DEM, and the disc drive schedule.
+
+One step (state at t -> t + dt):
+
+    if any sphere moved more than skin/2 since the last build:
+        rebuild the neighbour list from a hash grid, carrying each pair's spring over
+        (grow the slot capacity and rebuild again on overflow)
+    sphere-sphere contacts   -> force, torque (overwritten), springs
+    sphere-wall contacts     -> force, torque (added), wall springs, disc torque (only if walls)
+    integrate                -> free spheres: symplectic Euler with gravity;
+                                glued grains: placed at the disc pose of t + dt
+    t += dt
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+from splitcell.kernels.integrate import integrate_spheres
+from splitcell.kernels.neighbors import build_neighbors
+from splitcell.kernels.spheres import sphere_contacts
+from splitcell.kernels.walls import wall_contacts
+
+from .model import Contacts, Model, State
+
+
+@dataclass(frozen=True)
+class DriveSchedule:
+    """Disc angular velocity against time: 0 before t_start, a linear ramp over `ramp`, then omega."""
+
+    omega: float  # rad/s
+    t_start: float = math.inf  # s
+    ramp: float = 0.0  # s
+
+    def omega_at(self, t: float) -> float:
+        if t <= self.t_start:
+            return 0.0
+        if self.ramp > 0 and t < self.t_start + self.ramp:
+            return self.omega * (t - self.t_start) / self.ramp
+        return self.omega
+
+    def angle_at(self, t: float) -> float:
+        """Disc angle, rad, wrapped into [0, 2 pi) for float32 kernels."""
+        if t <= self.t_start:
+            return 0.0
+        s = t - self.t_start
+        if self.ramp > 0:
+            if s < self.ramp:
+                a = 0.5 * self.omega * s * s / self.ramp
+            else:
+                a = 0.5 * self.omega * self.ramp + self.omega * (s - self.ramp)
+        else:
+            a = self.omega * s
+        return math.fmod(a, 2 * math.pi) % (2 * math.pi)
+
+
+class Stepper:
+    """Advances a State; holds only the kernels' scratch (hash grid) and the drive schedule."""
+
+    def __init__(self, model: Model, *, dt: float, skin: float, drive: DriveSchedule | None = None):
+        self.model = model
+        self.dt = dt
+        self.skin = skin
+        self.drive = drive or DriveSchedule(0.0)
+        n = model.sphere_count
+        dim = int(min(128, max(8, round(n ** (1 / 3)))))
+        self.grid = wp.HashGrid(dim, dim, dim, device=model.device)
+        self.cell = 2 * model.r_max + skin
+        self.gravity = wp.vec3(*model.gravity)
+
+    def rebuild(self, state: State, contacts: Contacts) -> None:
+        """Neighbour list from the current positions, springs carried over by pair identity."""
+        m = self.model
+        n = m.sphere_count
+        self.grid.build(state.x, self.cell)
+        cap = contacts.capacity
+        while True:
+            with wp.ScopedDevice(m.device):
+                new_count = wp.zeros(n, dtype=wp.int32)
+                new_idx = wp.zeros(n * cap, dtype=wp.int32)
+                new_hist = wp.zeros(n * cap, dtype=wp.vec3)
+            contacts.overflow.zero_()
+            wp.launch(
+                build_neighbors,
+                dim=n,
+                inputs=[
+                    self.grid.id, state.x, m.radius, m.kind, m.r_max, self.skin, cap,
+                    contacts.count, contacts.idx, contacts.hist, contacts.capacity,
+                    new_count, new_idx, new_hist, contacts.overflow,
+                ],
+                device=m.device,
+            )
+            need = int(contacts.overflow.numpy()[0])
+            if need <= cap:
+                break
+            cap = int(math.ceil(need * 1.25 / 4) * 4)  # grow and rebuild; nothing is dropped
+        contacts.capacity = cap
+        contacts.count, contacts.idx, contacts.hist = new_count, new_idx, new_hist
+        wp.copy(contacts.x_ref, state.x)
+        contacts.rebuild.zero_()
+        contacts.builds += 1
+
+    def step(self, state: State, contacts: Contacts, n: int = 1) -> None:
+        m = self.model
+        dev = m.device
+        half_skin = 0.5 * self.skin
+        for _ in range(n):
+            if int(contacts.rebuild.numpy()[0]):
+                self.rebuild(state, contacts)
+            t = state.time
+            wp.launch(
+                sphere_contacts,
+                dim=m.sphere_count,
+                inputs=[
+                    state.x, state.v, state.w, m.radius, m.inv_mass, m.pair_params,
+                    contacts.capacity, contacts.count, contacts.idx, contacts.hist, self.dt,
+                    state.force, state.torque, contacts.pair_count, contacts.max_overlap,
+                ],
+                device=dev,
+            )
+            if m.wall_count:
+                wp.launch(
+                    wall_contacts,
+                    dim=m.sphere_count,
+                    inputs=[
+                        m.mesh_ids, m.wall_rotating, m.wall_centre,
+                        self.drive.angle_at(t), self.drive.omega_at(t), m.wall_index("disc"),
+                        state.x, state.v, state.w, m.radius, m.inv_mass, m.kind, m.wall_params,
+                        contacts.wall_hist, self.dt, state.force, state.torque,
+                        contacts.wall_count, contacts.max_overlap, contacts.torque_acc,
+                    ],
+                    device=dev,
+                )
+            t1 = t + self.dt
+            wp.launch(
+                integrate_spheres,
+                dim=m.sphere_count,
+                inputs=[
+                    state.x, state.v, state.w, state.force, state.torque, m.inv_mass, m.inv_inertia,
+                    m.kind, m.x_glued, self.gravity, self.dt,
+                    self.drive.angle_at(t1), self.drive.omega_at(t1), contacts.torque_acc,
+                    contacts.x_ref, half_skin, contacts.rebuild,
+                ],
+                device=dev,
+            )
+            contacts.torque_steps += 1
+            state.step += 1
+            state.time = state.step * self.dt  # from the count, so a resumed run keeps the same times
+
+    # ------------------------------------------------------------------ diagnostics
+
+    def disc_torque(self, contacts: Contacts) -> float:
+        """Mean axial torque on the disc since the last call, N m (from grains on the mesh and
+        from glued grains); resets the accumulator."""
+        if contacts.torque_steps == 0:
+            return 0.0
+        tz = float(np.sum(contacts.torque_acc.numpy(), dtype=np.float64)) / contacts.torque_steps
+        contacts.torque_acc.zero_()
+        contacts.torque_steps = 0
+        return tz
+
+
+def kinetic_energy(model: Model, state: State) -> float:
+    """Translational plus rotational kinetic energy of the free spheres, J."""
+    free = model.host_kind == 0
+    v = state.v.numpy()[free].astype(np.float64)
+    w = state.w.numpy()[free].astype(np.float64)
+    m = model.host_mass[free]
+    r = model.host_radius[free]
+    return float(0.5 * np.sum(m * np.sum(v * v, 1)) + 0.5 * np.sum(0.4 * m * r * r * np.sum(w * w, 1)))
