@@ -47,38 +47,42 @@ def mean_volume(p: Particles, rng_seed: int = 12345) -> float:
     return float(np.mean(math.pi / 6 * d**3))
 
 
-def _rsa(
-    count: int, radii: np.ndarray, sample, rng: np.random.Generator, max_rounds: int = 400
-) -> np.ndarray:
+def _rsa(radii: np.ndarray, sample, max_rounds: int = 2000) -> tuple[np.ndarray, np.ndarray]:
     """Random sequential addition: uniform candidates, each accepted if it overlaps nothing placed.
 
-    `sample(n)` draws n candidate centres. Candidates are tested in batches against the placed
-    grains (k-d tree) and against earlier candidates of the same batch, in order.
+    `sample(n)` draws n candidate centres. Each round draws at least 4096 candidates, at least
+    one per grain still to place (grain c % remaining); a candidate survives if it overlaps no
+    placed grain (k-d tree), each grain keeps its first survivor, and survivors that overlap an
+    earlier survivor of the same round are dropped. Grains not placed try again next round.
+    Returns (centres, radii) in the order of placement.
     """
     placed = np.empty((0, 3))
     placed_r = np.empty(0)
-    r_max = float(radii.max())
+    todo = np.asarray(radii, float)
+    r_max = float(todo.max())
+    k_nb = 16
     for _ in range(max_rounds):
-        k = len(placed)
-        if k == count:
-            return placed
-        want = count - k
-        batch = sample(min(max(2 * want, 256), 200_000))
-        br = radii[k : k + len(batch)]
-        batch = batch[: len(br)]
-        ok = np.ones(len(batch), bool)
-        if k:
-            tree = cKDTree(placed)
-            dist, idx = tree.query(batch, k=min(8, k), distance_upper_bound=br[:, None].max() + r_max)
-            dist = np.atleast_2d(dist.T).T if dist.ndim == 1 else dist
-            idx = np.atleast_2d(idx.T).T if idx.ndim == 1 else idx
-            valid = idx < k
-            rr = np.where(valid, placed_r[np.minimum(idx, k - 1)], 0.0)
-            ok &= ~np.any(valid & (dist < br[:, None] + rr), axis=1)
+        if len(todo) == 0:
+            return placed, placed_r
+        m = min(max(len(todo), 4096), 400_000)
+        owner = np.arange(m) % len(todo)
+        br = todo[owner]
+        batch = sample(m)
+        ok = np.ones(m, bool)
+        if len(placed):
+            dist, idx = cKDTree(placed).query(batch, k=min(k_nb, len(placed)), distance_upper_bound=2 * r_max)
+            dist = dist.reshape(m, -1)
+            idx = idx.reshape(m, -1)
+            hit = idx < len(placed)
+            rr = np.where(hit, placed_r[np.minimum(idx, len(placed) - 1)], 0.0)
+            ok = ~np.any(hit & (dist < br[:, None] + rr), axis=1)
+            if dist.shape[1] == k_nb:
+                ok &= ~hit[:, -1]  # more neighbours than were examined: reject to stay safe
         cand = np.flatnonzero(ok)
-        if len(cand):
-            tree_b = cKDTree(batch[cand])
-            pairs = tree_b.query_pairs(2 * r_max, output_type="ndarray")
+        _, first = np.unique(owner[cand], return_index=True)
+        cand = cand[np.sort(first)]
+        if len(cand) > 1:
+            pairs = cKDTree(batch[cand]).query_pairs(2 * r_max, output_type="ndarray")
             keep = np.ones(len(cand), bool)
             if len(pairs):
                 a, b = cand[pairs[:, 0]], cand[pairs[:, 1]]
@@ -87,12 +91,14 @@ def _rsa(
                     if keep[p] and keep[q]:
                         keep[max(p, q)] = False
             cand = cand[keep]
-        take = cand[:want]
-        placed = np.vstack([placed, batch[take]])
-        placed_r = np.concatenate([placed_r, br[take]])
+        placed = np.vstack([placed, batch[cand]])
+        placed_r = np.concatenate([placed_r, br[cand]])
+        taken = np.zeros(len(todo), bool)
+        taken[owner[cand]] = True
+        todo = todo[~taken]
     raise FillError(
-        f"random insertion placed only {len(placed)} of {count} grains: raise "
-        "fill.insert_packing_fraction's headroom (lower it) or the container height"
+        f"random insertion placed only {len(placed)} of {len(radii)} grains: lower "
+        "fill.insert_packing_fraction (a looser, taller cloud) or raise geometry.container_height"
     )
 
 
@@ -107,7 +113,7 @@ def fill_cylinder(
 ) -> tuple[np.ndarray, float]:
     """Centres of non-overlapping grains in a cylinder of `radius` above `z_bottom`.
 
-    Returns (positions (N,3), top of the cloud, m). `packing_fraction` sets the height of the
+    Returns (positions (N,3), diameters (N,) in the same order, top of the cloud, m). `packing_fraction` sets the height of the
     loose cloud (random method); the lattice uses a cubic lattice of pitch 1.05 d_max with a
     random jitter of 0.02 d_max and a random assignment of sizes to sites.
     """
@@ -132,7 +138,7 @@ def fill_cylinder(
         )[:n]
         pos += rng.uniform(-0.02 * r_max, 0.02 * r_max, pos.shape)
         rng.shuffle(pos)
-        return pos, float(pos[:, 2].max() + r_max)
+        return pos, np.asarray(diameters, float), float(pos[:, 2].max() + r_max)
     vol = float(np.sum(4.0 / 3.0 * math.pi * r**3))
     height = vol / (packing_fraction * math.pi * r_in**2)
     z0 = z_bottom + r_max * 1.02
@@ -142,8 +148,8 @@ def fill_cylinder(
         phi = rng.uniform(0, 2 * np.pi, m)
         return np.column_stack([rad * np.cos(phi), rad * np.sin(phi), rng.uniform(z0, z0 + height, m)])
 
-    pos = _rsa(n, r, sample, rng)
-    return pos, float(z0 + height + r_max)
+    pos, r_placed = _rsa(r, sample)
+    return pos, 2 * r_placed, float(z0 + height + r_max)
 
 
 def glued_layer(

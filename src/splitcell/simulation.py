@@ -87,7 +87,7 @@ def layout(scene: Scene) -> Layout:
     n = particle_count(scene)
     d_free = draw(n)
     try:
-        p, top = fill.fill_cylinder(
+        p, d_free, top = fill.fill_cylinder(
             d_free,
             radius=r_c,
             z_bottom=z_bottom,
@@ -128,15 +128,18 @@ def time_step(scene: Scene, cloud_top: float) -> contact.TimeStep:
     Omega R_p and the free-fall speed from the top of the inserted cloud, sqrt(2 g z_top)."""
     m = scene.material
     v_char = max(abs(scene.drive.omega) * 0.5 * scene.geometry.disc_diameter, math.sqrt(2 * abs(scene.run.gravity) * cloud_top), 1e-3)
-    return contact.choose_time_step(
-        d_min=fill.diameter_range(scene.particles)[0],
-        density=m.density,
-        youngs=min(m.youngs_modulus, m.wall_youngs_modulus or m.youngs_modulus),
-        poisson=m.poisson_ratio,
-        v_char=v_char,
-        fraction=scene.run.dt_fraction,
-        dt=scene.run.dt,
-    )
+    try:
+        return contact.choose_time_step(
+            d_min=fill.diameter_range(scene.particles)[0],
+            density=m.density,
+            youngs=min(m.youngs_modulus, m.wall_youngs_modulus or m.youngs_modulus),
+            poisson=m.poisson_ratio,
+            v_char=v_char,
+            fraction=scene.run.dt_fraction,
+            dt=scene.run.dt,
+        )
+    except contact.TimeStepError as exc:
+        raise SetupError(str(exc)) from None
 
 
 class Simulation:
@@ -146,10 +149,7 @@ class Simulation:
         self.scene = scene
         self.device = device
         self.layout = lay if lay is not None else layout(scene)
-        try:
-            self.timestep = time_step(scene, self.layout.cloud_top)
-        except contact.TimeStepError as exc:
-            raise SetupError(str(exc)) from None
+        self.timestep = time_step(scene, self.layout.cloud_top)
         self.walls = walls_of(scene, self.layout.container_height)
         b = ModelBuilder(material_of(scene), gravity=(0.0, 0.0, -scene.run.gravity))
         for k in (KIND_FREE, KIND_DISC, KIND_STATIC):

@@ -1,0 +1,57 @@
+# The paper's split-bottom cell (Borzsonyi et al.) filled with nearly spherical mustard seeds:
+# the reference for the torque transient of elongated grains. Meant for a GPU (about 2e5 grains).
+name: mustard
+description: >
+  Split-bottom cell of the paper: D_p = 80 d, D_c = 140 d, H = 11 d, mustard seeds as slightly
+  polydisperse spheres, the disc rough (glued seeds), driven at the paper's middle rate
+  Omega = 0.52 rad/s.
+assumptions:
+  - mustard seeds are spheres of mean d = 2.0 mm with a uniform +-5% spread (seeds of 1.8-2.2 mm)
+  - seed density 1200 kg/m^3 (single seed, not bulk)
+  - Young's modulus softened to 5 MPa (real seeds ~100 MPa) for a larger dt; overlaps stay near 1% of d
+  - Poisson ratio 0.3, restitution 0.5, sliding friction 0.5 (grain-grain and grain-wall); not measured in the paper
+  - the settled packing fraction is 0.6, used to turn H = 22 mm into a particle count
+  - the disc is made rough by a random layer of glued seeds covering 55% of its area; the ring is smooth
+  - D_p = 0.16 m and D_c = 0.28 m (80 d and 140 d for d = 2 mm)
+device: auto
+geometry:
+  container_diameter: 0.28     # D_c = 140 d, m
+  disc_diameter: 0.16          # D_p = 80 d, m
+  fill_height: 0.022           # H = 11 d, m
+  wall_segments: 256
+  disc_roughness: glued
+  ring_roughness: smooth
+material:
+  density: 1200.0              # kg/m^3
+  youngs_modulus: 5.0e6        # Pa
+  poisson_ratio: 0.3
+  restitution: 0.5
+  friction: 0.5
+  wall_friction: 0.5
+particles:
+  shape: sphere
+  diameter: 0.002              # m
+  distribution: uniform
+  width: 0.05
+fill:
+  method: random
+  seed: 1
+  packing_fraction: 0.6
+  settle_energy: 1.0e-4
+  settle_max_time: 1.0         # s
+drive:
+  omega: 0.52                  # rad/s, the paper's middle rate
+  start: 0.0
+  ramp: 0.05                   # s
+run:
+  duration:
+    strain: 10.0               # nominal strain Omega R_p t / H
+  dt_fraction: 0.1
+  skin: 0.2
+outputs:
+  vtk:
+    every: 0.5                 # s
+  hdf5:
+    series_every: 0.005        # s
+    snapshot_every: null
+  checkpoint_every: 0.5        # s

@@ -1,0 +1,109 @@
+"""End-to-end runs of a tiny cell on the CPU: outputs read back, resume equals uninterrupted."""
+
+import json
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from splitcell.cli import main
+from splitcell.model import KIND_DISC, KIND_FREE
+from splitcell.runner import Runner
+from splitcell.scene import load_scene, parse_scene
+from splitcell.simulation import Simulation
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = ROOT / "tests" / "data" / "tiny.yaml"
+
+
+@pytest.fixture(scope="module")
+def full_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("full")
+    summary = Runner(load_scene(TINY), out, device="cpu", progress=False).run()
+    return out, summary
+
+
+def test_outputs_read_back(full_run):
+    pv = pytest.importorskip("pyvista")
+    out, summary = full_run
+    assert (out / "summary.json").is_file()
+    assert json.loads((out / "summary.json").read_text())["steps"] == summary["steps"]
+    with h5py.File(out / "run.h5", "r") as f:
+        assert "scene_yaml" in f["provenance"].attrs and "warp_version" in f["provenance"].attrs
+        assert f["provenance"].attrs["device"].startswith("cpu")
+        radius = f["static/radius"][...]
+        kind = f["static/kind"][...]
+        assert f["static/radius"].attrs["unit"] == "m"
+        t = f["series/time"][...]
+        torque = f["series/drive_torque"][...]
+        phase = f["series/phase"][...]
+        assert f["series/drive_torque"].attrs["unit"] == "N m"
+        assert np.all(np.diff(t) > 0) and np.all(np.isfinite(torque))
+        final = f["snapshots/final/position"][...]
+    assert np.sum(kind == KIND_FREE) == 150 and np.sum(kind == KIND_DISC) > 10
+    # the grains resist the turning disc: the motor torque is positive once driven
+    assert np.mean(torque[phase == 1][1:]) > 0
+    # every free grain is inside the container and above the bottom
+    free = kind == KIND_FREE
+    r = np.hypot(final[free, 0], final[free, 1])
+    assert np.all(r + radius[free] <= 0.024 * 1.001) and np.all(final[free, 2] > 0)
+
+    tree = ET.parse(out / "cell.pvd")
+    sets = tree.getroot().findall("./Collection/DataSet")
+    names = {d.get("name") for d in sets}
+    assert names == {"particles", "disc", "ring", "side"}
+    times = sorted({float(d.get("timestep")) for d in sets})
+    assert len(times) >= 3
+    last = [d for d in sets if float(d.get("timestep")) == times[-1]]
+    parts = {d.get("name"): pv.read(out / d.get("file")) for d in last}
+    p = parts["particles"]
+    assert p.n_points == len(radius)
+    np.testing.assert_allclose(p["radius"], radius, rtol=1e-6)
+    np.testing.assert_allclose(p.points, final, rtol=1e-6)
+    for name in ("velocity", "angular_velocity", "id"):
+        assert name in p.point_data
+    # the disc mesh is written rotated by the drive angle at that time
+    with h5py.File(out / "run.h5", "r") as f:
+        v0 = f["static/wall_disc_vertices"][...]
+    angle = float(parts["disc"].field_data["angle"][0])
+    assert angle > 0
+    c, s = np.cos(angle), np.sin(angle)
+    rot = np.column_stack([c * v0[:, 0] - s * v0[:, 1], s * v0[:, 0] + c * v0[:, 1], v0[:, 2]])
+    np.testing.assert_allclose(parts["disc"].points, rot, atol=1e-9)
+
+
+def test_resume_equals_uninterrupted(full_run, tmp_path):
+    out_full, summary = full_run
+    out = tmp_path / "resumed"
+    scene = load_scene(TINY)
+    cut = summary["steps"] // 2 + 7  # mid-interval: not on any output step
+    stopped = Runner(scene, out, device="cpu", progress=False).run(max_steps=cut)
+    assert stopped == {"stopped_at_step": cut}
+    Runner(scene, out, device="cpu", resume=True, progress=False).run()
+    with h5py.File(out_full / "run.h5", "r") as a, h5py.File(out / "run.h5", "r") as b:
+        for key in ("position", "velocity", "angular_velocity"):
+            np.testing.assert_array_equal(a[f"snapshots/final/{key}"][...], b[f"snapshots/final/{key}"][...])
+        for key in a["series"]:
+            np.testing.assert_array_equal(a[f"series/{key}"][...], b[f"series/{key}"][...], err_msg=key)
+
+
+def test_resume_refuses_other_scene(full_run, tmp_path, capsys):
+    out_full, _ = full_run
+    other = tmp_path / "other.yaml"
+    other.write_text(TINY.read_text().replace("omega: 5.0", "omega: 4.0"))
+    assert main(["run", str(other), "--out", str(out_full), "--resume", "--quiet"]) == 2
+    assert "the scene differs" in capsys.readouterr().err
+    assert main(["run", str(TINY), "--out", str(tmp_path / "none"), "--resume", "--quiet"]) == 2
+    assert "no checkpoint" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "scenes").rglob("*.yaml")), ids=lambda p: p.stem)
+def test_every_scene_runs_a_few_steps(path):
+    scene = load_scene(path)
+    sim = Simulation(scene, "cpu")
+    sim.stepper.step(sim.state, sim.contacts, 3)
+    x = sim.state.x.numpy()
+    assert np.all(np.isfinite(x)) and sim.state.step == 3
+    assert sim.model.free_count > 0
