@@ -58,6 +58,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_keys(args: argparse.Namespace) -> int:
+    from .scene import reference_markdown
+
+    print(reference_markdown())
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="splitcell", description="DEM of the split-bottom shear cell on NVIDIA Warp")
     sub = p.add_subparsers(dest="command", required=True)
@@ -75,6 +82,9 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--max-steps", type=int, help="stop after this many steps, leaving a checkpoint")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=cmd_run)
+
+    k = sub.add_parser("keys", help="print the reference of every scene key (Markdown)")
+    k.set_defaults(func=cmd_keys)
 
     args = p.parse_args(argv)
     return args.func(args)

@@ -157,6 +157,14 @@ class Runner:
                     f"--resume: the scene differs from the one the checkpoint in {self.out} was made with; "
                     "resume with the same scene file, or start a new run in another --out folder"
                 )
+        if scene.outputs.vtk.every is not None:
+            try:
+                import pyvista  # noqa: F401
+            except ImportError:
+                raise RunError(
+                    "outputs.vtk.every asks for VTK output, but pyvista is not installed: "
+                    "pip install pyvista, or set outputs.vtk.every: null for HDF5 output only"
+                ) from None
         self.out.mkdir(parents=True, exist_ok=True)
         lay = None
         if self.resume_data is not None:

@@ -419,3 +419,38 @@ def driven_time(scene: Scene, fill_height: float) -> float:
     if dur.turns is not None:
         return dur.turns * 2 * math.pi / abs(scene.drive.omega) + scene.drive.ramp / 2
     return dur.strain / nominal_strain_rate(scene, fill_height) + scene.drive.ramp / 2
+
+
+def reference_markdown() -> str:
+    """Markdown reference of every scene key (type, default, description with units)."""
+    lines = ["# Scene file reference", "", "Generated from the schema by `splitcell keys`. Units are SI.", ""]
+
+    def walk(model: type[BaseModel], prefix: str) -> None:
+        rows = []
+        subs = []
+        for name, f in model.model_fields.items():
+            path = f"{prefix}{name}"
+            sub = _unwrap_model(f.annotation)
+            if sub is not None and sub is not model:
+                subs.append((sub, f"{path}." if "list" not in str(f.annotation) else f"{path}[]."))
+            ann = getattr(f.annotation, "__name__", None) or str(f.annotation).replace("typing.", "")
+            if isinstance(f.annotation, type) and issubclass(f.annotation, enum.Enum):
+                ann = " / ".join(m.value for m in f.annotation)
+            default = "required" if f.is_required() else repr(f.get_default(call_default_factory=True))
+            if sub is not None and not f.is_required():
+                default = "(section)"
+            rows.append(f"| `{path}` | {ann} | {default} | {f.description or (sub.__doc__ or '').strip()} |")
+        lines.append(f"## {prefix.rstrip('.') or 'top level'}")
+        lines.append("")
+        if model.__doc__:
+            lines.append(" ".join(model.__doc__.split()))
+            lines.append("")
+        lines.append("| key | type | default | meaning |")
+        lines.append("| --- | --- | --- | --- |")
+        lines.extend(rows)
+        lines.append("")
+        for sub, p in subs:
+            walk(sub, p)
+
+    walk(Scene, "")
+    return "\n".join(lines)
