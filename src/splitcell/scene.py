@@ -59,6 +59,9 @@ class Geometry(_Strict):
     glued_fraction: Annotated[float, Field(gt=0.1, le=0.9)] = Field(
         0.55, description="area fraction covered by glued grains on a glued surface (random, seeded)"
     )
+    ring_glue_clearance: Annotated[float, Field(ge=0.0, le=10.0)] = Field(
+        1.0, description="bare band next to the split on a glued ring, in grain diameters d"
+    )
     extra_walls: list[ExtraWall] = Field(default_factory=list, description="additional static STL walls")
 
     @model_validator(mode="after")

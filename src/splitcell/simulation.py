@@ -81,7 +81,10 @@ def layout(scene: Scene) -> Layout:
         p, d = fill.glued_layer(draw, r_in=0.0, r_out=r_p, area_fraction=g.glued_fraction, rng=rng)
         xs.append(p), rs.append(0.5 * d), ks.append(np.full(len(p), KIND_DISC, np.int32))
     if g.ring_roughness == Roughness.glued:
-        p, d = fill.glued_layer(draw, r_in=r_p, r_out=r_c, area_fraction=g.glued_fraction, rng=rng)
+        # a band of one diameter next to the split stays bare: glued grains on both sides of it
+        # wedge free grains between them (measured: overlaps of 0.36 d, see docs/physics.md)
+        r_in = r_p + g.ring_glue_clearance * scene.particles.diameter
+        p, d = fill.glued_layer(draw, r_in=r_in, r_out=r_c, area_fraction=g.glued_fraction, rng=rng)
         xs.append(p), rs.append(0.5 * d), ks.append(np.full(len(p), KIND_STATIC, np.int32))
     z_bottom = float(max((2 * r.max() for r in rs), default=0.0))
     n = particle_count(scene)
