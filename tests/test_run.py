@@ -107,3 +107,17 @@ def test_every_scene_runs_a_few_steps(path):
     x = sim.state.x.numpy()
     assert np.all(np.isfinite(x)) and sim.state.step == 3
     assert sim.model.free_count > 0
+
+
+def test_glued_ring_does_not_wedge(tmp_path):
+    """A glued static ring beside the glued disc: with the bare band at the split, grains pass
+    the split without wedging (overlap stays a small fraction of d, torque stays finite)."""
+    text = TINY.read_text().replace("  wall_segments: 32", "  wall_segments: 32\n  ring_roughness: glued")
+    text = text.replace("    time: 0.02", "    time: 0.06")
+    p = tmp_path / "ring.yaml"
+    p.write_text(text)
+    scene = load_scene(p)
+    s = Runner(scene, tmp_path / "out", device="cpu", progress=False).run()
+    assert s["glued_grains"] > 40
+    assert s["max_overlap_ratio"] < 0.05
+    assert 0 < s["drive_torque_Nm"]["value"] < 1.0
