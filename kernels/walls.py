@@ -95,3 +95,28 @@ def wall_contacts(
     wall_count[i] = nc
     max_overlap[i] = ov
     torque_acc[i] = torque_acc[i] + tz
+
+
+@wp.kernel
+def mesh_blocked(
+    mesh: wp.uint64,
+    points: wp.array(dtype=wp.vec3),
+    radius: wp.array(dtype=float),
+    closed: int,
+    blocked: wp.array(dtype=wp.int32),
+):
+    """blocked[i] = 1 if sphere i touches the mesh, or lies inside it when the mesh is closed."""
+    i = wp.tid()
+    p = points[i]
+    if closed != 0:
+        q = wp.mesh_query_point_sign_winding_number(mesh, p, 1.0e6)
+        if q.result:
+            cp = wp.mesh_eval_position(mesh, q.face, q.u, q.v)
+            if q.sign < 0.0 or wp.length(p - cp) < radius[i]:
+                blocked[i] = 1
+    else:
+        q = wp.mesh_query_point_no_sign(mesh, p, radius[i])
+        if q.result:
+            cp = wp.mesh_eval_position(mesh, q.face, q.u, q.v)
+            if wp.length(p - cp) < radius[i]:
+                blocked[i] = 1

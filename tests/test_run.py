@@ -121,3 +121,43 @@ def test_glued_ring_does_not_wedge(tmp_path):
     assert s["glued_grains"] > 40
     assert s["max_overlap_ratio"] < 0.05
     assert 0 < s["drive_torque_Nm"]["value"] < 1.0
+
+
+def test_neighbour_capacity_grows_and_drops_nothing():
+    """Starting with 2 slots per sphere, the list overflows, grows and gives the same forces as
+    a list that never overflowed."""
+    from splitcell.model import Contacts
+
+    scene = load_scene(TINY)
+    a = Simulation(scene, "cpu")
+    a.stepper.step(a.state, a.contacts, 3000)  # settled into dense contact
+    b = Simulation(scene, "cpu", a.layout)
+    b.contacts = Contacts(b.model, capacity=2)
+    b.state.x.assign(a.state.x.numpy())
+    a.contacts.rebuild.fill_(1)
+    b.contacts.rebuild.fill_(1)
+    a.stepper.step(a.state, a.contacts, 1)
+    b.stepper.step(b.state, b.contacts, 1)
+    assert b.contacts.capacity > 2
+    assert np.max(b.contacts.count.numpy()) > 2
+    np.testing.assert_array_equal(np.sort(a.contacts.pair_count.numpy()), np.sort(b.contacts.pair_count.numpy()))
+
+
+def test_extra_stl_wall_is_a_wall(tmp_path):
+    """A static STL wall (a box standing on the disc axis) keeps grains out of its volume."""
+    import trimesh
+
+    box = trimesh.creation.box(extents=(0.012, 0.012, 0.05))
+    box.apply_translation((0, 0, 0.025))
+    box.export(tmp_path / "post.stl")
+    text = TINY.read_text().replace("  wall_segments: 32", "  wall_segments: 32\n  extra_walls:\n    - stl: post.stl")
+    p = tmp_path / "stl.yaml"
+    p.write_text(text)
+    sim = Simulation(load_scene(p), "cpu")
+    assert [w.name for w in sim.walls] == ["disc", "ring", "side", "extra_0"]
+    sim.stepper.step(sim.state, sim.contacts, 4000)
+    x = sim.state.x.numpy()[: sim.model.free_count]
+    r = sim.model.host_radius[: sim.model.free_count]
+    inside = (np.abs(x[:, 0]) < 0.006 - 0.5 * r) & (np.abs(x[:, 1]) < 0.006 - 0.5 * r)
+    assert not np.any(inside)
+    assert int(sim.contacts.wall_count.numpy().sum()) > 0

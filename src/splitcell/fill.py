@@ -47,13 +47,14 @@ def mean_volume(p: Particles, rng_seed: int = 12345) -> float:
     return float(np.mean(math.pi / 6 * d**3))
 
 
-def _rsa(radii: np.ndarray, sample, max_rounds: int = 2000) -> tuple[np.ndarray, np.ndarray]:
+def _rsa(radii: np.ndarray, sample, max_rounds: int = 2000, reject=None) -> tuple[np.ndarray, np.ndarray]:
     """Random sequential addition: uniform candidates, each accepted if it overlaps nothing placed.
 
     `sample(n)` draws n candidate centres. Each round draws at least 4096 candidates, at least
     one per grain still to place (grain c % remaining); a candidate survives if it overlaps no
     placed grain (k-d tree), each grain keeps its first survivor, and survivors that overlap an
     earlier survivor of the same round are dropped. Grains not placed try again next round.
+    `reject(centres, radii)`, if given, returns a mask of candidates that a wall blocks.
     Returns (centres, radii) in the order of placement.
     """
     placed = np.empty((0, 3))
@@ -78,6 +79,8 @@ def _rsa(radii: np.ndarray, sample, max_rounds: int = 2000) -> tuple[np.ndarray,
             ok = ~np.any(hit & (dist < br[:, None] + rr), axis=1)
             if dist.shape[1] == k_nb:
                 ok &= ~hit[:, -1]  # more neighbours than were examined: reject to stay safe
+        if reject is not None:
+            ok &= ~reject(batch, br)
         cand = np.flatnonzero(ok)
         _, first = np.unique(owner[cand], return_index=True)
         cand = cand[np.sort(first)]
@@ -110,12 +113,14 @@ def fill_cylinder(
     method: FillMethod,
     packing_fraction: float,
     rng: np.random.Generator,
-) -> tuple[np.ndarray, float]:
+    reject=None,
+) -> tuple[np.ndarray, np.ndarray, float]:
     """Centres of non-overlapping grains in a cylinder of `radius` above `z_bottom`.
 
     Returns (positions (N,3), diameters (N,) in the same order, top of the cloud, m). `packing_fraction` sets the height of the
     loose cloud (random method); the lattice uses a cubic lattice of pitch 1.05 d_max with a
-    random jitter of 0.02 d_max and a random assignment of sizes to sites.
+    random jitter of 0.02 d_max and a random assignment of sizes to sites. `reject` marks
+    positions blocked by extra walls (see _rsa).
     """
     n = len(diameters)
     r = 0.5 * diameters
@@ -132,10 +137,14 @@ def fill_cylinder(
         if len(layer) == 0:
             raise FillError("the container is too narrow for a lattice fill")
         layers = int(math.ceil(n / len(layer)))
-        z = z_bottom + r_max * 1.02 + pitch * np.arange(layers)
-        pos = np.column_stack(
-            [np.tile(layer, (layers, 1)), np.repeat(z, len(layer))]
-        )[:n]
+        pos = np.empty((0, 3))
+        while len(pos) < n:
+            z = z_bottom + r_max * 1.02 + pitch * np.arange(layers)
+            pos = np.column_stack([np.tile(layer, (layers, 1)), np.repeat(z, len(layer))])
+            if reject is not None:
+                pos = pos[~reject(pos, np.full(len(pos), r_max))]
+            layers = int(math.ceil(layers * 1.5)) + 1
+        pos = pos[:n]
         pos += rng.uniform(-0.02 * r_max, 0.02 * r_max, pos.shape)
         rng.shuffle(pos)
         return pos, np.asarray(diameters, float), float(pos[:, 2].max() + r_max)
@@ -148,7 +157,7 @@ def fill_cylinder(
         phi = rng.uniform(0, 2 * np.pi, m)
         return np.column_stack([rad * np.cos(phi), rad * np.sin(phi), rng.uniform(z0, z0 + height, m)])
 
-    pos, r_placed = _rsa(r, sample)
+    pos, r_placed = _rsa(r, sample, reject=reject)
     return pos, 2 * r_placed, float(z0 + height + r_max)
 
 

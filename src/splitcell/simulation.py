@@ -89,6 +89,7 @@ def layout(scene: Scene) -> Layout:
     z_bottom = float(max((2 * r.max() for r in rs), default=0.0))
     n = particle_count(scene)
     d_free = draw(n)
+    extra = [w for w in walls_of(scene, 1.0) if w.name.startswith("extra_")]
     try:
         p, d_free, top = fill.fill_cylinder(
             d_free,
@@ -97,6 +98,7 @@ def layout(scene: Scene) -> Layout:
             method=scene.fill.method,
             packing_fraction=scene.fill.insert_packing_fraction,
             rng=rng,
+            reject=wall_blocker(extra) if extra else None,
         )
     except fill.FillError as exc:
         raise SetupError(str(exc)) from None
@@ -113,6 +115,34 @@ def layout(scene: Scene) -> Layout:
     kind = np.concatenate(ks)
     order = np.argsort(kind, kind="stable")  # free grains first, then glued: the Model's order
     return Layout(np.vstack(xs)[order], np.concatenate(rs)[order], kind[order], top, height)
+
+
+def wall_blocker(walls: list[Wall]):
+    """reject(centres, radii) -> mask of spheres touching (or inside closed) walls; Warp on the CPU."""
+    import warp as wp
+
+    from splitcell.kernels.walls import mesh_blocked
+
+    meshes = [
+        (
+            wp.Mesh(
+                points=wp.array(np.asarray(w.mesh.vertices, np.float32), dtype=wp.vec3, device="cpu"),
+                indices=wp.array(np.asarray(w.mesh.faces, np.int32).ravel(), dtype=int, device="cpu"),
+            ),
+            int(w.mesh.is_watertight),
+        )
+        for w in walls
+    ]
+
+    def reject(p: np.ndarray, r: np.ndarray) -> np.ndarray:
+        pts = wp.array(p.astype(np.float32), dtype=wp.vec3, device="cpu")
+        rad = wp.array(r.astype(np.float32), dtype=float, device="cpu")
+        out = wp.zeros(len(p), dtype=wp.int32, device="cpu")
+        for mesh, closed in meshes:
+            wp.launch(mesh_blocked, dim=len(p), inputs=[mesh.id, pts, rad, closed, out], device="cpu")
+        return out.numpy().astype(bool)
+
+    return reject
 
 
 def walls_of(scene: Scene, container_height: float) -> list[Wall]:
