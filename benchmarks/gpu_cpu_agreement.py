@@ -26,7 +26,7 @@ TINY = Path(__file__).resolve().parents[1] / "tests" / "data" / "tiny.yaml"
 
 
 def copy_into(src: Simulation, dst: Simulation) -> None:
-    for k in State.ARRAYS:
+    for k in src.state.arrays:
         setattr(dst.state, k, wp.array(getattr(src.state, k).numpy(), dtype=getattr(src.state, k).dtype, device=dst.device))
     dst.contacts.capacity = src.contacts.capacity
     for k in Contacts.ARRAYS:

@@ -18,6 +18,7 @@ def build_neighbors(
     x: wp.array(dtype=wp.vec3),
     radius: wp.array(dtype=float),
     kind: wp.array(dtype=wp.int32),
+    body: wp.array(dtype=wp.int32),
     r_max: float,
     skin: float,
     capacity: int,
@@ -34,6 +35,7 @@ def build_neighbors(
     xi = x[i]
     ri = radius[i]
     ki = kind[i]
+    bi = body[i]
     query = wp.hash_grid_query(grid, xi, ri + r_max + skin)
     j = int(0)
     count = int(0)
@@ -41,8 +43,11 @@ def build_neighbors(
     while wp.hash_grid_query_next(query, j):
         if j == i:
             continue
-        if ki != 0 and kind[j] != 0:
+        kj = kind[j]
+        if ki != 0 and ki != 3 and kj != 0 and kj != 3:
             continue  # two glued grains never interact
+        if body[j] == bi:
+            continue  # members of one clump never interact
         cut = ri + radius[j] + skin
         d = x[j] - xi
         if wp.dot(d, d) < cut * cut:

@@ -44,7 +44,7 @@ def wall_contacts(
     torque_acc: wp.array(dtype=float),
 ):
     i = wp.tid()
-    if kind[i] != 0:
+    if kind[i] == 1 or kind[i] == 2:
         return  # glued grains ride on their wall
     n_walls = meshes.shape[0]
     xi = x[i]

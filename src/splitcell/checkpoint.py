@@ -13,7 +13,7 @@ from .model import Contacts, State
 
 def save(path: Path, *, state: State, contacts: Contacts, arrays: dict, extra: dict) -> None:
     """Write arrays and scalars; a crash during the write leaves the previous checkpoint intact."""
-    data = {f"state.{k}": getattr(state, k).numpy() for k in State.ARRAYS}
+    data = {f"state.{k}": getattr(state, k).numpy() for k in state.arrays}
     data.update({f"contacts.{k}": getattr(contacts, k).numpy() for k in Contacts.ARRAYS})
     data.update(arrays)  # host arrays under their full names ("layout.x", "profile.sum", ...)
     scalars = dict(
@@ -43,7 +43,7 @@ def restore(data: dict, *, state: State, contacts: Contacts) -> None:
     for k in Contacts.ARRAYS:
         old = getattr(contacts, k)
         setattr(contacts, k, wp.array(data[f"contacts.{k}"], dtype=old.dtype, device=dev))
-    for k in State.ARRAYS:
+    for k in state.arrays:
         old = getattr(state, k)
         setattr(state, k, wp.array(data[f"state.{k}"], dtype=old.dtype, device=dev))
     state.step = int(data["scalar.step"])

@@ -58,6 +58,17 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_export(args: argparse.Namespace) -> int:
+    from .export import export_vtk
+
+    try:
+        pvd = export_vtk(Path(args.run_dir))
+    except (OSError, ValueError, KeyError) as exc:
+        return _err(f"{args.run_dir}: {exc}")
+    print(f"wrote {pvd}")
+    return 0
+
+
 def cmd_keys(args: argparse.Namespace) -> int:
     from .scene import reference_markdown
 
@@ -82,6 +93,10 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--max-steps", type=int, help="stop after this many steps, leaving a checkpoint")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=cmd_run)
+
+    e = sub.add_parser("export", help="ParaView files from a run's HDF5 snapshots (runs made without pyvista)")
+    e.add_argument("run_dir")
+    e.set_defaults(func=cmd_export)
 
     k = sub.add_parser("keys", help="print the reference of every scene key (Markdown)")
     k.set_defaults(func=cmd_keys)

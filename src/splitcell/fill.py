@@ -214,3 +214,94 @@ def glued_layer(
         if len(pos) >= target:
             break
     return np.asarray(pos).reshape(-1, 3), np.asarray(dia)
+
+
+def fill_cylinder_clumps(
+    templates: list,
+    template_id: np.ndarray,
+    *,
+    radius: float,
+    z_bottom: float,
+    packing_fraction: float,
+    rng: np.random.Generator,
+    reject=None,
+    max_rounds: int = 3000,
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """Random sequential addition of rigid clumps: uniform random centres in the cylinder and
+    isotropic random orientations (uniform quaternions), accepted when no member sphere overlaps
+    a placed member, the side wall, the bottom (z_bottom) or an extra wall (`reject`).
+
+    The cloud's height is set by `packing_fraction` of the grains' volume. Returns (centres (B,3),
+    quaternions (B,4) x y z w, top of the cloud, m).
+    """
+    from .shapes import random_quaternions, rotate
+
+    template_id = np.asarray(template_id)
+    nb = len(template_id)
+    vol = float(sum(templates[t].volume for t in template_id))
+    height = vol / (packing_fraction * math.pi * radius**2)
+    r_mem = max(float(t.radii.max()) for t in templates)
+    r_bound = max(t.bounding_radius for t in templates)
+    z0 = z_bottom
+    placed_x = np.zeros((nb, 3))
+    placed_q = np.zeros((nb, 4))
+    members = np.empty((0, 3))
+    members_r = np.empty(0)
+    todo = np.arange(nb)
+    for _ in range(max_rounds):
+        if len(todo) == 0:
+            top = float(np.max(members[:, 2] + members_r))
+            return placed_x, placed_q, top
+        m = min(max(len(todo), 2048), 100_000)
+        owner = todo[np.arange(m) % len(todo)]
+        rad = (radius - r_mem) * np.sqrt(rng.uniform(0, 1, m))
+        phi = rng.uniform(0, 2 * np.pi, m)
+        cx = np.column_stack([rad * np.cos(phi), rad * np.sin(phi), rng.uniform(z0 + r_mem, z0 + height + r_bound, m)])
+        cq = random_quaternions(m, rng)
+        counts = np.array([len(templates[template_id[o]].radii) for o in owner])
+        cand = np.repeat(np.arange(m), counts)
+        offs = np.vstack([templates[template_id[o]].offsets for o in owner])
+        rr = np.concatenate([templates[template_id[o]].radii for o in owner])
+        p = cx[cand] + rotate(cq[cand], offs)
+        bad = (np.hypot(p[:, 0], p[:, 1]) + rr > radius) | (p[:, 2] - rr < z_bottom)
+        if reject is not None:
+            bad |= reject(p, rr)
+        if len(members):
+            dist, idx = cKDTree(members).query(p, k=min(16, len(members)), distance_upper_bound=2 * r_mem)
+            dist = dist.reshape(len(p), -1)
+            idx = idx.reshape(len(p), -1)
+            hit = idx < len(members)
+            other = np.where(hit, members_r[np.minimum(idx, len(members) - 1)], 0.0)
+            bad |= np.any(hit & (dist < rr[:, None] + other), axis=1)
+            if dist.shape[1] == 16:
+                bad |= hit[:, -1]
+        ok = np.ones(m, bool)
+        np.logical_and.at(ok, cand, ~bad)
+        alive = np.flatnonzero(ok)
+        _, first = np.unique(owner[alive], return_index=True)
+        alive = alive[np.sort(first)]
+        keep = np.zeros(m, bool)
+        keep[alive] = True
+        sel = keep[cand]
+        if len(alive) > 1:
+            ps, rs, cs = p[sel], rr[sel], cand[sel]
+            pairs = cKDTree(ps).query_pairs(2 * r_mem, output_type="ndarray")
+            if len(pairs):
+                a, b = pairs[:, 0], pairs[:, 1]
+                clash = (cs[a] != cs[b]) & (np.linalg.norm(ps[a] - ps[b], axis=1) < rs[a] + rs[b])
+                for ca, cb in zip(cs[a[clash]], cs[b[clash]]):
+                    if keep[ca] and keep[cb]:
+                        keep[max(ca, cb)] = False
+            sel = keep[cand]
+        done = np.flatnonzero(keep)
+        placed_x[owner[done]] = cx[done]
+        placed_q[owner[done]] = cq[done]
+        members = np.vstack([members, p[sel]])
+        members_r = np.concatenate([members_r, rr[sel]])
+        placed = np.zeros(nb, bool)
+        placed[owner[done]] = True
+        todo = todo[~placed[todo]]
+    raise FillError(
+        f"random insertion placed only {nb - len(todo)} of {nb} grains: lower "
+        "fill.insert_packing_fraction (a looser, taller cloud) or raise geometry.container_height"
+    )

@@ -18,6 +18,7 @@ from .geometry import Wall
 KIND_FREE = 0
 KIND_DISC = 1  # glued to the rotating disc
 KIND_STATIC = 2  # glued to a static surface
+KIND_CLUMP = 3  # member of a rigid clump (moved by kernels/clumps.py)
 
 
 @dataclass
@@ -44,6 +45,39 @@ class ModelBuilder:
     radii: list[np.ndarray] = field(default_factory=list)
     kinds: list[np.ndarray] = field(default_factory=list)
     walls: list[Wall] = field(default_factory=list)
+    clumps: dict | None = None
+
+    def add_clumps(self, x: np.ndarray, q: np.ndarray, templates: list, template_id: np.ndarray) -> None:
+        """Rigid clumps at centres x (B,3), orientations q (B,4, x y z w), shapes templates[template_id].
+
+        Must come before any add_spheres: members are the first spheres, clump after clump."""
+        if self.positions:
+            raise ValueError("add_clumps must be called before add_spheres")
+        from .shapes import rotate
+
+        x = np.asarray(x, float).reshape(-1, 3)
+        q = np.asarray(q, float).reshape(-1, 4)
+        template_id = np.asarray(template_id, np.int64)
+        counts = np.array([len(templates[t].radii) for t in template_id], np.int32)
+        offsets = np.vstack([templates[t].offsets for t in template_id])
+        radii = np.concatenate([templates[t].radii for t in template_id])
+        owner = np.repeat(np.arange(len(x)), counts)
+        pos = x[owner] + rotate(q[owner], offsets)
+        rho = self.material.density
+        self.clumps = dict(
+            x=x,
+            q=q,
+            template_id=template_id,
+            mass=np.array([rho * templates[t].volume for t in template_id]),
+            inertia=np.array([rho * templates[t].inertia for t in template_id]),
+            start=np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int32),
+            count=counts,
+            offset=offsets,
+            owner=owner,
+        )
+        self.positions.append(pos)
+        self.radii.append(radii)
+        self.kinds.append(np.full(len(pos), KIND_CLUMP, np.int32))
 
     def add_spheres(self, positions: np.ndarray, radii: np.ndarray, kind: int = KIND_FREE) -> None:
         positions = np.asarray(positions, float).reshape(-1, 3)
@@ -61,13 +95,21 @@ class ModelBuilder:
         m = self.material.density * 4.0 / 3.0 * math.pi * r**3
         inv_m = np.where(kind == KIND_FREE, 1.0 / np.maximum(m, 1e-300), 0.0)
         inv_i = np.where(kind == KIND_FREE, 1.0 / np.maximum(0.4 * m * r**2, 1e-300), 0.0)
-        return Model(self, x, r, kind, m, inv_m, inv_i, device)
+        body = np.arange(len(r), dtype=np.int32)  # a sphere is its own body ...
+        if self.clumps is not None:
+            c = self.clumps
+            n_mem = len(c["owner"])
+            inv_m[:n_mem] = 1.0 / c["mass"][c["owner"]]  # ... members: m* uses the clump mass
+            m[:n_mem] = 0.0  # members carry no mass of their own: the clump's is c["mass"]
+            body[:n_mem] = c["owner"]
+            body[n_mem:] += len(c["x"])  # ids beyond the clumps
+        return Model(self, x, r, kind, m, inv_m, inv_i, device, body)
 
 
 class Model:
     """Static device data of one system: per-sphere constants, walls, contact parameters."""
 
-    def __init__(self, b: ModelBuilder, x0, r, kind, mass, inv_m, inv_i, device: str):
+    def __init__(self, b: ModelBuilder, x0, r, kind, mass, inv_m, inv_i, device: str, body):
         self.device = device
         self.sphere_count = len(r)
         self.free_count = int(np.sum(kind == KIND_FREE))
@@ -83,6 +125,7 @@ class Model:
             self.inv_inertia = wp.array(inv_i.astype(np.float32), dtype=float)
             self.kind = wp.array(kind.astype(np.int32), dtype=wp.int32)
             self.x_glued = wp.array(x0.astype(np.float32), dtype=wp.vec3)
+            self.body = wp.array(body.astype(np.int32), dtype=wp.int32)  # spheres of one body never touch
             self.walls = list(b.walls)
             self.wall_count = len(self.walls)
             self.meshes = [
@@ -99,6 +142,17 @@ class Model:
                 dtype=wp.vec3,
             )
         self.r_max = float(r.max()) if len(r) else 0.0
+        self.clump_count = 0
+        if b.clumps is not None:
+            c = b.clumps
+            self.clump_count = len(c["x"])
+            self.host_clumps = c
+            with wp.ScopedDevice(device):
+                self.body_inv_mass = wp.array((1.0 / c["mass"]).astype(np.float32), dtype=float)
+                self.body_inertia = wp.array(c["inertia"].astype(np.float32), dtype=wp.vec3)
+                self.member_start = wp.array(c["start"], dtype=wp.int32)
+                self.member_count = wp.array(c["count"], dtype=wp.int32)
+                self.member_offset = wp.array(c["offset"].astype(np.float32), dtype=wp.vec3)
         mat = b.material
         self.pair_params = ContactParams()
         self.pair_params.e_star = mat.e_star
@@ -129,10 +183,18 @@ class State:
             self.w = wp.zeros(n, dtype=wp.vec3)
             self.force = wp.zeros(n, dtype=wp.vec3)
             self.torque = wp.zeros(n, dtype=wp.vec3)
+        self.arrays = ["x", "v", "w", "force", "torque"]
+        if model.clump_count:
+            c = model.host_clumps
+            with wp.ScopedDevice(model.device):
+                self.body_x = wp.array(c["x"].astype(np.float32), dtype=wp.vec3)
+                self.body_q = wp.array(c["q"].astype(np.float32), dtype=wp.quat)
+                self.body_v = wp.zeros(model.clump_count, dtype=wp.vec3)
+                self.body_l = wp.zeros(model.clump_count, dtype=wp.vec3)  # world angular momentum
+                self.body_w = wp.zeros(model.clump_count, dtype=wp.vec3)
+            self.arrays += ["body_x", "body_q", "body_v", "body_l", "body_w"]
         self.time = 0.0
         self.step = 0
-
-    ARRAYS = ("x", "v", "w", "force", "torque")
 
 
 class Contacts:

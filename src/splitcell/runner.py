@@ -26,9 +26,9 @@ import warp as wp
 
 from . import __version__, checkpoint
 from .io.hdf5 import HDF5Writer
-from .model import KIND_DISC, KIND_FREE
 from .scene import Scene, driven_time, scene_to_yaml
-from .simulation import Layout, Simulation
+from .shapes import order_tensor
+from .simulation import Bodies, Layout, Simulation
 from .solver import kinetic_energy
 
 SERIES = {
@@ -94,6 +94,7 @@ class Schedule:
     series_every: int
     vtk_every: int | None
     ckpt_every: int | None
+    snap_every: int | None
 
     def next_after(self, step: int, every: int | None) -> int | None:
         return None if every is None else (step // every + 1) * every
@@ -169,10 +170,15 @@ class Runner:
         lay = None
         if self.resume_data is not None:
             r = self.resume_data
+            bodies = Bodies(r["layout.body_x"], r["layout.body_q"], r["layout.body_template"]) if "layout.body_x" in r else None
             lay = Layout(
-                r["layout.x"], r["layout.radius"], r["layout.kind"], float(r["scalar.cloud_top"]), float(r["scalar.container_height"])
+                r["layout.x"], r["layout.radius"], r["layout.kind"], float(r["scalar.cloud_top"]),
+                float(r["scalar.container_height"]), bodies,
             )
         self.sim = Simulation(scene, self.device, lay)
+        self.series = dict(SERIES)
+        if self.sim.model.clump_count:
+            self.series["order_S"] = "1"  # largest eigenvalue of the order tensor of all grain axes
 
     # ------------------------------------------------------------------ setup
 
@@ -197,6 +203,13 @@ class Runner:
             "dt": (np.array(self.sim.dt), "s"),
             "container_height": (np.array(self.sim.layout.container_height), "m"),
         }
+        if m.clump_count:
+            c = m.host_clumps
+            st["clump_mass"] = (c["mass"], "kg")
+            st["clump_inertia"] = (c["inertia"], "kg m^2 (principal, body x = grain axis)")
+            st["clump_template"] = (c["template_id"], "1")
+            st["clump_member_start"] = (c["start"], "1")
+            st["clump_member_offset"] = (c["offset"], "m (body frame)")
         for w in self.sim.walls:
             st[f"wall_{w.name}_vertices"] = (np.asarray(w.mesh.vertices), "m")
             st[f"wall_{w.name}_faces"] = (np.asarray(w.mesh.faces), "1")
@@ -220,6 +233,7 @@ class Runner:
             steps_of(sc.outputs.hdf5.series_every),
             steps_of(sc.outputs.vtk.every) if sc.outputs.vtk.every else None,
             steps_of(sc.outputs.checkpoint_every) if sc.outputs.checkpoint_every else None,
+            steps_of(sc.outputs.hdf5.snapshot_every) if sc.outputs.hdf5.snapshot_every else None,
         )
         d = sc.particles.diameter
         prof = SurfaceProfile(0.5 * sc.geometry.container_diameter, d)
@@ -229,8 +243,8 @@ class Runner:
         settle_time = math.nan
         wall_before = 0.0
         drive_steps = 0
-        m_mean = float(np.mean(sim.model.host_mass[sim.model.host_kind == KIND_FREE]))
-        ke_limit = sc.fill.settle_energy * m_mean * abs(sc.run.gravity) * d * sim.model.free_count
+        m_mean = sim.grain_mass_mean()
+        ke_limit = sc.fill.settle_energy * m_mean * abs(sc.run.gravity) * d * sim.grain_count
         t_fall = math.sqrt(2 * sim.layout.cloud_top / max(abs(sc.run.gravity), 1e-9))
         settle_max = max(steps_of(sc.fill.settle_max_time), steps_of(t_fall))
         settle_min = steps_of(t_fall)
@@ -247,10 +261,10 @@ class Runner:
             torque_rows = list(r["profile.torque_rows"])
             if phase >= PHASE_DRIVE:
                 sim.start_drive(t_drive)
-            h5 = HDF5Writer(self.h5_path, static=self._static(), provenance=self._provenance(), series=SERIES, resume_step=sim.state.step)
+            h5 = HDF5Writer(self.h5_path, static=self._static(), provenance=self._provenance(), series=self.series, resume_step=sim.state.step)
             vtk = self._vtk_writer(sim.state.time) if sched.vtk_every else None
         else:
-            h5 = HDF5Writer(self.h5_path, static=self._static(), provenance=self._provenance(), series=SERIES)
+            h5 = HDF5Writer(self.h5_path, static=self._static(), provenance=self._provenance(), series=self.series)
             vtk = self._vtk_writer(None) if sched.vtk_every else None
 
         drive_total = 0  # driven steps
@@ -270,9 +284,7 @@ class Runner:
                 state=sim.state,
                 contacts=sim.contacts,
                 arrays={
-                    "layout.x": sim.layout.x,
-                    "layout.radius": sim.layout.radius,
-                    "layout.kind": sim.layout.kind,
+                    **self._layout_arrays(),
                     "profile.sum": prof.sum,
                     "profile.count": prof.count,
                     "profile.torque_rows": np.asarray(torque_rows, float),
@@ -291,10 +303,10 @@ class Runner:
 
         if self.resume_data is None:
             print(sim.timestep.describe())
-            print(
-                f"{sim.model.free_count} free grains, {sim.model.sphere_count - sim.model.free_count} glued; "
-                f"fill height H = {sim.fill_height:.4g} m; device {self.device}"
-            )
+            what = f"{sim.grain_count} free grains"
+            if sim.model.clump_count:
+                what += f" ({sc.particles.shape.value}, {sim.model.sphere_count - sim.glued_count} member spheres)"
+            print(f"{what}, {sim.glued_count} glued; fill height H = {sim.fill_height:.4g} m; device {self.device}")
         bar = None
         t0 = time.perf_counter()
         budget = max_steps
@@ -311,7 +323,7 @@ class Runner:
                     label = "settle" if phase == PHASE_SETTLE else "drive"
                     bar = tqdm(total=target, initial=step, desc=label, unit="step", dynamic_ncols=True, mininterval=1.0)
                 due = [target, sched.next_after(step, sched.series_every)]
-                for every in (sched.vtk_every, sched.ckpt_every):
+                for every in (sched.vtk_every, sched.ckpt_every, sched.snap_every):
                     nxt = sched.next_after(step, every)
                     if nxt is not None:
                         due.append(nxt)
@@ -336,9 +348,11 @@ class Runner:
                     if phase == PHASE_DRIVE and sim.state.time >= t_drive:
                         torque_rows.append(row["drive_torque"])
                         if step >= t_end - drive_total // 2:
-                            prof.observe(sim.state.x.numpy()[: sim.model.free_count], sim.state.v.numpy()[: sim.model.free_count])
+                            prof.observe(*sim.grains())
                 if sched.vtk_every and step % sched.vtk_every == 0:
                     self._vtk_frame(vtk)
+                if sched.snap_every and step % sched.snap_every == 0:
+                    self._snapshot(h5, f"step_{step:09d}")
                 if phase == PHASE_SETTLE and row is not None:
                     settled = step >= settle_min and row["kinetic_energy"] < ke_limit
                     if settled or step >= settle_max:
@@ -382,13 +396,7 @@ class Runner:
                 f"interrupted at step {sim.state.step}; continue with --resume from the last checkpoint in {self.out}"
             ) from None
         wall = wall_before + (time.perf_counter() - t0)
-        x = sim.state.x.numpy()
-        v = sim.state.v.numpy()
-        h5.write_snapshot(
-            "final",
-            {"position": x, "velocity": v, "angular_velocity": sim.state.w.numpy()},
-            {"time": sim.state.time, "step": sim.state.step},
-        )
+        self._snapshot(h5, "final")
         h5.close()
         if vtk is not None:
             if sched.vtk_every and sim.state.step % sched.vtk_every != 0:
@@ -399,6 +407,13 @@ class Runner:
         (self.out / "summary.json").write_text(json.dumps(summary, indent=2))
         return summary
 
+    def _layout_arrays(self) -> dict:
+        lay = self.sim.layout
+        out = {"layout.x": lay.x, "layout.radius": lay.radius, "layout.kind": lay.kind}
+        if lay.bodies is not None:
+            out.update({"layout.body_x": lay.bodies.x, "layout.body_q": lay.bodies.q, "layout.body_template": lay.bodies.template_id})
+        return out
+
     # ------------------------------------------------------------------ observers
 
     def _series_row(self, phase: int) -> dict[str, float]:
@@ -406,7 +421,7 @@ class Runner:
         c = sim.contacts
         t = sim.state.time
         ov = float(np.max(c.max_overlap.numpy())) if sim.model.sphere_count else 0.0
-        return {
+        row = {
             "time": t,
             "phase": float(phase),
             "disc_angle": sim.stepper.drive.angle_at(t),
@@ -420,20 +435,44 @@ class Runner:
             "neighbour_builds": float(c.builds),
             "neighbour_capacity": float(c.capacity),
         }
+        if sim.model.clump_count:
+            row["order_S"] = order_tensor(sim.grain_axes())[1]
+        return row
+
+    def _snapshot(self, h5: HDF5Writer, name: str) -> None:
+        """Grain state into /snapshots/<name>: spheres' positions and velocities, or for clumps
+        the clump poses (members follow from /static/clump_member_offset)."""
+        st = self.sim.state
+        if self.sim.model.clump_count:
+            snap = {f"clump_{k}": getattr(st, f"body_{k}").numpy() for k in ("x", "q", "v", "w")}
+        else:
+            snap = {"position": st.x.numpy(), "velocity": st.v.numpy(), "angular_velocity": st.w.numpy()}
+        h5.write_snapshot(name, snap, {"time": st.time, "step": st.step, "disc_angle": self.sim.stepper.drive.angle_at(st.time)})
 
     def _vtk_frame(self, vtk) -> None:
         sim = self.sim
         m = sim.model
+        data = {
+            "velocity": sim.state.v.numpy(),
+            "angular_velocity": sim.state.w.numpy(),
+            "id": np.arange(m.sphere_count, dtype=np.int64),
+            "kind": m.host_kind.astype(np.uint8),
+        }
+        if m.clump_count:
+            owner = m.host_clumps["owner"]
+            n_mem = len(owner)
+            grain = np.full(m.sphere_count, -1, np.int64)
+            grain[:n_mem] = owner
+            axis = np.zeros((m.sphere_count, 3))
+            axis[:n_mem] = sim.grain_axes()[owner]
+            quat = np.zeros((m.sphere_count, 4))
+            quat[:n_mem] = sim.state.body_q.numpy()[owner]
+            data.update({"grain_id": grain, "axis": axis, "orientation": quat})
         vtk.write_frame(
             sim.state.time,
             sim.state.x.numpy().astype(np.float64),
             m.host_radius,
-            point_data={
-                "velocity": sim.state.v.numpy(),
-                "angular_velocity": sim.state.w.numpy(),
-                "id": np.arange(m.sphere_count, dtype=np.int64),
-                "kind": m.host_kind.astype(np.uint8),
-            },
+            point_data=data,
             wall_angles={w.name: sim.stepper.drive.angle_at(sim.state.time) for w in sim.walls if w.rotating},
         )
 
@@ -457,8 +496,9 @@ class Runner:
         return {
             "scene": sc.name,
             "device": f"{self.device} ({wp.get_device(self.device).name})",
-            "free_grains": sim.model.free_count,
-            "glued_grains": n - sim.model.free_count,
+            "free_grains": sim.grain_count,
+            "glued_grains": sim.glued_count,
+            "spheres": n,
             "dt_s": sim.dt,
             "contact_time_s": sim.timestep.contact_time,
             "rayleigh_time_s": sim.timestep.rayleigh_time,

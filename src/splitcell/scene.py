@@ -10,7 +10,7 @@ from __future__ import annotations
 import enum
 import math
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
@@ -100,19 +100,60 @@ class SizeDistribution(str, enum.Enum):
     lognormal = "lognormal"  # log-normal with median d and sigma of ln(d) = `width`, clipped at +-2.5 sigma
 
 
-class Particles(_Strict):
-    """The grains. (Spheres; clumps of spheres for elongated grains come with their own shapes.)"""
+class Shape(str, enum.Enum):
+    """Grain shape class; every class but sphere is a rigid clump of overlapping spheres."""
 
-    shape: Literal["sphere"] = Field("sphere", description="grain shape")
-    diameter: PositiveFloat = Field(description="mean (median for lognormal) grain diameter d, m")
-    distribution: SizeDistribution = Field(SizeDistribution.mono, description="size distribution")
+    sphere = "sphere"
+    rice = "rice"  # spheres inscribed in a prolate spheroid of length L and width d
+    cylinder = "cylinder"  # equal spheres: a spherocylinder (flat ends as hemispherical caps)
+    peg = "peg"  # a cylinder with end spheres of 0.7 d: chamfered ends
+    chain = "chain"  # the paper's simulation grains: random overlap 30-70%, random sphere count
+    custom = "custom"  # member spheres given by offsets and radii
+
+
+class CustomShape(_Strict):
+    """Member spheres of a custom clump, in any frame (moved to the centre of mass and principal axes)."""
+
+    offsets: list[tuple[float, float, float]] = Field(description="member sphere centres, m")
+    radii: list[PositiveFloat] = Field(description="member sphere radii, m")
+
+    @model_validator(mode="after")
+    def _check(self) -> CustomShape:
+        if len(self.offsets) != len(self.radii) or not self.radii:
+            raise ValueError(f"custom shape needs as many offsets as radii (got {len(self.offsets)} and {len(self.radii)})")
+        return self
+
+
+class Particles(_Strict):
+    """The grains: spheres with a size distribution, or elongated grains (clumps) of one shape."""
+
+    shape: Shape = Field(Shape.sphere, description="grain shape class")
+    diameter: PositiveFloat = Field(description="grain diameter d (mean or median for spheres; width for clumps), m")
+    aspect_ratio: Annotated[float, Field(ge=1.0, le=20.0)] | None = Field(
+        None, description="L/d, length over diameter, for rice, cylinder, peg and chain"
+    )
+    templates: Annotated[int, Field(ge=1, le=1024)] = Field(
+        32, description="number of random shape variants (chain only; other classes have one)"
+    )
+    custom: CustomShape | None = Field(None, description="member spheres of a custom shape")
+    distribution: SizeDistribution = Field(SizeDistribution.mono, description="size distribution (spheres)")
     width: Annotated[float, Field(ge=0.0, lt=0.9)] = Field(0.0, description="relative width of the distribution")
 
     @model_validator(mode="after")
     def _check(self) -> Particles:
         if self.distribution != SizeDistribution.mono and self.width == 0.0:
             raise ValueError(f"distribution '{self.distribution.value}' needs particles.width > 0")
+        if self.shape in (Shape.rice, Shape.cylinder, Shape.peg, Shape.chain) and self.aspect_ratio is None:
+            raise ValueError(f"shape '{self.shape.value}' needs particles.aspect_ratio (L/d)")
+        if self.shape == Shape.custom and self.custom is None:
+            raise ValueError("shape 'custom' needs particles.custom.offsets and .radii")
+        if self.shape != Shape.sphere and self.distribution != SizeDistribution.mono:
+            raise ValueError("elongated grains are monodisperse: set particles.distribution: mono")
         return self
+
+    @property
+    def is_clump(self) -> bool:
+        return self.shape != Shape.sphere
 
 
 class FillMethod(str, enum.Enum):
@@ -132,7 +173,7 @@ class Fill(_Strict):
         0.25, description="packing fraction of the loose inserted cloud (random method)"
     )
     settle_energy: PositiveFloat = Field(
-        1e-5,
+        1e-4,
         description="settling ends when the mean kinetic energy per grain falls below this fraction of m g d",
     )
     settle_max_time: PositiveFloat = Field(2.0, description="longest settling time, s (a warning if reached)")

@@ -4,10 +4,12 @@ A template is a set of member spheres in the body frame: offsets (M,3) from the 
 along the principal axes (the grain axis, of least inertia, is body x) and radii (M,). The
 generators take the grain length L (tip to tip) and diameter d:
 
-- rice:     spheres on the axis inscribed in a prolate spheroid of axes L and d: the sphere at
+- rice:     spheres on the axis inscribed in a prolate spheroid of width d: the sphere at
             axial position s has the radius of the largest sphere centred there that fits in
-            the spheroid, b sqrt(1 - s^2/(a^2 - b^2)) (a = L/2, b = d/2), so the end spheres
-            touch the tips; centres spaced at most d/4.
+            the spheroid, b sqrt(1 - s^2/(a^2 - b^2)) (b = d/2). The row stops where that radius
+            falls to d/4 (sharper tips would be soft Hertz contacts that sink deep into their
+            neighbours), and a is chosen so the end spheres still reach +-L/2; centres spaced at
+            most d/4.
 - cylinder: equal spheres of diameter d with centres from -(L-d)/2 to (L-d)/2, spaced at most
             d/4: a spherocylinder of length L. The flat ends of a real cylinder are replaced by
             hemispherical caps of the same diameter (same L, slightly less volume).
@@ -57,12 +59,19 @@ def _axis_positions(span: float, spacing: float) -> np.ndarray:
     return np.linspace(-0.5 * span, 0.5 * span, n)
 
 
+RICE_MIN_RADIUS = 0.5  # smallest member sphere of a rice grain, in units of d/2
+
+
 def rice(aspect: float, d: float) -> tuple[np.ndarray, np.ndarray]:
-    a, b = 0.5 * aspect * d, 0.5 * d
+    b = 0.5 * d
+    half = 0.5 * aspect * d
     if aspect <= 1.0:
         return np.zeros((1, 3)), np.array([b])
-    s_max = a - b * b / a
-    s = _axis_positions(2 * s_max, 0.25 * d)
+    rm = RICE_MIN_RADIUS * b
+    # spheroid semi-axis a such that the last sphere (radius rm, centre s_end) ends at L/2
+    a = math.sqrt((half - rm) ** 2 / (1.0 - RICE_MIN_RADIUS**2) + b * b)
+    s_end = math.sqrt((1.0 - RICE_MIN_RADIUS**2) * (a * a - b * b))
+    s = _axis_positions(2 * s_end, 0.25 * d)
     r = b * np.sqrt(np.maximum(1.0 - s**2 / (a * a - b * b), 0.0))
     return np.column_stack([s, np.zeros_like(s), np.zeros_like(s)]), r
 

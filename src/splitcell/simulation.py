@@ -7,10 +7,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import contact, fill
+from . import contact, fill, shapes
 from .geometry import Wall, split_bottom_walls
 from .model import KIND_DISC, KIND_FREE, KIND_STATIC, Contacts, Material, Model, ModelBuilder, State
-from .scene import Roughness, Scene
+from .scene import Roughness, Scene, Shape
 from .solver import DriveSchedule, Stepper
 
 
@@ -19,14 +19,25 @@ class SetupError(ValueError):
 
 
 @dataclass
+class Bodies:
+    """Initial clumps: centres (B,3) m, quaternions (B,4) x y z w, template index (B,)."""
+
+    x: np.ndarray
+    q: np.ndarray
+    template_id: np.ndarray
+
+
+@dataclass
 class Layout:
-    """Host arrays of every sphere before the run: positions (m), radii (m), kinds."""
+    """Host arrays before the run: the single spheres (free or glued: positions m, radii m,
+    kinds) and, for elongated grains, the clumps."""
 
     x: np.ndarray
     radius: np.ndarray
     kind: np.ndarray
     cloud_top: float  # m, top of the inserted cloud
     container_height: float  # m
+    bodies: Bodies | None = None
 
     @property
     def free(self) -> np.ndarray:
@@ -49,13 +60,29 @@ def material_of(scene: Scene) -> Material:
     )
 
 
+def clump_templates(scene: Scene) -> list[shapes.Template]:
+    """The scene's clump shapes, reproducible from fill.seed (a random stream of their own)."""
+    p = scene.particles
+    rng = np.random.default_rng([scene.fill.seed, 7])
+    if p.shape == Shape.custom:
+        return [shapes.make_template(np.asarray(p.custom.offsets), np.asarray(p.custom.radii))]
+    return shapes.generate(p.shape.value, p.aspect_ratio, p.diameter, rng, p.templates)
+
+
+def grain_volume(scene: Scene) -> float:
+    """Mean volume of one free grain, m^3 (a sphere or the union of a clump's spheres)."""
+    if scene.particles.is_clump:
+        return float(np.mean([t.volume for t in clump_templates(scene)]))
+    return fill.mean_volume(scene.particles)
+
+
 def particle_count(scene: Scene) -> int:
     """Free grains: given, or pi R_c^2 H phi / <V> from the fill height."""
     g = scene.geometry
     if g.particle_count is not None:
         return g.particle_count
     vol = math.pi * (0.5 * g.container_diameter) ** 2 * g.fill_height * scene.fill.packing_fraction
-    return max(1, int(round(vol / fill.mean_volume(scene.particles))))
+    return max(1, int(round(vol / grain_volume(scene))))
 
 
 def nominal_fill_height(scene: Scene, count: int) -> float:
@@ -63,7 +90,7 @@ def nominal_fill_height(scene: Scene, count: int) -> float:
     g = scene.geometry
     if g.fill_height is not None:
         return g.fill_height
-    vol = count * fill.mean_volume(scene.particles) / scene.fill.packing_fraction
+    vol = count * grain_volume(scene) / scene.fill.packing_fraction
     return vol / (math.pi * (0.5 * g.container_diameter) ** 2)
 
 
@@ -88,21 +115,31 @@ def layout(scene: Scene) -> Layout:
         xs.append(p), rs.append(0.5 * d), ks.append(np.full(len(p), KIND_STATIC, np.int32))
     z_bottom = float(max((2 * r.max() for r in rs), default=0.0))
     n = particle_count(scene)
-    d_free = draw(n)
     extra = [w for w in walls_of(scene, 1.0) if w.name.startswith("extra_")]
+    reject = wall_blocker(extra) if extra else None
+    bodies = None
     try:
-        p, d_free, top = fill.fill_cylinder(
-            d_free,
-            radius=r_c,
-            z_bottom=z_bottom,
-            method=scene.fill.method,
-            packing_fraction=scene.fill.insert_packing_fraction,
-            rng=rng,
-            reject=wall_blocker(extra) if extra else None,
-        )
+        if scene.particles.is_clump:
+            templates = clump_templates(scene)
+            tid = rng.integers(len(templates), size=n)
+            bx, bq, top = fill.fill_cylinder_clumps(
+                templates, tid, radius=r_c, z_bottom=z_bottom,
+                packing_fraction=scene.fill.insert_packing_fraction, rng=rng, reject=reject,
+            )
+            bodies = Bodies(bx, bq, tid)
+        else:
+            p, d_free, top = fill.fill_cylinder(
+                draw(n),
+                radius=r_c,
+                z_bottom=z_bottom,
+                method=scene.fill.method,
+                packing_fraction=scene.fill.insert_packing_fraction,
+                rng=rng,
+                reject=reject,
+            )
+            xs.append(p), rs.append(0.5 * d_free), ks.append(np.full(n, KIND_FREE, np.int32))
     except fill.FillError as exc:
         raise SetupError(str(exc)) from None
-    xs.append(p), rs.append(0.5 * d_free), ks.append(np.full(n, KIND_FREE, np.int32))
     d_max = fill.diameter_range(scene.particles)[1]
     h_nom = nominal_fill_height(scene, n)
     height = g.container_height or max(3 * h_nom, top + d_max, 10 * scene.particles.diameter)
@@ -112,9 +149,11 @@ def layout(scene: Scene) -> Layout:
             f"raise geometry.container_height to at least {top + d_max:.4g} m or fill.insert_packing_fraction "
             f"(now {scene.fill.insert_packing_fraction})"
         )
-    kind = np.concatenate(ks)
+    kind = np.concatenate(ks) if ks else np.zeros(0, np.int32)
     order = np.argsort(kind, kind="stable")  # free grains first, then glued: the Model's order
-    return Layout(np.vstack(xs)[order], np.concatenate(rs)[order], kind[order], top, height)
+    x = np.vstack(xs)[order] if xs else np.zeros((0, 3))
+    r = np.concatenate(rs)[order] if rs else np.zeros(0)
+    return Layout(x, r, kind[order], top, height, bodies)
 
 
 def wall_blocker(walls: list[Wall]):
@@ -185,6 +224,11 @@ class Simulation:
         self.timestep = time_step(scene, self.layout.cloud_top)
         self.walls = walls_of(scene, self.layout.container_height)
         b = ModelBuilder(material_of(scene), gravity=(0.0, 0.0, -scene.run.gravity))
+        self.templates = None
+        if self.layout.bodies is not None:
+            self.templates = clump_templates(scene)
+            bd = self.layout.bodies
+            b.add_clumps(bd.x, bd.q, self.templates, bd.template_id)
         for k in (KIND_FREE, KIND_DISC, KIND_STATIC):
             sel = self.layout.kind == k
             if np.any(sel):
@@ -197,12 +241,41 @@ class Simulation:
         self.stepper = Stepper(
             self.model, dt=self.timestep.dt, skin=scene.run.skin * scene.particles.diameter, drive=DriveSchedule(scene.drive.omega)
         )
-        self.fill_count = int(np.sum(self.layout.free))
+        self.fill_count = self.model.clump_count or int(np.sum(self.layout.free))
         self.fill_height = nominal_fill_height(scene, self.fill_count)
 
     @property
     def dt(self) -> float:
         return self.timestep.dt
+
+    @property
+    def grain_count(self) -> int:
+        """Free grains: clumps, or free spheres."""
+        return self.model.clump_count or self.model.free_count
+
+    @property
+    def glued_count(self) -> int:
+        return int(np.sum((self.model.host_kind == 1) | (self.model.host_kind == 2)))
+
+    def grain_mass_mean(self) -> float:
+        """Mean mass of a free grain, kg."""
+        if self.model.clump_count:
+            return float(np.mean(self.model.host_clumps["mass"]))
+        return float(np.mean(self.model.host_mass[self.model.host_kind == KIND_FREE]))
+
+    def grains(self) -> tuple[np.ndarray, np.ndarray]:
+        """Host copies of the free grains' centres and velocities (clump centres of mass)."""
+        if self.model.clump_count:
+            return self.state.body_x.numpy(), self.state.body_v.numpy()
+        n = self.model.free_count
+        return self.state.x.numpy()[:n], self.state.v.numpy()[:n]
+
+    def grain_axes(self) -> np.ndarray | None:
+        """Unit axis (least inertia) of every clump in the world frame; None for spheres."""
+        if not self.model.clump_count:
+            return None
+        q = self.state.body_q.numpy().astype(np.float64)
+        return shapes.rotate(q, np.tile([1.0, 0.0, 0.0], (len(q), 1)))
 
     def start_drive(self, t_start: float) -> None:
         self.stepper.drive = DriveSchedule(self.scene.drive.omega, t_start=t_start, ramp=self.scene.drive.ramp)

@@ -7,8 +7,10 @@ One step (state at t -> t + dt):
         (grow the slot capacity and rebuild again on overflow)
     sphere-sphere contacts   -> force, torque (overwritten), springs
     sphere-wall contacts     -> force, torque (added), wall springs, disc torque (only if walls)
+    clump_step (only clumps) -> clump wrench, translation, split free rotation, member poses
     integrate                -> free spheres: symplectic Euler with gravity;
-                                glued grains: placed at the disc pose of t + dt
+                                glued grains: placed at the disc pose of t + dt;
+                                rebuild flag from every sphere's displacement
     t += dt
 """
 
@@ -20,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
+from splitcell.kernels.clumps import clump_step
 from splitcell.kernels.integrate import integrate_spheres
 from splitcell.kernels.neighbors import build_neighbors
 from splitcell.kernels.spheres import sphere_contacts
@@ -88,7 +91,7 @@ class Stepper:
                 build_neighbors,
                 dim=n,
                 inputs=[
-                    self.grid.id, state.x, m.radius, m.kind, m.r_max, self.skin, cap,
+                    self.grid.id, state.x, m.radius, m.kind, m.body, m.r_max, self.skin, cap,
                     contacts.count, contacts.idx, contacts.hist, contacts.capacity,
                     new_count, new_idx, new_hist, contacts.overflow,
                 ],
@@ -136,6 +139,17 @@ class Stepper:
                     device=dev,
                 )
             t1 = t + self.dt
+            if m.clump_count:  # only clump scenes launch (and so compile) kernels/clumps.py
+                wp.launch(
+                    clump_step,
+                    dim=m.clump_count,
+                    inputs=[
+                        state.body_x, state.body_q, state.body_v, state.body_l, state.body_w,
+                        m.body_inv_mass, m.body_inertia, m.member_start, m.member_count, m.member_offset,
+                        state.x, state.v, state.w, state.force, state.torque, self.gravity, self.dt,
+                    ],
+                    device=dev,
+                )
             wp.launch(
                 integrate_spheres,
                 dim=m.sphere_count,
@@ -165,10 +179,17 @@ class Stepper:
 
 
 def kinetic_energy(model: Model, state: State) -> float:
-    """Translational plus rotational kinetic energy of the free spheres, J."""
+    """Translational plus rotational kinetic energy of the free spheres and clumps, J."""
+    ke = 0.0
+    if model.clump_count:
+        c = model.host_clumps
+        v = state.body_v.numpy().astype(np.float64)
+        w = state.body_w.numpy().astype(np.float64)
+        lw = state.body_l.numpy().astype(np.float64)
+        ke += float(0.5 * np.sum(c["mass"] * np.sum(v * v, 1)) + 0.5 * np.sum(w * lw))
     free = model.host_kind == 0
     v = state.v.numpy()[free].astype(np.float64)
     w = state.w.numpy()[free].astype(np.float64)
     m = model.host_mass[free]
     r = model.host_radius[free]
-    return float(0.5 * np.sum(m * np.sum(v * v, 1)) + 0.5 * np.sum(0.4 * m * r * r * np.sum(w * w, 1)))
+    return ke + float(0.5 * np.sum(m * np.sum(v * v, 1)) + 0.5 * np.sum(0.4 * m * r * r * np.sum(w * w, 1)))

@@ -3,8 +3,8 @@
 name: mustard
 description: >
   Split-bottom cell of the paper: D_p = 80 d, D_c = 140 d, H = 11 d, mustard seeds as slightly
-  polydisperse spheres, the disc rough (glued seeds), driven at the paper's middle rate
-  Omega = 0.52 rad/s.
+  polydisperse spheres, the disc rough (glued seeds), driven at Omega = 4.2 rad/s like the
+  elongated samples in scenes/paper/, so their torque transients can be compared.
 assumptions:
   - mustard seeds are spheres of mean d = 2.0 mm with a uniform +-5% spread (seeds of 1.8-2.2 mm)
   - seed density 1200 kg/m^3 (single seed, not bulk)
@@ -13,6 +13,7 @@ assumptions:
   - the settled packing fraction is 0.6, used to turn H = 22 mm into a particle count
   - the disc is made rough by a random layer of glued seeds covering 55% of its area; the ring is smooth
   - D_p = 0.16 m and D_c = 0.28 m (80 d and 140 d for d = 2 mm)
+  - Omega = 4.2 rad/s, the paper's fastest rate, as in the elongated-grain scenes
 device: auto
 geometry:
   container_diameter: 0.28     # D_c = 140 d, m
@@ -40,18 +41,17 @@ fill:
   settle_energy: 1.0e-4
   settle_max_time: 1.0         # s
 drive:
-  omega: 0.52                  # rad/s, the paper's middle rate
+  omega: 4.2                   # rad/s, the paper's fastest rate (as the elongated samples)
   start: 0.0
   ramp: 0.05                   # s
 run:
   duration:
-    strain: 10.0               # nominal strain Omega R_p t / H
+    strain: 5.0                # nominal strain Omega R_p t / H
   dt_fraction: 0.1
   skin: 0.2
 outputs:
   vtk:
-    every: 0.5                 # s
+    every: 0.05                # s
   hdf5:
-    series_every: 0.005        # s
-    snapshot_every: null
-  checkpoint_every: 0.5        # s
+    series_every: 0.002        # s
+  checkpoint_every: 0.1        # s

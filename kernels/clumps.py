@@ -1,0 +1,94 @@
+"""Rigid clumps of spheres: wrench from member contacts, integration, member poses.
+
+Only scenes with elongated grains launch this module. One thread per clump (members are stored
+contiguously from member_start[b]):
+
+    F = sum f_i,  T = sum (x_i - X) x f_i + tau_i
+    V += (F / M + g) dt;  X += V dt
+    L += T dt                                    (world angular momentum: exact if T = 0)
+    free rotation over dt by the symmetric splitting R1(dt/2) R2(dt/2) R3(dt) R2(dt/2) R1(dt/2)
+    of the body-frame kinetic energy (Dullweber, Leimkuhler & McLachlan 1997): each sub-step an
+    exact rotation about one principal axis; symplectic and time-reversible, so |L| and L are
+    conserved exactly and the energy error stays bounded (no drift)
+    omega = R (l / I);  members: x_i = X + R o_i, v_i = V + omega x (x_i - X), w_i = omega
+
+Quaternions are Warp's (x, y, z, w); R rotates body to world.
+"""
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.func
+def axis_rotation(l: wp.vec3, q: wp.quat, inertia: wp.vec3, k: int, h: float):
+    """Exact flow of T_k = l_k^2 / (2 I_k) for time h: rotates l by -phi and q by +phi about body axis k."""
+    phi = l[k] / inertia[k] * h
+    e = wp.vec3(0.0)
+    e[k] = 1.0
+    r = wp.quat_from_axis_angle(e, phi)
+    l_new = wp.quat_rotate_inv(r, l)
+    return l_new, q * r
+
+
+@wp.func
+def free_rotation(q: wp.quat, l_world: wp.vec3, inertia: wp.vec3, dt: float):
+    l = wp.quat_rotate_inv(q, l_world)
+    h = 0.5 * dt
+    l, q = axis_rotation(l, q, inertia, 0, h)
+    l, q = axis_rotation(l, q, inertia, 1, h)
+    l, q = axis_rotation(l, q, inertia, 2, dt)
+    l, q = axis_rotation(l, q, inertia, 1, h)
+    l, q = axis_rotation(l, q, inertia, 0, h)
+    return wp.normalize(q)
+
+
+@wp.kernel
+def clump_step(
+    body_x: wp.array(dtype=wp.vec3),
+    body_q: wp.array(dtype=wp.quat),
+    body_v: wp.array(dtype=wp.vec3),
+    body_l: wp.array(dtype=wp.vec3),
+    body_w: wp.array(dtype=wp.vec3),
+    body_inv_mass: wp.array(dtype=float),
+    body_inertia: wp.array(dtype=wp.vec3),
+    member_start: wp.array(dtype=wp.int32),
+    member_count: wp.array(dtype=wp.int32),
+    member_offset: wp.array(dtype=wp.vec3),
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    w: wp.array(dtype=wp.vec3),
+    force: wp.array(dtype=wp.vec3),
+    torque: wp.array(dtype=wp.vec3),
+    gravity: wp.vec3,
+    dt: float,
+):
+    b = wp.tid()
+    xb = body_x[b]
+    s0 = member_start[b]
+    n = member_count[b]
+    f = wp.vec3(0.0)
+    t = wp.vec3(0.0)
+    for k in range(n):
+        i = s0 + k
+        fi = force[i]
+        f += fi
+        t += wp.cross(x[i] - xb, fi) + torque[i]
+    vb = body_v[b] + (f * body_inv_mass[b] + gravity) * dt
+    xb = xb + vb * dt
+    lw = body_l[b] + t * dt
+    inertia = body_inertia[b]
+    q = free_rotation(body_q[b], lw, inertia, dt)
+    lb = wp.quat_rotate_inv(q, lw)
+    wb = wp.quat_rotate(q, wp.cw_div(lb, inertia))
+    body_x[b] = xb
+    body_v[b] = vb
+    body_q[b] = q
+    body_l[b] = lw
+    body_w[b] = wb
+    for k in range(n):
+        i = s0 + k
+        arm = wp.quat_rotate(q, member_offset[i])
+        x[i] = xb + arm
+        v[i] = vb + wp.cross(wb, arm)
+        w[i] = wb

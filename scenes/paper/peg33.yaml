@@ -1,0 +1,53 @@
+# The paper's split-bottom cell (Borzsonyi et al.) with wooden pegs, L/d = 3.3. Meant for a GPU.
+name: peg33
+description: >
+  wooden pegs, L/d = 3.3 in the paper's cell: D_p = 80 d, D_c = 140 d, H = 11 d, random initial orientations,
+  the disc rough (glued grains), driven at the paper's fastest rate Omega = 4.2 rad/s.
+assumptions:
+  - grain diameter d = 5 mm, L = 3.3 d; density 700 kg/m^3 (single grain)
+  - pegs are rows of equal spheres with 0.7 d end spheres (chamfered ends)
+  - grains are rigid clumps of overlapping spheres; mass and inertia of the union of the spheres
+  - Young's modulus softened to 5 MPa (real grains ~1-60 GPa) for a larger dt; overlaps stay near 1% of d
+  - Poisson ratio 0.3, restitution 0.5, sliding friction 0.5 grain-grain and grain-wall (not measured in the paper)
+  - the settled packing fraction is 0.58, used to turn H into a grain count
+  - D_p = 0.4 m and D_c = 0.7 m (80 d and 140 d)
+  - the disc is made rough by a random layer of glued spheres of diameter d covering 55% of its area; the ring is smooth
+  - Omega = 4.2 rad/s, the paper's fastest rate (theta_av does not depend on the rate in the paper), so a given strain takes the fewest steps
+device: auto
+geometry:
+  container_diameter: 0.7     # D_c = 140 d, m
+  disc_diameter: 0.4          # D_p = 80 d, m
+  fill_height: 0.055             # H = 11 d, m
+  wall_segments: 256
+  disc_roughness: glued
+material:
+  density: 700               # kg/m^3
+  youngs_modulus: 5.0e6        # Pa
+  poisson_ratio: 0.3
+  restitution: 0.5
+  friction: 0.5
+  wall_friction: 0.5
+particles:
+  shape: peg
+  diameter: 0.005              # m
+  aspect_ratio: 3.3
+fill:
+  method: random
+  seed: 1
+  packing_fraction: 0.58
+  insert_packing_fraction: 0.15
+  settle_max_time: 1.0         # s
+drive:
+  omega: 4.2                   # rad/s
+  ramp: 0.02                   # s
+run:
+  duration:
+    strain: 5.0                # nominal strain Omega R_p t / H
+  dt_fraction: 0.1
+  skin: 0.2
+outputs:
+  vtk:
+    every: 0.05                # s
+  hdf5:
+    series_every: 0.002        # s
+  checkpoint_every: 0.1        # s

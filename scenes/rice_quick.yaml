@@ -1,0 +1,44 @@
+# A small split-bottom cell of rice-like grains (L/d = 3.4) for the CPU: about a minute.
+name: rice_quick
+description: >
+  300 rice-like grains (rigid clumps of 13 spheres) in a small cell: D_p = 9 d, D_c = 15 d.
+  Random initial orientations; watch them lie down while settling and align in the shear zone
+  while the disc turns.
+assumptions:
+  - grains of d = 4 mm, L = 3.4 d, density 1450 kg/m^3 (rice), as rows of spheres inscribed in a prolate spheroid (ends truncated at sphere radius d/4)
+  - Young's modulus softened to 5 MPa for a large dt; restitution 0.5, friction 0.5 (not measured)
+  - the disc carries a random layer of glued spheres of diameter d covering 55% of its area
+device: auto
+geometry:
+  container_diameter: 0.06     # 15 d, m
+  disc_diameter: 0.036         # 9 d, m
+  particle_count: 300
+  wall_segments: 48
+material:
+  density: 1450.0              # kg/m^3
+  youngs_modulus: 5.0e6        # Pa
+  poisson_ratio: 0.3
+  restitution: 0.5
+  friction: 0.5
+  wall_friction: 0.5
+particles:
+  shape: rice
+  diameter: 0.004              # m
+  aspect_ratio: 3.4
+fill:
+  seed: 3
+  insert_packing_fraction: 0.15
+  settle_max_time: 0.3         # s
+drive:
+  omega: 4.0                   # rad/s
+  ramp: 0.01                   # s
+run:
+  duration:
+    time: 0.3                  # s
+  dt_fraction: 0.1
+outputs:
+  vtk:
+    every: 0.02                # s
+  hdf5:
+    series_every: 0.002        # s
+  checkpoint_every: 0.1        # s

@@ -1,0 +1,330 @@
+"""Pictures of the grain configuration in the split-bottom cell, coloured by the angle to the streamline.
+
+- :func:`streamline_angle`: in-plane angle between each grain axis and the local azimuthal streamline.
+- :func:`render_cell_png`: off-screen PNG (pyvista/VTK, no display needed) of the grains as capsules
+  (spherocylinders; spheres where length == diameter) or, when the clump members are given, as their
+  member spheres, coloured with a diverging colormap centred on 0, with circles for the disc edge, the
+  container wall and optional band edges.
+
+pyvista is imported lazily, so importing this module never needs it; when rendering is impossible
+(pyvista missing, no OpenGL context) :func:`render_cell_png` raises RuntimeError naming the cause.
+
+The grains are drawn as one mesh built with numpy (one template surface transformed per grain), not
+with VTK glyph filters: a capsule's caps must keep their radius while its cylinder is stretched, which
+a uniformly scaled glyph cannot do, and the numpy build is fast (about 0.1 s for 20,000 grains).
+"""
+
+from __future__ import annotations
+
+import math
+import pathlib
+
+import numpy as np
+
+__all__ = ["streamline_angle", "render_cell_png"]
+
+SCALAR_BAR_TITLE = "angle to streamline (deg)"
+
+
+# --------------------------------------------------------------------------------------------------
+# angle to the streamline
+# --------------------------------------------------------------------------------------------------
+
+
+def streamline_angle(centres: np.ndarray, axes: np.ndarray, omega_sign: float = 1.0) -> np.ndarray:
+    """In-plane angle (degrees, in (-90, 90]) between each grain's axis and the local streamline of the
+    split-bottom cell (azimuthal direction about the z axis, oriented with the disc's rotation sign).
+    Convention: theta > 0 when the axis, oriented along the flow, is tilted toward the axis of rotation
+    (toward the faster-moving inner layers: the flow-aligning direction of sheared nematics, rotated from
+    the streamline toward the extensional direction of the local shear, since omega(r) falls with r).
+    Axes are headless (l and -l are the same grain). The axis is projected on the horizontal plane first.
+
+    For a grain at (x, y): e_phi = (-y, x)/r, e_flow = sign(omega_sign) e_phi, e_in = -(x, y)/r, and
+    theta = atan2(a.e_in, a.e_flow) with a the horizontal projection of the axis, flipped so that
+    a.e_flow >= 0. Grains on the rotation axis (r = 0) or with a vertical axis (no horizontal
+    projection) get NaN. centres and axes are (N, 2) or (N, 3) (only x and y are used); a single grain
+    may be given as 1-D arrays, in which case the result is still an array of shape (1,).
+    """
+    c = np.atleast_2d(np.asarray(centres, dtype=float))
+    a = np.atleast_2d(np.asarray(axes, dtype=float))
+    if c.ndim != 2 or c.shape[1] < 2 or a.ndim != 2 or a.shape[1] < 2:
+        raise ValueError(f"centres and axes must be (N, 2) or (N, 3), got {c.shape} and {a.shape}")
+    if len(c) != len(a):
+        raise ValueError(f"centres ({len(c)}) and axes ({len(a)}) differ in length")
+    s = float(np.sign(omega_sign))
+    if s == 0.0 or not np.isfinite(s):
+        raise ValueError(f"omega_sign must be a nonzero number, got {omega_sign!r}")
+
+    x, y = c[:, 0], c[:, 1]
+    ax, ay = a[:, 0], a[:, 1]
+    r = np.hypot(x, y)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = s * (-y * ax + x * ay) / r          # a . e_flow
+        v = -(x * ax + y * ay) / r              # a . e_in
+    flip = u < 0.0
+    u = np.where(flip, -u, u) + 0.0             # + 0.0 turns -0.0 into 0.0 (atan2(0, -0.0) = 180)
+    v = np.where(flip, -v, v) + 0.0
+    theta = np.degrees(np.arctan2(v, u))        # in [-90, 90] since u >= 0
+    theta = np.where(theta <= -90.0, theta + 180.0, theta)
+
+    horiz = np.hypot(ax, ay)
+    scale = np.maximum(np.linalg.norm(a, axis=1), np.finfo(float).tiny)
+    bad = (r <= 0.0) | (horiz <= 1e-12 * scale) | ~np.isfinite(theta)
+    return np.where(bad, np.nan, theta)
+
+
+# --------------------------------------------------------------------------------------------------
+# surface templates and the batched mesh build
+# --------------------------------------------------------------------------------------------------
+
+
+def _capsule_template(n_phi: int, n_cap: int):
+    """Unit-radius capsule template: directions n (V,3) on the unit sphere (= unit normals), the
+    hemisphere sign s (V,) (+1 for the +x cap, -1 for the -x cap) and triangles (F,3).
+
+    A vertex of a grain of radius r, half cylinder length h, centre c and frame (a, b, e) lies at
+    c + r (n_x a + n_y b + n_z e) + s h a; the two equator rings coincide for h = 0 (a sphere) and
+    bound the cylinder otherwise.
+    """
+    phi = 2.0 * np.pi * np.arange(n_phi) / n_phi
+    rings_n, rings_s = [], []
+    for i in range(1, n_cap + 1):                     # +x cap, from near the tip to the equator
+        t = 0.5 * np.pi * i / n_cap
+        rings_n.append(np.column_stack([np.full(n_phi, math.cos(t)), math.sin(t) * np.cos(phi),
+                                        math.sin(t) * np.sin(phi)]))
+        rings_s.append(np.ones(n_phi))
+    for i in range(n_cap, 0, -1):                     # -x cap, from the equator to near the tip
+        t = 0.5 * np.pi * i / n_cap
+        rings_n.append(np.column_stack([np.full(n_phi, -math.cos(t)), math.sin(t) * np.cos(phi),
+                                        math.sin(t) * np.sin(phi)]))
+        rings_s.append(-np.ones(n_phi))
+    n = np.vstack([[[1.0, 0.0, 0.0]], *rings_n, [[-1.0, 0.0, 0.0]]])
+    s = np.concatenate([[1.0], *rings_s, [-1.0]])
+    n_rings = 2 * n_cap
+    last = 1 + n_rings * n_phi
+    j = np.arange(n_phi)
+    jn = (j + 1) % n_phi
+    tris = [np.column_stack([np.zeros(n_phi, int), 1 + jn, 1 + j])]          # +x tip fan
+    for k in range(n_rings - 1):
+        a0, a1 = 1 + k * n_phi, 1 + (k + 1) * n_phi
+        tris.append(np.column_stack([a0 + j, a0 + jn, a1 + j]))
+        tris.append(np.column_stack([a0 + jn, a1 + jn, a1 + j]))
+    a0 = 1 + (n_rings - 1) * n_phi
+    tris.append(np.column_stack([a0 + j, a0 + jn, np.full(n_phi, last)]))  # -x tip fan
+    return n, s, np.vstack(tris)
+
+
+def _frames(axes: np.ndarray):
+    """Orthonormal frames (a, b, e) with a the unit axis; zero axes become +x."""
+    a = np.asarray(axes, dtype=float).reshape(-1, 3)
+    norm = np.linalg.norm(a, axis=1, keepdims=True)
+    ok = (norm[:, 0] > 0) & np.all(np.isfinite(a), axis=1)
+    a = np.where(ok[:, None], a / np.where(norm > 0, norm, 1.0), np.array([1.0, 0.0, 0.0]))
+    helper = np.where((np.abs(a[:, 2]) < 0.9)[:, None], np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]))
+    b = np.cross(a, helper)
+    b /= np.linalg.norm(b, axis=1, keepdims=True)
+    e = np.cross(a, b)
+    return a, b, e
+
+
+def _capsule_mesh_arrays(centres, axes, radii, half_cyl, scalars, n_phi, n_cap):
+    """Points (N*V,3) float32, normals (N*V,3) float32, triangles (N*F,3) and per-point scalars."""
+    n, s, tri = _capsule_template(n_phi, n_cap)
+    a, b, e = _frames(axes)
+    nv = len(n)
+    dirs = (n[None, :, 0:1] * a[:, None, :] + n[None, :, 1:2] * b[:, None, :]
+            + n[None, :, 2:3] * e[:, None, :])                                     # (N, V, 3)
+    pts = (np.asarray(centres, float)[:, None, :] + radii[:, None, None] * dirs
+           + (s[None, :, None] * half_cyl[:, None, None]) * a[:, None, :])
+    faces = (tri[None, :, :] + (nv * np.arange(len(a)))[:, None, None]).reshape(-1, 3)
+    point_scalars = np.repeat(np.asarray(scalars, float), nv)
+    return (pts.reshape(-1, 3).astype(np.float32), dirs.reshape(-1, 3).astype(np.float32),
+            faces, point_scalars)
+
+
+def _polydata(pv, points, normals, faces, scalars):
+    cells = np.empty((len(faces), 4), dtype=np.int64)
+    cells[:, 0] = 3
+    cells[:, 1:] = faces
+    mesh = pv.PolyData(points, faces=cells.ravel())
+    mesh.point_data["Normals"] = normals
+    mesh.point_data.active_normals_name = "Normals"
+    mesh.point_data["angle"] = scalars.astype(np.float32)
+    return mesh
+
+
+def _resolution(n_items: int) -> tuple[int, int]:
+    """(n_phi, n_cap) of the template: finer for few items, coarser for many."""
+    if n_items <= 5_000:
+        return 16, 4
+    if n_items <= 50_000:
+        return 12, 3
+    if n_items <= 300_000:
+        return 8, 2
+    return 6, 2
+
+
+def _circle_polyline(pv, radius: float, z: float, segments: int = 256):
+    t = 2.0 * np.pi * np.arange(segments) / segments
+    pts = np.column_stack([radius * np.cos(t), radius * np.sin(t), np.full(segments, z)])
+    return pv.lines_from_points(pts, close=True)
+
+
+# --------------------------------------------------------------------------------------------------
+# rendering
+# --------------------------------------------------------------------------------------------------
+
+
+def _import_pyvista():
+    try:
+        import pyvista as pv
+    except Exception as exc:  # ImportError, or a broken VTK install
+        raise RuntimeError(f"cannot render the cell picture: pyvista is not importable ({exc!r}); "
+                           "pip install pyvista") from exc
+    pv.OFF_SCREEN = True
+    return pv
+
+
+def _as_per_grain(x, n: int, name: str) -> np.ndarray:
+    arr = np.asarray(x, dtype=float)
+    if arr.ndim == 0:
+        return np.full(n, float(arr))
+    arr = arr.reshape(-1)
+    if len(arr) != n:
+        raise ValueError(f"{name} has {len(arr)} entries for {n} grains")
+    return arr
+
+
+def render_cell_png(path, *, centres, axes, radii, lengths, angles_deg, container_radius, disc_radius,
+                    band_edges=None, title=None, view="top", size=(1400, 1400), member_points=None,
+                    member_radii=None, member_grain=None, clim: float = 45.0) -> pathlib.Path:
+    """Off-screen PNG of the cell (pyvista, no display needed): grains drawn as capsules/cylinders
+    (or, for spheres, spheres), coloured by angles_deg with a diverging colormap centred on 0 (e.g. 'coolwarm',
+    clim symmetric, e.g. [-45, 45]), with a scalar bar titled 'angle to streamline (deg)'. Circles (lines) mark
+    the disc edge and the container wall, and optional extra circles at band_edges (radii, m). Camera from above
+    (view='top') looking down -z, or an oblique 'iso' view.
+
+    centres (N,3) and axes (N,3) in m (axes need not be unit); radii and lengths (N,) or scalars, the
+    grain radius and its tip-to-tip length (a capsule: cylinder of length L - 2r with hemispherical caps;
+    L <= 2r draws a sphere of radius r). angles_deg (N,) colours the grains (NaN: grey), on the
+    colour range [-clim, clim] (values outside saturate). If member_points (M,3), member_radii (M,) and
+    member_grain (M,) (each member's grain index) are given, the clumps' member spheres are drawn
+    instead of the capsules (their true, e.g. tapered, shape), coloured by their grain's angle.
+    size is (width, height) in pixels. Returns the path written.
+
+    Raises RuntimeError (naming the cause) when rendering is impossible: pyvista missing, or VTK
+    could not create an off-screen OpenGL context.
+    """
+    if view not in ("top", "iso"):
+        raise ValueError(f"view must be 'top' or 'iso', got {view!r}")
+    width, height = (int(size[0]), int(size[1]))
+    if width <= 0 or height <= 0:
+        raise ValueError(f"size must be positive, got {size!r}")
+    c = np.asarray(centres, dtype=float).reshape(-1, 3)
+    n = len(c)
+    ax = np.asarray(axes, dtype=float).reshape(-1, 3)
+    if len(ax) != n:
+        raise ValueError(f"axes has {len(ax)} rows for {n} grains")
+    r = _as_per_grain(radii, n, "radii")
+    length = _as_per_grain(lengths, n, "lengths")
+    ang = _as_per_grain(angles_deg, n, "angles_deg")
+    rc, rp = float(container_radius), float(disc_radius)
+    clim = abs(float(clim)) or 45.0
+
+    use_members = member_points is not None
+    if use_members:
+        if member_radii is None or member_grain is None:
+            raise ValueError("member_points needs member_radii and member_grain too")
+        mp = np.asarray(member_points, dtype=float).reshape(-1, 3)
+        mr = _as_per_grain(member_radii, len(mp), "member_radii")
+        mg = np.asarray(member_grain).reshape(-1).astype(np.int64)
+        if len(mg) != len(mp):
+            raise ValueError(f"member_grain has {len(mg)} entries for {len(mp)} members")
+        if len(mg) and (mg.min() < 0 or mg.max() >= n):
+            raise ValueError("member_grain indexes outside the grains")
+
+    pv = _import_pyvista()
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+
+    # ---- geometry --------------------------------------------------------------------------------
+    if use_members:
+        n_phi, n_cap = _resolution(len(mp))
+        n_phi, n_cap = max(6, n_phi - 4), max(2, n_cap - 1)    # member spheres are small: coarser
+        pts, nrm, faces, sc = _capsule_mesh_arrays(mp, np.tile([0.0, 0.0, 1.0], (len(mp), 1)), mr,
+                                                   np.zeros(len(mp)), ang[mg] if len(mg) else [],
+                                                   n_phi, n_cap)
+        z_top = float(np.max(mp[:, 2] + mr)) if len(mp) else 0.0
+    else:
+        n_phi, n_cap = _resolution(n)
+        half_cyl = np.maximum(0.5 * length - r, 0.0)
+        pts, nrm, faces, sc = _capsule_mesh_arrays(c, ax, r, half_cyl, ang, n_phi, n_cap)
+        z_top = float(np.max(c[:, 2] + np.maximum(r, 0.5 * length))) if n else 0.0
+    z_bot = float(np.min(pts[:, 2])) if len(pts) else 0.0
+    z_bot = min(z_bot, 0.0)
+
+    try:
+        plotter = pv.Plotter(off_screen=True, window_size=(width, height))
+    except Exception as exc:
+        raise RuntimeError(f"cannot render the cell picture: VTK could not open an off-screen render "
+                           f"window ({exc!r})") from exc
+    try:
+        plotter.set_background("#3a3a3a", top="#5a5a5a")
+        bar_args = dict(title=SCALAR_BAR_TITLE, vertical=False, position_x=0.25, position_y=0.025,
+                        width=0.5, height=0.06, n_labels=7, fmt="%.0f", color="white",
+                        title_font_size=max(10, height // 60), label_font_size=max(9, height // 75))
+        if len(pts):
+            mesh = _polydata(pv, pts, nrm, faces, sc)
+            plotter.add_mesh(mesh, scalars="angle", cmap="coolwarm", clim=[-clim, clim],
+                             nan_color="#9a9a9a", smooth_shading=False, specular=0.25,
+                             specular_power=20.0, ambient=0.15, diffuse=0.85,
+                             scalar_bar_args=bar_args)
+        # ---- circles: container wall, disc edge, band edges (drawn over the top of the pile) -----
+        lw = max(2.0, height / 450.0)
+        z_line = z_top + 0.01 * rc
+        plotter.add_mesh(_circle_polyline(pv, rc, z_line), color="black", line_width=lw * 1.5)
+        plotter.add_mesh(_circle_polyline(pv, rp, z_line), color="#ffd000", line_width=lw * 1.5)
+        if view == "iso":
+            plotter.add_mesh(_circle_polyline(pv, rc, z_bot), color="black", line_width=lw)
+            plotter.add_mesh(_circle_polyline(pv, rp, z_bot), color="#ffd000", line_width=lw)
+        for be in np.atleast_1d(np.asarray(band_edges if band_edges is not None else [], float)):
+            if be > 0:
+                plotter.add_mesh(_circle_polyline(pv, float(be), z_line), color="#30ff60",
+                                 line_width=lw)
+        if title:
+            plotter.add_text(str(title), position="upper_edge", font_size=max(8, height // 90),
+                             color="white")
+        # ---- camera --------------------------------------------------------------------------
+        zc = 0.5 * (z_bot + z_top)
+        if view == "top":
+            plotter.enable_parallel_projection()
+            aspect = width / height
+            half_h = 1.20 * rc                               # room for the title and the bar
+            half_h = max(half_h, 1.08 * rc / aspect)
+            plotter.camera.focal_point = (0.0, -0.10 * rc, zc)
+            plotter.camera.position = (0.0, -0.10 * rc, zc + 10.0 * rc)
+            plotter.camera.up = (0.0, 1.0, 0.0)
+            plotter.camera.parallel_scale = half_h
+        else:
+            elev = math.radians(35.0)
+            dist = 4.2 * rc
+            plotter.camera.focal_point = (0.0, -0.05 * rc, zc)
+            plotter.camera.position = (0.0, -dist * math.cos(elev), zc + dist * math.sin(elev))
+            plotter.camera.up = (0.0, 0.0, 1.0)
+            plotter.camera.view_angle = 30.0
+        plotter.reset_camera_clipping_range()
+        img = plotter.screenshot(str(path), return_img=True)
+    except RuntimeError:
+        raise
+    except Exception as exc:
+        raise RuntimeError(f"cannot render the cell picture: off-screen rendering failed ({exc!r}); "
+                           "VTK needs an OpenGL context (EGL, OSMesa or an X display)") from exc
+    finally:
+        try:
+            plotter.close()
+        except Exception:
+            pass
+    if img is None or not path.exists():
+        raise RuntimeError("cannot render the cell picture: VTK returned no image "
+                           "(no usable OpenGL context?)")
+    return path
