@@ -106,7 +106,7 @@ def test_every_scene_runs_a_few_steps(path):
     sim.stepper.step(sim.state, sim.contacts, 3)
     x = sim.state.x.numpy()
     assert np.all(np.isfinite(x)) and sim.state.step == 3
-    assert sim.model.free_count > 0
+    assert sim.grain_count > 0
 
 
 def test_glued_ring_does_not_wedge(tmp_path):

@@ -59,13 +59,14 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    from .export import export_vtk
+    from .export import export_vtk, render_png
 
     try:
-        pvd = export_vtk(Path(args.run_dir))
-    except (OSError, ValueError, KeyError) as exc:
+        if not args.png_only:
+            print(f"wrote {export_vtk(Path(args.run_dir))}")
+        print(f"wrote {render_png(Path(args.run_dir))}")
+    except (OSError, ValueError, KeyError, RuntimeError) as exc:
         return _err(f"{args.run_dir}: {exc}")
-    print(f"wrote {pvd}")
     return 0
 
 
@@ -96,6 +97,7 @@ def main(argv: list[str] | None = None) -> int:
 
     e = sub.add_parser("export", help="ParaView files from a run's HDF5 snapshots (runs made without pyvista)")
     e.add_argument("run_dir")
+    e.add_argument("--png-only", action="store_true", help="only the top-view picture of the last snapshot")
     e.set_defaults(func=cmd_export)
 
     k = sub.add_parser("keys", help="print the reference of every scene key (Markdown)")

@@ -115,3 +115,42 @@ def export_vtk(run_dir: Path) -> Path:
         w.write_frame(fr.time, fr.x, fr.radius, point_data=data, wall_angles={"disc": fr.disc_angle} if "disc" in walls else None)
     w.close()
     return out / "cell.pvd"
+
+
+def render_png(run_dir: Path, path: Path | None = None, *, layer_depth: float = 2.0) -> Path:
+    """Top view of the last snapshot: the surface grains (centres within `layer_depth` grain
+    diameters of the free surface) coloured by their angle to the streamline (render.py)."""
+    import yaml
+
+    from .render import render_cell_png, streamline_angle
+    from .runner import surface_height
+
+    h5 = Path(run_dir) / "run.h5"
+    frames = read_frames(h5)
+    if not frames:
+        raise ValueError(f"{h5} holds no snapshots")
+    fr = frames[-1]
+    if fr.grain_axis is None:
+        raise ValueError("the run has spheres only: there is no grain axis to colour by")
+    walls = walls_of_run(h5)
+    r_p = float(np.max(np.hypot(*walls["disc"][0][:, :2].T)))
+    r_c = float(np.max(np.hypot(*walls["ring"][0][:, :2].T)))
+    with h5py.File(h5, "r") as f:
+        scene = yaml.safe_load(f["provenance"].attrs["scene_yaml"])
+    d = float(scene["particles"]["diameter"])
+    omega = float(scene["drive"]["omega"]) or 1.0
+    top = surface_height(fr.grain_x, d)
+    sel = fr.grain_x[:, 2] > top - layer_depth * d
+    angles = streamline_angle(fr.grain_x[sel], fr.grain_axis[sel], np.sign(omega))
+    out = Path(path) if path else Path(run_dir) / "cell_top.png"
+    return render_cell_png(
+        out,
+        centres=fr.grain_x[sel],
+        axes=fr.grain_axis[sel],
+        radii=fr.grain_radius[sel],
+        lengths=fr.grain_length[sel],
+        angles_deg=angles,
+        container_radius=r_c,
+        disc_radius=r_p,
+        title=f"{scene['name']}: surface grains at t = {fr.time:.3f} s",
+    )

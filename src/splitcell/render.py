@@ -2,8 +2,8 @@
 
 - :func:`streamline_angle`: in-plane angle between each grain axis and the local azimuthal streamline.
 - :func:`render_cell_png`: off-screen PNG (pyvista/VTK, no display needed) of the grains as capsules
-  (spherocylinders; spheres where length == diameter) or, when the clump members are given, as their
-  member spheres, coloured with a diverging colormap centred on 0, with circles for the disc edge, the
+  (spherocylinders; spheres where length == diameter) or, when the clump members are given (and not
+  too many), as their member spheres, coloured with a diverging colormap centred on 0, with circles for the disc edge, the
   container wall and optional band edges.
 
 pyvista is imported lazily, so importing this module never needs it; when rendering is impossible
@@ -11,7 +11,10 @@ pyvista is imported lazily, so importing this module never needs it; when render
 
 The grains are drawn as one mesh built with numpy (one template surface transformed per grain), not
 with VTK glyph filters: a capsule's caps must keep their radius while its cylinder is stretched, which
-a uniformly scaled glyph cannot do, and the numpy build is fast (about 0.1 s for 20,000 grains).
+a uniformly scaled glyph cannot do, and the numpy build is fast (about 0.2 s for 20,000 grains). The
+render time is set by the triangle count (software OpenGL draws about 1e6 triangles/s on 2 cores), so
+the template is as coarse as the grains' size on screen allows and the total is kept under a budget;
+one headlight is used (VTK's default five-light kit doubles the time).
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ import numpy as np
 __all__ = ["streamline_angle", "render_cell_png"]
 
 SCALAR_BAR_TITLE = "angle to streamline (deg)"
+MEMBER_SPHERE_LIMIT = 60_000    # clump member spheres drawn as such up to this count, else capsules
 
 
 # --------------------------------------------------------------------------------------------------
@@ -153,15 +157,27 @@ def _polydata(pv, points, normals, faces, scalars):
     return mesh
 
 
-def _resolution(n_items: int) -> tuple[int, int]:
-    """(n_phi, n_cap) of the template: finer for few items, coarser for many."""
-    if n_items <= 5_000:
-        return 16, 4
-    if n_items <= 50_000:
-        return 12, 3
-    if n_items <= 300_000:
-        return 8, 2
-    return 6, 2
+_TEMPLATES = ((16, 4), (12, 3), (8, 2), (6, 2), (6, 1))   # (n_phi, n_cap), finest first
+_TRIANGLE_BUDGET = 3_000_000    # software OpenGL (llvmpipe) draws about 1e6 triangles/s on 2 cores
+
+
+def _template_triangles(n_phi: int, n_cap: int) -> int:
+    return 2 * n_phi + (2 * n_cap - 1) * 2 * n_phi
+
+
+def _resolution(n_items: int, pixels_per_diameter: float) -> tuple[int, int]:
+    """(n_phi, n_cap) of the template: no finer than the grains' size on screen needs, and coarse
+    enough to keep the whole mesh under the triangle budget (the render time is set by it)."""
+    if pixels_per_diameter >= 40:
+        need = 0
+    elif pixels_per_diameter >= 16:
+        need = 1
+    else:
+        need = 2
+    for k in range(need, len(_TEMPLATES)):
+        if n_items * _template_triangles(*_TEMPLATES[k]) <= _TRIANGLE_BUDGET:
+            return _TEMPLATES[k]
+    return _TEMPLATES[-1]
 
 
 def _circle_polyline(pv, radius: float, z: float, segments: int = 256):
@@ -208,8 +224,10 @@ def render_cell_png(path, *, centres, axes, radii, lengths, angles_deg, containe
     grain radius and its tip-to-tip length (a capsule: cylinder of length L - 2r with hemispherical caps;
     L <= 2r draws a sphere of radius r). angles_deg (N,) colours the grains (NaN: grey), on the
     colour range [-clim, clim] (values outside saturate). If member_points (M,3), member_radii (M,) and
-    member_grain (M,) (each member's grain index) are given, the clumps' member spheres are drawn
-    instead of the capsules (their true, e.g. tapered, shape), coloured by their grain's angle.
+    member_grain (M,) (each member's grain index) are given and M <= MEMBER_SPHERE_LIMIT, the clumps'
+    member spheres are drawn instead of the capsules (their true, e.g. tapered or beaded, shape),
+    coloured by their grain's angle; for more members the capsules are drawn (they look better at
+    that density, where the spheres must be coarse, and render twice as fast).
     size is (width, height) in pixels. Returns the path written.
 
     Raises RuntimeError (naming the cause) when rendering is impossible: pyvista missing, or VTK
@@ -242,51 +260,74 @@ def render_cell_png(path, *, centres, axes, radii, lengths, angles_deg, containe
             raise ValueError(f"member_grain has {len(mg)} entries for {len(mp)} members")
         if len(mg) and (mg.min() < 0 or mg.max() >= n):
             raise ValueError("member_grain indexes outside the grains")
+        # many small member spheres must be drawn coarse to stay fast, and then look worse than
+        # capsules (and take twice as long); beyond this count the capsules are drawn instead
+        use_members = len(mp) <= MEMBER_SPHERE_LIMIT
 
     pv = _import_pyvista()
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
 
+    # ---- view: the world height seen, hence the grains' size on screen ---------------------------
+    if view == "top":
+        half_h = max(1.20 * rc, 1.08 * rc * height / width)   # room for the title and the bar
+    else:
+        half_h = 1.22 * rc * max(1.0, height / width)
+    px_per_m = height / (2.0 * half_h)
+
     # ---- geometry --------------------------------------------------------------------------------
     if use_members:
-        n_phi, n_cap = _resolution(len(mp))
-        n_phi, n_cap = max(6, n_phi - 4), max(2, n_cap - 1)    # member spheres are small: coarser
+        d_px = 2.0 * float(np.median(mr)) * px_per_m if len(mr) else 0.0
+        n_phi, n_cap = _resolution(len(mp), d_px)
         pts, nrm, faces, sc = _capsule_mesh_arrays(mp, np.tile([0.0, 0.0, 1.0], (len(mp), 1)), mr,
                                                    np.zeros(len(mp)), ang[mg] if len(mg) else [],
                                                    n_phi, n_cap)
         z_top = float(np.max(mp[:, 2] + mr)) if len(mp) else 0.0
     else:
-        n_phi, n_cap = _resolution(n)
+        d_px = 2.0 * float(np.median(r)) * px_per_m if n else 0.0
+        n_phi, n_cap = _resolution(n, d_px)
         half_cyl = np.maximum(0.5 * length - r, 0.0)
-        pts, nrm, faces, sc = _capsule_mesh_arrays(c, ax, r, half_cyl, ang, n_phi, n_cap)
+        # spheres: the template's pole along z, so that from above the outline is its finest ring
+        mesh_axes = np.where((half_cyl > 0.0)[:, None], ax, np.array([0.0, 0.0, 1.0]))
+        pts, nrm, faces, sc = _capsule_mesh_arrays(c, mesh_axes, r, half_cyl, ang, n_phi, n_cap)
         z_top = float(np.max(c[:, 2] + np.maximum(r, 0.5 * length))) if n else 0.0
     z_bot = float(np.min(pts[:, 2])) if len(pts) else 0.0
     z_bot = min(z_bot, 0.0)
 
     try:
-        plotter = pv.Plotter(off_screen=True, window_size=(width, height))
+        # one headlight: the default light kit (5 lights) doubles the time of software rendering
+        plotter = pv.Plotter(off_screen=True, window_size=(width, height), lighting="none")
+        plotter.add_light(pv.Light(light_type="headlight", intensity=1.0))
     except Exception as exc:
         raise RuntimeError(f"cannot render the cell picture: VTK could not open an off-screen render "
                            f"window ({exc!r})") from exc
     try:
         plotter.set_background("#3a3a3a", top="#5a5a5a")
-        bar_args = dict(title=SCALAR_BAR_TITLE, vertical=False, position_x=0.25, position_y=0.025,
-                        width=0.5, height=0.06, n_labels=7, fmt="%.0f", color="white",
-                        title_font_size=max(10, height // 60), label_font_size=max(9, height // 75))
+        font = max(10, min(24, height // 60))
+        bar_h = min(0.2, max(0.085, 3.6 * font / height))     # bar + labels + title, no overlap
+        bar_args = dict(title=SCALAR_BAR_TITLE, vertical=False, position_x=0.25, position_y=0.015,
+                        width=0.5, height=bar_h, n_labels=7, fmt="%.0f", color="white",
+                        title_font_size=font, label_font_size=max(9, int(0.8 * font)),
+                        unconstrained_font_size=True)
         if len(pts):
             mesh = _polydata(pv, pts, nrm, faces, sc)
             plotter.add_mesh(mesh, scalars="angle", cmap="coolwarm", clim=[-clim, clim],
-                             nan_color="#9a9a9a", smooth_shading=False, specular=0.25,
-                             specular_power=20.0, ambient=0.15, diffuse=0.85,
+                             nan_color="#9a9a9a", smooth_shading=False, specular=0.3,
+                             specular_power=20.0, ambient=0.2, diffuse=0.8,
                              scalar_bar_args=bar_args)
+            try:   # labels below the bar, the title above it: they cannot overlap
+                bar = plotter.scalar_bar
+                bar.SetTextPositionToPrecedeScalarBar()
+                bar.SetVerticalTitleSeparation(max(4, font // 2))
+            except Exception:
+                pass
         # ---- circles: container wall, disc edge, band edges (drawn over the top of the pile) -----
         lw = max(2.0, height / 450.0)
         z_line = z_top + 0.01 * rc
         plotter.add_mesh(_circle_polyline(pv, rc, z_line), color="black", line_width=lw * 1.5)
         plotter.add_mesh(_circle_polyline(pv, rp, z_line), color="#ffd000", line_width=lw * 1.5)
-        if view == "iso":
+        if view == "iso":                                   # the wall's foot: a cylinder outline
             plotter.add_mesh(_circle_polyline(pv, rc, z_bot), color="black", line_width=lw)
-            plotter.add_mesh(_circle_polyline(pv, rp, z_bot), color="#ffd000", line_width=lw)
         for be in np.atleast_1d(np.asarray(band_edges if band_edges is not None else [], float)):
             if be > 0:
                 plotter.add_mesh(_circle_polyline(pv, float(be), z_line), color="#30ff60",
@@ -298,17 +339,14 @@ def render_cell_png(path, *, centres, axes, radii, lengths, angles_deg, containe
         zc = 0.5 * (z_bot + z_top)
         if view == "top":
             plotter.enable_parallel_projection()
-            aspect = width / height
-            half_h = 1.20 * rc                               # room for the title and the bar
-            half_h = max(half_h, 1.08 * rc / aspect)
             plotter.camera.focal_point = (0.0, -0.10 * rc, zc)
             plotter.camera.position = (0.0, -0.10 * rc, zc + 10.0 * rc)
             plotter.camera.up = (0.0, 1.0, 0.0)
             plotter.camera.parallel_scale = half_h
         else:
-            elev = math.radians(35.0)
-            dist = 4.2 * rc
-            plotter.camera.focal_point = (0.0, -0.05 * rc, zc)
+            elev = math.radians(50.0)
+            dist = half_h / math.tan(math.radians(15.0))
+            plotter.camera.focal_point = (0.0, -0.22 * rc, zc)
             plotter.camera.position = (0.0, -dist * math.cos(elev), zc + dist * math.sin(elev))
             plotter.camera.up = (0.0, 0.0, 1.0)
             plotter.camera.view_angle = 30.0

@@ -196,10 +196,10 @@ class Runner:
     def _static(self) -> dict:
         m = self.sim.model
         st = {
-            "radius": (m.host_radius, "m"),
-            "mass": (m.host_mass, "kg"),
-            "kind": (m.host_kind, "1 (0 free, 1 glued to disc, 2 glued static)"),
-            "initial_position": (m.host_x0, "m"),
+            "radius": (m.host_radius.astype(np.float32), "m"),
+            "mass": (m.host_mass.astype(np.float32), "kg (0 for clump members: see clump_mass)"),
+            "kind": (m.host_kind.astype(np.uint8), "1 (0 free, 1 glued to disc, 2 glued static, 3 clump member)"),
+            "initial_position": (m.host_x0.astype(np.float32), "m"),
             "dt": (np.array(self.sim.dt), "s"),
             "container_height": (np.array(self.sim.layout.container_height), "m"),
         }
@@ -209,7 +209,7 @@ class Runner:
             st["clump_inertia"] = (c["inertia"], "kg m^2 (principal, body x = grain axis)")
             st["clump_template"] = (c["template_id"], "1")
             st["clump_member_start"] = (c["start"], "1")
-            st["clump_member_offset"] = (c["offset"], "m (body frame)")
+            st["clump_member_offset"] = (c["offset"].astype(np.float32), "m (body frame)")
         for w in self.sim.walls:
             st[f"wall_{w.name}_vertices"] = (np.asarray(w.mesh.vertices), "m")
             st[f"wall_{w.name}_faces"] = (np.asarray(w.mesh.faces), "1")
@@ -404,6 +404,13 @@ class Runner:
             vtk.close()
         save_all()
         summary = self._summary(wall, settle_time, t_drive, drive_steps, torque_rows, prof)
+        if sim.model.clump_count and sc.outputs.png:
+            from .export import render_png
+
+            try:
+                summary["picture"] = str(render_png(self.out))
+            except RuntimeError as exc:  # no pyvista or no OpenGL here: the data are all saved
+                summary["picture"] = f"not rendered: {exc}"
         (self.out / "summary.json").write_text(json.dumps(summary, indent=2))
         return summary
 
@@ -545,5 +552,7 @@ def format_summary(s: dict) -> str:
     if so["inner"] is not None:
         lines.append(f"  surface omega/Omega: {so['inner']:.3f} over the disc centre, {so['outer']:.3f} over the outer ring")
     lines.append(f"  max overlap / d = {s['max_overlap_ratio']:.2e}; neighbour builds {s['neighbour_builds']}")
+    if "picture" in s:
+        lines.append(f"  picture: {s['picture']}")
     lines.append(f"  output in {s['output']}")
     return "\n".join(lines)

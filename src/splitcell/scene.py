@@ -236,6 +236,7 @@ class Outputs(_Strict):
     checkpoint_every: PositiveFloat | None = Field(
         None, description="simulated seconds between checkpoints (null: at the end of each phase only)"
     )
+    png: bool = Field(True, description="a top-view picture of the surface grains at the end (elongated grains)")
 
 
 class Scene(_Strict):

@@ -113,7 +113,9 @@ class HDF5Writer:
         f = self._file
         g_static = f.create_group("static")
         for name, (array, unit) in static.items():
-            ds = g_static.create_dataset(name, data=np.asarray(array))
+            a = np.asarray(array)
+            big = a.ndim > 0 and a.size > 1024
+            ds = g_static.create_dataset(name, data=a, compression="gzip" if big else None)
             ds.attrs["unit"] = unit
         g_prov = f.create_group("provenance")
         for name, value in provenance.items():
