@@ -50,3 +50,6 @@ outputs:
   hdf5:
     series_every: 0.002        # s
   checkpoint_every: 0.1        # s
+measurements:
+  shear_zone: true
+  torque_transient: true

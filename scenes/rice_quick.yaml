@@ -42,3 +42,9 @@ outputs:
   hdf5:
     series_every: 0.002        # s
   checkpoint_every: 0.1        # s
+measurements:
+  shear_zone: true
+  bands: {count: 5}
+  tracers: 0.3                 # many tracers: the small cell has few surface grains
+  order: true
+  torque_transient: true

@@ -55,3 +55,8 @@ outputs:
   hdf5:
     series_every: 0.002        # s
   checkpoint_every: 0.1        # s
+measurements:
+  shear_zone: true             # omega(r, z), erf fits of the zone, 10% borders
+  bands: {count: 15}           # surface bands of width d across the zone
+  torque_transient: true       # the reference curve the elongated samples subtract
+  sample_every: 0.004          # s

@@ -51,3 +51,11 @@ outputs:
   hdf5:
     series_every: 0.002        # s
   checkpoint_every: 0.1        # s
+measurements:
+  shear_zone: true             # omega(r, z), erf fits of the zone, 10% borders
+  bands: {count: 15}           # surface bands of width d across the zone
+  tracers: 0.06                # 6% of the grains are surface tracers, as in the paper
+  order: true                  # 3D order tensor of a surface (2 d) and a bulk (4 d) layer
+  torque_transient: true
+  torque_reference: ../mustard # the mustard run's folder, relative to this run's folder
+  sample_every: 0.004          # s

@@ -46,8 +46,9 @@ def read_frames(h5_path: Path) -> list[Frame]:
         st = f["static"]
         radius = st["radius"][...]
         kind = st["kind"][...]
-        x0 = st["initial_position"][...]
         clumps = "clump_member_offset" in st
+        x0 = np.zeros((len(radius), 3))
+        x0[len(radius) - len(st["initial_position"]):] = st["initial_position"][...]  # members: from the poses
         if clumps:
             start = st["clump_member_start"][...]
             offset = st["clump_member_offset"][...]

@@ -95,6 +95,7 @@ class Schedule:
     vtk_every: int | None
     ckpt_every: int | None
     snap_every: int | None
+    sample_every: int | None
 
     def next_after(self, step: int, every: int | None) -> int | None:
         return None if every is None else (step // every + 1) * every
@@ -176,6 +177,8 @@ class Runner:
                 float(r["scalar.container_height"]), bodies,
             )
         self.sim = Simulation(scene, self.device, lay)
+        self._sampled = False
+        self._members = len(self.sim.model.host_clumps["owner"]) if self.sim.model.clump_count else 0
         self.series = dict(SERIES)
         if self.sim.model.clump_count:
             self.series["order_S"] = "1"  # largest eigenvalue of the order tensor of all grain axes
@@ -199,7 +202,8 @@ class Runner:
             "radius": (m.host_radius.astype(np.float32), "m"),
             "mass": (m.host_mass.astype(np.float32), "kg (0 for clump members: see clump_mass)"),
             "kind": (m.host_kind.astype(np.uint8), "1 (0 free, 1 glued to disc, 2 glued static, 3 clump member)"),
-            "initial_position": (m.host_x0.astype(np.float32), "m"),
+            "initial_position": (m.host_x0[self._members:].astype(np.float32),
+                                 "m (spheres that are not clump members, in order after the members)"),
             "dt": (np.array(self.sim.dt), "s"),
             "container_height": (np.array(self.sim.layout.container_height), "m"),
         }
@@ -234,7 +238,16 @@ class Runner:
             steps_of(sc.outputs.vtk.every) if sc.outputs.vtk.every else None,
             steps_of(sc.outputs.checkpoint_every) if sc.outputs.checkpoint_every else None,
             steps_of(sc.outputs.hdf5.snapshot_every) if sc.outputs.hdf5.snapshot_every else None,
+            steps_of(sc.measurements.sample_every or sc.outputs.hdf5.series_every) if sc.measurements.any else None,
         )
+        sampler = None
+        if sc.measurements.any:
+            from .measure import Sampler
+
+            sampler = Sampler(
+                sc, grain_count=sim.grain_count, grain_volume=sim.grain_volumes(), fill_height=sim.fill_height,
+                container_height=sim.layout.container_height,
+            )
         d = sc.particles.diameter
         prof = SurfaceProfile(0.5 * sc.geometry.container_diameter, d)
         torque_rows: list[float] = []
@@ -323,7 +336,7 @@ class Runner:
                     label = "settle" if phase == PHASE_SETTLE else "drive"
                     bar = tqdm(total=target, initial=step, desc=label, unit="step", dynamic_ncols=True, mininterval=1.0)
                 due = [target, sched.next_after(step, sched.series_every)]
-                for every in (sched.vtk_every, sched.ckpt_every, sched.snap_every):
+                for every in (sched.vtk_every, sched.ckpt_every, sched.snap_every, sched.sample_every):
                     nxt = sched.next_after(step, every)
                     if nxt is not None:
                         due.append(nxt)
@@ -353,6 +366,14 @@ class Runner:
                     self._vtk_frame(vtk)
                 if sched.snap_every and step % sched.snap_every == 0:
                     self._snapshot(h5, f"step_{step:09d}")
+                if sampler is not None and phase == PHASE_DRIVE and step % sched.sample_every == 0 and sim.state.time > t_drive:
+                    if not self._sampled:
+                        h5.set_attrs("measure", sampler.attrs())
+                        self._sampled = True
+                    x, v = sim.grains()
+                    strain = (sim.state.time - t_drive) * sc.drive.omega * 0.5 * sc.geometry.disc_diameter / sim.fill_height
+                    lengths = sim.grain_lengths()
+                    sampler.sample(h5, step, sim.state.time, abs(strain), x, v, sim.grain_axes(), lengths)
                 if phase == PHASE_SETTLE and row is not None:
                     settled = step >= settle_min and row["kinetic_energy"] < ke_limit
                     if settled or step >= settle_max:

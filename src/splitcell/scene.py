@@ -239,6 +239,51 @@ class Outputs(_Strict):
     png: bool = Field(True, description="a top-view picture of the surface grains at the end (elongated grains)")
 
 
+class Bands(_Strict):
+    """Radial bands at the top surface across the shear zone."""
+
+    count: Annotated[int, Field(ge=1, le=100)] = Field(15, description="number of bands")
+    width: PositiveFloat | None = Field(None, description="band width, m (default: the grain diameter d)")
+
+
+class Measurements(_Strict):
+    """What the run measures (docs/measurements.md). A scene without this section measures nothing
+    beyond the time series; each part below is off unless given."""
+
+    shear_zone: bool = Field(False, description="coarse-grained omega(r, z) and packing fraction; erf fits of the shear zone")
+    bands: Bands | None = Field(None, description="surface shear-rate bands (needs shear_zone)")
+    tracers: Annotated[float, Field(gt=0.0, le=1.0)] | None = Field(
+        None, description="fraction of grains that are surface tracers (the paper: 0.06); elongated grains only"
+    )
+    order: bool = Field(False, description="3D order tensor of a surface and a bulk layer in the shear zone (elongated grains)")
+    torque_transient: bool = Field(False, description="fit of the drive torque's relaxation after the start")
+    torque_reference: str | None = Field(
+        None, description="run folder of the mustard-sphere reference, subtracted from the torque transient"
+    )
+    sample_every: PositiveFloat | None = Field(
+        None, description="simulated seconds between measurement samples (default: outputs.hdf5.series_every)"
+    )
+    steady_fraction: Annotated[float, Field(gt=0.0, lt=1.0)] = Field(
+        0.5, description="the last fraction of the driven time taken as the steady state"
+    )
+    surface_depth: Annotated[float, Field(gt=0.0, le=10.0)] = Field(
+        2.0, description="depth of the surface layer, in grain diameters d (the paper's X-ray: ~2 d)"
+    )
+    bulk_depth: Annotated[float, Field(gt=0.0, le=20.0)] = Field(
+        4.0, description="thickness of the bulk layer below the surface layer, in d (the paper: ~4 d)"
+    )
+
+    @model_validator(mode="after")
+    def _check(self) -> Measurements:
+        if self.bands is not None and not self.shear_zone:
+            raise ValueError("measurements.bands needs measurements.shear_zone: true (bands lie across the fitted zone)")
+        return self
+
+    @property
+    def any(self) -> bool:
+        return bool(self.shear_zone or self.bands or self.tracers or self.order or self.torque_transient)
+
+
 class Scene(_Strict):
     """One run of the split-bottom cell."""
 
@@ -253,6 +298,7 @@ class Scene(_Strict):
     drive: Drive
     run: Run
     outputs: Outputs = Field(default_factory=Outputs)
+    measurements: Measurements = Field(default_factory=Measurements)
 
     @field_validator("device")
     @classmethod
@@ -271,6 +317,9 @@ class Scene(_Strict):
             raise ValueError("the static ring (container_diameter - disc_diameter)/2 must be at least one grain diameter")
         if self.run.duration.strain is not None and g.fill_height is None:
             raise ValueError("run.duration.strain needs geometry.fill_height (strain = Omega R_p t / H)")
+        m = self.measurements
+        if (m.tracers or m.order) and not self.particles.is_clump:
+            raise ValueError("measurements.tracers and .order need elongated grains (particles.shape other than sphere)")
         if self.drive.omega == 0 and self.run.duration.time is None:
             raise ValueError("drive.omega is 0: give run.duration.time, since turns and strain never elapse")
         return self

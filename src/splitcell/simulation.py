@@ -270,6 +270,19 @@ class Simulation:
         n = self.model.free_count
         return self.state.x.numpy()[:n], self.state.v.numpy()[:n]
 
+    def grain_volumes(self) -> np.ndarray:
+        """Volume of every free grain, m^3."""
+        if self.model.clump_count:
+            return np.array([self.templates[t].volume for t in self.layout.bodies.template_id])
+        r = self.model.host_radius[self.model.host_kind == KIND_FREE]
+        return 4.0 / 3.0 * np.pi * r**3
+
+    def grain_lengths(self) -> np.ndarray | None:
+        """Tip-to-tip length of every clump, m; None for spheres."""
+        if not self.model.clump_count:
+            return None
+        return np.array([self.templates[t].length for t in self.layout.bodies.template_id])
+
     def grain_axes(self) -> np.ndarray | None:
         """Unit axis (least inertia) of every clump in the world frame; None for spheres."""
         if not self.model.clump_count:

@@ -8,6 +8,8 @@ File layout written by :class:`HDF5Writer`::
     /series/step        resizable 1-D int64 dataset, attribute "unit" = "1"
     /series/<name>      resizable 1-D float64 datasets, one row per step, attribute "unit"
     /snapshots/<name>   groups of gzip-compressed arrays plus attributes
+    /measure/<table>    tables of the measurements: resizable datasets sharing axis 0 (rows),
+                        with a "step" dataset giving each row's step (append_table)
 
 Units are given as strings (SI, e.g. "m", "s", "m/s", "J", "N m"); "1" means dimensionless.
 """
@@ -153,6 +155,13 @@ class HDF5Writer:
         n_keep = int(beyond[0]) if beyond.size else complete
         for key in g_series.keys():
             g_series[key].resize((n_keep,))
+        for table in f.get("measure", {}).values():
+            if STEP_SERIES not in table:
+                continue
+            n_rows = min(table[k].shape[0] for k in table.keys())
+            keep = int(np.searchsorted(table[STEP_SERIES][:n_rows], resume_step, side="right"))
+            for key in table.keys():
+                table[key].resize(keep, axis=0)
         history = np.asarray(f.attrs.get("resumed_at_step", np.zeros(0, dtype=np.int64)), dtype=np.int64)
         f.attrs["resumed_at_step"] = np.append(history.ravel(), np.int64(resume_step))
         self._rows = n_keep
@@ -202,6 +211,37 @@ class HDF5Writer:
         ds[n - 1] = step
         self._rows = n
         self._last_step = step
+        f.flush()
+
+    def set_attrs(self, group: str, attrs: dict) -> None:
+        """Attributes of a group (created if needed), e.g. the bin layout of /measure."""
+        g = self._require_open().require_group(group)
+        for k, v in attrs.items():
+            g.attrs[k] = v
+        self._file.flush()
+
+    def append_table(self, table: str, step: int, arrays: dict[str, np.ndarray], units: dict[str, str]) -> None:
+        """Append rows to /measure/<table>: every array's leading axis is the rows (all equal
+        in length); datasets are created resizable (gzip) on the first call. The rows' step goes
+        to /measure/<table>/step; it is written last, so a half-written append is cut on resume."""
+        f = self._require_open()
+        g = f.require_group("measure").require_group(table)
+        lengths = {len(np.asarray(a)) for a in arrays.values()}
+        if len(lengths) != 1:
+            raise ValueError(f"/measure/{table}: arrays differ in length {sorted(lengths)}")
+        n = lengths.pop()
+        for name, a in list(arrays.items()) + [(STEP_SERIES, np.full(n, step, np.int64))]:
+            a = np.asarray(a)
+            if name not in g:
+                ds = g.create_dataset(
+                    name, shape=(0,) + a.shape[1:], maxshape=(None,) + a.shape[1:], dtype=a.dtype,
+                    chunks=(max(1, min(4096, 1 << 20 // max(1, a[:1].nbytes))),) + a.shape[1:], compression="gzip",
+                )
+                ds.attrs["unit"] = units.get(name, "1")
+            ds = g[name]
+            m = ds.shape[0]
+            ds.resize(m + n, axis=0)
+            ds[m:] = a
         f.flush()
 
     def write_snapshot(self, name: str, arrays: dict[str, np.ndarray], attrs: dict[str, float | int | str]) -> None:

@@ -1,0 +1,158 @@
+"""On-the-fly sampling of the measurements, written to /measure in run.h5.
+
+The sampler records raw, binned statistics of every sample during the drive; `splitcell
+analyze` (analysis.py) turns them into the paper's quantities afterwards, so a result can be
+recomputed with another steady window or band layout without rerunning.
+
+Frames: for a grain at (x, y) the local frame is e_flow = sign(Omega) e_phi (the streamline),
+e_in = -e_r (toward the axis: the faster-moving side, since omega(r) falls with r) and e_z.
+Depth is measured down from the free-surface height z_s (median of the column tops).
+
+Tables (docs/measurements.md):
+- rows:    time, strain (nominal Omega R_p t / H since the drive started), surface height
+- fields:  per sample, on r bins of width d/2 and z bins of width d (up to H + 4 d): grain
+           count, sum of the angular velocity omega = v_phi / r, sum of omega^2, sum of grain volume
+           (float32)
+- order:   per sample, on r bins of width d and 2 layers (surface: depth < surface_depth d;
+           bulk: the bulk_depth d below it): count and sum of l l^T in the local frame
+           (components ff, fi, fz, ii, iz, zz), l the grain axis
+- tracers: one row per tracer grain (a fixed random fraction of the grains) per sample with
+           depth < surface_depth d: r, depth, in-plane angle theta (deg), in-plane length over L,
+           the local axis components (l_f, l_i, l_z)
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .scene import Scene
+
+
+def local_axes(x: np.ndarray, axes: np.ndarray, omega_sign: float) -> np.ndarray:
+    """Axis components in the local frame (e_flow, e_in, e_z) of each grain's position."""
+    r = np.hypot(x[:, 0], x[:, 1])
+    r = np.where(r > 0, r, 1.0)
+    e_phi = np.column_stack([-x[:, 1] / r, x[:, 0] / r])
+    e_in = -np.column_stack([x[:, 0] / r, x[:, 1] / r])
+    lf = omega_sign * np.sum(axes[:, :2] * e_phi, 1)
+    li = np.sum(axes[:, :2] * e_in, 1)
+    return np.column_stack([lf, li, axes[:, 2]])
+
+
+def inplane_angle(l_local: np.ndarray) -> np.ndarray:
+    """Angle of the horizontal projection to the streamline, deg, folded to (-90, 90] (headless);
+    positive when the axis, oriented along the flow, tilts toward the axis of rotation."""
+    lf, li = l_local[:, 0], l_local[:, 1]
+    flip = np.where(lf < 0, -1.0, 1.0)
+    th = np.degrees(np.arctan2(li * flip, lf * flip))
+    return np.where(th <= -90.0, th + 180.0, th)
+
+
+class Sampler:
+    """Accumulates the measurements a scene asks for, one sample at a time."""
+
+    def __init__(self, scene: Scene, *, grain_count: int, grain_volume: np.ndarray, fill_height: float, container_height: float):
+        self.scene = scene
+        m = scene.measurements
+        self.d = scene.particles.diameter
+        self.r_c = 0.5 * scene.geometry.container_diameter
+        self.omega_sign = 1.0 if scene.drive.omega >= 0 else -1.0
+        self.fill_height = fill_height
+        self.grain_volume = grain_volume
+        self.fields = m.shear_zone
+        self.order = m.order
+        self.nr_f = int(math.ceil(self.r_c / (0.5 * self.d)))
+        self.nz_f = int(math.ceil((fill_height + 4 * self.d) / self.d))  # grains above are not binned
+        self.nr_o = int(math.ceil(self.r_c / self.d))
+        self.tracer_ids = None
+        if m.tracers:
+            rng = np.random.default_rng([scene.fill.seed, 11])
+            k = max(1, int(round(m.tracers * grain_count)))
+            self.tracer_ids = np.sort(rng.choice(grain_count, size=k, replace=False))
+        self.surface_depth = m.surface_depth * self.d
+        self.bulk_depth = m.bulk_depth * self.d
+
+    def attrs(self) -> dict:
+        """Bin layout, stored with the tables."""
+        return {
+            "field_dr": 0.5 * self.d,
+            "field_dz": self.d,
+            "order_dr": self.d,
+            "surface_depth": self.surface_depth,
+            "bulk_depth": self.bulk_depth,
+            "omega_sign": self.omega_sign,
+            "tracer_count": 0 if self.tracer_ids is None else len(self.tracer_ids),
+        }
+
+    def sample(self, h5, step: int, time: float, strain: float, x: np.ndarray, v: np.ndarray, axes: np.ndarray | None, length: np.ndarray | None) -> None:
+        from .runner import surface_height
+
+        x = x.astype(np.float64)
+        v = v.astype(np.float64)
+        z_s = surface_height(x, self.d)
+        h5.append_table("rows", step, {"time": [time], "strain": [strain], "surface_height": [z_s]},
+                        {"time": "s", "strain": "1", "surface_height": "m"})
+        r = np.hypot(x[:, 0], x[:, 1])
+        depth = z_s - x[:, 2]
+        if self.fields:
+            ok = r > 0
+            omega = np.where(ok, (x[:, 0] * v[:, 1] - x[:, 1] * v[:, 0]) / np.where(ok, r, 1.0) ** 2, 0.0)
+            ir = np.minimum((r / (0.5 * self.d)).astype(int), self.nr_f - 1)
+            iz = (x[:, 2] / self.d).astype(int)
+            inside = (iz >= 0) & (iz < self.nz_f)
+            flat = (ir * self.nz_f + iz)[inside]
+            size = self.nr_f * self.nz_f
+            shape = (1, self.nr_f, self.nz_f)
+            vol = np.broadcast_to(self.grain_volume, len(x))[inside]
+
+            def binned(w=None):
+                return np.bincount(flat, w, minlength=size).reshape(shape).astype(np.float32)
+
+            h5.append_table(
+                "fields",
+                step,
+                {
+                    "count": binned(),
+                    "omega_sum": binned(omega[inside]),
+                    "omega2_sum": binned(omega[inside] ** 2),
+                    "volume_sum": binned(vol),
+                },
+                {"count": "1", "omega_sum": "rad/s", "omega2_sum": "rad^2/s^2", "volume_sum": "m^3"},
+            )
+        if axes is None:
+            return
+        ll = local_axes(x, axes, self.omega_sign)
+        if self.order:
+            layer = np.where(depth < self.surface_depth, 0, np.where(depth < self.surface_depth + self.bulk_depth, 1, -1))
+            ir = np.minimum((r / self.d).astype(int), self.nr_o - 1)
+            sel = layer >= 0
+            flat = ir[sel] * 2 + layer[sel]
+            size = self.nr_o * 2
+            comps = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)]
+            q = np.stack([np.bincount(flat, ll[sel, a] * ll[sel, b], minlength=size) for a, b in comps], -1)
+            h5.append_table(
+                "order",
+                step,
+                {"count": np.bincount(flat, minlength=size).reshape(1, self.nr_o, 2).astype(np.float32),
+                 "ll_sum": q.reshape(1, self.nr_o, 2, 6)},
+                {"count": "1", "ll_sum": "1 (components ff, fi, fz, ii, iz, zz)"},
+            )
+        if self.tracer_ids is not None:
+            t = self.tracer_ids
+            t = t[depth[t] < self.surface_depth]
+            inpl = np.hypot(ll[t, 0], ll[t, 1])  # projected length over L (the camera's in-plane length)
+            h5.append_table(
+                "tracers",
+                step,
+                {
+                    "grain": t.astype(np.int32),
+                    "r": r[t].astype(np.float32),
+                    "depth": depth[t].astype(np.float32),
+                    "theta_deg": inplane_angle(ll[t]).astype(np.float32),
+                    "inplane_length": inpl.astype(np.float32),
+                    "l_local": ll[t].astype(np.float32),
+                },
+                {"r": "m", "depth": "m", "theta_deg": "deg", "inplane_length": "1 (projected length / L)", "l_local": "1"},
+            )
