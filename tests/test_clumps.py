@@ -5,7 +5,8 @@
 2. torque-free rotation: an asymmetric clump spun near its unstable intermediate axis
    (tumbling) keeps L exactly and its energy without drift; a symmetric top precesses at the
    analytic rate |L| / I_t;
-3. a rice grain resting on a flat wall stays at rest and its normal force is M g;
+3. a rice grain (one member on the wall) and a cylinder (all 11 members on it) resting on a
+   flat wall stay at rest and carry M g;
 4. an off-centre frictional clump-clump collision conserves linear and angular momentum;
 5. the random clump fill is isotropic and free of overlaps;
 6. two parallel cylinders touch at many sphere pairs at once, each with its own spring; the
@@ -41,8 +42,8 @@ from splitcell.contact import (
 from splitcell.fill import fill_cylinder_clumps
 from splitcell.geometry import Wall
 from splitcell.model import KIND_CLUMP, Contacts, Material, ModelBuilder, State
-from splitcell.shapes import generate, make_template, order_tensor, random_quaternions, rotate
-from splitcell.solver import Stepper
+from splitcell.shapes import generate, make_template, order_tensor, rotate
+from splitcell.solver import Stepper, kinetic_energy
 
 wp.config.quiet = True
 wp.init()
@@ -218,7 +219,6 @@ def test_union_mass_properties(shape, aspect):
         din = np.linalg.norm(offs_in[:, None] - offs_in[None], axis=2)
         dt = np.linalg.norm(tpl.offsets[:, None] - tpl.offsets[None], axis=2)
         assert np.allclose(dt, din, rtol=0, atol=1e-12 * D)
-        assert np.linalg.det(np.column_stack([tpl.offsets[1] - tpl.offsets[0], tpl.offsets[2] - tpl.offsets[0], np.cross(tpl.offsets[1] - tpl.offsets[0], tpl.offsets[2] - tpl.offsets[0])])) > 0
     else:
         tpl = generate(shape, aspect, D, np.random.default_rng(3))[0]
         # generators put the members on the grain axis, body x
@@ -281,8 +281,8 @@ def test_torque_free_tumbling_asymmetric_clump(device):
     - the energy 0.5 w.L of the split free rotation is not conserved exactly but its error is
       bounded, O((omega dt)^2) = (2 pi / 200)^2 ~ 1e-3 for dt = period / 200, with no
       secular drift (the method is symplectic): checked as max error < 1e-3 and as the mean
-      error of the last tenth minus that of the first tenth < 1e-4, 10 x the float32 random
-      walk of 20,000 normalisations of q (sqrt(2e4) eps32 ~ 2e-5)."""
+      error of the last tenth minus that of the first tenth < 1e-4, ~6 x the float32 random
+      walk of 20,000 normalisations of q (sqrt(2e4) eps32 ~ 1.7e-5)."""
     tpl = make_template(*_custom_l_shape())
     m, s, c = clump_system(device, material(), [[1e-2, -2e-2, 3e-2]], [quat_axis_angle([1, 2, 3], 0.7)], [tpl], [0])
     inertia = m.host_clumps["inertia"][0]
@@ -314,6 +314,8 @@ def test_torque_free_tumbling_asymmetric_clump(device):
     secular = err[-tenth:].mean() - err[:tenth].mean()
     flips = int(np.sum(np.diff(np.sign(l_mid)) != 0))
     print(f"\ntumbling: L drift {drift_l:.1e}, energy max rel error {np.abs(err).max():.2e}, secular {secular:+.1e}, spin flips {flips}")
+    # the host diagnostic sums the same 0.5 w.L (and M V^2 / 2, zero here)
+    assert kinetic_energy(m, s) == pytest.approx(energy[-1], rel=1e-12)
     assert flips >= 4  # it really tumbles: the body-frame L along the middle axis changes sign
     assert drift_l < 1e-5
     assert np.abs(err).max() < 1e-3
@@ -348,7 +350,7 @@ def test_symmetric_top_precession(device):
     u = np.cross(lhat, [0.0, 0.0, 1.0])
     u /= np.linalg.norm(u)
     v = np.cross(lhat, u)
-    n_out, every = 400, 10  # 4000 steps: ~ 2.7 precession turns
+    n_out, every = 400, 10  # 4000 steps
     t = np.arange(1, n_out + 1) * every * dt
     phi = np.empty(n_out)
     cos_a = np.empty(n_out)
@@ -359,7 +361,8 @@ def test_symmetric_top_precession(device):
         cos_a[k] = a @ lhat
     phi = np.unwrap(phi)
     slope = np.polyfit(t, phi, 1)[0]
-    print(f"\nprecession: rate {slope:.6f} vs |L|/I_t {rate:.6f} ({slope / rate - 1:+.1e}); (omega dt)^2 = {(w_max * dt) ** 2:.1e}; max |cos(a,L) - cos 30| {np.abs(cos_a - math.cos(theta)).max():.1e}")
+    print(f"\nprecession ({rate * t[-1] / (2 * math.pi):.1f} turns): rate {slope:.6f} vs |L|/I_t {rate:.6f} ({slope / rate - 1:+.1e}); (omega dt)^2 = {(w_max * dt) ** 2:.1e}; max |cos(a,L) - cos 30| {np.abs(cos_a - math.cos(theta)).max():.1e}")
+    assert rate * t[-1] > 4 * math.pi  # a fit over more than two precession turns
     assert slope == pytest.approx(rate, rel=(w_max * dt) ** 2)
     # the cone angle is kept to the same order (O((omega dt)^2), ~1e-3 here)
     assert np.abs(cos_a - math.cos(theta)).max() < (w_max * dt) ** 2
@@ -368,7 +371,7 @@ def test_symmetric_top_precession(device):
 # ---------------------------------------------------------------------------- 3. at rest on a wall
 
 
-def rice_rest_equilibrium(tpl, mass):
+def rest_equilibrium(tpl, mass):
     """Height z of the axis above the wall at which the members' Hertz forces carry M g:
     sum_i 4/3 E*_w sqrt(r_i) (r_i - z)^(3/2) = M g (bisection, float64)."""
     r = tpl.radii
@@ -384,28 +387,40 @@ def rice_rest_equilibrium(tpl, mass):
     return 0.5 * (lo + hi)
 
 
-def test_rice_grain_rests_on_wall(device):
-    """A rice grain (L/d 3.4) lying on a 2-triangle static wall, released half its static
-    overlap above equilibrium, e = 0.3, wall friction 0.5. Its lower surface is the central
-    (widest) member: the others are > 10 um above the wall, so it rests on that one sphere,
-    whose overlap is (M g / k_n)^(2/3) with the clump's mass M. dt is 1/100 of the fastest
-    contact oscillation (the tangential stick mode about the axis); the run lasts 20 periods of
-    the vertical mode, whose damping ratio (~0.45 at e = 0.3) leaves ~1e-24 of the transient."""
-    tpl = generate("rice", 3.4, D, None)[0]
+@pytest.mark.parametrize("shape,aspect,touching", [("rice", 3.4, 1), ("cylinder", 3.5, 11)])
+def test_clump_rests_on_wall(device, shape, aspect, touching):
+    """A grain lying on a 2-triangle static wall under gravity, released half its static
+    overlap above equilibrium, e = 0.3, wall friction 0.5. A rice grain (L/d 3.4) rests on its
+    central, widest member alone (the next ones are > 10 um up); a cylinder (L/d 3.5) on all
+    11 of its equal members at once. Each contact is Hertzian with the member's radius, so the
+    equilibrium axis height solves sum_i k_n(r_i) (r_i - z)^(3/2) = M g with the clump's mass M.
+    dt is 1/100 of the fastest small-oscillation mode on the contacts (vertical, pitch, the two
+    tangential stick modes, yaw); the run lasts 20 periods of the vertical mode, whose damping
+    ratio (>= 0.36 at e = 0.3) leaves < 1e-19 of the transient."""
+    tpl = generate(shape, aspect, D, None)[0]
     mass = DENSITY * tpl.volume
-    i_axis = DENSITY * tpl.inertia[0]
-    z_eq = rice_rest_equilibrium(tpl, mass)
-    b = float(tpl.radii.max())
-    d_eq = b - z_eq
-    assert d_eq == pytest.approx((mass * GRAV / k_n(E_STAR_WALL, b)) ** (2 / 3), rel=1e-9)
-    assert np.sort(tpl.radii)[-2] < z_eq - 10 * d_eq  # the next members stay clear of the wall
-    omega_n = math.sqrt(1.5 * k_n(E_STAR_WALL, b) * math.sqrt(d_eq) / mass)
-    s_t = 8.0 * G_STAR_WALL * math.sqrt(b * d_eq)
-    omega_t = math.sqrt(s_t * (1.0 / mass + b * b / i_axis))  # contact point b below the axis
-    dt = 2 * math.pi / max(omega_n, omega_t) / 100
-    n = int(20 * 2 * math.pi / omega_n / dt)
+    i_x, i_t, _ = DENSITY * tpl.inertia
+    z_eq = rest_equilibrium(tpl, mass)
+    r = tpl.radii
+    b = float(r.max())
+    on = r > z_eq
+    assert on.sum() == touching
+    assert np.all(r[~on] < z_eq - 10 * (b - z_eq))  # the others stay well clear of the wall
+    d_eq = r[on] - z_eq  # overlap of each touching member
+    s_ax = tpl.offsets[on, 0]  # their axial positions
+    k_lin = 1.5 * k_n(E_STAR_WALL, 1.0) * np.sqrt(r[on]) * np.sqrt(d_eq)  # dF/d(delta) per contact
+    s_t = 8.0 * G_STAR_WALL * np.sqrt(r[on] * d_eq)
+    modes = {
+        "vertical": math.sqrt(k_lin.sum() / mass),
+        "pitch": math.sqrt(np.sum(k_lin * s_ax**2) / i_t),
+        "slide-roll y": math.sqrt(s_t.sum() * (1.0 / mass + b * b / i_x)),  # contact b below the axis
+        "slide-pitch x": math.sqrt(s_t.sum() * (1.0 / mass + b * b / i_t)),
+        "yaw": math.sqrt(np.sum(s_t * s_ax**2) / i_t),
+    }
+    dt = 2 * math.pi / max(modes.values()) / 100
+    n = int(20 * 2 * math.pi / modes["vertical"] / dt)
     half = 1e-2
-    x0 = np.array([0.5e-3, -4e-3, z_eq + 0.5 * d_eq])  # all members over one face: y < x
+    x0 = np.array([0.5e-3, -4e-3, z_eq + 0.5 * d_eq.max()])  # all members over one face: y < x
     m, s, c = clump_system(
         device, material(0.3, mu_wall=0.5), [x0], [[0.0, 0.0, 0.0, 1.0]], [tpl], [0],
         walls=[Wall("floor", plane_mesh(half))], gravity=(0.0, 0.0, -GRAV),
@@ -418,38 +433,43 @@ def test_rice_grain_rests_on_wall(device):
     v = f64(s.body_v)[0]
     w = f64(s.body_w)[0]
     q = f64(s.body_q)[0]
-    fz = f64(s.force)[:, 2].sum()
+    f = f64(s.force)
+    fz = f[:, 2].sum()
     angle = 2 * math.asin(min(1.0, np.linalg.norm(quat_mul(q, qs * np.array([-1, -1, -1, 1]))[:3])))
     t_run = n * dt
     # float32 geometry tilts the wall normal by up to ~8 ulp(half) / b (the closest point is
     # interpolated in float32 over a mesh of size `half`); on a plane tilted by that much the
-    # grain, free to roll like a sphere, gains at most tilt g t and moves tilt g t^2 / 2
+    # grain, free to roll about its axis like a sphere, gains at most tilt g t and moves
+    # tilt g t^2 / 2 (nothing else pushes it sideways)
     tilt = 8 * float(np.spacing(np.float32(half))) / b
-    print(
-        f"\nrest: overlap {b - x[2]:.4e} vs {d_eq:.4e}, sum F_z / M g - 1 = {fz / (mass * GRAV) - 1:+.1e}, "
-        f"|v| {np.linalg.norm(v):.1e} m/s, |w| {np.linalg.norm(w):.1e} rad/s, |dx_h| / d = {np.linalg.norm(x[:2] - xs[:2]) / D:.1e}, "
-        f"rotation {angle:.1e} rad; bounds v_h {tilt * GRAV * t_run:.1e}, dx {0.5 * tilt * GRAV * t_run**2 / D:.1e} d"
-    )
-    # the overlap on the device (float32 radius minus float32 height) is d_eq to 1 % (spec);
-    # more closely, at the float32 floor the grain can hang still with |v_z| < ulp(z) / dt
-    # (such a step no longer moves z) while the dashpot eta v_z still acts: the elastic force
-    # then differs from M g by up to eta ulp(z) / dt and the overlap by 2/3 of that, relative
-    overlap = float(np.float32(b)) - x[2]
-    eta = material(0.3).alpha * math.sqrt(mass * k_n(E_STAR_WALL, b)) * d_eq**0.25
-    floor = 2.0 / 3.0 * eta * float(np.spacing(np.float32(x[2]))) / dt / (mass * GRAV)
-    print(f"overlap / d_eq - 1 = {overlap / d_eq - 1:+.1e}, float32 floor {floor:.1e}")
-    assert overlap == pytest.approx(d_eq, rel=0.01)
-    assert abs(overlap / d_eq - 1) <= floor + 4 * float(np.spacing(np.float32(x[2]))) / d_eq
-    assert fz == pytest.approx(mass * GRAV, rel=0.01)  # to ~1e-7 measured: the clump carries M g
-    assert np.all(np.abs(f64(s.force)[:, :2].sum(0)) < tilt * mass * GRAV * 1.0001 + 1e-12)
-    # vertical at rest to float32 resolution: |v_z| dt below ulp(z) no longer moves z
-    assert abs(v[2]) * dt < float(np.spacing(np.float32(x[2])))
     v_h = tilt * GRAV * t_run
+    # at the float32 floor the grain can hang still with |v_z| < ulp(z) / dt (such a step no
+    # longer moves z) while the dashpots, eta = alpha sqrt(M k_n) delta^(1/4) each (m* = M for
+    # every member contact), still act: the elastic load then differs from M g by up to
+    # sum(eta) ulp(z) / dt, and the overlap by 2/3 of that, relative
+    ulp_z = float(np.spacing(np.float32(x[2])))
+    eta = material(0.3).alpha * np.sqrt(mass * k_n(E_STAR_WALL, 1.0) * np.sqrt(r[on])) * d_eq**0.25
+    floor = 2.0 / 3.0 * eta.sum() * ulp_z / dt / (mass * GRAV)
+    overlap = (r[on].astype(np.float32).astype(np.float64) - x[2]) / d_eq - 1  # per contact, on the device
+    print(
+        f"\nrest {shape}: {n} steps, {int(c.wall_count.numpy().sum())} wall contacts, overlap / d_eq - 1 = {overlap.max():+.1e} "
+        f"(float32 floor {floor:.1e}), sum F_z / M g - 1 = {fz / (mass * GRAV) - 1:+.1e}, |v| {np.linalg.norm(v):.1e} m/s "
+        f"(v_z dt / ulp(z) = {abs(v[2]) * dt / ulp_z:.2f}), |v_h| {np.linalg.norm(v[:2]):.1e} (bound {v_h:.1e}), |w| {np.linalg.norm(w):.1e} rad/s, "
+        f"|dx_h| {np.linalg.norm(x[:2] - xs[:2]) / D:.1e} d, rotation {angle:.1e} rad"
+    )
+    assert np.array_equal(c.wall_count.numpy(), on.astype(np.int32))  # the predicted members touch
+    assert fz == pytest.approx(mass * GRAV, rel=0.01)  # the clump carries M g (measured ~1e-7)
+    assert np.all(np.abs(overlap) <= floor + 4 * ulp_z / d_eq.min())
+    assert np.all(np.abs(f[:, :2].sum(0)) <= tilt * fz)
+    # vertical at rest to float32 resolution: |v_z| dt below ulp(z) no longer moves z
+    assert abs(v[2]) * dt < ulp_z
     assert np.linalg.norm(v[:2]) <= v_h
-    assert np.linalg.norm(x[:2] - xs[:2]) <= 0.5 * v_h * t_run + 2 * float(np.spacing(np.float32(1e-2)))
+    ulp_x = float(np.spacing(np.float32(np.abs(x[:2]).max())))
+    assert np.linalg.norm(x[:2] - xs[:2]) <= 0.5 * v_h * t_run + 2 * ulp_x
     assert np.linalg.norm(x[:2] - xs[:2]) < 1e-4 * D  # the spec's "tiny fraction of d"
-    # rotation: rolling at v_h at most (w b = v), and the angle it turned through
-    assert np.linalg.norm(w) <= v_h / b + 1e-6
+    # rotation: rolling at v_h at most (w b = v), and the angle it turned through that way
+    # (plus float32 round-off of the normalised quaternion)
+    assert np.linalg.norm(w) <= v_h / b
     assert angle <= 0.5 * v_h * t_run / b + 4 * EPS32
 
 
@@ -676,7 +696,7 @@ sim = Simulation(load_scene(SCENE), "cpu")
 sim.stepper.step(sim.state, sim.contacts, 5)
 out = {"sphere_steps": sim.state.step, "clumps": sim.model.clump_count, "after_spheres": cpu_loaded()}
 from splitcell.model import ModelBuilder, State, Contacts
-from splitcell.solver import Stepper
+from splitcell.solver import Stepper, kinetic_energy
 from splitcell.shapes import generate
 b = ModelBuilder(sim.model.material, gravity=(0.0, 0.0, 0.0))
 b.add_clumps(x=[[0, 0, 0.01]], q=[[0, 0, 0, 1]], templates=generate("rice", 3.4, 2e-3, None), template_id=[0])

@@ -132,10 +132,12 @@ class SurfaceProfile:
 def surface_height(x: np.ndarray, d: float) -> float:
     """Median over 2d x 2d columns of the highest grain centre: the free-surface height, m."""
     key = np.floor(x[:, :2] / (2 * d)).astype(np.int64)
-    _, inv = np.unique(key, axis=0, return_inverse=True)
-    top = np.full(inv.max() + 1, -np.inf)
-    np.maximum.at(top, inv.ravel(), x[:, 2])
-    return float(np.median(top))
+    key -= key.min(0)
+    flat = key[:, 0] * (int(key[:, 1].max()) + 1) + key[:, 1]
+    order = np.argsort(flat, kind="stable")
+    fs = flat[order]
+    starts = np.flatnonzero(np.r_[True, fs[1:] != fs[:-1]])
+    return float(np.median(np.maximum.reduceat(x[order, 2], starts)))
 
 
 class Runner:
