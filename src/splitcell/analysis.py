@@ -278,12 +278,15 @@ def load_run(run_dir: str | Path) -> Run:
     meas = scene.get("measurements") or {}
     d = float(_scene_get(scene, "particles.diameter"))
     omega = float(_scene_get(scene, "drive.omega"))
-    t_drive = summary.get("drive_start_s")
+    t_drive = attrs.get("drive_start_s", summary.get("drive_start_s"))
     if t_drive is None:
         ph = series.get("phase")
         t_drive = float(series["time"][np.argmax(ph >= 1)] + _scene_get(scene, "drive.start", 0.0)) if ph is not None and np.any(ph >= 1) else 0.0
     H = _scene_get(scene, "geometry.fill_height")
     H_source = "geometry.fill_height"
+    if H is None and "fill_height" in attrs:
+        H = float(attrs["fill_height"])
+        H_source = "/measure attribute fill_height (the runner's H from particle_count and fill.packing_fraction)"
     if H is None:
         zs = rows.get("surface_height")
         if zs is not None and len(zs):
@@ -986,7 +989,7 @@ def torque_section(run: Run, sz: ShearZone | None, reference: Path | None, ref_n
     out["fitted"] = fitted
     out["curves"] = curves
     ok = np.isfinite(y) & np.isfinite(cur.gamma)
-    fit_from = np.nonzero(ok & (run.t_eff(cur.t) >= run.ramp))[0]
+    fit_from = np.nonzero(ok & (cur.t - run.t_drive >= run.ramp))[0]
     reason = None
     if not np.isfinite(sig) or sig <= 0:
         reason = "no scatter estimate in the steady window"
@@ -1202,6 +1205,13 @@ def analyze_run(run_dir: str | Path, *, reference: str | Path | None = None, ban
         if np.isfinite(span) and span < 1.0:
             res["steady_window"]["warning"] = (f"the steady window spans a strain of only {span:.3g} (< 1): the grains hardly rearrange "
                                                "between blocks, so block errors underestimate the uncertainty and the state may not be steady")
+        warn = res["steady_window"].get("warning")
+        if warn:
+            for sec in ("shear_zone", "bands"):
+                if isinstance(res.get(sec), dict) and isinstance(res[sec].get("samples"), dict):
+                    res[sec]["samples"]["warning"] = warn
+            if "order_samples" in res:
+                res["order_samples"]["warning"] = warn
     if m.get("torque_transient"):
         ref, note = _resolve_reference(run, reference)
         res["torque"] = torque_section(run, sz, ref, note)

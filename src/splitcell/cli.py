@@ -70,6 +70,30 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_analyze(args: argparse.Namespace) -> int:
+    from .analysis import AnalysisError, analyze_run
+    from .report import format_results
+
+    try:
+        res = analyze_run(Path(args.run_dir), reference=args.reference, bands=args.bands, plots=not args.no_plots)
+    except (AnalysisError, OSError, KeyError) as exc:
+        return _err(f"{args.run_dir}: {exc}")
+    print(format_results(res))
+    print(f"wrote {Path(args.run_dir) / 'results.json'}")
+    return 0
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from .analysis import AnalysisError, compare_runs
+
+    try:
+        out = compare_runs([Path(r) for r in args.run_dirs], Path(args.out))
+    except (AnalysisError, OSError, KeyError) as exc:
+        return _err(str(exc))
+    print(f"compared {len(args.run_dirs)} runs into {args.out}")
+    return 0 if out else 1
+
+
 def cmd_keys(args: argparse.Namespace) -> int:
     from .scene import reference_markdown
 
@@ -99,6 +123,18 @@ def main(argv: list[str] | None = None) -> int:
     e.add_argument("run_dir")
     e.add_argument("--png-only", action="store_true", help="only the top-view picture of the last snapshot")
     e.set_defaults(func=cmd_export)
+
+    a = sub.add_parser("analyze", help="the paper's measurements of a finished run: results.json and plots")
+    a.add_argument("run_dir")
+    a.add_argument("--reference", help="run folder of the mustard-sphere reference for the torque transient")
+    a.add_argument("--bands", type=int, help="number of surface bands (default: the scene's, 15)")
+    a.add_argument("--no-plots", action="store_true")
+    a.set_defaults(func=cmd_analyze)
+
+    c = sub.add_parser("compare", help="gather runs into theta_av against L/d and against S (table and plots)")
+    c.add_argument("run_dirs", nargs="+")
+    c.add_argument("--out", default="comparison", help="output folder")
+    c.set_defaults(func=cmd_compare)
 
     k = sub.add_parser("keys", help="print the reference of every scene key (Markdown)")
     k.set_defaults(func=cmd_keys)

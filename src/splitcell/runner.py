@@ -370,7 +370,7 @@ class Runner:
                     self._snapshot(h5, f"step_{step:09d}")
                 if sampler is not None and phase == PHASE_DRIVE and step % sched.sample_every == 0 and sim.state.time > t_drive:
                     if not self._sampled:
-                        h5.set_attrs("measure", sampler.attrs())
+                        h5.set_attrs("measure", {**sampler.attrs(), "fill_height": sim.fill_height, "drive_start_s": t_drive})
                         self._sampled = True
                     x, v = sim.grains()
                     strain = (sim.state.time - t_drive) * sc.drive.omega * 0.5 * sc.geometry.disc_diameter / sim.fill_height
@@ -435,6 +435,14 @@ class Runner:
             except RuntimeError as exc:  # no pyvista or no OpenGL here: the data are all saved
                 summary["picture"] = f"not rendered: {exc}"
         (self.out / "summary.json").write_text(json.dumps(summary, indent=2))
+        if sc.measurements.any:
+            from .analysis import AnalysisError, analyze_run
+            from .report import format_results
+
+            try:
+                summary["results"] = format_results(analyze_run(self.out))
+            except AnalysisError as exc:  # the raw tables are saved: `splitcell analyze` can retry
+                summary["results"] = f"analysis failed: {exc}; the data are in {self.h5_path}"
         return summary
 
     def _layout_arrays(self) -> dict:
@@ -577,5 +585,7 @@ def format_summary(s: dict) -> str:
     lines.append(f"  max overlap / d = {s['max_overlap_ratio']:.2e}; neighbour builds {s['neighbour_builds']}")
     if "picture" in s:
         lines.append(f"  picture: {s['picture']}")
+    if "results" in s:
+        lines.append(s["results"])
     lines.append(f"  output in {s['output']}")
     return "\n".join(lines)

@@ -1,0 +1,54 @@
+"""Short human-readable tables of results.json (the printed end of `run` and `analyze`)."""
+
+from __future__ import annotations
+
+
+def _fmt(q) -> str:
+    if not isinstance(q, dict) or "value" not in q:
+        return str(q)
+    v, e, u = q.get("value"), q.get("error"), q.get("unit", "")
+    if v is None:
+        return q.get("note", "not measured")
+    if isinstance(v, (list, tuple)):
+        return f"{len(v)} values {u}"
+    err = f" +- {e:.2g}" if isinstance(e, (int, float)) and e is not None else ""
+    return f"{v:.4g}{err} {u}".rstrip()
+
+
+ROWS = [
+    ("shear_zone", "R_c_m", "shear zone centre R_c"),
+    ("shear_zone", "W_m", "shear zone width W"),
+    ("shear_zone", "gamma_dot_max_surface_per_s", "peak surface shear rate"),
+    ("shear_zone", "packing_fraction_bulk", "bulk packing fraction"),
+    ("surface", "theta_av_deg", "surface theta_av"),
+    ("surface", "S", "surface S"),
+    ("surface", "D", "surface D"),
+    ("bulk", "theta_av_deg", "bulk theta_av"),
+    ("bulk", "S", "bulk S"),
+    ("bulk", "D", "bulk D"),
+    ("torque", "M_inf_Nm", "stationary torque M_inf"),
+    ("torque", "gamma_trans", "transient strain gamma_trans"),
+    ("torque", "M_max_over_M_inf", "M_max / M_inf"),
+]
+
+
+def format_results(res: dict) -> str:
+    lines = [f"results of {res.get('scene', '?')} ({res.get('device', '?')})"]
+    for section, key, label in ROWS:
+        q = res.get(section, {}).get(key) if isinstance(res.get(section), dict) else None
+        if q is not None:
+            lines.append(f"  {label:32s} {_fmt(q)}")
+    bands = res.get("bands", {}).get("bands") if isinstance(res.get("bands"), dict) else None
+    if bands:
+        lines.append(f"  {len(bands)} surface bands: r (m), gamma_dot (1/s), I, theta_av (deg), S, tracer samples")
+        for b in bands:
+            tr = b.get("tracers") or {}
+            cells = [_fmt(b.get(k)).split(" ")[0] for k in ("r_m", "gamma_dot_per_s", "I")]
+            cells += [
+                "n/f" if not tr.get(k) or tr[k].get("value") is None else f"{tr[k]['value']:.4g}" for k in ("theta_av_deg", "S")
+            ]
+            lines.append("    " + "  ".join(f"{c:>9s}" for c in cells) + f"  {tr.get('samples', '-')}")
+    cost = res.get("cost", {})
+    if cost:
+        lines.append(f"  cost: {_fmt(cost.get('wall_s'))} wall, {_fmt(cost.get('sphere_steps'))} sphere-steps")
+    return "\n".join(lines)

@@ -1,0 +1,362 @@
+"""analysis.analyze_run and compare_runs on synthetic run folders (no simulation).
+
+The fake folders follow the run.h5 layout the runner and measure.Sampler write: /provenance
+(scene_yaml), /series, /measure (attrs, rows, fields, order, tracers) and summary.json. Every
+test recovers values the data were generated with.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+
+import h5py
+import numpy as np
+import pytest
+import yaml
+from scipy.special import erf
+
+from splitcell.analysis import analyze_run, compare_runs, fitted_borders, order_parameters, order_tensor
+
+D = 0.004  # grain diameter, m
+RHO = 1450.0  # kg/m^3
+R_P = 0.08  # disc radius, m (D_p = 40 d)
+R_CONT = 0.14  # container radius, m
+H = 0.044  # fill height, m
+Z_S = 0.042  # surface height (centres of the top grains), m
+PHI = 0.6
+V_GRAIN = math.pi / 6 * D**3  # grain volume used for the fake volume sums, m^3
+RC_TRUE, W_TRUE = 0.08, 0.008  # surface erf profile of the fake fields, m
+
+
+def scene_dict(*, shear_zone=False, bands=None, tracers=None, order=False, torque=False, reference=None,
+               omega=1.0, aspect=3.4, steady=0.5) -> dict:
+    return {
+        "name": "fake", "device": "cpu",
+        "geometry": {"container_diameter": 2 * R_CONT, "disc_diameter": 2 * R_P, "fill_height": H},
+        "material": {"density": RHO},
+        "particles": {"shape": "rice", "diameter": D, "aspect_ratio": aspect},
+        "fill": {"packing_fraction": PHI},
+        "drive": {"omega": omega, "start": 0.0, "ramp": 0.0},
+        "run": {"gravity": 9.81},
+        "measurements": {"shear_zone": shear_zone, "bands": bands, "tracers": tracers, "order": order,
+                         "torque_transient": torque, "torque_reference": reference, "sample_every": None,
+                         "steady_fraction": steady, "surface_depth": 2.0, "bulk_depth": 4.0},
+    }
+
+
+def draw_axes(rng, n, theta_deg, s_phi_deg, s_psi_deg):
+    """Unit axes (flow, in, z) with in-plane angle theta + N(0, s_phi) and elevation N(0, s_psi),
+    head or tail at random."""
+    phi = np.radians(theta_deg + s_phi_deg * rng.standard_normal(n))
+    psi = np.radians(s_psi_deg * rng.standard_normal(n))
+    ell = np.column_stack([np.cos(psi) * np.cos(phi), np.cos(psi) * np.sin(phi), np.sin(psi)])
+    return ell * rng.choice([-1.0, 1.0], size=(n, 1))
+
+
+def true_order(theta_deg, s_phi_deg, s_psi_deg) -> dict:
+    """S, D, theta of the generating distribution, from its exact second moments
+    (<cos^2 phi> = (1 + a cos 2 theta)/2 with a = exp(-2 s_phi^2), and likewise for psi)."""
+    a = math.exp(-2 * math.radians(s_phi_deg) ** 2)
+    c2 = 0.5 * (1 + math.exp(-2 * math.radians(s_psi_deg) ** 2))
+    t2 = math.radians(2 * theta_deg)
+    m = np.array([[c2 * (1 + a * math.cos(t2)) / 2, c2 * a * math.sin(t2) / 2, 0.0],
+                  [c2 * a * math.sin(t2) / 2, c2 * (1 - a * math.cos(t2)) / 2, 0.0],
+                  [0.0, 0.0, 1 - c2]])
+    return order_parameters(order_tensor(m))
+
+
+def fold(l_local):
+    lf, li = l_local[:, 0], l_local[:, 1]
+    flip = np.where(lf < 0, -1.0, 1.0)
+    th = np.degrees(np.arctan2(li * flip, lf * flip))
+    return np.where(th <= -90.0, th + 180.0, th)
+
+
+def erf_field(r, z):
+    return np.broadcast_to((0.5 + 0.5 * erf((RC_TRUE - r) / W_TRUE))[:, None], (len(r), len(z)))
+
+
+def write_run(path, scene, *, seed=0, n_samples=40, duration=4.0, fields=None, omega_noise=0.05,
+              order=None, tracers=None, torque=None, n_series=200, torque_noise=0.02, with_rows=True):
+    """Write RUN_DIR/run.h5 and summary.json.
+
+    fields(r, z) -> omega/Omega (nr, nz) on the field bin centres; order: {"zone": (lo, hi),
+    0: (theta, s_phi, s_psi), 1: (...)} for the two layers (isotropic outside the zone);
+    tracers: (theta, s_phi, s_psi, count, r_lo, r_hi); torque(gamma_nominal) -> M (N m)."""
+    rng = np.random.default_rng(seed)
+    path.mkdir(parents=True, exist_ok=True)
+    omega = scene["drive"]["omega"]
+    t_drive, dt_step = 0.5, 1e-4
+    settle_rows = 20
+    t_set = np.linspace(0.0, t_drive, settle_rows, endpoint=False)
+    t_drv = t_drive + duration * np.arange(1, n_series + 1) / n_series
+    ts = np.concatenate([t_set, t_drv])
+    phase = np.concatenate([np.zeros(settle_rows), np.ones(n_series)])
+    g_nom = abs(omega) * R_P * np.clip(ts - t_drive, 0, None) / H
+    M = np.zeros_like(ts)
+    if torque is not None:
+        M = torque(g_nom) * (1 + torque_noise * rng.standard_normal(len(ts)))
+        M[phase == 0] = 0.0
+    t_s = t_drive + duration * np.arange(1, n_samples + 1) / n_samples
+    steps = np.round(t_s / dt_step).astype(np.int64)
+    m = scene["measurements"]
+    with h5py.File(path / "run.h5", "w") as f:
+        f.create_group("provenance").attrs.update({"scene_yaml": yaml.safe_dump(scene), "device": "cpu (fake)"})
+        s = f.create_group("series")
+        s["time"], s["phase"], s["drive_torque"] = ts, phase, M
+        s["disc_omega"] = np.where(phase > 0, omega, 0.0)
+        s["kinetic_energy"] = np.zeros_like(ts)
+        s["step"] = np.round(ts / dt_step).astype(np.int64)
+        if not with_rows:
+            pass
+        else:
+            g = f.create_group("measure")
+            g.attrs.update({"field_dr": D / 2, "field_dz": D, "order_dr": D, "surface_depth": 2 * D,
+                            "bulk_depth": 4 * D, "omega_sign": 1.0 if omega >= 0 else -1.0,
+                            "tracer_count": 0 if tracers is None else tracers[3]})
+            rows = g.create_group("rows")
+            rows["step"], rows["time"] = steps, t_s
+            rows["strain"] = abs(omega) * R_P * (t_s - t_drive) / H
+            rows["surface_height"] = Z_S + 1e-5 * rng.standard_normal(n_samples)
+            if fields is not None:
+                nr, nz = int(math.ceil(R_CONT / (D / 2))), 33
+                r = (np.arange(nr) + 0.5) * D / 2
+                z = (np.arange(nz) + 0.5) * D
+                vol = np.pi * ((np.arange(nr) + 1) ** 2 - np.arange(nr) ** 2) * (D / 2) ** 2 * D
+                lam = np.where(z[None, :] < Z_S + D / 2, PHI * vol[:, None] / V_GRAIN, 0.0)
+                mean = omega * fields(r, z)
+                cnt = rng.poisson(lam, size=(n_samples, nr, nz)).astype(float)
+                sig = omega_noise * abs(omega)
+                noise_sum = np.sqrt(cnt) * sig * rng.standard_normal(cnt.shape)
+                fg = g.create_group("fields")
+                fg["step"] = steps
+                fg["count"] = cnt.astype(np.float32)
+                fg["omega_sum"] = cnt * mean + noise_sum
+                fg["omega2_sum"] = cnt * mean**2 + 2 * mean * noise_sum + cnt * sig**2
+                fg["volume_sum"] = cnt * V_GRAIN
+            if order is not None:
+                nr_o = int(math.ceil(R_CONT / D))
+                rc = (np.arange(nr_o) + 0.5) * D
+                cnt = np.zeros((n_samples, nr_o, 2), np.float32)
+                ll = np.zeros((n_samples, nr_o, 2, 6))
+                lo, hi = order["zone"]
+                comps = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)]
+                for i in range(n_samples):
+                    for k in range(nr_o):
+                        for layer in (0, 1):
+                            n = 30 + 30 * layer
+                            if lo <= rc[k] <= hi:
+                                ell = draw_axes(rng, n, *order[layer])
+                            else:
+                                v = rng.standard_normal((n, 3))
+                                ell = v / np.linalg.norm(v, axis=1, keepdims=True)
+                            cnt[i, k, layer] = n
+                            ll[i, k, layer] = [np.sum(ell[:, a] * ell[:, b]) for a, b in comps]
+                og = g.create_group("order")
+                og["step"], og["count"], og["ll_sum"] = steps, cnt, ll
+            if tracers is not None:
+                th, sp, ss, n_tr, r_lo, r_hi = tracers
+                r_tr = rng.uniform(r_lo, r_hi, n_tr)
+                cols = {k: [] for k in ("step", "grain", "r", "depth", "theta_deg", "inplane_length", "l_local")}
+                for i in range(n_samples):
+                    ell = draw_axes(rng, n_tr, th, sp, ss)
+                    cols["step"].append(np.full(n_tr, steps[i]))
+                    cols["grain"].append(np.arange(n_tr, dtype=np.int32))
+                    cols["r"].append(r_tr.astype(np.float32))
+                    cols["depth"].append(rng.uniform(-0.5 * D, 2 * D, n_tr).astype(np.float32))
+                    cols["theta_deg"].append(fold(ell).astype(np.float32))
+                    cols["inplane_length"].append(np.hypot(ell[:, 0], ell[:, 1]).astype(np.float32))
+                    cols["l_local"].append(ell.astype(np.float32))
+                tg = g.create_group("tracers")
+                for k, v in cols.items():
+                    tg[k] = np.concatenate(v)
+    (path / "summary.json").write_text(json.dumps({
+        "scene": scene["name"], "device": "cpu (fake)", "wall_s": 12.5, "sphere_steps": 123456,
+        "drive_start_s": t_drive, "end_time_s": float(ts[-1])}))
+    return path
+
+
+def within(q, truth, k=3.0):
+    """|value - truth| <= k error, with a finite positive error."""
+    assert q["error"] is not None and q["error"] > 0, q
+    assert abs(q["value"] - truth) <= k * q["error"], (q, truth)
+
+
+SURF = (12.0, 15.0, 10.0)  # theta, in-plane spread, out-of-plane spread (deg)
+BULK = (8.0, 10.0, 5.0)
+
+
+def mirror(spec):
+    return (-spec[0],) + tuple(spec[1:])
+
+
+@pytest.fixture(scope="module")
+def oriented_runs(tmp_path_factory):
+    """Two full fake runs: director at +12 deg and at -12 deg (mirrored) to the flow."""
+    out = {}
+    for sign in (1, -1):
+        surf, bulk = (SURF, BULK) if sign > 0 else (mirror(SURF), mirror(BULK))
+        sc = scene_dict(shear_zone=True, bands={"count": 15, "width": None}, tracers=0.06, order=True, torque=True,
+                        aspect=3.4 if sign > 0 else 5.0)
+        p = write_run(tmp_path_factory.mktemp(f"orient{sign:+d}"), sc, seed=1 + sign % 3, fields=erf_field,
+                      order={"zone": (RC_TRUE - W_TRUE, RC_TRUE + W_TRUE), 0: surf, 1: bulk},
+                      tracers=surf + (600, RC_TRUE - 8 * D, RC_TRUE + 8 * D),
+                      torque=lambda g: 0.2 * (1 + 0.5 * np.exp(-g / 0.5)))
+        out[sign] = (p, analyze_run(p, plots=sign > 0))
+    return out
+
+
+@pytest.mark.parametrize("sign", [1, -1])
+def test_order_tensor_recovers_S_D_and_signed_angle(oriented_runs, sign):
+    _, res = oriented_runs[sign]
+    for layer, spec in (("surface", SURF), ("bulk", BULK)):
+        spec = spec if sign > 0 else mirror(spec)
+        tru = true_order(*spec)
+        sec = res[layer]
+        within(sec["S"], tru["S"])
+        within(sec["D"], tru["D"])
+        within(sec["theta_av_deg"], spec[0])
+        assert np.sign(sec["theta_av_deg"]["value"]) == sign
+        # the block error is the sampling error of n independent grains (10 blocks: +-25%)
+        rng = np.random.default_rng(9)
+        s_sets = [order_parameters(order_tensor(ell.T @ ell / len(ell)))["S"]
+                  for ell in (draw_axes(rng, sec["samples"], *spec) for _ in range(200))]
+        assert 0.4 < sec["S"]["error"] / np.std(s_sets) < 2.5
+        assert sec["zone"]["r_min_m"] == pytest.approx(RC_TRUE - W_TRUE, abs=3e-4)
+
+
+@pytest.mark.parametrize("sign", [1, -1])
+def test_band_tracers_theta_S_and_width(oriented_runs, sign):
+    _, res = oriented_runs[sign]
+    spec = SURF if sign > 0 else mirror(SURF)
+    tru = true_order(*spec)
+    bl = res["bands"]["bands"]
+    assert len(bl) == 15
+    fitted = [b["tracers"] for b in bl if b["tracers"]["theta_av_deg"]["value"] is not None]
+    assert len(fitted) >= 13
+    for t in fitted:
+        within(t["theta_av_deg"], spec[0], 4)
+        within(t["S"], tru["S"], 4)
+        within(t["width_deg"], spec[1], 4)
+    mean_theta = np.mean([t["theta_av_deg"]["value"] for t in fitted])
+    assert mean_theta == pytest.approx(spec[0], abs=1.5)
+    oe = res["orientation_evolution"]
+    assert oe["strain"] == "local"
+    dens = np.array(oe["density_per_deg"], float)
+    np.testing.assert_allclose(np.nansum(dens * 5.0, axis=1)[np.array(oe["counts"]).sum(1) > 0], 1.0, rtol=1e-4)
+    th = [q["value"] for q in oe["theta_av_deg"] if q["value"] is not None]
+    assert len(th) >= 5 and abs(np.mean(th) - spec[0]) < 3
+
+
+def test_erf_fit_phi_and_borders(oriented_runs):
+    p, res = oriented_runs[1]
+    sz = res["shear_zone"]
+    within(sz["R_c_m"], RC_TRUE)
+    within(sz["W_m"], W_TRUE)
+    assert sz["R_c_m"]["error"] < 0.05 * W_TRUE and sz["W_m"]["error"] < 0.05 * W_TRUE
+    assert sz["R_c_m"]["error"] >= sz["R_c_m"]["error_fit"]
+    within(sz["packing_fraction_bulk"], PHI)
+    inner, outer, _ = fitted_borders(RC_TRUE, W_TRUE)
+    within(sz["borders_fit"]["inner_m"], inner)
+    within(sz["borders_fit"]["outer_m"], outer)
+    assert abs(sz["borders_fd"]["inner_m"]["value"] - inner) < 2 * D
+    assert abs(sz["borders_fd"]["outer_m"]["value"] - outer) < 2 * D
+    within(sz["gamma_dot_max_surface_per_s"], RC_TRUE / (math.sqrt(math.pi) * W_TRUE))
+    fitted_depths = [e for e in sz["depths"] if e["R_c_m"]["value"] is not None]
+    assert len(fitted_depths) >= 8
+    for e in fitted_depths:
+        within(e["R_c_m"], RC_TRUE, 4)
+    # results.json on disk equals the returned dict; plots written
+    assert json.loads((p / "results.json").read_text())["shear_zone"]["R_c_m"] == sz["R_c_m"]
+    for name in ("shear_zone", "bands", "torque", "orientation_evolution"):
+        assert (p / "plots" / f"{name}.png").stat().st_size > 1000
+    assert res["cost"]["wall_s"]["value"] == 12.5 and res["cost"]["sphere_steps"]["value"] == 123456
+    assert res["torque"]["strain"] == "local"
+
+
+def test_torque_transient_without_reference(tmp_path):
+    sc = scene_dict(torque=True)
+    write_run(tmp_path / "run", sc, seed=3, torque=lambda g: 0.3 * (1 + 0.5 * np.exp(-g / 0.5)), n_series=400, with_rows=False)
+    res = analyze_run(tmp_path / "run", plots=False)
+    tq = res["torque"]
+    assert tq["strain"] == "nominal" and "reference" not in tq["curves"]
+    within(tq["gamma_trans"], 0.5)
+    within(tq["M_max_over_M_inf"], 1.5)
+    within(tq["M_inf_Nm"], 0.3)
+    assert tq["gamma_trans"]["error"] < 0.1
+
+
+def test_torque_transient_with_reference(tmp_path):
+    ref = lambda g: 1 + 0.3 * np.exp(-g / 0.2)  # noqa: E731
+    write_run(tmp_path / "ref", scene_dict(torque=True), seed=4, torque=lambda g: 0.1 * ref(g), n_series=400, torque_noise=0.01, with_rows=False)
+    sc = scene_dict(torque=True, reference="../ref")
+    write_run(tmp_path / "run", sc, seed=5, torque=lambda g: 0.25 * (ref(g) + 0.5 * np.exp(-g / 0.8)), n_series=400, torque_noise=0.01, with_rows=False)
+    res = analyze_run(tmp_path / "run", plots=False)
+    tq = res["torque"]
+    assert tq["curves"]["reference"] == str((tmp_path / "ref").resolve())
+    assert tq["fitted"].startswith("M~ - M~_ref")
+    within(tq["gamma_trans"], 0.8)
+    within(tq["M_max_over_M_inf"], 1.5)
+
+
+def test_band_shear_rate_rigid_rotation_is_zero(tmp_path):
+    sc = scene_dict(shear_zone=True, bands={"count": 5, "width": None})
+    write_run(tmp_path / "run", sc, seed=6, fields=lambda r, z: np.ones((len(r), len(z))))
+    res = analyze_run(tmp_path / "run", plots=False)
+    assert res["shear_zone"]["R_c_m"]["value"] is None and res["shear_zone"]["R_c_m"]["note"].startswith("not fitted")
+    assert res["bands"]["centre_m"]["value"] == R_P
+    for b in res["bands"]["bands"]:
+        g = b["gamma_dot_per_s"]
+        assert g["error"] is not None and g["error"] > 0
+        assert g["value"] <= 3 * g["error"]
+        assert g["error"] < 0.1  # 1/s, against 5.6 1/s at the centre of the fake erf zone
+        assert b["samples"] > 0
+
+
+def test_band_shear_rate_linear_profile(tmp_path):
+    omega, R = 2.0, R_CONT
+    sc = scene_dict(shear_zone=True, bands={"count": 7, "width": None}, omega=omega)
+    write_run(tmp_path / "run", sc, seed=7, fields=lambda r, z: np.broadcast_to((1 - r / R)[:, None], (len(r), len(z))))
+    res = analyze_run(tmp_path / "run", bands=9, plots=False)
+    bl = res["bands"]["bands"]
+    assert len(bl) == 9
+    for b in bl:
+        within(b["gamma_dot_per_s"], omega * b["r_m"]["value"] / R)
+        P = res["bands"]["pressure_Pa"]["value"]
+        assert b["I"]["value"] == pytest.approx(b["gamma_dot_per_s"]["value"] * D * math.sqrt(RHO / P))
+    assert res["bands"]["pressure_Pa"]["value"] == pytest.approx(PHI * RHO * 9.81 * D, rel=0.01)
+
+
+def test_absent_sections_are_absent(tmp_path):
+    write_run(tmp_path / "t", scene_dict(torque=True), torque=lambda g: 0.3 + 0 * g, with_rows=False)
+    res = analyze_run(tmp_path / "t", plots=False)
+    on_disk = json.loads((tmp_path / "t" / "results.json").read_text())
+    for r in (res, on_disk):
+        assert "torque" in r and "cost" in r
+        for k in ("shear_zone", "bands", "surface", "bulk", "orientation_evolution"):
+            assert k not in r
+    write_run(tmp_path / "s", scene_dict(shear_zone=True), fields=erf_field)
+    res = analyze_run(tmp_path / "s", plots=False)
+    assert "shear_zone" in res
+    for k in ("bands", "surface", "bulk", "orientation_evolution", "torque"):
+        assert k not in res
+    assert not (tmp_path / "s" / "plots").exists()
+
+
+def test_compare_runs_table(oriented_runs, tmp_path):
+    dirs = [oriented_runs[1][0], oriented_runs[-1][0]]
+    table = compare_runs(dirs, tmp_path / "cmp")
+    assert len(table["rows"]) == 2
+    with open(tmp_path / "cmp" / "comparison.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [float(r["aspect_ratio"]) for r in rows] == [3.4, 5.0]
+    assert float(rows[0]["surface_theta_av_deg"]) == pytest.approx(12, abs=2)
+    assert float(rows[1]["surface_theta_av_deg"]) == pytest.approx(-12, abs=2)
+    assert float(rows[0]["bands_theta_av_deg"]) == pytest.approx(12, abs=1.5)
+    assert float(rows[1]["bulk_S"]) == pytest.approx(true_order(*BULK)["S"], abs=0.02)
+    js = json.loads((tmp_path / "cmp" / "comparison.json").read_text())
+    assert len(js["rows"]) == 2
+    for name in ("theta_vs_aspect.png", "theta_vs_S.png"):
+        assert (tmp_path / "cmp" / name).stat().st_size > 1000
