@@ -52,3 +52,28 @@ def integrate_spheres(
     d = x[i] - x_ref[i]
     if wp.dot(d, d) > half_skin * half_skin:
         rebuild[0] = 1
+
+
+@wp.kernel
+def guard_check(
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    radius: wp.array(dtype=float),
+    max_overlap: wp.array(dtype=float),
+    overlap_limit: float,
+    speed_limit: float,
+    bad: wp.array(dtype=wp.int32),
+):
+    """bad[0]: first sphere with a non-finite position or velocity; bad[1]: first sphere whose
+    overlap exceeds overlap_limit x its diameter; bad[2]: first sphere faster than speed_limit.
+    Entries stay at the array length when nothing is found."""
+    i = wp.tid()
+    p = x[i]
+    u = v[i]
+    s = p[0] + p[1] + p[2] + u[0] + u[1] + u[2]
+    if not wp.isfinite(s):
+        wp.atomic_min(bad, 0, i)
+    if max_overlap[i] > overlap_limit * 2.0 * radius[i]:
+        wp.atomic_min(bad, 1, i)
+    if wp.dot(u, u) > speed_limit * speed_limit:
+        wp.atomic_min(bad, 2, i)

@@ -161,3 +161,27 @@ def test_extra_stl_wall_is_a_wall(tmp_path):
     inside = (np.abs(x[:, 0]) < 0.006 - 0.5 * r) & (np.abs(x[:, 1]) < 0.006 - 0.5 * r)
     assert not np.any(inside)
     assert int(sim.contacts.wall_count.numpy().sum()) > 0
+
+
+def test_guard_stops_unstable_run_with_ids_and_keeps_checkpoint(tmp_path, capsys):
+    """A time step far beyond the bound (run.dt set past the refusal by editing the resolved
+    time step) blows the contacts up; the guard stops within run.guard.every steps, names the
+    sphere and keeps the last good checkpoint."""
+    scene = load_scene(TINY)
+    out = tmp_path / "guard"
+    r = Runner(scene, out, device="cpu", progress=False)
+    r.run(max_steps=1000)  # a good checkpoint at step 1000
+    good = np.load(out / "checkpoint.npz")["scalar.step"]
+    r = Runner(scene, out, device="cpu", resume=True, progress=False)
+    r.sim.stepper.dt *= 40.0  # 4 x min(t_c, t_R): longer than a whole contact
+    from splitcell.runner import RunError
+
+    with pytest.raises(RunError) as info:
+        r.run()
+    msg = str(info.value)
+    assert "unstable at step" in msg and "sphere" in msg and "last good checkpoint" in msg
+    step = int(msg.split("unstable at step ")[1].split(" ")[0])
+    assert step <= 1000 + 3000
+    assert int(np.load(out / "checkpoint.npz")["scalar.step"]) == int(good)
+    with h5py.File(out / "run.h5") as f:  # the series written before the stop are readable
+        assert len(f["series/time"]) > 0

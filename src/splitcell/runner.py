@@ -96,6 +96,7 @@ class Schedule:
     ckpt_every: int | None
     snap_every: int | None
     sample_every: int | None
+    guard_every: int
 
     def next_after(self, step: int, every: int | None) -> int | None:
         return None if every is None else (step // every + 1) * every
@@ -241,7 +242,9 @@ class Runner:
             steps_of(sc.outputs.checkpoint_every) if sc.outputs.checkpoint_every else None,
             steps_of(sc.outputs.hdf5.snapshot_every) if sc.outputs.hdf5.snapshot_every else None,
             steps_of(sc.measurements.sample_every or sc.outputs.hdf5.series_every) if sc.measurements.any else None,
+            sc.run.guard.every,
         )
+        guard_speed = sc.run.guard.max_speed or 20.0 * sim.timestep.v_char
         sampler = None
         if sc.measurements.any:
             from .measure import Sampler
@@ -338,7 +341,7 @@ class Runner:
                     label = "settle" if phase == PHASE_SETTLE else "drive"
                     bar = tqdm(total=target, initial=step, desc=label, unit="step", dynamic_ncols=True, mininterval=1.0)
                 due = [target, sched.next_after(step, sched.series_every)]
-                for every in (sched.vtk_every, sched.ckpt_every, sched.snap_every, sched.sample_every):
+                for every in (sched.vtk_every, sched.ckpt_every, sched.snap_every, sched.sample_every, sched.guard_every):
                     nxt = sched.next_after(step, every)
                     if nxt is not None:
                         due.append(nxt)
@@ -356,6 +359,8 @@ class Runner:
                         bar.update(n)
                         bar.set_postfix(t=f"{sim.state.time:.4f}s", refresh=False)
                 step = sim.state.step
+                if step % sched.guard_every == 0 or step == target:
+                    self._guard(step, sc.run.guard.max_overlap, guard_speed, h5, vtk)
                 row = None
                 if step % sched.series_every == 0 or step == target:
                     row = self._series_row(phase)
@@ -444,6 +449,33 @@ class Runner:
             except AnalysisError as exc:  # the raw tables are saved: `splitcell analyze` can retry
                 summary["results"] = f"analysis failed: {exc}; the data are in {self.h5_path}"
         return summary
+
+    def _guard(self, step: int, overlap_limit: float, speed_limit: float, h5, vtk) -> None:
+        """Stop with the step and sphere ids when the state is not finite, an overlap runs away
+        or a grain flies off; no checkpoint is written after that, so the last good one stays."""
+        sim = self.sim
+        nan_id, ov_id, fast_id = sim.stepper.check(sim.state, sim.contacts, overlap_limit=overlap_limit, speed_limit=speed_limit)
+        if nan_id < 0 and ov_id < 0 and fast_id < 0:
+            return
+        what = []
+        if nan_id >= 0:
+            what.append(f"sphere {nan_id} has a non-finite position or velocity")
+        if ov_id >= 0:
+            ov = float(sim.contacts.max_overlap.numpy()[ov_id])
+            d = 2 * float(sim.model.host_radius[ov_id])
+            what.append(f"sphere {ov_id} overlaps by {ov / d:.3f} of its diameter (limit run.guard.max_overlap = {overlap_limit})")
+        if fast_id >= 0:
+            sp = float(np.linalg.norm(sim.state.v.numpy()[fast_id]))
+            what.append(f"sphere {fast_id} moves at {sp:.3g} m/s (limit {speed_limit:.3g} m/s, run.guard.max_speed)")
+        h5.close()
+        if vtk is not None:
+            vtk.close()
+        kept = f"The last good checkpoint in {self.ckpt_path} is kept" if self.ckpt_path.is_file() else "No checkpoint was written before"
+        raise RunError(
+            f"unstable at step {step} (t = {sim.state.time:.6g} s): " + "; ".join(what) + f". {kept}; "
+            f"the HDF5 series up to this step are in {self.h5_path}. Try a smaller run.dt_fraction "
+            f"(now {self.scene.run.dt_fraction}), a stiffer material.youngs_modulus, or a gentler start (drive.ramp)"
+        )
 
     def _layout_arrays(self) -> dict:
         lay = self.sim.layout

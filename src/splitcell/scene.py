@@ -203,6 +203,18 @@ class Duration(_Strict):
         return self
 
 
+class Guard(_Strict):
+    """Run-time stability guard: the run stops, keeping the last good checkpoint, when a sphere's
+    state is not finite, its overlap exceeds max_overlap x its diameter, or it moves faster than
+    max_speed."""
+
+    max_overlap: Annotated[float, Field(gt=0.0, le=1.0)] = Field(0.1, description="largest overlap, fraction of the diameter")
+    max_speed: PositiveFloat | None = Field(
+        None, description="largest grain speed, m/s (default: 20 x the characteristic speed used for dt)"
+    )
+    every: Annotated[int, Field(ge=1)] = Field(50, description="steps between checks")
+
+
 class Run(_Strict):
     """Time integration."""
 
@@ -215,6 +227,7 @@ class Run(_Strict):
     skin: Annotated[float, Field(gt=0.0, le=1.0)] = Field(
         0.2, description="neighbour-list skin as a fraction of the mean diameter"
     )
+    guard: Guard = Field(default_factory=Guard, description="run-time stability guard")
 
 
 class VtkOutput(_Strict):

@@ -23,7 +23,7 @@ import numpy as np
 import warp as wp
 
 from splitcell.kernels.clumps import clump_step
-from splitcell.kernels.integrate import integrate_spheres
+from splitcell.kernels.integrate import guard_check, integrate_spheres
 from splitcell.kernels.neighbors import build_neighbors
 from splitcell.kernels.spheres import sphere_contacts
 from splitcell.kernels.walls import wall_contacts
@@ -166,6 +166,19 @@ class Stepper:
             state.time = state.step * self.dt  # from the count, so a resumed run keeps the same times
 
     # ------------------------------------------------------------------ diagnostics
+
+    def check(self, state: State, contacts: Contacts, *, overlap_limit: float, speed_limit: float) -> tuple[int, int, int]:
+        """First offending sphere ids (or -1): non-finite state, overlap above overlap_limit x d,
+        speed above speed_limit (m/s)."""
+        m = self.model
+        n = m.sphere_count
+        bad = wp.full(3, n, dtype=wp.int32, device=m.device)
+        wp.launch(
+            guard_check, dim=n,
+            inputs=[state.x, state.v, m.radius, contacts.max_overlap, overlap_limit, speed_limit, bad],
+            device=m.device,
+        )
+        return tuple(int(b) if b < n else -1 for b in bad.numpy())
 
     def disc_torque(self, contacts: Contacts) -> float:
         """Mean axial torque on the disc since the last call, N m (from grains on the mesh and
