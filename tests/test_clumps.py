@@ -64,18 +64,6 @@ E_STAR_WALL = effective_modulus(YOUNG, POISSON, YOUNG_WALL, POISSON)
 G_STAR_WALL = effective_shear_modulus(YOUNG, POISSON, YOUNG_WALL, POISSON)
 
 
-def _devices() -> list[str]:
-    devs = ["cpu"]
-    if wp.is_cuda_available():
-        devs.append("cuda:0")
-    return devs
-
-
-@pytest.fixture(params=_devices())
-def device(request):
-    yield request.param
-
-
 # ---------------------------------------------------------------------------- helpers
 
 

@@ -57,18 +57,6 @@ G_STAR_WALL = effective_shear_modulus(YOUNG, POISSON, YOUNG_WALL, POISSON)
 STEPS_PER_TC = 100  # dt = t_c / 100
 
 
-def _devices() -> list[str]:
-    devs = ["cpu"]
-    if wp.is_cuda_available():
-        devs.append("cuda:0")
-    return devs
-
-
-@pytest.fixture(params=_devices())
-def device(request):
-    yield request.param
-
-
 # ---------------------------------------------------------------------------- helpers
 
 
