@@ -1142,7 +1142,15 @@ def _resolve_reference(run: Run, reference) -> tuple[Path | None, str | None]:
     return p.resolve(), None
 
 
-def analyze_run(run_dir: str | Path, *, reference: str | Path | None = None, bands: int | None = None, plots: bool = True) -> dict:
+def analyze_run(
+    run_dir: str | Path,
+    *,
+    reference: str | Path | None = None,
+    bands: int | None = None,
+    plots: bool = True,
+    steady_fraction: float | None = None,
+    write: bool = True,
+) -> dict:
     """Analyse a run folder; write RUN_DIR/results.json and RUN_DIR/plots/*.png; return the results.
 
     reference: run folder of the reference (spheres) torque transient, subtracted from M~
@@ -1150,11 +1158,13 @@ def analyze_run(run_dir: str | Path, *, reference: str | Path | None = None, ban
     bands: number of surface bands (default: measurements.bands.count, 15); giving it asks for
         the band section even where the scene has none (it needs the shear-zone fields).
     plots: write the PNG plots (plots.py).
+    steady_fraction: override measurements.steady_fraction (the last fraction of the samples).
+    write: write results.json (off for re-analyses such as the convergence ladder).
     """
     run = load_run(run_dir)
     m = run.meas
     n_samples = len(run.rows["step"])
-    win = steady_window(n_samples, float(m.get("steady_fraction") or 0.5))
+    win = steady_window(n_samples, float(steady_fraction or m.get("steady_fraction") or 0.5))
     res: dict = {
         "run": {
             "path": str(run.path), "scene": run.scene.get("name"),
@@ -1232,7 +1242,8 @@ def analyze_run(run_dir: str | Path, *, reference: str | Path | None = None, ban
         from .plots import plot_all
 
         res["plots"] = plot_all(res, run.path / "plots")
-    (run.path / "results.json").write_text(json.dumps(res, indent=1, default=_json_default))
+    if write:
+        (run.path / "results.json").write_text(json.dumps(res, indent=1, default=_json_default))
     return res
 
 

@@ -94,6 +94,37 @@ def cmd_compare(args: argparse.Namespace) -> int:
     return 0 if out else 1
 
 
+def cmd_converge(args: argparse.Namespace) -> int:
+    from .converge import contact_ladder, observable_ladder, write_tables
+    from .runner import RunError, resolve_device
+    from .scene import SceneError, load_scene
+    from .simulation import SetupError
+
+    try:
+        scene = load_scene(args.scene)
+        device = resolve_device(args.device or scene.device)
+    except SceneError as exc:
+        print(str(exc), file=sys.stderr)
+        return 2
+    except RunError as exc:
+        return _err(str(exc))
+    import warp as wp
+
+    out = Path(args.out) if args.out else Path("runs") / f"{scene.name}_converge"
+    contact = contact_ladder(scene, device=device)
+    obs = None
+    if not args.contact_only:
+        if not scene.measurements.any:
+            return _err(f"{args.scene}: the scene lists no measurements; add a measurements: section or use --contact-only")
+        try:
+            obs = observable_ladder(scene, out, levels=args.levels, device=device, progress=not args.quiet)
+        except (RunError, SetupError) as exc:
+            return _err(str(exc))
+    write_tables(out, contact, obs, f"{device} ({wp.get_device(device).name})")
+    print((out / "convergence.md").read_text())
+    return 0
+
+
 def cmd_keys(args: argparse.Namespace) -> int:
     from .scene import reference_markdown
 
@@ -135,6 +166,15 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("run_dirs", nargs="+")
     c.add_argument("--out", default="comparison", help="output folder")
     c.set_defaults(func=cmd_compare)
+
+    g = sub.add_parser("converge", help="error against run time: contact level and the scene's observables")
+    g.add_argument("scene")
+    g.add_argument("--levels", type=int, default=3, help="dt_fraction ladder: the scene's, /2, /4, ...")
+    g.add_argument("--out", help="output folder (default runs/<name>_converge)")
+    g.add_argument("--device")
+    g.add_argument("--contact-only", action="store_true", help="only the head-on impact ladder")
+    g.add_argument("--quiet", action="store_true")
+    g.set_defaults(func=cmd_converge)
 
     k = sub.add_parser("keys", help="print the reference of every scene key (Markdown)")
     k.set_defaults(func=cmd_keys)
