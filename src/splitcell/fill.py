@@ -114,13 +114,16 @@ def fill_cylinder(
     packing_fraction: float,
     rng: np.random.Generator,
     reject=None,
+    overlap: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, float]:
     """Centres of non-overlapping grains in a cylinder of `radius` above `z_bottom`.
 
     Returns (positions (N,3), diameters (N,) in the same order, top of the cloud, m). `packing_fraction` sets the height of the
     loose cloud (random method); the lattice uses a cubic lattice of pitch 1.05 d_max with a
     random jitter of 0.02 d_max and a random assignment of sizes to sites. `reject` marks
-    positions blocked by extra walls (see _rsa).
+    positions blocked by extra walls (see _rsa). `overlap` > 0 (lattice only, a stress test)
+    shrinks the pitch to 2 r_max (1 - overlap): neighbouring grains of d_max then overlap by
+    about overlap x d_max (+- the jitter); the bottom layer and the side wall are not overlapped.
     """
     n = len(diameters)
     r = 0.5 * diameters
@@ -129,7 +132,7 @@ def fill_cylinder(
     if r_in <= 0:
         raise FillError("the container is narrower than one grain")
     if method == FillMethod.lattice:
-        pitch = 2.1 * r_max
+        pitch = 2.1 * r_max if overlap <= 0 else 2.0 * r_max * (1.0 - overlap)
         g = np.arange(-r_in + r_max, r_in - r_max + 1e-12, pitch)
         gx, gy = np.meshgrid(g, g)
         inside = gx**2 + gy**2 <= (r_in - 0.05 * pitch) ** 2

@@ -177,6 +177,19 @@ class Fill(_Strict):
         description="settling ends when the mean kinetic energy per grain falls below this fraction of m g d",
     )
     settle_max_time: PositiveFloat = Field(2.0, description="longest settling time, s (a warning if reached)")
+    initial_overlap: Annotated[float, Field(ge=0.0, lt=0.5)] = Field(
+        0.0,
+        description="spheres only, with method lattice: lattice pitch d_max (1 - initial_overlap), so neighbours "
+        "start overlapping by this fraction of d (a stress test; 0: no overlap)",
+    )
+
+    @model_validator(mode="after")
+    def _check(self) -> Fill:
+        if self.initial_overlap > 0 and self.method != FillMethod.lattice:
+            raise ValueError(
+                f"fill.initial_overlap = {self.initial_overlap} needs fill.method: lattice (the random fill never overlaps)"
+            )
+        return self
 
 
 class Drive(_Strict):
@@ -333,6 +346,8 @@ class Scene(_Strict):
         m = self.measurements
         if (m.tracers or m.order) and not self.particles.is_clump:
             raise ValueError("measurements.tracers and .order need elongated grains (particles.shape other than sphere)")
+        if self.fill.initial_overlap > 0 and self.particles.is_clump:
+            raise ValueError("fill.initial_overlap is for spheres (particles.shape: sphere); clumps are filled without overlap")
         if self.drive.omega == 0 and self.run.duration.time is None:
             raise ValueError("drive.omega is 0: give run.duration.time, since turns and strain never elapse")
         return self

@@ -136,6 +136,7 @@ def layout(scene: Scene) -> Layout:
                 packing_fraction=scene.fill.insert_packing_fraction,
                 rng=rng,
                 reject=reject,
+                overlap=scene.fill.initial_overlap,
             )
             xs.append(p), rs.append(0.5 * d_free), ks.append(np.full(n, KIND_FREE, np.int32))
     except fill.FillError as exc:
