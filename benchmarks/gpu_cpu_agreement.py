@@ -29,7 +29,7 @@ def copy_into(src: Simulation, dst: Simulation) -> None:
     for k in src.state.arrays:
         setattr(dst.state, k, wp.array(getattr(src.state, k).numpy(), dtype=getattr(src.state, k).dtype, device=dst.device))
     dst.contacts.capacity = src.contacts.capacity
-    for k in Contacts.ARRAYS:
+    for k in src.contacts.arrays:
         a = getattr(src.contacts, k)
         setattr(dst.contacts, k, wp.array(a.numpy(), dtype=a.dtype, device=dst.device))
     dst.state.step, dst.state.time = src.state.step, src.state.time

@@ -81,3 +81,42 @@ def hertz_mindlin(
         else:
             ft = ft * (ft_max / ft_mag)
     return fn * n + ft, xi, fn
+
+
+@wp.func
+def contact_energy(
+    p: ContactParams,
+    n: wp.vec3,
+    delta: float,
+    r_eff: float,
+    v_rel: wp.vec3,
+    v_mid: wp.vec3,
+    xi_old: wp.vec3,
+    xi_new: wp.vec3,
+    force: wp.vec3,
+    dt: float,
+):
+    """Energy bookkeeping of one contact over one step (for the energy audit).
+
+    v_rel is the relative velocity the force law saw; v_mid its estimate at mid-step, used for
+    the work terms (the normal part of v_mid for the dashpot, its tangential part for F_t).
+
+    Returns (dissipated energy in the step, elastic energy stored after it), J:
+    normal: the non-elastic part of F_n times the approach, -(F_n - k_n delta^1.5) v_n dt;
+    tangential: the work of F_t on the slip, -F_t . v_t dt, minus the rise of the spring energy
+    1/2 S_t |xi|^2 (which includes what sliding cuts off the spring);
+    stored: 2/5 k_n delta^(5/2) + 1/2 S_t |xi|^2.
+    """
+    k_n = 4.0 / 3.0 * p.e_star * wp.sqrt(r_eff)
+    v_n = wp.dot(v_mid, n)
+    fn = wp.dot(force, n)
+    fe = k_n * delta * wp.sqrt(delta)
+    d_n = -(fn - fe) * v_n * dt
+    # the spring grew by the tangential v_rel dt (what the law integrated); F_t works on v_mid
+    v_t = v_mid - v_n * n
+    ft = force - fn * n
+    s_t = 8.0 * p.g_star * wp.sqrt(r_eff * delta)
+    xr = rotate_spring(xi_old, n)
+    d_t = -wp.dot(ft, v_t) * dt - 0.5 * s_t * (wp.dot(xi_new, xi_new) - wp.dot(xr, xr))
+    stored = 0.4 * fe * delta + 0.5 * s_t * wp.dot(xi_new, xi_new)
+    return d_n + d_t, stored

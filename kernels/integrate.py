@@ -61,11 +61,13 @@ def guard_check(
     radius: wp.array(dtype=float),
     max_overlap: wp.array(dtype=float),
     overlap_limit: float,
+    r_ref: float,
     speed_limit: float,
     bad: wp.array(dtype=wp.int32),
 ):
     """bad[0]: first sphere with a non-finite position or velocity; bad[1]: first sphere whose
-    overlap exceeds overlap_limit x its diameter; bad[2]: first sphere faster than speed_limit.
+    overlap exceeds overlap_limit x its diameter (at least 2 r_ref: clump members are measured
+    against the grain's width); bad[2]: first sphere faster than speed_limit.
     Entries stay at the array length when nothing is found."""
     i = wp.tid()
     p = x[i]
@@ -73,7 +75,7 @@ def guard_check(
     s = p[0] + p[1] + p[2] + u[0] + u[1] + u[2]
     if not wp.isfinite(s):
         wp.atomic_min(bad, 0, i)
-    if max_overlap[i] > overlap_limit * 2.0 * radius[i]:
+    if max_overlap[i] > overlap_limit * 2.0 * wp.max(radius[i], r_ref):
         wp.atomic_min(bad, 1, i)
     if wp.dot(u, u) > speed_limit * speed_limit:
         wp.atomic_min(bad, 2, i)

@@ -8,9 +8,11 @@ one contact per sphere and wall, with its own tangential spring. Walls that must
 at two places at once (the disc and the ring at the split) are separate meshes.
 """
 
+import functools
+
 import warp as wp
 
-from .contact_law import ContactParams, hertz_mindlin
+from .contact_law import ContactParams, contact_energy, hertz_mindlin
 
 wp.set_module_options({"enable_backward": False})
 
@@ -20,81 +22,111 @@ def rot_z(p: wp.vec3, c: float, s: float):
     return wp.vec3(c * p[0] - s * p[1], s * p[0] + c * p[1], p[2])
 
 
-@wp.kernel
-def wall_contacts(
-    meshes: wp.array(dtype=wp.uint64),
-    wall_rotating: wp.array(dtype=wp.int32),
-    wall_centre: wp.array(dtype=wp.vec3),
-    disc_angle: float,
-    disc_omega: float,
-    torque_wall: int,
-    x: wp.array(dtype=wp.vec3),
-    v: wp.array(dtype=wp.vec3),
-    w: wp.array(dtype=wp.vec3),
-    radius: wp.array(dtype=float),
-    inv_mass: wp.array(dtype=float),
-    kind: wp.array(dtype=wp.int32),
-    params: ContactParams,
-    wall_hist: wp.array(dtype=wp.vec3),
-    dt: float,
-    force: wp.array(dtype=wp.vec3),
-    torque: wp.array(dtype=wp.vec3),
-    wall_count: wp.array(dtype=wp.int32),
-    max_overlap: wp.array(dtype=float),
-    torque_acc: wp.array(dtype=float),
-):
-    i = wp.tid()
-    if kind[i] == 1 or kind[i] == 2:
-        return  # glued grains ride on their wall
-    n_walls = meshes.shape[0]
-    xi = x[i]
-    ri = radius[i]
-    f = wp.vec3(0.0)
-    t = wp.vec3(0.0)
-    nc = int(0)
-    ov = max_overlap[i]
-    tz = float(0.0)
-    for k in range(n_walls):
-        slot = i * n_walls + k
-        ctr = wall_centre[k]
-        angle = float(0.0)
-        omega = float(0.0)
-        if wall_rotating[k] != 0:
-            angle = disc_angle
-            omega = disc_omega
-        ca = wp.cos(angle)
-        sa = wp.sin(angle)
-        local = rot_z(xi - ctr, ca, -sa)
-        q = wp.mesh_query_point_no_sign(meshes[k], local, ri)
-        if not q.result:
-            wall_hist[slot] = wp.vec3(0.0)
-            continue
-        cp_local = wp.mesh_eval_position(meshes[k], q.face, q.u, q.v)
-        cp = rot_z(cp_local, ca, sa) + ctr  # contact point on the wall, world frame
-        d = xi - cp
-        dist = wp.length(d)
-        delta = ri - dist
-        if delta <= 0.0 or dist == 0.0:
-            wall_hist[slot] = wp.vec3(0.0)
-            continue
-        n = d / dist
-        ci = -(ri - delta) * n
-        arm = cp - ctr
-        v_wall = wp.vec3(-omega * arm[1], omega * arm[0], 0.0)
-        v_rel = v[i] + wp.cross(w[i], ci) - v_wall
-        fc, xi_new, fn = hertz_mindlin(params, n, delta, ri, 1.0 / inv_mass[i], v_rel, wall_hist[slot], dt)
-        wall_hist[slot] = xi_new
-        f += fc
-        t += wp.cross(ci, fc)
-        nc += 1
-        ov = wp.max(ov, delta)
-        if k == torque_wall:
-            tz -= arm[0] * fc[1] - arm[1] * fc[0]  # the wall feels -fc at cp
-    force[i] = force[i] + f
-    torque[i] = torque[i] + t
-    wall_count[i] = nc
-    max_overlap[i] = ov
-    torque_acc[i] = torque_acc[i] + tz
+@functools.cache
+def make_wall_contacts(audit: bool):
+    """The wall kernel, with (audit=True) or without the energy bookkeeping compiled in."""
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def wall_contacts(
+        meshes: wp.array(dtype=wp.uint64),
+        wall_rotating: wp.array(dtype=wp.int32),
+        wall_centre: wp.array(dtype=wp.vec3),
+        disc_angle: float,
+        disc_omega: float,
+        torque_wall: int,
+        x: wp.array(dtype=wp.vec3),
+        v: wp.array(dtype=wp.vec3),
+        w: wp.array(dtype=wp.vec3),
+        radius: wp.array(dtype=float),
+        inv_mass: wp.array(dtype=float),
+        kind: wp.array(dtype=wp.int32),
+        params: ContactParams,
+        wall_hist: wp.array(dtype=wp.vec3),
+        dt: float,
+        force: wp.array(dtype=wp.vec3),
+        torque: wp.array(dtype=wp.vec3),
+        wall_count: wp.array(dtype=wp.int32),
+        max_overlap: wp.array(dtype=float),
+        torque_acc: wp.array(dtype=float),
+        e_diss: wp.array(dtype=wp.float64),
+        e_work: wp.array(dtype=wp.float64),
+        e_stored: wp.array(dtype=float),
+        f_prev: wp.array(dtype=wp.vec3),
+        t_prev: wp.array(dtype=wp.vec3),
+        inv_inertia: wp.array(dtype=float),
+        gravity: wp.vec3,
+    ):
+        i = wp.tid()
+        if kind[i] == 1 or kind[i] == 2:
+            return  # glued grains ride on their wall
+        n_walls = meshes.shape[0]
+        xi = x[i]
+        ri = radius[i]
+        f = wp.vec3(0.0)
+        t = wp.vec3(0.0)
+        nc = int(0)
+        ov = max_overlap[i]
+        tz = float(0.0)
+        diss = float(0.0)
+        stored = float(0.0)
+        work = float(0.0)
+        for k in range(n_walls):
+            slot = i * n_walls + k
+            ctr = wall_centre[k]
+            angle = float(0.0)
+            omega = float(0.0)
+            if wall_rotating[k] != 0:
+                angle = disc_angle
+                omega = disc_omega
+            ca = wp.cos(angle)
+            sa = wp.sin(angle)
+            local = rot_z(xi - ctr, ca, -sa)
+            q = wp.mesh_query_point_no_sign(meshes[k], local, ri)
+            if not q.result:
+                wall_hist[slot] = wp.vec3(0.0)
+                continue
+            cp_local = wp.mesh_eval_position(meshes[k], q.face, q.u, q.v)
+            cp = rot_z(cp_local, ca, sa) + ctr  # contact point on the wall, world frame
+            d = xi - cp
+            dist = wp.length(d)
+            delta = ri - dist
+            if delta <= 0.0 or dist == 0.0:
+                wall_hist[slot] = wp.vec3(0.0)
+                continue
+            n = d / dist
+            ci = -(ri - delta) * n
+            arm = cp - ctr
+            v_wall = wp.vec3(-omega * arm[1], omega * arm[0], 0.0)
+            v_rel = v[i] + wp.cross(w[i], ci) - v_wall
+            xi_old = wall_hist[slot]
+            fc, xi_new, fn = hertz_mindlin(params, n, delta, ri, 1.0 / inv_mass[i], v_rel, xi_old, dt)
+            wall_hist[slot] = xi_new
+            if wp.static(audit):
+                vb = v_rel  # mid-step velocity for the dissipation (see kernels/spheres.py)
+                if kind[i] == 0:
+                    wb = 0.5 * dt * inv_inertia[i] * t_prev[i]
+                    vb = vb + 0.5 * dt * (f_prev[i] * inv_mass[i] + gravity) + wp.cross(wb, ci)
+                dis, st = contact_energy(params, n, delta, ri, v_rel, vb, xi_old, xi_new, fc, dt)
+                diss += dis
+                stored += st
+                work += wp.dot(fc, v_wall) * dt  # a moving wall works on the grain
+            f += fc
+            t += wp.cross(ci, fc)
+            nc += 1
+            ov = wp.max(ov, delta)
+            if k == torque_wall:
+                tz -= arm[0] * fc[1] - arm[1] * fc[0]  # the wall feels -fc at cp
+        force[i] = force[i] + f
+        torque[i] = torque[i] + t
+        wall_count[i] = nc
+        max_overlap[i] = ov
+        torque_acc[i] = torque_acc[i] + tz
+        if wp.static(audit):
+            e_diss[i] = e_diss[i] + wp.float64(diss)
+            e_work[i] = e_work[i] + wp.float64(work)
+            e_stored[i] = e_stored[i] + stored
+
+    return wall_contacts
 
 
 @wp.kernel

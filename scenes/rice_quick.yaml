@@ -6,7 +6,7 @@ description: >
   while the disc turns.
 assumptions:
   - grains of d = 4 mm, L = 3.4 d, density 1450 kg/m^3 (rice), as rows of spheres inscribed in a prolate spheroid (ends truncated at sphere radius d/4)
-  - Young's modulus softened to 5 MPa for a large dt; restitution 0.5, friction 0.5 (not measured)
+  - Young's modulus softened to 10 MPa for a large dt (at 5 MPa rice tips hooked between the glued grains at the disc edge overlap by 10% of d); restitution 0.5, friction 0.5 (not measured)
   - the disc carries a random layer of glued spheres of diameter d covering 55% of its area
 device: auto
 geometry:
@@ -16,7 +16,7 @@ geometry:
   wall_segments: 48
 material:
   density: 1450.0              # kg/m^3
-  youngs_modulus: 5.0e6        # Pa
+  youngs_modulus: 1.0e7        # Pa
   poisson_ratio: 0.3
   restitution: 0.5
   friction: 0.5

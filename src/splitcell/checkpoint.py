@@ -14,7 +14,7 @@ from .model import Contacts, State
 def save(path: Path, *, state: State, contacts: Contacts, arrays: dict, extra: dict) -> None:
     """Write arrays and scalars; a crash during the write leaves the previous checkpoint intact."""
     data = {f"state.{k}": getattr(state, k).numpy() for k in state.arrays}
-    data.update({f"contacts.{k}": getattr(contacts, k).numpy() for k in Contacts.ARRAYS})
+    data.update({f"contacts.{k}": getattr(contacts, k).numpy() for k in contacts.arrays})
     data.update(arrays)  # host arrays under their full names ("layout.x", "profile.sum", ...)
     scalars = dict(
         step=state.step,
@@ -40,7 +40,7 @@ def restore(data: dict, *, state: State, contacts: Contacts) -> None:
     """Put a checkpoint's arrays into freshly built State and Contacts of the same model."""
     contacts.capacity = int(data["scalar.capacity"])
     dev = contacts.device
-    for k in Contacts.ARRAYS:
+    for k in contacts.arrays:
         old = getattr(contacts, k)
         setattr(contacts, k, wp.array(data[f"contacts.{k}"], dtype=old.dtype, device=dev))
     for k in state.arrays:

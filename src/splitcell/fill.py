@@ -123,7 +123,8 @@ def fill_cylinder(
     random jitter of 0.02 d_max and a random assignment of sizes to sites. `reject` marks
     positions blocked by extra walls (see _rsa). `overlap` > 0 (lattice only, a stress test)
     shrinks the pitch to 2 r_max (1 - overlap): neighbouring grains of d_max then overlap by
-    about overlap x d_max (+- the jitter); the bottom layer and the side wall are not overlapped.
+    overlap x d_max (the jitter is then min(0.02, 0.05 overlap) r_max, so pair overlaps stay within about
+    5% of the asked one); the bottom layer and the side wall are not overlapped.
     """
     n = len(diameters)
     r = 0.5 * diameters
@@ -148,7 +149,9 @@ def fill_cylinder(
                 pos = pos[~reject(pos, np.full(len(pos), r_max))]
             layers = int(math.ceil(layers * 1.5)) + 1
         pos = pos[:n]
-        pos += rng.uniform(-0.02 * r_max, 0.02 * r_max, pos.shape)
+        # the jitter breaks the lattice's symmetry; with an asked overlap it is kept to 5% of it
+        jitter = 0.02 * r_max if overlap <= 0 else min(0.02, 0.05 * overlap) * r_max
+        pos += rng.uniform(-jitter, jitter, pos.shape)
         rng.shuffle(pos)
         return pos, np.asarray(diameters, float), float(pos[:, 2].max() + r_max)
     vol = float(np.sum(4.0 / 3.0 * math.pi * r**3))

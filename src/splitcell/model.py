@@ -200,7 +200,7 @@ class State:
 class Contacts:
     """Neighbour lists with per-slot tangential springs, per-wall springs, diagnostics."""
 
-    def __init__(self, model: Model, capacity: int = 16):
+    def __init__(self, model: Model, capacity: int = 16, *, audit: bool = False):
         n = model.sphere_count
         self.device = model.device
         self.capacity = capacity
@@ -216,7 +216,16 @@ class Contacts:
             self.wall_count = wp.zeros(n, dtype=wp.int32)
             self.max_overlap = wp.zeros(n, dtype=float)
             self.torque_acc = wp.zeros(n, dtype=float)
+            # energy audit (cumulative dissipation and wall work per sphere, J; stored elastic energy)
+            m = n if audit else 1
+            self.e_diss = wp.zeros(m, dtype=wp.float64)
+            self.e_work = wp.zeros(m, dtype=wp.float64)
+            self.e_stored = wp.zeros(m, dtype=float)
+            self.f_prev = wp.zeros(m, dtype=wp.vec3)  # the previous step's force and torque
+            self.t_prev = wp.zeros(m, dtype=wp.vec3)
+        self.audit = audit
         self.builds = 0
         self.torque_steps = 0
-
-    ARRAYS = ("count", "idx", "hist", "wall_hist", "x_ref", "rebuild", "torque_acc")
+        self.arrays = ["count", "idx", "hist", "wall_hist", "x_ref", "rebuild", "torque_acc"]
+        if audit:
+            self.arrays += ["e_diss", "e_work", "e_stored", "f_prev", "t_prev"]

@@ -21,6 +21,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import h5py
 import numpy as np
 import warp as wp
 
@@ -29,7 +30,7 @@ from .io.hdf5 import HDF5Writer
 from .scene import Scene, driven_time, scene_to_yaml
 from .shapes import order_tensor
 from .simulation import Bodies, Layout, Simulation
-from .solver import kinetic_energy
+from .solver import energy_terms, kinetic_energy, potential_energy
 
 SERIES = {
     "time": "s",
@@ -185,6 +186,8 @@ class Runner:
         self.series = dict(SERIES)
         if self.sim.model.clump_count:
             self.series["order_S"] = "1"  # largest eigenvalue of the order tensor of all grain axes
+        if scene.measurements.energy_audit:
+            self.series.update({"wall_work": "J", "dissipated": "J", "elastic_energy": "J", "potential_energy": "J"})
 
     # ------------------------------------------------------------------ setup
 
@@ -256,6 +259,7 @@ class Runner:
         d = sc.particles.diameter
         prof = SurfaceProfile(0.5 * sc.geometry.container_diameter, d)
         torque_rows: list[float] = []
+        self._energy_rows: list[tuple] = []  # (phase, work, dissipated, elastic, kinetic, potential)
         phase = PHASE_SETTLE
         t_drive = math.inf
         settle_time = math.nan
@@ -365,6 +369,10 @@ class Runner:
                 if step % sched.series_every == 0 or step == target:
                     row = self._series_row(phase)
                     h5.append(step, row)
+                    if sc.measurements.energy_audit:
+                        self._energy_rows.append(
+                            (phase, row["wall_work"], row["dissipated"], row["elastic_energy"], row["kinetic_energy"], row["potential_energy"])
+                        )
                     if phase == PHASE_DRIVE and sim.state.time >= t_drive:
                         torque_rows.append(row["drive_torque"])
                         if step >= t_end - drive_total // 2:
@@ -432,6 +440,8 @@ class Runner:
             vtk.close()
         save_all()
         summary = self._summary(wall, settle_time, t_drive, drive_steps, torque_rows, prof)
+        if sc.measurements.energy_audit:
+            summary["energy_audit"] = self._energy_audit()
         if sim.model.clump_count and sc.outputs.png:
             from .export import render_png
 
@@ -450,11 +460,39 @@ class Runner:
                 summary["results"] = f"analysis failed: {exc}; the data are in {self.h5_path}"
         return summary
 
+    def _energy_audit(self) -> dict:
+        """Energy balance over the driven phase: W_disc = D + dKE + dPE + dE_elastic."""
+        rows = self._energy_rows
+        if self.resume_data is not None:
+            with h5py.File(self.h5_path, "r") as f:
+                s = f["series"]
+                rows = list(zip(*(s[k][...] for k in ("phase", "wall_work", "dissipated", "elastic_energy", "kinetic_energy", "potential_energy"))))
+        drive = [r for r in rows if r[0] >= PHASE_DRIVE]
+        settle = [r for r in rows if r[0] < PHASE_DRIVE]
+        if not drive or not settle:
+            return {"note": "no driven rows"}
+        a, b = np.array(settle[-1][1:]), np.array(drive[-1][1:])
+        w, dis, d_el, d_ke, d_pe = b - a
+        resid = w - (dis + d_el + d_ke + d_pe)
+        return {
+            "window": "from the last settling row to the end of the drive",
+            "wall_work_J": w,
+            "dissipated_J": dis,
+            "delta_elastic_J": d_el,
+            "delta_kinetic_J": d_ke,
+            "delta_potential_J": d_pe,
+            "residual_J": resid,
+            "residual_over_work": resid / w if w else None,
+        }
+
     def _guard(self, step: int, overlap_limit: float, speed_limit: float, h5, vtk) -> None:
         """Stop with the step and sphere ids when the state is not finite, an overlap runs away
         or a grain flies off; no checkpoint is written after that, so the last good one stays."""
         sim = self.sim
-        nan_id, ov_id, fast_id = sim.stepper.check(sim.state, sim.contacts, overlap_limit=overlap_limit, speed_limit=speed_limit)
+        r_ref = 0.5 * self.scene.particles.diameter if sim.model.clump_count else 0.0
+        nan_id, ov_id, fast_id = sim.stepper.check(
+            sim.state, sim.contacts, overlap_limit=overlap_limit, speed_limit=speed_limit, r_ref=r_ref
+        )
         if nan_id < 0 and ov_id < 0 and fast_id < 0:
             return
         what = []
@@ -462,8 +500,9 @@ class Runner:
             what.append(f"sphere {nan_id} has a non-finite position or velocity")
         if ov_id >= 0:
             ov = float(sim.contacts.max_overlap.numpy()[ov_id])
-            d = 2 * float(sim.model.host_radius[ov_id])
-            what.append(f"sphere {ov_id} overlaps by {ov / d:.3f} of its diameter (limit run.guard.max_overlap = {overlap_limit})")
+            d = 2 * max(float(sim.model.host_radius[ov_id]), r_ref)
+            of = "of the grain diameter d" if r_ref else "of its diameter"
+            what.append(f"sphere {ov_id} overlaps by {ov / d:.3f} {of} (limit run.guard.max_overlap = {overlap_limit})")
         if fast_id >= 0:
             sp = float(np.linalg.norm(sim.state.v.numpy()[fast_id]))
             what.append(f"sphere {fast_id} moves at {sp:.3g} m/s (limit {speed_limit:.3g} m/s, run.guard.max_speed)")
@@ -507,6 +546,10 @@ class Runner:
         }
         if sim.model.clump_count:
             row["order_S"] = order_tensor(sim.grain_axes())[1]
+        if self.scene.measurements.energy_audit:
+            w, dis, el = energy_terms(c)
+            row.update({"wall_work": w, "dissipated": dis, "elastic_energy": el,
+                        "potential_energy": potential_energy(sim.model, sim.state, abs(self.scene.run.gravity))})
         return row
 
     def _snapshot(self, h5: HDF5Writer, name: str) -> None:
@@ -617,6 +660,13 @@ def format_summary(s: dict) -> str:
     lines.append(f"  max overlap / d = {s['max_overlap_ratio']:.2e}; neighbour builds {s['neighbour_builds']}")
     if "picture" in s:
         lines.append(f"  picture: {s['picture']}")
+    ea = s.get("energy_audit")
+    if ea and "residual_over_work" in ea and ea["residual_over_work"] is not None:
+        lines.append(
+            f"  energy audit (drive): disc work {ea['wall_work_J']:.4e} J = dissipated {ea['dissipated_J']:.4e} "
+            f"+ dKE {ea['delta_kinetic_J']:.2e} + dPE {ea['delta_potential_J']:.2e} + dE_el {ea['delta_elastic_J']:.2e} "
+            f"(residual {100 * ea['residual_over_work']:+.3f}% of the work)"
+        )
     if "results" in s:
         lines.append(s["results"])
     lines.append(f"  output in {s['output']}")

@@ -221,7 +221,9 @@ class Guard(_Strict):
     state is not finite, its overlap exceeds max_overlap x its diameter, or it moves faster than
     max_speed."""
 
-    max_overlap: Annotated[float, Field(gt=0.0, le=1.0)] = Field(0.1, description="largest overlap, fraction of the diameter")
+    max_overlap: Annotated[float, Field(gt=0.0, le=1.0)] = Field(
+        0.1, description="largest overlap, fraction of the sphere's diameter (of the grain width d for clump members)"
+    )
     max_speed: PositiveFloat | None = Field(
         None, description="largest grain speed, m/s (default: 20 x the characteristic speed used for dt)"
     )
@@ -283,6 +285,10 @@ class Measurements(_Strict):
     )
     order: bool = Field(False, description="3D order tensor of a surface and a bulk layer in the shear zone (elongated grains)")
     torque_transient: bool = Field(False, description="fit of the drive torque's relaxation after the start")
+    energy_audit: bool = Field(
+        False,
+        description="energy bookkeeping in the contact kernels: work of the disc against dissipation and the change of kinetic, potential and elastic energy",
+    )
     torque_reference: str | None = Field(
         None, description="run folder of the mustard-sphere reference, subtracted from the torque transient"
     )

@@ -238,9 +238,11 @@ class Simulation:
             b.add_wall(w)
         self.model: Model = b.finalize(device)
         self.state = State(self.model)
-        self.contacts = Contacts(self.model)
+        audit = scene.measurements.energy_audit
+        self.contacts = Contacts(self.model, audit=audit)
         self.stepper = Stepper(
-            self.model, dt=self.timestep.dt, skin=scene.run.skin * scene.particles.diameter, drive=DriveSchedule(scene.drive.omega)
+            self.model, dt=self.timestep.dt, skin=scene.run.skin * scene.particles.diameter,
+            drive=DriveSchedule(scene.drive.omega), audit=audit,
         )
         self.fill_count = self.model.clump_count or int(np.sum(self.layout.free))
         self.fill_height = nominal_fill_height(scene, self.fill_count)

@@ -25,8 +25,8 @@ import warp as wp
 from splitcell.kernels.clumps import clump_step
 from splitcell.kernels.integrate import guard_check, integrate_spheres
 from splitcell.kernels.neighbors import build_neighbors
-from splitcell.kernels.spheres import sphere_contacts
-from splitcell.kernels.walls import wall_contacts
+from splitcell.kernels.spheres import make_sphere_contacts
+from splitcell.kernels.walls import make_wall_contacts
 
 from .model import Contacts, Model, State
 
@@ -64,8 +64,11 @@ class DriveSchedule:
 class Stepper:
     """Advances a State; holds only the kernels' scratch (hash grid) and the drive schedule."""
 
-    def __init__(self, model: Model, *, dt: float, skin: float, drive: DriveSchedule | None = None):
+    def __init__(self, model: Model, *, dt: float, skin: float, drive: DriveSchedule | None = None, audit: bool = False):
         self.model = model
+        self.audit = audit  # energy bookkeeping compiled into the contact kernels
+        self.sphere_contacts = make_sphere_contacts(audit)
+        self.wall_contacts = make_wall_contacts(audit)
         self.dt = dt
         self.skin = skin
         self.drive = drive or DriveSchedule(0.0)
@@ -115,19 +118,26 @@ class Stepper:
             if int(contacts.rebuild.numpy()[0]):
                 self.rebuild(state, contacts)
             t = state.time
+            if self.audit:
+                if not contacts.audit:
+                    raise ValueError("an auditing Stepper needs Contacts(..., audit=True)")
+                wp.copy(contacts.f_prev, state.force)
+                wp.copy(contacts.t_prev, state.torque)
             wp.launch(
-                sphere_contacts,
+                self.sphere_contacts,
                 dim=m.sphere_count,
                 inputs=[
                     state.x, state.v, state.w, m.radius, m.inv_mass, m.pair_params,
                     contacts.capacity, contacts.count, contacts.idx, contacts.hist, self.dt,
                     state.force, state.torque, contacts.pair_count, contacts.max_overlap,
+                    m.kind, contacts.e_diss, contacts.e_work, contacts.e_stored,
+                    contacts.f_prev, contacts.t_prev, m.inv_inertia, self.gravity,
                 ],
                 device=dev,
             )
             if m.wall_count:
                 wp.launch(
-                    wall_contacts,
+                    self.wall_contacts,
                     dim=m.sphere_count,
                     inputs=[
                         m.mesh_ids, m.wall_rotating, m.wall_centre,
@@ -135,6 +145,8 @@ class Stepper:
                         state.x, state.v, state.w, m.radius, m.inv_mass, m.kind, m.wall_params,
                         contacts.wall_hist, self.dt, state.force, state.torque,
                         contacts.wall_count, contacts.max_overlap, contacts.torque_acc,
+                        contacts.e_diss, contacts.e_work, contacts.e_stored,
+                        contacts.f_prev, contacts.t_prev, m.inv_inertia, self.gravity,
                     ],
                     device=dev,
                 )
@@ -167,15 +179,17 @@ class Stepper:
 
     # ------------------------------------------------------------------ diagnostics
 
-    def check(self, state: State, contacts: Contacts, *, overlap_limit: float, speed_limit: float) -> tuple[int, int, int]:
-        """First offending sphere ids (or -1): non-finite state, overlap above overlap_limit x d,
-        speed above speed_limit (m/s)."""
+    def check(
+        self, state: State, contacts: Contacts, *, overlap_limit: float, speed_limit: float, r_ref: float = 0.0
+    ) -> tuple[int, int, int]:
+        """First offending sphere ids (or -1): non-finite state, overlap above overlap_limit x the
+        sphere's diameter (at least 2 r_ref), speed above speed_limit (m/s)."""
         m = self.model
         n = m.sphere_count
         bad = wp.full(3, n, dtype=wp.int32, device=m.device)
         wp.launch(
             guard_check, dim=n,
-            inputs=[state.x, state.v, m.radius, contacts.max_overlap, overlap_limit, speed_limit, bad],
+            inputs=[state.x, state.v, m.radius, contacts.max_overlap, overlap_limit, r_ref, speed_limit, bad],
             device=m.device,
         )
         return tuple(int(b) if b < n else -1 for b in bad.numpy())
@@ -189,6 +203,25 @@ class Stepper:
         contacts.torque_acc.zero_()
         contacts.torque_steps = 0
         return tz
+
+
+def potential_energy(model: Model, state: State, g: float) -> float:
+    """Gravitational potential energy m g z of the free spheres and clumps, J."""
+    pe = 0.0
+    if model.clump_count:
+        pe += float(np.sum(model.host_clumps["mass"] * state.body_x.numpy()[:, 2].astype(np.float64))) * g
+    free = model.host_kind == 0
+    return pe + float(np.sum(model.host_mass[free] * state.x.numpy()[free, 2].astype(np.float64))) * g
+
+
+def energy_terms(contacts: Contacts) -> tuple[float, float, float]:
+    """(work done by the moving walls, energy dissipated in contacts, elastic energy stored), J;
+    the first two cumulative since the start."""
+    return (
+        float(np.sum(contacts.e_work.numpy())),
+        float(np.sum(contacts.e_diss.numpy())),
+        float(np.sum(contacts.e_stored.numpy(), dtype=np.float64)),
+    )
 
 
 def kinetic_energy(model: Model, state: State) -> float:

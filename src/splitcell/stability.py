@@ -1,0 +1,430 @@
+"""Checks made before a run starts: will this scene stay numerically stable?
+
+Each check predicts a number from the scene (and from its initial layout when one is built),
+compares it with a limit and either REFUSES the scene (the run would trip the run-time guard,
+lose grains over the side wall or integrate a contact with too coarse a step) or WARNS (it runs
+stably, but a quantity is degraded, e.g. by the float32 state). Every finding names the problem,
+the key path, the value, the limit and the fix. `splitcell run` (Runner) refuses before the first
+step; `splitcell validate --build` prints the same findings.
+
+The checks (all SI; d is the diameter of the sphere the guard compares the overlap with):
+
+1. collision: the largest overlap of an elastic Hertz impact at the characteristic speed v
+   (the larger of the disc rim speed Omega R_p and the free fall from the top of the cloud, the
+   speed the time step is chosen for; or the release speed of an overlapped start, check 3),
+   delta_max = (15 m* v^2 / (16 E* sqrt(R*)))^(2/5) (energy balance 1/2 m* v^2 = 8/15 E* sqrt(R*)
+   delta^(5/2)), for every kind of contact the scene has: free-free, free-glued (m* = the free
+   grain's mass: glued grains are kinematic), free-wall (R* = R, m* = m, the walls' E*); for
+   clumps m* is the clump's mass (as in the engine) and R* that of its smallest member. The
+   overlap is compared, as the guard does, with the diameter of the smaller sphere of the pair.
+   Elastic, so an upper bound for e < 1. Refused above run.guard.max_overlap.
+2. static: the overlap of the largest contact force at the bottom of a bed of height H. The
+   pressure there is at most hydrostatic, P = phi rho g H (walls carry part of the weight,
+   Janssen: an upper bound); the mean contact force at pressure P is <f> = pi d^2 P / (Z phi)
+   (Love-Weber stress with Z = 6 contacts per grain); the largest forces of a packing's
+   exponential tail reach about 5 <f> (Radjai et al. 1996, Mueth et al. 1998). Refused when the
+   overlap at 5 <f> exceeds run.guard.max_overlap (the settled bed would trip the guard); warned
+   when the mean overlap exceeds 1% of d (the bed is compressed by about that fraction per layer).
+3. initial: overlaps present in the initial layout (fill.initial_overlap, or any): the largest
+   one, relative to d, against run.guard.max_overlap (the guard would stop the run at its first
+   check); the elastic energy they store, U = sum 8/15 E* sqrt(R*) delta^(5/2), is released as
+   kinetic energy. Refused when U exceeds the energy that lifts every free grain from the top
+   of the cloud over the side wall, N m g (container_height - z_top) (grains would be thrown out
+   of the cell; no dissipation assumed, an upper bound); the mean release speed
+   v = sqrt(2 U / (N m)) then enters check 1 and the time step bound (dt <= 0.2 min(t_c(v), t_R),
+   the bound a hand dt is held to) and is compared with the guard's speed limit.
+4. guard: a run.guard.max_speed below the characteristic speed would stop healthy grains.
+5. float32 resolution (warnings; the state is float32): the disc rim advances Omega R_p dt per
+   step; where that is below one float32 spacing of the coordinates (ulp at R_c) the grains
+   cannot follow the disc (refused below half an ulp: nothing moves with the rim at all), and
+   below 10 ulp their displacement per step is rounded by more than 5% (warned). The disc angle
+   (float32, wrapped into [0, 2 pi)) advancing less than one float32 spacing per step moves the
+   disc and its glued grains in jumps (warned). A static overlap below 10 ulp of the coordinates
+   makes the contact force resolution coarser than 15% (warned).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import contact, fill
+from .scene import Roughness, Scene
+
+REFUSE = "refuse"
+WARN = "warn"
+
+# assumptions of the static estimate (check 2), see the module docstring
+CONTACTS_PER_GRAIN = 6.0
+FORCE_TAIL = 5.0
+STATIC_WARN = 0.01  # mean static overlap / d above which a warning is given
+# float32 resolution (check 5)
+ULP_REFUSE = 0.5  # rim displacement per step, in float32 spacings, below which nothing follows the disc
+ULP_WARN = 10.0  # ... below which a displacement is rounded by more than 5%
+STATIC_ULP_WARN = 10.0  # static overlap in float32 spacings below which F_n is resolved worse than 15%
+
+
+class StabilityError(ValueError):
+    """The scene is refused before the start; `report` holds every finding."""
+
+    def __init__(self, report: Report):
+        self.report = report
+        super().__init__(report.text(refusals_only=True))
+
+
+@dataclass
+class Finding:
+    check: str  # collision, static, initial, guard, float32
+    level: str  # REFUSE or WARN
+    key: str  # the scene key path the fix concerns
+    value: float
+    limit: float
+    unit: str
+    message: str  # problem and fix, in words
+
+    def line(self) -> str:
+        return f"[{self.level}] {self.check}: {self.message}"
+
+
+@dataclass
+class Report:
+    findings: list[Finding] = field(default_factory=list)
+    estimates: dict = field(default_factory=dict)
+
+    @property
+    def refusals(self) -> list[Finding]:
+        return [f for f in self.findings if f.level == REFUSE]
+
+    @property
+    def warnings(self) -> list[Finding]:
+        return [f for f in self.findings if f.level == WARN]
+
+    def text(self, refusals_only: bool = False) -> str:
+        sel = self.refusals if refusals_only else self.findings
+        if refusals_only:
+            head = f"refused before the start ({len(sel)} stability problem(s)):"
+            return head + "".join(f"\n  - {f.check}: {f.message}" for f in sel)
+        return "\n".join(f.line() for f in sel)
+
+    def raise_if_refused(self) -> None:
+        if self.refusals:
+            raise StabilityError(self)
+
+
+# ---------------------------------------------------------------------------------- formulas
+
+
+def hertz_collision_overlap(m_eff: float, v: float, e_star: float, r_eff: float) -> float:
+    """Largest overlap of an elastic head-on Hertz impact at relative speed v, m:
+    (15 m* v^2 / (16 E* sqrt(R*)))^(2/5)."""
+    return (15.0 * m_eff * v * v / (16.0 * e_star * math.sqrt(r_eff))) ** 0.4
+
+
+def hertz_energy(e_star: float, r_eff, delta):
+    """Elastic energy stored in a Hertz contact, J: 8/15 E* sqrt(R*) delta^(5/2)."""
+    return 8.0 / 15.0 * e_star * np.sqrt(r_eff) * np.power(np.maximum(delta, 0.0), 2.5)
+
+
+def hertz_static_overlap(force: float, e_star: float, r_eff: float) -> float:
+    """Overlap carrying a normal force, m: (3 F / (4 E* sqrt(R*)))^(2/3)."""
+    return (0.75 * force / (e_star * math.sqrt(r_eff))) ** (2.0 / 3.0)
+
+
+def ulp32(x: float) -> float:
+    """Spacing of float32 numbers at |x|, m (or rad)."""
+    return float(np.spacing(np.float32(abs(x))))
+
+
+def guard_speed(scene: Scene, v_char: float) -> float:
+    """The run-time guard's speed limit, m/s (as Runner uses it)."""
+    return scene.run.guard.max_speed or 20.0 * v_char
+
+
+# ---------------------------------------------------------------------------------- grains
+
+
+@dataclass
+class _Grain:
+    """A kind of free grain for the estimates: mass (kg), the radii of its spheres (m)."""
+
+    mass: float
+    radii: tuple[float, ...]
+
+
+def _free_grains(scene: Scene, templates=None) -> list[_Grain]:
+    p = scene.particles
+    rho = scene.material.density
+    if p.is_clump:
+        if templates is None:
+            from .simulation import clump_templates
+
+            templates = clump_templates(scene)
+        out = []
+        for t in templates:
+            out.append(_Grain(rho * t.volume, (float(t.radii.min()), float(t.radii.max()))))
+        return out
+    d_lo, d_hi = fill.diameter_range(p)
+    return [_Grain(rho * math.pi / 6 * d**3, (0.5 * d,)) for d in sorted({d_lo, d_hi})]
+
+
+def _glued_radii(scene: Scene) -> list[float]:
+    g = scene.geometry
+    if g.disc_roughness != Roughness.glued and g.ring_roughness != Roughness.glued:
+        return []
+    # glued grains are spheres drawn from the size distribution (clumps: diameter d)
+    d_lo, d_hi = fill.diameter_range(scene.particles)
+    return sorted({0.5 * d_lo, 0.5 * d_hi})
+
+
+def worst_collision(scene: Scene, v: float, templates=None) -> dict:
+    """The contact with the largest predicted collision overlap relative to the guard's diameter."""
+    from .simulation import material_of
+
+    mat = material_of(scene)
+    grains = _free_grains(scene, templates)
+    glued = _glued_radii(scene)
+    best = {"ratio": -1.0}
+
+    def consider(kind: str, m_eff: float, e_star: float, r1: float, r2: float | None) -> None:
+        r_eff = r1 if r2 is None else r1 * r2 / (r1 + r2)
+        delta = hertz_collision_overlap(m_eff, v, e_star, r_eff)
+        d_ref = 2 * (r1 if r2 is None else min(r1, r2))
+        if delta / d_ref > best["ratio"]:
+            best.update(ratio=delta / d_ref, delta=delta, kind=kind, m_eff=m_eff, r_eff=r_eff, d_ref=d_ref, e_star=e_star)
+
+    for a in grains:
+        for ra in a.radii:
+            consider("grain-wall", a.mass, mat.e_star_wall, ra, None)
+            for rg in glued:
+                consider("grain-glued grain", a.mass, mat.e_star, ra, rg)
+            for b in grains:
+                for rb in b.radii:
+                    consider("grain-grain", a.mass * b.mass / (a.mass + b.mass), mat.e_star, ra, rb)
+    return best
+
+
+# ---------------------------------------------------------------------------------- layout
+
+
+def initial_overlaps(scene: Scene, lay) -> dict:
+    """Overlaps present in an initial layout (free spheres with free or glued spheres and with the
+    bottom and side wall): largest overlap / d, contacts, stored elastic energy (J)."""
+    from scipy.spatial import cKDTree
+
+    from .simulation import material_of
+
+    out = {"max_ratio": 0.0, "pairs": 0, "energy": 0.0}
+    if lay.bodies is not None or len(lay.x) == 0:
+        return out  # clumps are placed without any overlap by construction (fill_cylinder_clumps)
+    mat = material_of(scene)
+    x, r, free = lay.x, lay.radius, lay.free
+    pairs = cKDTree(x).query_pairs(2 * float(r.max()), output_type="ndarray")
+    if len(pairs):
+        i, j = pairs[:, 0], pairs[:, 1]
+        keep = free[i] | free[j]
+        i, j = i[keep], j[keep]
+        delta = r[i] + r[j] - np.linalg.norm(x[i] - x[j], axis=1)
+        hit = delta > 0
+        i, j, delta = i[hit], j[hit], delta[hit]
+        if len(delta):
+            out["pairs"] = int(len(delta))
+            out["max_ratio"] = float(np.max(delta / (2 * np.minimum(r[i], r[j]))))
+            out["energy"] += float(np.sum(hertz_energy(mat.e_star, r[i] * r[j] / (r[i] + r[j]), delta)))
+    xf, rf = x[free], r[free]
+    r_c = 0.5 * scene.geometry.container_diameter
+    for delta in (rf - xf[:, 2], np.hypot(xf[:, 0], xf[:, 1]) + rf - r_c):
+        hit = delta > 0
+        if np.any(hit):
+            out["pairs"] += int(np.sum(hit))
+            out["max_ratio"] = max(out["max_ratio"], float(np.max(delta[hit] / (2 * rf[hit]))))
+            out["energy"] += float(np.sum(hertz_energy(mat.e_star_wall, rf[hit], delta[hit])))
+    return out
+
+
+# ---------------------------------------------------------------------------------- the checks
+
+
+def check_scene(scene: Scene, *, timestep: contact.TimeStep, fill_height: float, layout=None, templates=None) -> Report:
+    """Every pre-run check of a scene; `layout` (simulation.Layout) adds the initial-overlap checks."""
+    rep = Report()
+    est = rep.estimates
+    add = rep.findings.append
+    mat = scene.material
+    g = scene.geometry
+    guard = scene.run.guard
+    limit = guard.max_overlap
+    d = scene.particles.diameter
+    grav = abs(scene.run.gravity)
+    v_char = timestep.v_char
+    rim = abs(scene.drive.omega) * 0.5 * g.disc_diameter
+    est.update(v_char=v_char, rim_speed=rim, dt=timestep.dt, fill_height=fill_height)
+    grains = _free_grains(scene, templates)
+    m_grain = float(np.mean([gr.mass for gr in grains]))
+
+    # 4. the guard's own speed limit
+    v_guard = guard_speed(scene, v_char)
+    est["guard_speed"] = v_guard
+    if guard.max_speed is not None and guard.max_speed <= v_char:
+        add(Finding(
+            "guard", REFUSE, "run.guard.max_speed", guard.max_speed, v_char, "m/s",
+            f"run.guard.max_speed = {guard.max_speed:.3g} m/s is not above the characteristic speed "
+            f"{v_char:.3g} m/s (disc rim speed or free fall from the top of the cloud), so the guard would stop "
+            f"healthy grains; give run.guard.max_speed > {v_char:.3g} m/s or remove it (default 20 x {v_char:.3g} m/s)",
+        ))
+
+    # 3. initial overlaps (needs the layout)
+    v_coll = v_char
+    if layout is not None:
+        ini = initial_overlaps(scene, layout)
+        est["initial_overlap_max"] = ini["max_ratio"]
+        est["initial_overlap_contacts"] = ini["pairs"]
+        est["initial_elastic_energy_J"] = ini["energy"]
+        key = "fill.initial_overlap"
+        asked = scene.fill.initial_overlap
+        if ini["max_ratio"] >= limit:
+            add(Finding(
+                "initial", REFUSE, key, ini["max_ratio"], limit, "of d",
+                f"the initial layout has overlaps up to {ini['max_ratio']:.3f} d (fill.initial_overlap = {asked}), "
+                f"at or above run.guard.max_overlap = {limit}: the guard would stop the run at its first check; "
+                f"give fill.initial_overlap < {limit} (fraction of d) or raise run.guard.max_overlap (fraction of d, at most 1)",
+            ))
+        n_free = int(np.sum(layout.free)) if layout.bodies is None else len(layout.bodies.x)
+        if ini["energy"] > 0 and n_free:
+            lift = n_free * m_grain * grav * max(layout.container_height - layout.cloud_top, 0.0)
+            est["initial_energy_over_lift"] = ini["energy"] / lift if lift > 0 else math.inf
+            v_rel = math.sqrt(2 * ini["energy"] / (n_free * m_grain))
+            est["release_speed"] = v_rel
+            v_coll = max(v_coll, v_rel)
+            if ini["energy"] > lift:
+                # U ~ delta^(5/2): the overlap at which U equals the lift energy
+                ok = asked * (lift / ini["energy"]) ** 0.4 if asked > 0 else 0.0
+                fix = f"give fill.initial_overlap <= {ok:.3g} (fraction of d), or " if asked > 0 else ""
+                need = layout.cloud_top + ini["energy"] / (n_free * m_grain * grav)
+                add(Finding(
+                    "initial", REFUSE, key, ini["energy"], lift, "J",
+                    f"the initial overlaps (up to {ini['max_ratio']:.3f} d, fill.initial_overlap = {asked}) store "
+                    f"{ini['energy']:.3e} J of elastic energy, more than the {lift:.3e} J that lift all {n_free} grains "
+                    f"from the top of the cloud (z = {layout.cloud_top:.4g} m) over the side wall "
+                    f"(geometry.container_height = {layout.container_height:.4g} m): released, it would throw grains "
+                    f"out of the cell; {fix}raise geometry.container_height to at least {need:.3g} m",
+                ))
+            if v_rel > v_guard:
+                add(Finding(
+                    "initial", REFUSE, key, v_rel, v_guard, "m/s",
+                    f"the initial overlaps release their elastic energy as a mean speed of {v_rel:.3g} m/s, above the "
+                    f"guard's speed limit {v_guard:.3g} m/s (run.guard.max_speed): lower fill.initial_overlap "
+                    f"(now {asked}, fraction of d) or raise run.guard.max_speed (m/s)",
+                ))
+            if v_rel > v_char and not timestep.by_hand:
+                from .simulation import material_of
+
+                m_small = min(gr.mass for gr in grains)
+                r_small = min(min(gr.radii) for gr in grains)
+                t_c = contact.hertz_contact_time(material_of(scene).e_star, 0.5 * r_small, 0.5 * m_small, v_rel)
+                bound = contact.STABLE_FRACTION * min(t_c, timestep.rayleigh_time)
+                est["release_contact_time"] = t_c
+                if timestep.dt > bound:
+                    add(Finding(
+                        "initial", REFUSE, "run.dt_fraction", timestep.dt, bound, "s",
+                        f"at the release speed {v_rel:.3g} m/s of the initial overlaps the Hertz contact time is "
+                        f"{t_c:.3e} s, so dt = {timestep.dt:.3e} s exceeds the stable bound {bound:.3e} s "
+                        f"(= {contact.STABLE_FRACTION} x min(t_c, t_R)); lower run.dt_fraction to "
+                        f"{scene.run.dt_fraction * bound / timestep.dt:.3g} or lower fill.initial_overlap",
+                    ))
+
+    # 1. collision overlap at the characteristic (or release) speed
+    worst = worst_collision(scene, v_coll, templates)
+    est.update(collision_overlap=worst["ratio"], collision_contact=worst["kind"], collision_speed=v_coll)
+    if worst["ratio"] > limit:
+        # delta ~ E*^(-2/5): the modulus that brings it down to the limit
+        e_need = mat.youngs_modulus * (worst["ratio"] / limit) ** 2.5
+        v_ok = v_coll * (limit / worst["ratio"]) ** 1.25
+        add(Finding(
+            "collision", REFUSE, "material.youngs_modulus", worst["ratio"], limit, "of d",
+            f"a {worst['kind']} impact at {v_coll:.3g} m/s (m* = {worst['m_eff']:.3g} kg, R* = {worst['r_eff']:.3g} m) "
+            f"overlaps by {worst['ratio']:.3f} of the smaller sphere's diameter ({worst['delta']:.3g} m, elastic Hertz "
+            f"(15 m* v^2 / (16 E* sqrt(R*)))^(2/5)), above run.guard.max_overlap = {limit}: the guard would stop the run; "
+            f"raise material.youngs_modulus to at least {e_need:.3g} Pa, bring the impact speed below {v_ok:.3g} m/s "
+            f"(drive.omega, rad/s; a lower cloud: fill.insert_packing_fraction up to 0.35), or raise run.guard.max_overlap "
+            f"(fraction of d, at most 1)",
+        ))
+
+    # 2. static overlap at the bottom of the bed
+    from .simulation import material_of
+
+    m = material_of(scene)
+    e_star = min(m.e_star, m.e_star_wall)
+    phi = scene.fill.packing_fraction
+    pressure = phi * mat.density * grav * fill_height
+    f_mean = math.pi * d * d * pressure / (CONTACTS_PER_GRAIN * phi)
+    r_small = min(min(gr.radii) for gr in grains)
+    r_eff = 0.5 * r_small  # two of the smallest spheres (softest contact)
+    d_ref = 2 * r_small
+    mean_ov = hertz_static_overlap(f_mean, e_star, r_eff) / d_ref
+    max_ov = hertz_static_overlap(FORCE_TAIL * f_mean, e_star, r_eff) / d_ref
+    est.update(bottom_pressure_Pa=pressure, static_overlap_mean=mean_ov, static_overlap_max=max_ov)
+    if max_ov > limit:
+        e_need = mat.youngs_modulus * (max_ov / limit) ** 1.5
+        add(Finding(
+            "static", REFUSE, "material.youngs_modulus", max_ov, limit, "of d",
+            f"under the weight of the bed (H = {fill_height:.4g} m, bottom pressure at most phi rho g H = {pressure:.3g} Pa) "
+            f"the largest contact forces ({FORCE_TAIL:g} x the mean {f_mean:.3g} N) overlap by {max_ov:.3f} d, above "
+            f"run.guard.max_overlap = {limit}: the settled bed would trip the guard; raise material.youngs_modulus to at "
+            f"least {e_need:.3g} Pa, lower the bed (geometry.fill_height or .particle_count) or raise run.guard.max_overlap",
+        ))
+    elif mean_ov > STATIC_WARN:
+        add(Finding(
+            "static", WARN, "material.youngs_modulus", mean_ov, STATIC_WARN, "of d",
+            f"the mean contact overlap at the bottom of the bed is {mean_ov:.3f} d (pressure {pressure:.3g} Pa): the bed "
+            f"is compressed by about that fraction per layer; a material.youngs_modulus of "
+            f"{mat.youngs_modulus * (mean_ov / STATIC_WARN) ** 1.5:.3g} Pa brings it to {STATIC_WARN:g} d",
+        ))
+
+    # 5. float32 resolution of the state
+    r_c = 0.5 * g.container_diameter
+    ulp_r = ulp32(r_c)
+    dt = timestep.dt
+    if scene.drive.omega != 0:
+        per_step = rim * dt / ulp_r
+        est["rim_step_ulp"] = per_step
+        if per_step < ULP_REFUSE:
+            add(Finding(
+                "float32", REFUSE, "drive.omega", rim * dt, ULP_REFUSE * ulp_r, "m",
+                f"the disc rim advances {rim * dt:.3g} m per step (Omega R_p dt), less than half the float32 spacing "
+                f"of the coordinates at R_c ({ulp_r:.3g} m): no free grain can follow the disc; raise drive.omega "
+                f"(rad/s) to at least {abs(scene.drive.omega) * ULP_REFUSE / per_step:.3g} or run.dt_fraction (at most 0.2)",
+            ))
+        elif per_step < ULP_WARN:
+            add(Finding(
+                "float32", WARN, "drive.omega", per_step, ULP_WARN, "ulp",
+                f"the disc rim advances only {per_step:.2f} float32 spacings of the coordinates per step "
+                f"({rim * dt:.3g} m of {ulp_r:.3g} m): grain displacements per step are rounded by up to "
+                f"{50 / per_step:.0f}% at the rim speed and more below it (the float32 state resolves the motion "
+                f"poorly; drive.omega >= {abs(scene.drive.omega) * ULP_WARN / per_step:.3g} rad/s avoids it)",
+            ))
+        ang = abs(scene.drive.omega) * dt
+        ulp_a = ulp32(2 * math.pi)
+        est["angle_step_ulp"] = ang / ulp_a
+        if ang < ulp_a:
+            add(Finding(
+                "float32", WARN, "drive.omega", ang, ulp_a, "rad",
+                f"the disc turns {ang:.3g} rad per step, less than the float32 spacing of its angle near 2 pi "
+                f"({ulp_a:.3g} rad): the disc mesh and the glued grains move in jumps of up to {ulp_a * 0.5 * g.disc_diameter:.2g} m",
+            ))
+    top = max(r_c, layout.cloud_top if layout is not None else fill_height)
+    st_ulp = mean_ov * d_ref / ulp32(top)
+    est["static_overlap_ulp"] = st_ulp
+    if st_ulp < STATIC_ULP_WARN:
+        add(Finding(
+            "float32", WARN, "material.youngs_modulus", st_ulp, STATIC_ULP_WARN, "ulp",
+            f"the mean static overlap ({mean_ov * d_ref:.3g} m) is only {st_ulp:.1f} float32 spacings of the "
+            f"coordinates ({ulp32(top):.3g} m): contact forces are resolved to about {150 / st_ulp:.0f}%",
+        ))
+    return rep
+
+
+def check_simulation(sim) -> Report:
+    """The checks for a built simulation.Simulation (its layout, time step and fill height)."""
+    return check_scene(sim.scene, timestep=sim.timestep, fill_height=sim.fill_height, layout=sim.layout, templates=sim.templates)
