@@ -1,19 +1,21 @@
 # A small split-bottom cell of rice-like grains (L/d = 3.4) for the CPU: about a minute.
 name: rice_quick
 description: >
-  300 rice-like grains (rigid clumps of 13 spheres) in a small cell: D_p = 9 d, D_c = 15 d.
+  300 rice-like grains (rigid clumps of 13 spheres) in a small cell: D_p = 12 d, D_c = 18 d,
+  H about 3.5 d (H/R_p ~ 0.6, so the shear zone still reaches the surface).
   Random initial orientations; watch them lie down while settling and align in the shear zone
   while the disc turns.
 assumptions:
   - grains of d = 4 mm, L = 3.4 d, density 1450 kg/m^3 (rice), as rows of spheres inscribed in a prolate spheroid (ends truncated at sphere radius d/4)
   - Young's modulus softened to 10 MPa for a large dt (at 5 MPa rice tips hooked between the glued grains at the disc edge overlap by 10% of d); restitution 0.5, friction 0.5 (not measured)
-  - the disc carries a random layer of glued spheres of diameter d covering 55% of its area
+  - the disc and the ring carry random layers of glued spheres of diameter d covering 55% of their area, with a bare band of one d beside the split on the ring; with a smooth ring, rice lying on the ring at the split sits level with the disc's glued grains, which then hook it and squeeze it to overlaps of 10% of d
 device: auto
 geometry:
-  container_diameter: 0.06     # 15 d, m
-  disc_diameter: 0.036         # 9 d, m
+  container_diameter: 0.072    # 18 d, m
+  disc_diameter: 0.048         # 12 d, m
   particle_count: 300
   wall_segments: 48
+  ring_roughness: glued        # level with the glued disc: no step at the split (see assumptions)
 material:
   density: 1450.0              # kg/m^3
   youngs_modulus: 1.0e7        # Pa

@@ -181,6 +181,11 @@ class Runner:
                 float(r["scalar.container_height"]), bodies,
             )
         self.sim = Simulation(scene, self.device, lay)
+        self.stability = None
+        if self.resume_data is None:  # refuse an unstable scene before the first step (docs/stability.md)
+            from . import stability
+
+            self.stability = stability.preflight(self.sim)
         self._sampled = False
         self._members = len(self.sim.model.host_clumps["owner"]) if self.sim.model.clump_count else 0
         self.series = dict(SERIES)

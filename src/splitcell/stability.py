@@ -47,11 +47,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
+from scipy.integrate import solve_ivp
 
 from . import contact, fill
 from .scene import Roughness, Scene
+from .simulation import SetupError
 
 REFUSE = "refuse"
 WARN = "warn"
@@ -66,7 +69,7 @@ ULP_WARN = 10.0  # ... below which a displacement is rounded by more than 5%
 STATIC_ULP_WARN = 10.0  # static overlap in float32 spacings below which F_n is resolved worse than 15%
 
 
-class StabilityError(ValueError):
+class StabilityError(SetupError):
     """The scene is refused before the start; `report` holds every finding."""
 
     def __init__(self, report: Report):
@@ -178,21 +181,56 @@ def _glued_radii(scene: Scene) -> list[float]:
     return sorted({0.5 * d_lo, 0.5 * d_hi})
 
 
+@lru_cache(maxsize=64)
+def damped_overlap_factor(alpha: float) -> float:
+    """Largest overlap of the engine's damped head-on impact over the elastic one (dimensionless
+    ODE x'' = -max(0, x^(3/2) + alpha x^(1/4) x'), x(0) = 0, x'(0) = 1, exact for any speed, mass
+    and modulus: see splitcell.contact). 1 for alpha = 0; 0.758 for the alpha of e = 0.5."""
+    if alpha <= 0:
+        return 1.0
+
+    def rhs(_t, y):
+        x, u = y
+        xp = max(x, 0.0)
+        return [u, -max(xp**1.5 + alpha * xp**0.25 * u, 0.0)]
+
+    def turn(_t, y):
+        return y[1]
+
+    turn.terminal = True
+    turn.direction = -1
+    sol = solve_ivp(rhs, (0, 50.0), [1e-9, 1.0], events=turn, rtol=1e-10, atol=1e-13, max_step=0.01)
+    return float(sol.y_events[0][0][0]) / ELASTIC_PEAK
+
+
+ELASTIC_PEAK = 1.25**0.4  # x_max of the elastic impact in the units of damped_overlap_factor
+
+
+def guard_diameter(scene: Scene, r: float) -> float:
+    """The diameter the run-time guard compares a sphere's overlap with (Runner._guard): its own,
+    at least the grain width d for clump scenes."""
+    return max(2 * r, scene.particles.diameter if scene.particles.is_clump else 0.0)
+
+
 def worst_collision(scene: Scene, v: float, templates=None) -> dict:
-    """The contact with the largest predicted collision overlap relative to the guard's diameter."""
+    """The contact with the largest predicted collision overlap relative to the guard's diameter
+    (the smaller of the pair's), damped as the engine's law damps a head-on impact."""
     from .simulation import material_of
 
     mat = material_of(scene)
+    damp = damped_overlap_factor(mat.alpha)
     grains = _free_grains(scene, templates)
     glued = _glued_radii(scene)
-    best = {"ratio": -1.0}
+    best = {"ratio": -1.0, "damping_factor": damp}
 
     def consider(kind: str, m_eff: float, e_star: float, r1: float, r2: float | None) -> None:
         r_eff = r1 if r2 is None else r1 * r2 / (r1 + r2)
-        delta = hertz_collision_overlap(m_eff, v, e_star, r_eff)
-        d_ref = 2 * (r1 if r2 is None else min(r1, r2))
+        elastic = hertz_collision_overlap(m_eff, v, e_star, r_eff)
+        delta = damp * elastic
+        d_ref = guard_diameter(scene, r1 if r2 is None else min(r1, r2))
         if delta / d_ref > best["ratio"]:
-            best.update(ratio=delta / d_ref, delta=delta, kind=kind, m_eff=m_eff, r_eff=r_eff, d_ref=d_ref, e_star=e_star)
+            best.update(ratio=delta / d_ref, delta=delta, elastic=elastic, kind=kind, m_eff=m_eff, r_eff=r_eff,
+                        d_ref=d_ref, e_star=e_star)
 
     for a in grains:
         for ra in a.radii:
@@ -343,9 +381,10 @@ def check_scene(scene: Scene, *, timestep: contact.TimeStep, fill_height: float,
         v_ok = v_coll * (limit / worst["ratio"]) ** 1.25
         add(Finding(
             "collision", REFUSE, "material.youngs_modulus", worst["ratio"], limit, "of d",
-            f"a {worst['kind']} impact at {v_coll:.3g} m/s (m* = {worst['m_eff']:.3g} kg, R* = {worst['r_eff']:.3g} m) "
-            f"overlaps by {worst['ratio']:.3f} of the smaller sphere's diameter ({worst['delta']:.3g} m, elastic Hertz "
-            f"(15 m* v^2 / (16 E* sqrt(R*)))^(2/5)), above run.guard.max_overlap = {limit}: the guard would stop the run; "
+            f"a head-on {worst['kind']} impact at {v_coll:.3g} m/s (m* = {worst['m_eff']:.3g} kg, R* = {worst['r_eff']:.3g} m) "
+            f"overlaps by {worst['ratio']:.3f} of the diameter the guard uses ({worst['delta']:.3g} m: Hertz "
+            f"(15 m* v^2 / (16 E* sqrt(R*)))^(2/5) x {worst['damping_factor']:.3f} for the dashpot of "
+            f"material.restitution = {mat.restitution}), above run.guard.max_overlap = {limit}: the guard would stop the run; "
             f"raise material.youngs_modulus to at least {e_need:.3g} Pa, bring the impact speed below {v_ok:.3g} m/s "
             f"(drive.omega, rad/s; a lower cloud: fill.insert_packing_fraction up to 0.35), or raise run.guard.max_overlap "
             f"(fraction of d, at most 1)",
@@ -361,7 +400,7 @@ def check_scene(scene: Scene, *, timestep: contact.TimeStep, fill_height: float,
     f_mean = math.pi * d * d * pressure / (CONTACTS_PER_GRAIN * phi)
     r_small = min(min(gr.radii) for gr in grains)
     r_eff = 0.5 * r_small  # two of the smallest spheres (softest contact)
-    d_ref = 2 * r_small
+    d_ref = guard_diameter(scene, r_small)
     mean_ov = hertz_static_overlap(f_mean, e_star, r_eff) / d_ref
     max_ov = hertz_static_overlap(FORCE_TAIL * f_mean, e_star, r_eff) / d_ref
     est.update(bottom_pressure_Pa=pressure, static_overlap_mean=mean_ov, static_overlap_max=max_ov)
@@ -428,3 +467,13 @@ def check_scene(scene: Scene, *, timestep: contact.TimeStep, fill_height: float,
 def check_simulation(sim) -> Report:
     """The checks for a built simulation.Simulation (its layout, time step and fill height)."""
     return check_scene(sim.scene, timestep=sim.timestep, fill_height=sim.fill_height, layout=sim.layout, templates=sim.templates)
+
+
+def preflight(sim) -> Report:
+    """What Runner does before the first step: run the checks, print the warnings, refuse
+    (StabilityError, a SetupError) if any check refuses."""
+    rep = check_simulation(sim)
+    for f in rep.warnings:
+        print(f"warning: {f.check}: {f.message}")
+    rep.raise_if_refused()
+    return rep

@@ -1,0 +1,51 @@
+# Stress (c): elongated grains, the paper's chains of L/d = 10.
+name: c_chain10
+description: >
+  Chains of equal spheres (each neighbouring overlap 30-70% of d, the paper's simulation grains)
+  of L/d = 10 in a small cell: the longest grains the suite asks for.
+assumptions:
+  - "chains of spheres of d = 4 mm, L close to 10 d, density 1450 kg/m^3, 8 random templates (shapes.chain)"
+  - "D_p = 10 d, D_c = 16 d: a grain is as long as the disc is wide; 40 grains (H about 2 d)"
+  - "Young's modulus softened to 5 MPa; Poisson ratio 0.3, restitution 0.5, friction 0.5 grain-grain and grain-wall"
+  - "the disc rough (glued spheres of diameter d, 55% of its area), the ring smooth"
+  - "automatic dt: run.dt_fraction 0.1 of min(t_c, t_R)"
+  - "settling capped at 0.15 s, 0.05 s of driving at 4 rad/s: a stability test, not a steady state"
+device: cpu
+geometry:
+  container_diameter: 0.064    # D_c = 16 d, m
+  disc_diameter: 0.04          # D_p = 10 d, m
+  particle_count: 40
+  wall_segments: 48
+material:
+  density: 1450.0              # kg/m^3
+  youngs_modulus: 5.0e6        # Pa
+  poisson_ratio: 0.3
+  restitution: 0.5
+  friction: 0.5
+  wall_friction: 0.5
+particles:
+  shape: chain
+  diameter: 0.004              # d, m
+  aspect_ratio: 10.0
+  templates: 8
+fill:
+  seed: 3
+  insert_packing_fraction: 0.15
+  settle_max_time: 0.15        # s
+drive:
+  omega: 4.0                   # rad/s (rim speed 0.072 m/s)
+  ramp: 0.005                  # s
+run:
+  duration:
+    time: 0.05                 # s of driving (a short drive: this is a stability test)
+  dt_fraction: 0.1
+  guard:
+    max_overlap: 0.1           # fraction of d (the default)
+    every: 50                  # steps (the default)
+outputs:
+  vtk:
+    every: null                # HDF5 only
+  hdf5:
+    series_every: 0.001        # s
+  checkpoint_every: null
+  png: false
