@@ -8,7 +8,7 @@ description: >
 assumptions:
   - grains of d = 4 mm, L = 3.4 d, density 1450 kg/m^3 (rice), as rows of spheres inscribed in a prolate spheroid (ends truncated at sphere radius d/4)
   - Young's modulus softened to 10 MPa for a large dt (at 5 MPa rice tips hooked between the glued grains at the disc edge overlap by 10% of d); restitution 0.5, friction 0.5 (not measured)
-  - the disc and the ring carry random layers of glued spheres of diameter d covering 55% of their area, with a bare band of one d beside the split on the ring; with a smooth ring, rice lying on the ring at the split sits level with the disc's glued grains, which then hook it and squeeze it to overlaps of 10% of d
+  - the disc and the ring carry dense hexagonal layers of glued spheres of diameter d (spacing 1.01 d), with a bare band of one d beside the split on the ring. Measured in this cell - with a random glued layer (55% of the area) rice sinks into its gaps at the disc edge, gets hooked and is squeezed to overlaps of 10% of d (the guard stops the run), with a smooth ring too; with dense layers the largest overlap is 1% of d
 device: auto
 geometry:
   container_diameter: 0.072    # 18 d, m
@@ -16,6 +16,7 @@ geometry:
   particle_count: 300
   wall_segments: 48
   ring_roughness: glued        # level with the glued disc: no step at the split (see assumptions)
+  glued_packing: hexagonal     # dense glued layers: rice cannot sink into gaps and get hooked
 material:
   density: 1450.0              # kg/m^3
   youngs_modulus: 1.0e7        # Pa

@@ -30,6 +30,14 @@ def cmd_validate(args: argparse.Namespace) -> int:
         return _err(f"{args.scene}: {exc}")
     print(f"{args.scene}: valid scene '{scene.name}': {n} free grains")
     print("  " + ts.describe())
+    if lay is not None:  # the pre-run stability checks that `run` makes (splitcell.stability, docs/stability.md)
+        from .stability import check_layout
+
+        rep = check_layout(scene, lay, ts)
+        for f in rep.findings:
+            print("  " + f.line())
+        if rep.refusals:
+            return _err(f"{args.scene}: " + rep.text(refusals_only=True))
     return 0
 
 

@@ -311,3 +311,23 @@ def fill_cylinder_clumps(
         f"random insertion placed only {nb - len(todo)} of {nb} grains: lower "
         "fill.insert_packing_fraction (a looser, taller cloud) or raise geometry.container_height"
     )
+
+
+def glued_hex_layer(
+    d: float, *, r_in: float, r_out: float, rng: np.random.Generator, pitch: float = 1.01
+) -> tuple[np.ndarray, np.ndarray]:
+    """A dense layer of equal grains of diameter d resting on the plane z = 0: a hexagonal lattice
+    of spacing pitch x d (area fraction 0.89 for pitch 1.01), randomly rotated and shifted, with
+    centres in r_in + d/2 .. r_out - d/2. Returns (positions, diameters)."""
+    a = pitch * d
+    n = int(math.ceil(r_out / a)) + 2
+    i, j = np.meshgrid(np.arange(-n, n + 1), np.arange(-n, n + 1), indexing="ij")
+    px = a * (i + 0.5 * j) + rng.uniform(0, a)
+    py = a * (math.sqrt(3) / 2) * j + rng.uniform(0, a)
+    phi = rng.uniform(0, 2 * math.pi)
+    x = math.cos(phi) * px - math.sin(phi) * py
+    y = math.sin(phi) * px + math.cos(phi) * py
+    rr = np.hypot(x, y)
+    keep = (rr >= r_in + 0.5 * d) & (rr <= r_out - 0.5 * d)
+    pos = np.column_stack([x[keep], y[keep], np.full(int(keep.sum()), 0.5 * d)])
+    return pos, np.full(len(pos), d)

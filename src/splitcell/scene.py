@@ -10,7 +10,7 @@ from __future__ import annotations
 import enum
 import math
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
@@ -56,8 +56,12 @@ class Geometry(_Strict):
     )
     disc_roughness: Roughness = Field(Roughness.glued, description="glued (grains fixed on the disc) or smooth")
     ring_roughness: Roughness = Field(Roughness.smooth, description="glued or smooth static bottom ring")
+    glued_packing: Literal["random", "hexagonal"] = Field(
+        "random",
+        description="glued layer: random (area fraction glued_fraction), or a dense hexagonal layer of grains of diameter d with no gaps a free grain can sink into",
+    )
     glued_fraction: Annotated[float, Field(gt=0.1, le=0.9)] = Field(
-        0.55, description="area fraction covered by glued grains on a glued surface (random, seeded)"
+        0.55, description="area fraction covered by glued grains when glued_packing is random (seeded; RSA reaches ~0.54)"
     )
     ring_glue_clearance: Annotated[float, Field(ge=0.0, le=10.0)] = Field(
         1.0, description="bare band next to the split on a glued ring, in grain diameters d"

@@ -104,14 +104,19 @@ def layout(scene: Scene) -> Layout:
     def draw(k: int) -> np.ndarray:
         return fill.sample_diameters(scene.particles, k, rng)
 
+    def glued(r_in: float, r_out: float):
+        if g.glued_packing == "hexagonal":
+            return fill.glued_hex_layer(scene.particles.diameter, r_in=r_in, r_out=r_out, rng=rng)
+        return fill.glued_layer(draw, r_in=r_in, r_out=r_out, area_fraction=g.glued_fraction, rng=rng)
+
     if g.disc_roughness == Roughness.glued:
-        p, d = fill.glued_layer(draw, r_in=0.0, r_out=r_p, area_fraction=g.glued_fraction, rng=rng)
+        p, d = glued(0.0, r_p)
         xs.append(p), rs.append(0.5 * d), ks.append(np.full(len(p), KIND_DISC, np.int32))
     if g.ring_roughness == Roughness.glued:
         # a band of one diameter next to the split stays bare: glued grains on both sides of it
         # wedge free grains between them (measured: overlaps of 0.36 d, see docs/physics.md)
         r_in = r_p + g.ring_glue_clearance * scene.particles.diameter
-        p, d = fill.glued_layer(draw, r_in=r_in, r_out=r_c, area_fraction=g.glued_fraction, rng=rng)
+        p, d = glued(r_in, r_c)
         xs.append(p), rs.append(0.5 * d), ks.append(np.full(len(p), KIND_STATIC, np.int32))
     z_bottom = float(max((2 * r.max() for r in rs), default=0.0))
     n = particle_count(scene)

@@ -173,12 +173,36 @@ def _free_grains(scene: Scene, templates=None) -> list[_Grain]:
 
 
 def _glued_radii(scene: Scene) -> list[float]:
+    """Radii of the glued grains (simulation.layout): a hexagonal layer of diameter d, or a random
+    layer drawn from the size distribution."""
     g = scene.geometry
     if g.disc_roughness != Roughness.glued and g.ring_roughness != Roughness.glued:
         return []
-    # glued grains are spheres drawn from the size distribution (clumps: diameter d)
+    if getattr(g, "glued_packing", "random") == "hexagonal":
+        return [0.5 * scene.particles.diameter]
     d_lo, d_hi = fill.diameter_range(scene.particles)
     return sorted({0.5 * d_lo, 0.5 * d_hi})
+
+
+def split_jam_friction(scene: Scene) -> float | None:
+    """The friction at and above which a free sphere on the static bottom next to the split is
+    jammed by a glued disc grain pushing it (None: no glued disc, or clumps).
+
+    A sphere of radius r on a flat floor, pushed by a kinematic sphere whose contact lies at an
+    elevation theta above the sphere's equator, is in static balance (it neither slides nor rolls
+    away, so the pusher drives into it) when the pusher's friction and the floor's are both at
+    least tan(45 deg - theta/2) (torque balance about the centre gives equal tangential forces at
+    the two contacts; force balance then needs mu_pusher >= cos(theta)/(1 + sin(theta)) and, for a
+    push much larger than the weight, mu_floor >= the same). Glued disc grains rest on the disc at
+    z = r_g, free grains on the ring at z = r_f, so sin(theta) = (r_g - r_f)/(r_g + r_f), largest
+    for the largest glued and the smallest free grain; 1 for equal sizes.
+    """
+    if scene.geometry.disc_roughness != Roughness.glued or scene.particles.is_clump:
+        return None
+    r_g = max(_glued_radii(scene))
+    r_f = 0.5 * fill.diameter_range(scene.particles)[0]
+    sin_t = max((r_g - r_f) / (r_g + r_f), 0.0)
+    return math.sqrt(1 - sin_t**2) / (1 + sin_t)
 
 
 @lru_cache(maxsize=64)
@@ -212,35 +236,55 @@ def guard_diameter(scene: Scene, r: float) -> float:
     return max(2 * r, scene.particles.diameter if scene.particles.is_clump else 0.0)
 
 
-def worst_collision(scene: Scene, v: float, templates=None) -> dict:
-    """The contact with the largest predicted collision overlap relative to the guard's diameter
-    (the smaller of the pair's), damped as the engine's law damps a head-on impact."""
+def collision_overlaps(scene: Scene, v: float, templates=None) -> dict:
+    """Predicted collision overlaps at relative speed v, relative to the diameter the guard uses
+    (the smaller sphere's of the pair), damped as the engine's law damps a head-on impact.
+
+    "typical": a grain landing head-on on an equal one (the pile): m* = M/2, R* = r/2 with M the
+    mean grain mass and r the grain's largest sphere (the mean size for polydisperse spheres);
+    every grain at the top of the cloud makes about this impact.
+    "worst": the largest over every contact kind and size the scene has: free-free,
+    free-glued (m* = M: glued grains are kinematic), free-wall (R* = r, the walls' E*), smallest
+    and largest sizes and members (for clumps m* is the clump's mass, as in the engine, so an
+    end-on landing on a tip is the worst). An upper bound: real impacts are rarely head-on on
+    the worst pair at the full speed.
+    """
     from .simulation import material_of
 
     mat = material_of(scene)
     damp = damped_overlap_factor(mat.alpha)
     grains = _free_grains(scene, templates)
     glued = _glued_radii(scene)
-    best = {"ratio": -1.0, "damping_factor": damp}
 
-    def consider(kind: str, m_eff: float, e_star: float, r1: float, r2: float | None) -> None:
+    def estimate(kind: str, m_eff: float, e_star: float, r1: float, r2: float | None) -> dict:
         r_eff = r1 if r2 is None else r1 * r2 / (r1 + r2)
         elastic = hertz_collision_overlap(m_eff, v, e_star, r_eff)
-        delta = damp * elastic
         d_ref = guard_diameter(scene, r1 if r2 is None else min(r1, r2))
-        if delta / d_ref > best["ratio"]:
-            best.update(ratio=delta / d_ref, delta=delta, elastic=elastic, kind=kind, m_eff=m_eff, r_eff=r_eff,
-                        d_ref=d_ref, e_star=e_star)
+        return dict(ratio=damp * elastic / d_ref, delta=damp * elastic, elastic=elastic, kind=kind, m_eff=m_eff,
+                    r_eff=r_eff, d_ref=d_ref, damping_factor=damp, speed=v)
 
+    worst = {"ratio": -1.0}
     for a in grains:
         for ra in a.radii:
-            consider("grain-wall", a.mass, mat.e_star_wall, ra, None)
-            for rg in glued:
-                consider("grain-glued grain", a.mass, mat.e_star, ra, rg)
-            for b in grains:
-                for rb in b.radii:
-                    consider("grain-grain", a.mass * b.mass / (a.mass + b.mass), mat.e_star, ra, rb)
-    return best
+            cands = [estimate("grain-wall", a.mass, mat.e_star_wall, ra, None)]
+            cands += [estimate("grain-glued grain", a.mass, mat.e_star, ra, rg) for rg in glued]
+            cands += [
+                estimate("grain-grain", a.mass * b.mass / (a.mass + b.mass), mat.e_star, ra, rb)
+                for b in grains
+                for rb in b.radii
+            ]
+            for c in cands:
+                if c["ratio"] > worst["ratio"]:
+                    worst = c
+    p = scene.particles
+    m_mean = float(np.mean([gr.mass for gr in grains]))
+    if p.is_clump:
+        r_typ = max(max(gr.radii) for gr in grains)
+    else:
+        r_typ = 0.5 * p.diameter
+        m_mean = mat.density * math.pi / 6 * p.diameter**3
+    typical = estimate("grain-grain (equal grains)", 0.5 * m_mean, mat.e_star, r_typ, r_typ)
+    return {"typical": typical, "worst": worst}
 
 
 # ---------------------------------------------------------------------------------- layout
@@ -373,22 +417,51 @@ def check_scene(scene: Scene, *, timestep: contact.TimeStep, fill_height: float,
                     ))
 
     # 1. collision overlap at the characteristic (or release) speed
-    worst = worst_collision(scene, v_coll, templates)
-    est.update(collision_overlap=worst["ratio"], collision_contact=worst["kind"], collision_speed=v_coll)
-    if worst["ratio"] > limit:
-        # delta ~ E*^(-2/5): the modulus that brings it down to the limit
-        e_need = mat.youngs_modulus * (worst["ratio"] / limit) ** 2.5
-        v_ok = v_coll * (limit / worst["ratio"]) ** 1.25
+    coll = collision_overlaps(scene, v_coll, templates)
+    typ, worst = coll["typical"], coll["worst"]
+    est.update(collision_overlap_typical=typ["ratio"], collision_overlap_worst=worst["ratio"],
+               collision_worst_contact=worst["kind"], collision_speed=v_coll)
+
+    def describe(c: dict) -> str:
+        return (f"a head-on {c['kind']} impact at {c['speed']:.3g} m/s (m* = {c['m_eff']:.3g} kg, R* = {c['r_eff']:.3g} m) "
+                f"overlaps by {c['ratio']:.3f} of the diameter the guard uses ({c['delta']:.3g} m: Hertz "
+                f"(15 m* v^2 / (16 E* sqrt(R*)))^(2/5) x {c['damping_factor']:.3f} for the dashpot of "
+                f"material.restitution = {mat.restitution})")
+
+    def fixes(c: dict) -> str:
+        e_need = mat.youngs_modulus * (c["ratio"] / limit) ** 2.5  # delta ~ E*^(-2/5)
+        v_ok = v_coll * (limit / c["ratio"]) ** 1.25  # delta ~ v^(4/5)
+        return (f"raise material.youngs_modulus to at least {e_need:.3g} Pa, bring the impact speed below {v_ok:.3g} m/s "
+                f"(a lower cloud: fill.insert_packing_fraction up to 0.35 or fill.method: lattice; drive.omega, rad/s), "
+                f"or raise run.guard.max_overlap (fraction of d, at most 1)")
+
+    if typ["ratio"] > limit:
         add(Finding(
-            "collision", REFUSE, "material.youngs_modulus", worst["ratio"], limit, "of d",
-            f"a head-on {worst['kind']} impact at {v_coll:.3g} m/s (m* = {worst['m_eff']:.3g} kg, R* = {worst['r_eff']:.3g} m) "
-            f"overlaps by {worst['ratio']:.3f} of the diameter the guard uses ({worst['delta']:.3g} m: Hertz "
-            f"(15 m* v^2 / (16 E* sqrt(R*)))^(2/5) x {worst['damping_factor']:.3f} for the dashpot of "
-            f"material.restitution = {mat.restitution}), above run.guard.max_overlap = {limit}: the guard would stop the run; "
-            f"raise material.youngs_modulus to at least {e_need:.3g} Pa, bring the impact speed below {v_ok:.3g} m/s "
-            f"(drive.omega, rad/s; a lower cloud: fill.insert_packing_fraction up to 0.35), or raise run.guard.max_overlap "
-            f"(fraction of d, at most 1)",
+            "collision", REFUSE, "material.youngs_modulus", typ["ratio"], limit, "of d",
+            describe(typ) + f", above run.guard.max_overlap = {limit}: grains landing on the pile at this speed "
+            f"would stop the run; " + fixes(typ),
         ))
+    elif worst["ratio"] > limit:
+        add(Finding(
+            "collision", WARN, "material.youngs_modulus", worst["ratio"], limit, "of d",
+            describe(worst) + f" (the worst case; a landing of equal grains: {typ['ratio']:.3f}), above "
+            f"run.guard.max_overlap = {limit}: such an impact would stop the run; to be safe, " + fixes(worst),
+        ))
+
+    # 6. frictional jam at the split (spheres)
+    mu_jam = split_jam_friction(scene)
+    if mu_jam is not None:
+        est["split_jam_friction"] = mu_jam
+        if mat.friction >= mu_jam and mat.wall_friction >= mu_jam:
+            add(Finding(
+                "jam", REFUSE, "material.friction", min(mat.friction, mat.wall_friction), mu_jam, "1",
+                f"material.friction = {mat.friction} and material.wall_friction = {mat.wall_friction} are both at least "
+                f"{mu_jam:.3f} = tan(45 deg - theta/2): a free grain on the ring next to the split, pushed by a glued disc "
+                f"grain, can neither slide nor roll away (static balance of both frictional contacts), so the disc "
+                f"drives into it and the overlap grows until the guard stops the run (seen with mu = 1 in "
+                f"scenes/stress/j_mu1.yaml); give material.friction or material.wall_friction below {mu_jam:.3f}, "
+                f"or geometry.disc_roughness: smooth",
+            ))
 
     # 2. static overlap at the bottom of the bed
     from .simulation import material_of
@@ -462,6 +535,14 @@ def check_scene(scene: Scene, *, timestep: contact.TimeStep, fill_height: float,
             f"coordinates ({ulp32(top):.3g} m): contact forces are resolved to about {150 / st_ulp:.0f}%",
         ))
     return rep
+
+
+def check_layout(scene: Scene, lay, timestep: contact.TimeStep) -> Report:
+    """The checks for a scene and its built layout (simulation.layout), as `validate --build` makes them."""
+    from .simulation import nominal_fill_height
+
+    n = len(lay.bodies.x) if lay.bodies is not None else int(np.sum(lay.free))
+    return check_scene(scene, timestep=timestep, fill_height=nominal_fill_height(scene, n), layout=lay)
 
 
 def check_simulation(sim) -> Report:
