@@ -19,7 +19,9 @@ checks (splitcell.stability; the message is recorded) or runs; a run passes when
 - no grain left the cell (centre outside the side wall, below the bottom or above the wall top).
 
 `--force` runs refused scenes anyway (the check is bypassed, for diagnosis only) to show what the
-refusal prevents. Writes benchmarks/results/stress_<device>.json and prints a table.
+refusal prevents (stress_<device>_forced.json); `--scan-overlap 0.02,0.04` runs h_overlap with
+other fill.initial_overlap values, forced (stress_<device>_overlap_scan.json). Writes
+benchmarks/results/stress_<device>.json and prints a table.
 """
 
 from __future__ import annotations
@@ -206,6 +208,20 @@ def table(records: list[dict]) -> str:
     return "\n".join(rows)
 
 
+def scan_table(records: list[dict]) -> str:
+    rows = ["| fill.initial_overlap | largest initial overlap / d | U_0 / lift energy | refused by the check | "
+            "KE_max / U_0 | grains lost | outcome |", "| " + " | ".join(["---"] * 7) + " |"]
+    for r in records:
+        e = r["estimates"]
+        ke = r.get("ke_max_J")
+        rows.append(
+            f"| {r['case'].rsplit('_', 1)[1]} | {e['initial_overlap_max']:.4f} | {e['initial_energy_over_lift']:.2f} | "
+            f"{'yes' if r.get('forced_past') else 'no'} | {ke / e['initial_elastic_energy_J']:.2f} | "
+            f"{r.get('grains_lost')} | {r['outcome']} |" if ke is not None else f"| {r['case']} | - | - | - | - | - | {r['outcome']} |"
+        )
+    return "\n".join(rows)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--device", default="cpu")
@@ -214,6 +230,8 @@ def main() -> None:
     ap.add_argument("--force", action="store_true", help="run refused scenes anyway (diagnosis only)")
     ap.add_argument("--json", help="output JSON (default benchmarks/results/stress_<device>.json)")
     ap.add_argument("--keep", help="keep the run folders under this folder")
+    ap.add_argument("--scan-overlap", help="comma-separated fill.initial_overlap values: run h_overlap with each, "
+                    "forced (diagnosis of the initial-overlap limit)")
     a = ap.parse_args()
     wp.config.quiet = True
     wp.init()
@@ -224,6 +242,15 @@ def main() -> None:
     records = []
     with tempfile.TemporaryDirectory() as tmp:
         base = Path(a.keep) if a.keep else Path(tmp)
+        if a.scan_overlap:
+            a.force = True
+            text = (SCENES / "h_overlap.yaml").read_text()
+            paths = []
+            for ov in a.scan_overlap.split(","):
+                p = base / f"h_overlap_{ov}.yaml"
+                p.write_text(text.replace("initial_overlap: 0.1 ", f"initial_overlap: {ov} ").replace(
+                    "name: h_overlap", f"name: h_overlap_{ov}"))
+                paths.append(p)
         for p in paths:
             print(f"== {p.stem}", flush=True)
             rec = run_case(p, a.device, base / p.stem, force=a.force)
@@ -241,9 +268,12 @@ def main() -> None:
         "cases": records,
     }
     name = a.device.replace(":", "")
-    out = Path(a.json) if a.json else ROOT / "benchmarks" / "results" / f"stress_{name}{'_forced' if a.force else ''}.json"
+    tag = "_overlap_scan" if a.scan_overlap else "_forced" if a.force else ""
+    out = Path(a.json) if a.json else ROOT / "benchmarks" / "results" / f"stress_{name}{tag}.json"
     out.write_text(json.dumps(doc, indent=2, default=str))
     print(table(records))
+    if a.scan_overlap:
+        print(scan_table(records))
     print(f"wrote {out}")
 
 

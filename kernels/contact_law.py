@@ -104,7 +104,8 @@ def contact_energy(
     Returns (dissipated energy in the step, elastic energy stored after it), J:
     normal: the non-elastic part of F_n times the approach, -(F_n - k_n delta^1.5) v_n dt;
     tangential: the work of F_t on the slip, -F_t . v_t dt, minus the rise of the spring energy
-    1/2 S_t |xi|^2 (which includes what sliding cuts off the spring);
+    1/2 S_t |xi|^2 (which includes what sliding cuts off the spring, and the change of S_t with
+    the overlap, a non-conservative part of the Mindlin total-form spring);
     stored: 2/5 k_n delta^(5/2) + 1/2 S_t |xi|^2.
     """
     k_n = 4.0 / 3.0 * p.e_star * wp.sqrt(r_eff)
@@ -116,7 +117,10 @@ def contact_energy(
     v_t = v_mid - v_n * n
     ft = force - fn * n
     s_t = 8.0 * p.g_star * wp.sqrt(r_eff * delta)
+    # the spring's stiffness follows the overlap (S_t ~ sqrt(delta)), so its energy also changes
+    # without work; the previous step's stiffness (overlap delta + v_n dt) books that change here
+    s_prev = 8.0 * p.g_star * wp.sqrt(r_eff * wp.max(delta + wp.dot(v_rel, n) * dt, 0.0))
     xr = rotate_spring(xi_old, n)
-    d_t = -wp.dot(ft, v_t) * dt - 0.5 * s_t * (wp.dot(xi_new, xi_new) - wp.dot(xr, xr))
+    d_t = -wp.dot(ft, v_t) * dt - 0.5 * (s_t * wp.dot(xi_new, xi_new) - s_prev * wp.dot(xr, xr))
     stored = 0.4 * fe * delta + 0.5 * s_t * wp.dot(xi_new, xi_new)
     return d_n + d_t, stored

@@ -51,3 +51,21 @@ def test_audit_variant_is_a_separate_kernel():
     plain, audit = make_sphere_contacts(False), make_sphere_contacts(True)
     assert plain is not audit and plain.module is not audit.module
     assert make_sphere_contacts(False) is plain  # cached: one compile per variant
+
+
+def test_driven_cell_energy_balance_closes(tmp_path):
+    """A tiny driven cell (settling grains, glued disc, walls): the disc's work equals the
+    dissipation plus the changes of kinetic, potential and elastic energy within 1% (the issue's
+    target; measured -0.15% here and -0.02% on scenes/quick.yaml)."""
+    from pathlib import Path
+
+    from splitcell.runner import Runner
+    from splitcell.scene import parse_scene
+
+    tiny = Path(__file__).resolve().parent / "data" / "tiny.yaml"
+    text = tiny.read_text().replace("    time: 0.02", "    time: 0.1").replace("    every: 0.01", "    every: null")
+    scene = parse_scene(text + "measurements:\n  energy_audit: true\n", tiny)
+    s = Runner(scene, tmp_path, device="cpu", progress=False).run()
+    ea = s["energy_audit"]
+    assert ea["wall_work_J"] > 0 and ea["dissipated_J"] > 0
+    assert abs(ea["residual_over_work"]) < 0.01

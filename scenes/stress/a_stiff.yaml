@@ -6,9 +6,10 @@ description: >
   it and that overlaps stay tiny.
 assumptions:
   - "glass-like spheres of d = 10 mm, density 2500 kg/m^3, E = 1e10 Pa (real glass: 6e10), Poisson ratio 0.3, restitution 0.5, friction 0.5; grains of 1 cm so that dt (proportional to d) allows the settling in a few ten thousand steps"
-  - "D_p = 9 d, D_c = 15 d, 150 grains (H about 0.9 d), a lattice fill (a compact cloud: the free fall, at least sqrt(2 z_top / g), sets the step count)"
+  - "D_p = 9 d, D_c = 15 d, 150 grains (H about 0.74 d), a lattice fill (a compact cloud: the free fall, at least sqrt(2 z_top / g), sets the step count)"
+  - "the disc rough with the project's default glued layer (geometry.glued_packing), the ring smooth"
   - "automatic dt: run.dt_fraction 0.1 of min(t_c, t_R) (t_R is the smaller here)"
-  - "settling capped at 0.12 s and 0.03 s of driving at 4 rad/s: a stability test, not a steady state"
+  - "settling capped at 0.08 s (the free fall of the cloud takes 0.08 s) and 0.02 s of driving at 4 rad/s: a stability test, not a steady state"
 device: cpu
 geometry:
   container_diameter: 0.15     # D_c = 15 d, m
@@ -28,13 +29,13 @@ particles:
 fill:
   method: lattice
   seed: 1
-  settle_max_time: 0.12        # s
+  settle_max_time: 0.08        # s (about the free-fall time of the cloud, the least the runner settles)
 drive:
   omega: 4.0                   # rad/s (rim speed 0.18 m/s)
   ramp: 0.005                  # s
 run:
   duration:
-    time: 0.03                 # s of driving (a short drive: this is a stability test)
+    time: 0.02                 # s of driving (a short drive: this is a stability test)
   dt_fraction: 0.1
   guard:
     max_overlap: 0.1           # fraction of d (the default)

@@ -6,9 +6,9 @@ description: >
   spheres.
 assumptions:
   - "rice-like clumps of d = 4 mm, L = 8 d, density 1450 kg/m^3: rows of spheres inscribed in a prolate spheroid, ends truncated at member radius d/4 (shapes.rice)"
-  - "D_p = 10 d, D_c = 16 d (the larger end of the small cells: a grain is half the container wide), 60 grains (H about 2.3 d)"
+  - "D_p = 10 d, D_c = 16 d (the larger end of the small cells: a grain is half the container wide), 60 grains (H about 2.2 d)"
   - "Young's modulus softened to 5 MPa; Poisson ratio 0.3, restitution 0.5, friction 0.5 grain-grain and grain-wall"
-  - "the disc rough (glued spheres of diameter d, 55% of its area), the ring smooth"
+  - "the disc rough with the project's default glued layer of spheres of diameter d (geometry.glued_packing), the ring smooth"
   - "automatic dt: run.dt_fraction 0.1 of min(t_c, t_R)"
   - "settling capped at 0.15 s, 0.05 s of driving at 4 rad/s: a stability test, not a steady state"
 device: cpu

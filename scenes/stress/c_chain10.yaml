@@ -5,9 +5,9 @@ description: >
   of L/d = 10 in a small cell: the longest grains the suite asks for.
 assumptions:
   - "chains of spheres of d = 4 mm, L close to 10 d, density 1450 kg/m^3, 8 random templates (shapes.chain)"
-  - "D_p = 10 d, D_c = 16 d: a grain is as long as the disc is wide; 40 grains (H about 2 d)"
+  - "D_p = 10 d, D_c = 16 d: a grain is as long as the disc is wide; 40 grains (H about 2.3 d)"
   - "Young's modulus softened to 5 MPa; Poisson ratio 0.3, restitution 0.5, friction 0.5 grain-grain and grain-wall"
-  - "the disc rough (glued spheres of diameter d, 55% of its area), the ring smooth"
+  - "the disc rough with the project's default glued layer of spheres of diameter d (geometry.glued_packing), the ring smooth"
   - "automatic dt: run.dt_fraction 0.1 of min(t_c, t_R)"
   - "settling capped at 0.15 s, 0.05 s of driving at 4 rad/s: a stability test, not a steady state"
 device: cpu

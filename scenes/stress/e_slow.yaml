@@ -3,9 +3,11 @@ name: e_slow
 description: >
   The base cell of spheres with the disc at Omega = 6.2e-3 rad/s: the inertial number of the
   shear zone is about 2e-4. In 0.05 s the disc turns by 3e-4 rad only; the case tests that the
-  quasi-static bed stays stable and how the float32 state resolves such a slow motion.
+  quasi-static bed stays stable. The disc rim moves about one float32 spacing of the coordinates
+  per step, so the pre-run check warns that such slow motion is resolved poorly (see
+  docs/stability.md).
 assumptions:
-  - "spheres of d = 4 mm, density 1100 kg/m^3 (seed-like), in D_p = 9 d, D_c = 15 d; the disc rough (glued grains of the same sizes, 55% of its area), the ring smooth"
+  - "spheres of d = 4 mm, density 1100 kg/m^3 (seed-like), in D_p = 9 d, D_c = 15 d; the disc rough with the project's default glued layer (geometry.glued_packing), the ring smooth"
   - "Young's modulus softened to 5 MPa as in scenes/quick.yaml; Poisson ratio 0.3, restitution 0.5"
   - "automatic dt: run.dt_fraction 0.1 of min(t_c, t_R), as the project's scenes"
   - "friction 0.5 grain-grain and grain-wall"

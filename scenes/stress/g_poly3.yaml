@@ -5,10 +5,10 @@ description: >
   grain sets dt (half the monodisperse one), a small grain against a big one (27 times its mass)
   overlaps most, and a big sphere has many small neighbours.
 assumptions:
-  - "spheres of d = 4 mm, density 1100 kg/m^3 (seed-like), in D_p = 9 d, D_c = 15 d; the disc rough (glued grains of the same sizes, 55% of its area), the ring smooth"
+  - "spheres of d = 4 mm, density 1100 kg/m^3 (seed-like), in D_p = 9 d, D_c = 15 d; the disc rough with the project's default glued layer (geometry.glued_packing), the ring smooth"
   - "Young's modulus softened to 5 MPa as in scenes/quick.yaml; Poisson ratio 0.3, restitution 0.5"
   - "automatic dt: run.dt_fraction 0.1 of min(t_c, t_R), as the project's scenes"
-  - "diameters uniform in [0.5 d, 1.5 d] (particles.distribution uniform, width 0.5), mean d = 4 mm; the glued grains are drawn from the same distribution"
+  - "diameters uniform in [0.5 d, 1.5 d] (particles.distribution uniform, width 0.5), mean d = 4 mm; the glued grains are those of the default glued layer (drawn from the same distribution when geometry.glued_packing is random, of diameter d when hexagonal)"
   - "friction 0.5 grain-grain and grain-wall"
   - "400 grains"
   - "settling capped at 0.12 s, then 0.04 s of driving at 4 rad/s: a stability test, not a steady state"

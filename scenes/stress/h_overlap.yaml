@@ -6,11 +6,11 @@ description: >
   each; released, that is far more than the energy the grains need to leave the cell. The pre-
   run check refuses it (see docs/stability.md).
 assumptions:
-  - "spheres of d = 4 mm, density 1100 kg/m^3 (seed-like), in D_p = 9 d, D_c = 15 d; the disc rough (glued grains of the same sizes, 55% of its area), the ring smooth"
+  - "spheres of d = 4 mm, density 1100 kg/m^3 (seed-like), in D_p = 9 d, D_c = 15 d; the disc rough with the project's default glued layer (geometry.glued_packing), the ring smooth"
   - "Young's modulus softened to 5 MPa as in scenes/quick.yaml; Poisson ratio 0.3, restitution 0.5"
   - "automatic dt: run.dt_fraction 0.1 of min(t_c, t_R), as the project's scenes"
   - "friction 0.5 grain-grain and grain-wall"
-  - "400 grains on a lattice of pitch 0.9 d (fill.initial_overlap 0.1), jitter 0.02 r"
+  - "400 grains on a lattice of pitch 0.9 d (fill.initial_overlap 0.1), jitter 0.005 r"
   - "settling capped at 0.12 s, then 0.04 s of driving at 4 rad/s: a stability test, not a steady state"
 device: cpu
 geometry:

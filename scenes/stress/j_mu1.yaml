@@ -1,15 +1,18 @@
 # Stress (j): very frictional grains and walls (mu = 1).
 name: j_mu1
 description: >
-  The base cell with friction 1 between grains and on the walls: the tangential springs carry as
-  much as the normal force, and the grains roll rather than slide.
+  The base cell with friction 1 between grains and on the walls. A free grain on the ring next
+  to the split, pushed by a glued disc grain, is then in static balance (it can neither slide nor
+  roll away: mu >= tan(45 deg - theta/2) = 1 at both contacts for equal spheres), the disc drives
+  into it and the overlap grows until the guard stops the run. The pre-run check refuses it; run
+  with --force (benchmarks/stress_suite.py) it trips the guard during this 0.2 s drive.
 assumptions:
-  - "spheres of d = 4 mm, density 1100 kg/m^3 (seed-like), in D_p = 9 d, D_c = 15 d; the disc rough (glued grains of the same sizes, 55% of its area), the ring smooth"
+  - "spheres of d = 4 mm, density 1100 kg/m^3 (seed-like), in D_p = 9 d, D_c = 15 d; the disc rough with the project's default glued layer (geometry.glued_packing), the ring smooth"
   - "Young's modulus softened to 5 MPa as in scenes/quick.yaml; Poisson ratio 0.3, restitution 0.5"
   - "automatic dt: run.dt_fraction 0.1 of min(t_c, t_R), as the project's scenes"
   - "friction 1 grain-grain and grain-wall (material.friction and .wall_friction)"
   - "400 grains"
-  - "settling capped at 0.12 s, then 0.04 s of driving at 4 rad/s: a stability test, not a steady state"
+  - "settling capped at 0.12 s, then 0.2 s of driving at 4 rad/s (the jam needs about 0.1 s to build up)"
 device: cpu
 geometry:
   container_diameter: 0.06     # D_c = 15 d, m
@@ -36,7 +39,7 @@ drive:
   ramp: 0.005                  # s
 run:
   duration:
-    time: 0.04                 # s of driving (a short drive: this is a stability test)
+    time: 0.2                  # s of driving (long enough for the jam to trip the guard when forced)
   dt_fraction: 0.1
   guard:
     max_overlap: 0.1           # fraction of d (the default)

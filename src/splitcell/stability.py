@@ -2,45 +2,52 @@
 
 Each check predicts a number from the scene (and from its initial layout when one is built),
 compares it with a limit and either REFUSES the scene (the run would trip the run-time guard,
-lose grains over the side wall or integrate a contact with too coarse a step) or WARNS (it runs
-stably, but a quantity is degraded, e.g. by the float32 state). Every finding names the problem,
-the key path, the value, the limit and the fix. `splitcell run` (Runner) refuses before the first
-step; `splitcell validate --build` prints the same findings.
+lose grains over the side wall or integrate a contact with too coarse a step) or WARNS (it may
+trip, or it runs but a quantity is degraded, e.g. by the float32 state). Every finding names the
+problem, the key path, the value, the limit and the fix. `splitcell run` (Runner) refuses before
+the first step; `splitcell validate --build` prints the same findings. Measured against the
+engine in docs/stability.md and tests/test_stress.py.
 
-The checks (all SI; d is the diameter of the sphere the guard compares the overlap with):
+The checks (SI; "d" is the diameter the run-time guard compares an overlap with: the sphere's
+own, at least the grain width d for clump members; of a pair, the smaller one's):
 
-1. collision: the largest overlap of an elastic Hertz impact at the characteristic speed v
-   (the larger of the disc rim speed Omega R_p and the free fall from the top of the cloud, the
-   speed the time step is chosen for; or the release speed of an overlapped start, check 3),
-   delta_max = (15 m* v^2 / (16 E* sqrt(R*)))^(2/5) (energy balance 1/2 m* v^2 = 8/15 E* sqrt(R*)
-   delta^(5/2)), for every kind of contact the scene has: free-free, free-glued (m* = the free
-   grain's mass: glued grains are kinematic), free-wall (R* = R, m* = m, the walls' E*); for
-   clumps m* is the clump's mass (as in the engine) and R* that of its smallest member. The
-   overlap is compared, as the guard does, with the diameter of the smaller sphere of the pair.
-   Elastic, so an upper bound for e < 1. Refused above run.guard.max_overlap.
+1. collision: the largest overlap of a head-on Hertz impact at the characteristic speed v (the
+   larger of the disc rim speed Omega R_p and the free fall from the top of the cloud, the speed
+   the time step is chosen for; or the release speed of an overlapped start, check 3):
+   elastic delta = (15 m* v^2 / (16 E* sqrt(R*)))^(2/5) (1/2 m* v^2 = 8/15 E* sqrt(R*) delta^(5/2)),
+   times the factor by which the engine's dashpot lowers the peak (the dimensionless impact ODE of
+   splitcell.contact: 0.758 for e = 0.5). REFUSED when the typical impact, an equal grain landing
+   on the pile (m* = M/2), exceeds run.guard.max_overlap: every grain at the top of the cloud
+   makes it. WARNED when the worst impact does (every contact kind: free-glued and free-wall with
+   m* = M, smallest and largest sizes and members; for clumps m* is the clump's mass as in the
+   engine): an upper bound that real landings rarely reach.
 2. static: the overlap of the largest contact force at the bottom of a bed of height H. The
-   pressure there is at most hydrostatic, P = phi rho g H (walls carry part of the weight,
+   pressure there is at most hydrostatic, P = phi rho g H (the walls carry part of the weight,
    Janssen: an upper bound); the mean contact force at pressure P is <f> = pi d^2 P / (Z phi)
    (Love-Weber stress with Z = 6 contacts per grain); the largest forces of a packing's
-   exponential tail reach about 5 <f> (Radjai et al. 1996, Mueth et al. 1998). Refused when the
-   overlap at 5 <f> exceeds run.guard.max_overlap (the settled bed would trip the guard); warned
+   exponential tail reach about 5 <f> (Radjai et al. 1996, Mueth et al. 1998). REFUSED when the
+   overlap at 5 <f> exceeds run.guard.max_overlap (the settled bed would trip the guard); WARNED
    when the mean overlap exceeds 1% of d (the bed is compressed by about that fraction per layer).
-3. initial: overlaps present in the initial layout (fill.initial_overlap, or any): the largest
-   one, relative to d, against run.guard.max_overlap (the guard would stop the run at its first
-   check); the elastic energy they store, U = sum 8/15 E* sqrt(R*) delta^(5/2), is released as
-   kinetic energy. Refused when U exceeds the energy that lifts every free grain from the top
-   of the cloud over the side wall, N m g (container_height - z_top) (grains would be thrown out
-   of the cell; no dissipation assumed, an upper bound); the mean release speed
-   v = sqrt(2 U / (N m)) then enters check 1 and the time step bound (dt <= 0.2 min(t_c(v), t_R),
-   the bound a hand dt is held to) and is compared with the guard's speed limit.
-4. guard: a run.guard.max_speed below the characteristic speed would stop healthy grains.
-5. float32 resolution (warnings; the state is float32): the disc rim advances Omega R_p dt per
-   step; where that is below one float32 spacing of the coordinates (ulp at R_c) the grains
-   cannot follow the disc (refused below half an ulp: nothing moves with the rim at all), and
-   below 10 ulp their displacement per step is rounded by more than 5% (warned). The disc angle
-   (float32, wrapped into [0, 2 pi)) advancing less than one float32 spacing per step moves the
-   disc and its glued grains in jumps (warned). A static overlap below 10 ulp of the coordinates
-   makes the contact force resolution coarser than 15% (warned).
+3. initial: overlaps present in the initial layout (fill.initial_overlap): the largest one against
+   run.guard.max_overlap (the guard would stop the run at its first check); the elastic energy
+   they store, U = sum 8/15 E* sqrt(R*) delta^(5/2), is released as kinetic energy: REFUSED when U
+   exceeds the energy that lifts every free grain from the top of the cloud over the side wall,
+   N m g (container_height - z_top) (no dissipation and even sharing assumed: measured, grains are
+   lost from about 2-4 times that). Its mean release speed v = sqrt(2 U / (N m)) then enters check
+   1, the guard's speed limit and the time step bound (dt <= 0.2 min(t_c(v), t_R), the bound a hand
+   dt is held to).
+4. guard: a run.guard.max_speed below the characteristic speed would stop healthy grains: REFUSED.
+5. float32 (the state is float32): the disc rim advances Omega R_p dt per step; below half a
+   float32 spacing of the coordinates at R_c nothing can follow the disc (REFUSED), below 10
+   spacings a grain's displacement per step is rounded by more than 5% (WARNED). The disc angle
+   (float32, wrapped into [0, 2 pi)) advancing less than one spacing per step moves the disc and
+   its glued grains in jumps (WARNED). A static overlap below 10 spacings of the coordinates
+   resolves contact forces to worse than 15% (WARNED).
+6. jam (spheres, glued disc): a free sphere on the ring next to the split, pushed by a glued disc
+   grain whose contact lies at an elevation theta above its equator, is in static balance when the
+   grain-grain and the wall friction are both at least tan(45 deg - theta/2) (1 for equal sizes):
+   it neither slides nor rolls away and the disc drives into it until the guard stops the run
+   (scenes/stress/j_mu1.yaml): REFUSED.
 """
 
 from __future__ import annotations

@@ -1,15 +1,16 @@
-# Stress (h, the companion): a start with small initial overlaps, 1% of d.
-name: h_overlap_small
+# Stress (j, the companion): frictional grains and walls, mu = 0.9, just below the jam limit.
+name: j_mu09_near_limit
 description: >
-  As h_overlap but with the lattice pitch 0.99 d: overlaps of 0.01 d, whose elastic energy is
-  well below what lifts the grains over the side wall. It must run stably: the check accepts it.
+  As j_mu1 with friction 0.9: below the jam limit tan(45 deg - theta/2) = 1, a grain pushed at the
+  split slides or rolls away. Accepted by the pre-run check; it must run the same 0.2 s drive
+  stably.
 assumptions:
-  - "spheres of d = 4 mm, density 1100 kg/m^3 (seed-like), in D_p = 9 d, D_c = 15 d; the disc rough (glued grains of the same sizes, 55% of its area), the ring smooth"
+  - "spheres of d = 4 mm, density 1100 kg/m^3 (seed-like), in D_p = 9 d, D_c = 15 d; the disc rough with the project's default glued layer (geometry.glued_packing), the ring smooth"
   - "Young's modulus softened to 5 MPa as in scenes/quick.yaml; Poisson ratio 0.3, restitution 0.5"
   - "automatic dt: run.dt_fraction 0.1 of min(t_c, t_R), as the project's scenes"
-  - "friction 0.5 grain-grain and grain-wall"
-  - "400 grains on a lattice of pitch 0.99 d (fill.initial_overlap 0.01), jitter 0.0005 r"
-  - "settling capped at 0.12 s, then 0.04 s of driving at 4 rad/s: a stability test, not a steady state"
+  - "friction 0.9 grain-grain and grain-wall (material.friction and .wall_friction)"
+  - "400 grains"
+  - "settling capped at 0.12 s, then 0.2 s of driving at 4 rad/s (the jam needs about 0.1 s to build up)"
 device: cpu
 geometry:
   container_diameter: 0.06     # D_c = 15 d, m
@@ -21,22 +22,22 @@ material:
   youngs_modulus: 5.0e6        # Pa
   poisson_ratio: 0.3
   restitution: 0.5
-  friction: 0.5
-  wall_friction: 0.5
+  friction: 0.9
+  wall_friction: 0.9
 particles:
   shape: sphere
   diameter: 0.004              # d, m
 fill:
-  method: lattice
-  seed: 8
-  initial_overlap: 0.01        # fraction of d: lattice pitch d (1 - 0.01)
+  method: random
+  seed: 10
+  insert_packing_fraction: 0.25
   settle_max_time: 0.12        # s
 drive:
   omega: 4.0                   # rad/s (rim speed 0.072 m/s)
   ramp: 0.005                  # s
 run:
   duration:
-    time: 0.04                 # s of driving (a short drive: this is a stability test)
+    time: 0.2                  # s of driving (as j_mu1)
   dt_fraction: 0.1
   guard:
     max_overlap: 0.1           # fraction of d (the default)
