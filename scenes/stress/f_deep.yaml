@@ -7,7 +7,7 @@ assumptions:
   - "spheres of d = 10 mm (so that dt, proportional to d, keeps the long fall and settling within a few ten thousand steps), density 1100 kg/m^3, E softened to 5 MPa, Poisson ratio 0.3, restitution 0.5, friction 0.5"
   - "H = 34 d = 0.34 m (the paper's deepest bed) turned into a particle count with the packing fraction 0.6; a narrow cell D_p = 5 d, D_c = 8 d (the side wall carries part of the weight, Janssen: the bottom pressure stays below the hydrostatic phi rho g H = 2.2 kPa that the pre-run check assumes)"
   - "the disc rough with the project's default glued layer (geometry.glued_packing), the ring smooth"
-  - "random fill at the densest insert packing fraction 0.35 (a cloud of about 0.6 m)"
+  - "random fill at the densest insert packing fraction 0.35 (a cloud about 0.8 m high)"
   - "automatic dt: run.dt_fraction 0.1 of min(t_c, t_R)"
   - "settling capped at 0.6 s, then 0.03 s of driving at 4 rad/s: a stability test, not a steady state"
 device: cpu

@@ -120,7 +120,7 @@ def fill_cylinder(
 
     Returns (positions (N,3), diameters (N,) in the same order, top of the cloud, m). `packing_fraction` sets the height of the
     loose cloud (random method); the lattice uses a cubic lattice of pitch 1.05 d_max with a
-    random jitter of 0.02 d_max and a random assignment of sizes to sites. `reject` marks
+    random jitter of 0.02 r_max and a random assignment of sizes to sites. `reject` marks
     positions blocked by extra walls (see _rsa). `overlap` > 0 (lattice only, a stress test)
     shrinks the pitch to 2 r_max (1 - overlap): neighbouring grains of d_max then overlap by
     overlap x d_max (the jitter is then min(0.02, 0.05 overlap) r_max, so pair overlaps stay within about

@@ -517,8 +517,10 @@ class Runner:
         kept = f"The last good checkpoint in {self.ckpt_path} is kept" if self.ckpt_path.is_file() else "No checkpoint was written before"
         raise RunError(
             f"unstable at step {step} (t = {sim.state.time:.6g} s): " + "; ".join(what) + f". {kept}; "
-            f"the HDF5 series up to this step are in {self.h5_path}. Try a smaller run.dt_fraction "
-            f"(now {self.scene.run.dt_fraction}), a stiffer material.youngs_modulus, or a gentler start (drive.ramp)"
+            f"the HDF5 series up to this step are in {self.h5_path}. If the overlap grew over many steps, "
+            f"a grain is jammed (at the split, in a glued layer): see docs/stability.md (glued ring, "
+            f"geometry.glued_packing: hexagonal, lower friction); if it jumped, try a smaller run.dt_fraction "
+            f"(now {self.scene.run.dt_fraction}), a stiffer material.youngs_modulus or a gentler start (drive.ramp)"
         )
 
     def _layout_arrays(self) -> dict:

@@ -86,7 +86,7 @@ class StabilityError(SetupError):
 
 @dataclass
 class Finding:
-    check: str  # collision, static, initial, guard, float32
+    check: str  # collision, static, initial, guard, jam, float32
     level: str  # REFUSE or WARN
     key: str  # the scene key path the fix concerns
     value: float
@@ -406,7 +406,7 @@ def check_scene(scene: Scene, *, timestep: contact.TimeStep, fill_height: float,
                     f"guard's speed limit {v_guard:.3g} m/s (run.guard.max_speed): lower fill.initial_overlap "
                     f"(now {asked}, fraction of d) or raise run.guard.max_speed (m/s)",
                 ))
-            if v_rel > v_char and not timestep.by_hand:
+            if v_rel > v_char:
                 from .simulation import material_of
 
                 m_small = min(gr.mass for gr in grains)
@@ -415,12 +415,13 @@ def check_scene(scene: Scene, *, timestep: contact.TimeStep, fill_height: float,
                 bound = contact.STABLE_FRACTION * min(t_c, timestep.rayleigh_time)
                 est["release_contact_time"] = t_c
                 if timestep.dt > bound:
+                    fix = (f"give run.dt <= {bound:.3e} s" if timestep.by_hand else
+                           f"lower run.dt_fraction to {scene.run.dt_fraction * bound / timestep.dt:.3g}")
                     add(Finding(
-                        "initial", REFUSE, "run.dt_fraction", timestep.dt, bound, "s",
+                        "initial", REFUSE, "run.dt" if timestep.by_hand else "run.dt_fraction", timestep.dt, bound, "s",
                         f"at the release speed {v_rel:.3g} m/s of the initial overlaps the Hertz contact time is "
                         f"{t_c:.3e} s, so dt = {timestep.dt:.3e} s exceeds the stable bound {bound:.3e} s "
-                        f"(= {contact.STABLE_FRACTION} x min(t_c, t_R)); lower run.dt_fraction to "
-                        f"{scene.run.dt_fraction * bound / timestep.dt:.3g} or lower fill.initial_overlap",
+                        f"(= {contact.STABLE_FRACTION} x min(t_c, t_R)); {fix} or lower fill.initial_overlap",
                     ))
 
     # 1. collision overlap at the characteristic (or release) speed
