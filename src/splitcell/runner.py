@@ -171,7 +171,6 @@ class Runner:
                     "outputs.vtk.every asks for VTK output, but pyvista is not installed: "
                     "pip install pyvista, or set outputs.vtk.every: null for HDF5 output only"
                 ) from None
-        self.out.mkdir(parents=True, exist_ok=True)
         lay = None
         if self.resume_data is not None:
             r = self.resume_data
@@ -186,6 +185,7 @@ class Runner:
             from . import stability
 
             self.stability = stability.preflight(self.sim)
+        self.out.mkdir(parents=True, exist_ok=True)  # only once the scene is known to be runnable
         self._sampled = False
         self._members = len(self.sim.model.host_clumps["owner"]) if self.sim.model.clump_count else 0
         self.series = dict(SERIES)
