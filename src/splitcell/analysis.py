@@ -1237,6 +1237,8 @@ def analyze_run(
         "device": s.get("device"),
         "scene": s.get("scene", run.scene.get("name")),
     }
+    res["device"] = res["cost"]["device"]  # top-level keys of the summary (docs/measurements.md)
+    res["scene"] = res["cost"]["scene"]
     res = _clean(json.loads(json.dumps(res, default=_json_default)))
     if plots:
         from .plots import plot_all
