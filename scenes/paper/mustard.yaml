@@ -46,7 +46,7 @@ drive:
   ramp: 0.05                   # s
 run:
   duration:
-    strain: 5.0                # nominal strain Omega R_p t / H
+    strain: 15.0               # nominal strain Omega R_p t / H (at 5 theta_av was still falling: docs/examples/rice34_h200)
   dt_fraction: 0.1
   skin: 0.2
 outputs:
