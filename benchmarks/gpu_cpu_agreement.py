@@ -18,7 +18,6 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
-from splitcell.model import Contacts, State
 from splitcell.scene import load_scene
 from splitcell.simulation import Simulation
 

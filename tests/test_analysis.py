@@ -101,7 +101,6 @@ def write_run(path, scene, *, seed=0, n_samples=40, duration=4.0, fields=None, o
         M[phase == 0] = 0.0
     t_s = t_drive + duration * np.arange(1, n_samples + 1) / n_samples
     steps = np.round(t_s / dt_step).astype(np.int64)
-    m = scene["measurements"]
     with h5py.File(path / "run.h5", "w") as f:
         f.create_group("provenance").attrs.update({"scene_yaml": yaml.safe_dump(scene), "device": "cpu (fake)"})
         s = f.create_group("series")

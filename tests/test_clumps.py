@@ -33,9 +33,6 @@ import warp as wp
 from scipy.spatial import cKDTree
 
 from splitcell.contact import (
-    alpha_for_restitution,
-    effective_modulus,
-    effective_shear_modulus,
     hertz_contact_time,
     hertz_force,
 )
@@ -45,6 +42,10 @@ from splitcell.model import KIND_CLUMP, Contacts, Material, ModelBuilder, State
 from splitcell.shapes import generate, make_template, order_tensor, rotate
 from splitcell.solver import Stepper, kinetic_energy
 
+from physics_setup import (  # noqa: E402  (shared with the other physics tests)
+    DENSITY, E_STAR, E_STAR_WALL, G_STAR_WALL, GRAV, k_n, make_material,
+)
+
 wp.config.quiet = True
 wp.init()
 
@@ -52,36 +53,16 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # ---------------------------------------------------------------------------- constants (SI)
 
-YOUNG, POISSON, DENSITY = 1e7, 0.3, 1000.0
-YOUNG_WALL = 5e7
-GRAV = 9.81
 D = 2e-3  # grain width d, m
 EPS32 = float(np.finfo(np.float32).eps)  # 1.19e-7
 
-E_STAR = effective_modulus(YOUNG, POISSON, YOUNG, POISSON)
-G_STAR = effective_shear_modulus(YOUNG, POISSON, YOUNG, POISSON)
-E_STAR_WALL = effective_modulus(YOUNG, POISSON, YOUNG_WALL, POISSON)
-G_STAR_WALL = effective_shear_modulus(YOUNG, POISSON, YOUNG_WALL, POISSON)
 
 
 # ---------------------------------------------------------------------------- helpers
 
 
 def material(e: float = 0.5, mu: float = 0.5, mu_wall: float = 0.5) -> Material:
-    return Material(
-        density=DENSITY,
-        e_star=E_STAR,
-        g_star=G_STAR,
-        e_star_wall=E_STAR_WALL,
-        g_star_wall=G_STAR_WALL,
-        alpha=alpha_for_restitution(e),
-        friction=mu,
-        wall_friction=mu_wall,
-    )
-
-
-def k_n(e_star: float, r_eff: float) -> float:
-    return 4.0 / 3.0 * e_star * math.sqrt(r_eff)
+    return make_material(e, mu, mu_wall)
 
 
 def setv(arr: wp.array, values) -> None:

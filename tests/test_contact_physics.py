@@ -28,10 +28,7 @@ import trimesh
 import warp as wp
 
 from splitcell.contact import (
-    alpha_for_restitution,
     contact_duration,
-    effective_modulus,
-    effective_shear_modulus,
     hertz_contact_time,
     hertz_force,
 )
@@ -39,20 +36,17 @@ from splitcell.geometry import Wall, disc_mesh
 from splitcell.model import KIND_DISC, Contacts, Material, ModelBuilder, State
 from splitcell.solver import DriveSchedule, Stepper
 
+from physics_setup import (  # noqa: E402  (shared with the other physics tests)
+    DENSITY, E_STAR, E_STAR_WALL, G_STAR, G_STAR_WALL, GRAV, k_n, make_material,
+)
+
 wp.config.quiet = True
 wp.init()
 
 # ---------------------------------------------------------------------------- constants (SI)
 
-YOUNG, POISSON, DENSITY = 1e7, 0.3, 1000.0
-YOUNG_WALL = 5e7  # a stiffer wall, so that a mix-up of grain and wall constants shows
-GRAV = 9.81
 R0 = 1e-3  # reference radius, m
 
-E_STAR = effective_modulus(YOUNG, POISSON, YOUNG, POISSON)
-G_STAR = effective_shear_modulus(YOUNG, POISSON, YOUNG, POISSON)
-E_STAR_WALL = effective_modulus(YOUNG, POISSON, YOUNG_WALL, POISSON)
-G_STAR_WALL = effective_shear_modulus(YOUNG, POISSON, YOUNG_WALL, POISSON)
 
 STEPS_PER_TC = 100  # dt = t_c / 100
 
@@ -65,20 +59,7 @@ def mass(r: float) -> float:
 
 
 def material(e: float = 0.5, mu: float = 0.7, mu_wall: float = 0.4) -> Material:
-    return Material(
-        density=DENSITY,
-        e_star=E_STAR,
-        g_star=G_STAR,
-        e_star_wall=E_STAR_WALL,
-        g_star_wall=G_STAR_WALL,
-        alpha=alpha_for_restitution(e),
-        friction=mu,
-        wall_friction=mu_wall,
-    )
-
-
-def k_n(e_star: float, r_eff: float) -> float:
-    return 4.0 / 3.0 * e_star * math.sqrt(r_eff)
+    return make_material(e, mu, mu_wall)
 
 
 def f32(a) -> np.ndarray:

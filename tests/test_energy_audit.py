@@ -5,7 +5,6 @@ import math
 
 import numpy as np
 import pytest
-import warp as wp
 
 from splitcell.contact import alpha_for_restitution, effective_modulus, effective_shear_modulus, hertz_contact_time
 from splitcell.model import Contacts, Material, ModelBuilder, State

@@ -11,7 +11,7 @@ import pytest
 from splitcell.cli import main
 from splitcell.model import KIND_DISC, KIND_FREE
 from splitcell.runner import Runner
-from splitcell.scene import load_scene, parse_scene
+from splitcell.scene import load_scene
 from splitcell.simulation import Simulation
 
 ROOT = Path(__file__).resolve().parents[1]

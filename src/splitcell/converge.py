@@ -38,7 +38,6 @@ OBSERVABLES = [
 
 def contact_ladder(scene: Scene, fractions=(0.01, 0.02, 0.05, 0.1, 0.2), device: str = "cpu") -> list[dict]:
     """Head-on pair impacts at dt = fraction x t_c; restitution and duration against theory."""
-    import warp as wp
 
     from .contact import contact_duration
     from .model import Contacts, ModelBuilder, State
