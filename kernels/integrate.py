@@ -23,15 +23,19 @@ def integrate_spheres(
     x_glued: wp.array(dtype=wp.vec3),
     gravity: wp.vec3,
     dt: float,
-    disc_angle: float,
-    disc_omega: float,
+    disc_pose: wp.array(dtype=wp.vec2),
+    pose_index: int,
     torque_acc: wp.array(dtype=float),
     x_ref: wp.array(dtype=wp.vec3),
     half_skin: float,
     rebuild: wp.array(dtype=wp.int32),
+    steps_done: wp.array(dtype=wp.int32),
 ):
-    """Advance one step; disc_angle and disc_omega are the disc's pose at the end of the step."""
+    """Advance one step; disc_pose[pose_index] = (angle, omega) of the disc at the end of the
+    step. Counts the step in steps_done[0]."""
     i = wp.tid()
+    if i == 0:
+        steps_done[0] = steps_done[0] + 1
     k = kind[i]
     if k == 0:
         vn = v[i] + (force[i] * inv_mass[i] + gravity) * dt
@@ -42,8 +46,10 @@ def integrate_spheres(
         p = x[i]
         f = force[i]
         torque_acc[i] = torque_acc[i] + p[0] * f[1] - p[1] * f[0] + torque[i][2]
-        c = wp.cos(disc_angle)
-        s = wp.sin(disc_angle)
+        pose = disc_pose[pose_index]
+        disc_omega = pose[1]
+        c = wp.cos(pose[0])
+        s = wp.sin(pose[0])
         r = x_glued[i]
         pn = wp.vec3(c * r[0] - s * r[1], s * r[0] + c * r[1], r[2])
         x[i] = pn

@@ -2,9 +2,19 @@
 
 The list is *full*: pair (i, j) appears in the slots of i and of j, so each thread owns the
 force on its own sphere and the tangential spring of its own slots (no atomics, deterministic).
-Slots are fixed-capacity (`capacity` per sphere); a sphere with more candidates raises the
-overflow counter with the count it needed, and the host grows the buffers and rebuilds: no
-neighbour is ever dropped.
+
+Layout: slot-major, entry s of sphere i at s * n + i (n spheres). A warp of 32 consecutive
+spheres then reads slot s of all of them from consecutive addresses (coalesced), and the
+layout does not depend on the capacity. Slots are fixed-capacity (`capacity` per sphere); a
+sphere with more candidates raises the overflow counter with the count it needed, and the host
+grows the buffers and rebuilds: no neighbour is ever dropped.
+
+Each slot has a spring `hist` and a flag `live` (1: the pair touched at the last step, so hist
+holds its spring; 0: hist is stale and the next contact starts from a zero spring). The flag
+saves reading and clearing the spring of the many slots that are not touching.
+
+Walls: at each build, `wall_candidates` marks (bit k of wall_mask[i]) the walls a sphere can
+reach before the next build; the wall kernel queries only those.
 """
 
 import warp as wp
@@ -25,13 +35,20 @@ def build_neighbors(
     old_count: wp.array(dtype=wp.int32),
     old_idx: wp.array(dtype=wp.int32),
     old_hist: wp.array(dtype=wp.vec3),
-    old_capacity: int,
+    old_live: wp.array(dtype=wp.uint8),
     new_count: wp.array(dtype=wp.int32),
     new_idx: wp.array(dtype=wp.int32),
     new_hist: wp.array(dtype=wp.vec3),
-    overflow: wp.array(dtype=wp.int32),
+    new_live: wp.array(dtype=wp.uint8),
+    alert: int,
+    need: wp.array(dtype=wp.int32),
+    go: wp.array(dtype=wp.int32),
 ):
+    """The neighbours of every sphere into the new_* buffers. need[0] rises to the largest count
+    above `alert` (the host grows the capacity before it runs out); a count above the capacity
+    clears go[0]: the list is incomplete and must not be committed."""
     i = wp.tid()
+    n = x.shape[0]
     xi = x[i]
     ri = radius[i]
     ki = kind[i]
@@ -52,13 +69,96 @@ def build_neighbors(
         d = x[j] - xi
         if wp.dot(d, d) < cut * cut:
             if count < capacity:
-                h = wp.vec3(0.0)
+                live = wp.uint8(0)
                 for s in range(n_old):
-                    if old_idx[i * old_capacity + s] == j:
-                        h = old_hist[i * old_capacity + s]
-                new_idx[i * capacity + count] = j
-                new_hist[i * capacity + count] = h
+                    o = s * n + i
+                    if old_idx[o] == j and old_live[o] != wp.uint8(0):
+                        new_hist[count * n + i] = old_hist[o]
+                        live = wp.uint8(1)
+                new_idx[count * n + i] = j
+                new_live[count * n + i] = live
             count += 1
     new_count[i] = count
-    if count > capacity:
-        wp.atomic_max(overflow, 0, count)
+    if count > alert:
+        wp.atomic_max(need, 0, count)
+        if count > capacity:
+            go[0] = 0
+
+
+@wp.kernel
+def commit_neighbors(
+    go: wp.array(dtype=wp.int32),
+    capacity: int,
+    src_count: wp.array(dtype=wp.int32),
+    src_idx: wp.array(dtype=wp.int32),
+    src_hist: wp.array(dtype=wp.vec3),
+    src_live: wp.array(dtype=wp.uint8),
+    count: wp.array(dtype=wp.int32),
+    idx: wp.array(dtype=wp.int32),
+    hist: wp.array(dtype=wp.vec3),
+    live: wp.array(dtype=wp.uint8),
+):
+    """Copy a complete new list (go[0] != 0) over the current one."""
+    i = wp.tid()
+    if go[0] == 0:
+        return
+    n = count.shape[0]
+    c = src_count[i]
+    count[i] = c
+    for s in range(wp.min(c, capacity)):
+        o = s * n + i
+        idx[o] = src_idx[o]
+        live[o] = src_live[o]
+        if src_live[o] != wp.uint8(0):
+            hist[o] = src_hist[o]
+
+
+@wp.kernel
+def finish_build(go: wp.array(dtype=wp.int32), rebuild: wp.array(dtype=wp.int32), builds: wp.array(dtype=wp.int32)):
+    rebuild[0] = 0
+    if go[0] != 0:
+        builds[0] = builds[0] + 1
+
+
+@wp.kernel
+def wall_candidates(
+    meshes: wp.array(dtype=wp.uint64),
+    wall_rotating: wp.array(dtype=wp.int32),
+    wall_centre: wp.array(dtype=wp.vec3),
+    wall_bounds: wp.array(dtype=wp.vec3),
+    x: wp.array(dtype=wp.vec3),
+    radius: wp.array(dtype=float),
+    kind: wp.array(dtype=wp.int32),
+    skin: float,
+    wall_mask: wp.array(dtype=wp.int32),
+    wall_hist: wp.array(dtype=wp.vec3),
+    wall_count: wp.array(dtype=wp.int32),
+):
+    """Bit k of wall_mask[i]: wall k may touch sphere i before the next build (no sphere moves
+    more than skin / 2 in between). Static walls: the mesh lies within r + skin. Rotating walls
+    (any pose): the sphere is inside the wall's swept volume grown by r + skin; wall_bounds[k] =
+    (z_min, z_max, rho_max) of the mesh about its axis. Springs of walls out of reach are cleared."""
+    i = wp.tid()
+    n_walls = meshes.shape[0]
+    mask = int(0)
+    k_i = kind[i]
+    if k_i != 1 and k_i != 2:  # glued grains ride on their wall
+        xi = x[i]
+        reach = radius[i] + skin
+        for k in range(n_walls):
+            hit = bool(False)
+            if wall_rotating[k] != 0:
+                b = wall_bounds[k]
+                rel = xi - wall_centre[k]
+                rho = wp.sqrt(rel[0] * rel[0] + rel[1] * rel[1])
+                hit = xi[2] > b[0] - reach and xi[2] < b[1] + reach and rho < b[2] + reach
+            else:
+                q = wp.mesh_query_point_no_sign(meshes[k], xi - wall_centre[k], reach)
+                hit = q.result
+            if hit:
+                mask = mask | (1 << k)
+            else:
+                wall_hist[i * n_walls + k] = wp.vec3(0.0)
+    wall_mask[i] = mask
+    if mask == 0:
+        wall_count[i] = 0

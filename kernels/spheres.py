@@ -30,6 +30,7 @@ def make_sphere_contacts(audit: bool):
         nbr_count: wp.array(dtype=wp.int32),
         nbr_idx: wp.array(dtype=wp.int32),
         nbr_hist: wp.array(dtype=wp.vec3),
+        nbr_live: wp.array(dtype=wp.uint8),
         dt: float,
         force: wp.array(dtype=wp.vec3),
         torque: wp.array(dtype=wp.vec3),
@@ -45,6 +46,7 @@ def make_sphere_contacts(audit: bool):
         gravity: wp.vec3,
     ):
         i = wp.tid()
+        n_spheres = x.shape[0]
         xi = x[i]
         vi = v[i]
         wi = w[i]
@@ -57,15 +59,17 @@ def make_sphere_contacts(audit: bool):
         diss = float(0.0)
         stored = float(0.0)
         work = float(0.0)
-        for s in range(nbr_count[i]):
-            slot = i * capacity + s
+        for s in range(wp.min(nbr_count[i], capacity)):
+            slot = s * n_spheres + i
             j = nbr_idx[slot]
             d = xi - x[j]
             rj = radius[j]
             dist = wp.length(d)
             delta = ri + rj - dist
+            live = nbr_live[slot] != wp.uint8(0)
             if delta <= 0.0 or dist == 0.0:
-                nbr_hist[slot] = wp.vec3(0.0)  # separated: the contact and its history end
+                if live:
+                    nbr_live[slot] = wp.uint8(0)  # separated: the contact and its history end
                 continue
             n = d / dist
             ci = -(ri - 0.5 * delta) * n  # lever arm from centre i to the contact point
@@ -73,7 +77,11 @@ def make_sphere_contacts(audit: bool):
             v_rel = vi + wp.cross(wi, ci) - v[j] - wp.cross(w[j], cj)
             r_eff = ri * rj / (ri + rj)
             m_eff = 1.0 / (imi + inv_mass[j])
-            xi_old = nbr_hist[slot]
+            xi_old = wp.vec3(0.0)
+            if live:
+                xi_old = nbr_hist[slot]
+            else:
+                nbr_live[slot] = wp.uint8(1)  # a new contact starts from a zero spring
             fc, xi_new, fn = hertz_mindlin(params, n, delta, r_eff, m_eff, v_rel, xi_old, dt)
             nbr_hist[slot] = xi_new
             if wp.static(audit):

@@ -1,11 +1,14 @@
 """Sphere-triangle-mesh contacts with moving (rotating) walls.
 
 Each wall is a wp.Mesh in its own body frame. Rotating walls (wall_rotating[k] = 1) turn with the
-disc, at angle `disc_angle` and angular velocity `disc_omega` about a vertical axis through
+disc, at angle and angular velocity disc_pose[pose_index] = (angle, omega) about a vertical axis through
 wall_centre[k]; the others are static. A sphere is queried in the wall's frame (so a
 rotating disc needs no refit), against the closest feature of the mesh (face, edge or vertex):
 one contact per sphere and wall, with its own tangential spring. Walls that must touch a sphere
 at two places at once (the disc and the ring at the split) are separate meshes.
+
+Only the walls marked in wall_mask[i] at the last neighbour build are queried
+(kernels/neighbors.py: wall_candidates); most spheres have none and return at once.
 """
 
 import functools
@@ -31,8 +34,8 @@ def make_wall_contacts(audit: bool):
         meshes: wp.array(dtype=wp.uint64),
         wall_rotating: wp.array(dtype=wp.int32),
         wall_centre: wp.array(dtype=wp.vec3),
-        disc_angle: float,
-        disc_omega: float,
+        disc_pose: wp.array(dtype=wp.vec2),
+        pose_index: int,
         torque_wall: int,
         x: wp.array(dtype=wp.vec3),
         v: wp.array(dtype=wp.vec3),
@@ -42,6 +45,7 @@ def make_wall_contacts(audit: bool):
         kind: wp.array(dtype=wp.int32),
         params: ContactParams,
         wall_hist: wp.array(dtype=wp.vec3),
+        wall_mask: wp.array(dtype=wp.int32),
         dt: float,
         force: wp.array(dtype=wp.vec3),
         torque: wp.array(dtype=wp.vec3),
@@ -57,9 +61,13 @@ def make_wall_contacts(audit: bool):
         gravity: wp.vec3,
     ):
         i = wp.tid()
-        if kind[i] == 1 or kind[i] == 2:
-            return  # glued grains ride on their wall
+        mask = wall_mask[i]
+        if mask == 0:
+            return  # no wall within reach (glued grains ride on their wall: always 0)
         n_walls = meshes.shape[0]
+        pose = disc_pose[pose_index]
+        disc_angle = pose[0]
+        disc_omega = pose[1]
         xi = x[i]
         ri = radius[i]
         f = wp.vec3(0.0)
@@ -71,6 +79,8 @@ def make_wall_contacts(audit: bool):
         stored = float(0.0)
         work = float(0.0)
         for k in range(n_walls):
+            if (mask & (1 << k)) == 0:
+                continue
             slot = i * n_walls + k
             ctr = wall_centre[k]
             angle = float(0.0)

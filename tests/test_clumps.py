@@ -610,15 +610,16 @@ def test_parallel_cylinders_touch_at_many_pairs(device):
     c.hist.zero_()
     n_steps = 20
     st.step(s, c, n_steps)
-    cap = c.capacity
-    cnt, idx, hist = c.count.numpy(), c.idx.numpy(), f64(c.hist)
+    cnt, idx, hist, live = c.table()
+    hist = hist.astype(np.float64)
     springs = []
     for i in range(2 * nm):
         partner = i + nm if i < nm else i - nm
-        slots = [k for k in range(cnt[i]) if idx[i * cap + k] == partner]
+        slots = [k for k in range(cnt[i]) if idx[i, k] == partner]
         assert len(slots) == 1  # the facing member is in the list once
-        springs.append(hist[i * cap + slots[0]])
-        assert all(idx[i * cap + k] >= nm if i < nm else idx[i * cap + k] < nm for k in range(cnt[i]))
+        assert live[i, slots[0]] == 1  # in contact: the spring is carried
+        springs.append(hist[i, slots[0]])
+        assert all(idx[i, k] >= nm if i < nm else idx[i, k] < nm for k in range(cnt[i]))
     springs = np.array(springs)
     # A's springs measure A relative to B: -x; B's are their exact negatives up to rounding; the
     # sliding speed drops a little while the springs load, so each spring lies between

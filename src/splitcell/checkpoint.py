@@ -38,6 +38,12 @@ def load(path: Path) -> dict:
 
 def restore(data: dict, *, state: State, contacts: Contacts) -> None:
     """Put a checkpoint's arrays into freshly built State and Contacts of the same model."""
+    missing = [k for k in contacts.arrays if f"contacts.{k}" not in data]
+    if missing:
+        raise ValueError(
+            f"the checkpoint lacks {', '.join(missing)}: it was written by an older splitcell whose "
+            "neighbour-list layout differs; rerun the scene from the start (delete the checkpoint)"
+        )
     contacts.capacity = int(data["scalar.capacity"])
     dev = contacts.device
     for k in contacts.arrays:

@@ -56,7 +56,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("runs") / scene.name
     device = args.device or scene.device
     try:
-        runner = Runner(scene, out, device=device, resume=args.resume, progress=not args.quiet)
+        runner = Runner(
+            scene, out, device=device, resume=args.resume, progress=not args.quiet, graphs=False if args.no_graphs else None
+        )
         summary = runner.run(max_steps=args.max_steps)
     except (RunError, SetupError) as exc:
         return _err(str(exc))
@@ -157,6 +159,10 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--resume", action="store_true", help="continue a killed run from its last checkpoint")
     r.add_argument("--max-steps", type=int, help="stop after this many steps, leaving a checkpoint")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument(
+        "--no-graphs", action="store_true",
+        help="launch every step's kernels from Python instead of replaying captured graphs (same results, slower)",
+    )
     r.set_defaults(func=cmd_run)
 
     e = sub.add_parser("export", help="ParaView files from a run's HDF5 snapshots (runs made without pyvista)")

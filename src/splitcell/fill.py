@@ -105,6 +105,34 @@ def _rsa(radii: np.ndarray, sample, max_rounds: int = 2000, reject=None) -> tupl
     )
 
 
+def _layer_sites(method: FillMethod, r_in: float, r_max: float, pitch: float, k: int) -> np.ndarray:
+    """(x, y) sites of lattice layer k inside radius r_in - r_max: a square grid (lattice) or a
+    triangular one shifted A, B, C from layer to layer (hexagonal: face-centred cubic stacking)."""
+    lim = r_in - r_max
+    if method == FillMethod.lattice:
+        g = np.arange(-lim, lim + 1e-12, pitch)
+        gx, gy = np.meshgrid(g, g)
+    else:
+        h = pitch * math.sqrt(3.0) / 2.0
+        rows = np.arange(-lim - pitch, lim + pitch + 1e-12, h)
+        cols = np.arange(-lim - pitch, lim + pitch + 1e-12, pitch)
+        gx, gy = np.meshgrid(cols, rows)
+        gx = gx + 0.5 * pitch * (np.arange(len(rows)) % 2)[:, None]
+        shift = k % 3  # A B C stacking
+        gx, gy = gx + 0.5 * pitch * shift, gy + pitch / (2.0 * math.sqrt(3.0)) * shift
+    inside = gx**2 + gy**2 <= (r_in - 0.05 * pitch) ** 2
+    return np.column_stack([gx[inside], gy[inside]])
+
+
+def _lattice(method: FillMethod, r_in: float, r_max: float, pitch: float, z0: float, layers: int) -> np.ndarray:
+    dz = pitch if method == FillMethod.lattice else pitch * math.sqrt(2.0 / 3.0)
+    out = []
+    for k in range(layers):
+        xy = _layer_sites(method, r_in, r_max, pitch, k)
+        out.append(np.column_stack([xy, np.full(len(xy), z0 + dz * k)]))
+    return np.vstack(out) if out else np.zeros((0, 3))
+
+
 def fill_cylinder(
     diameters: np.ndarray,
     *,
@@ -120,7 +148,9 @@ def fill_cylinder(
 
     Returns (positions (N,3), diameters (N,) in the same order, top of the cloud, m). `packing_fraction` sets the height of the
     loose cloud (random method); the lattice uses a cubic lattice of pitch 1.05 d_max with a
-    random jitter of 0.02 r_max and a random assignment of sizes to sites. `reject` marks
+    random jitter of 0.02 r_max and a random assignment of sizes to sites (packing 0.52 (d/1.05
+    d_max)^3); hexagonal stacks triangular layers of the same pitch face-centred cubic (0.74
+    (d/1.05 d_max)^3: about 0.55 for a +-5% spread, near the settled bed, so settling is short). `reject` marks
     positions blocked by extra walls (see _rsa). `overlap` > 0 (lattice only, a stress test)
     shrinks the pitch to 2 r_max (1 - overlap): neighbouring grains of d_max then overlap by
     overlap x d_max (the jitter is then min(0.02, 0.05 overlap) r_max, so pair overlaps stay within about
@@ -132,23 +162,19 @@ def fill_cylinder(
     r_in = radius - r_max * 1.02
     if r_in <= 0:
         raise FillError("the container is narrower than one grain")
-    if method == FillMethod.lattice:
+    if method in (FillMethod.lattice, FillMethod.hexagonal):
         pitch = 2.1 * r_max if overlap <= 0 else 2.0 * r_max * (1.0 - overlap)
-        g = np.arange(-r_in + r_max, r_in - r_max + 1e-12, pitch)
-        gx, gy = np.meshgrid(g, g)
-        inside = gx**2 + gy**2 <= (r_in - 0.05 * pitch) ** 2
-        layer = np.column_stack([gx[inside], gy[inside]])
-        if len(layer) == 0:
-            raise FillError("the container is too narrow for a lattice fill")
-        layers = int(math.ceil(n / len(layer)))
+        z0 = z_bottom + r_max * 1.02
+        layers = int(math.ceil(n / max(1, len(_layer_sites(method, r_in, r_max, pitch, 0)))))
         pos = np.empty((0, 3))
         while len(pos) < n:
-            z = z_bottom + r_max * 1.02 + pitch * np.arange(layers)
-            pos = np.column_stack([np.tile(layer, (layers, 1)), np.repeat(z, len(layer))])
+            pos = _lattice(method, r_in, r_max, pitch, z0, layers)
+            if len(pos) == 0:
+                raise FillError("the container is too narrow for a lattice fill")
             if reject is not None:
                 pos = pos[~reject(pos, np.full(len(pos), r_max))]
             layers = int(math.ceil(layers * 1.5)) + 1
-        pos = pos[:n]
+        pos = pos[np.argsort(pos[:, 2], kind="stable")][:n]  # fill from the bottom up
         # the jitter breaks the lattice's symmetry; with an asked overlap it is kept to 5% of it
         jitter = 0.02 * r_max if overlap <= 0 else min(0.02, 0.05 * overlap) * r_max
         pos += rng.uniform(-jitter, jitter, pos.shape)
@@ -331,3 +357,21 @@ def glued_hex_layer(
     keep = (rr >= r_in + 0.5 * d) & (rr <= r_out - 0.5 * d)
     pos = np.column_stack([x[keep], y[keep], np.full(int(keep.sum()), 0.5 * d)])
     return pos, np.full(len(pos), d)
+
+
+def spatial_order(points: np.ndarray, cell: float) -> np.ndarray:
+    """Permutation that puts points in Morton (Z-curve) order of cells of size `cell`.
+
+    Neighbours in space become neighbours in memory, so the contact kernels' reads of a
+    sphere's neighbours hit the same cache lines; grains in the split-bottom cell keep most of
+    their neighbours for a long time (the core turns rigidly, the outside rests)."""
+    p = np.asarray(points, float).reshape(-1, 3)
+    if len(p) == 0:
+        return np.zeros(0, np.int64)
+    c = np.floor((p - p.min(0)) / cell).astype(np.int64)
+    c = np.minimum(c, (1 << 21) - 1)
+    key = np.zeros(len(p), np.int64)
+    for bit in range(21):
+        for axis in range(3):
+            key |= ((c[:, axis] >> bit) & 1) << (3 * bit + axis)
+    return np.argsort(key, kind="stable")

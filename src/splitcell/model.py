@@ -141,6 +141,9 @@ class Model:
                 np.array([[w.centre[0], w.centre[1], 0.0] for w in self.walls], np.float32).reshape(-1, 3),
                 dtype=wp.vec3,
             )
+            self.wall_bounds = wp.array(np.array([_swept_bounds(w) for w in self.walls], np.float32).reshape(-1, 3), dtype=wp.vec3)
+        if self.wall_count > 32:
+            raise ValueError(f"{self.wall_count} walls: at most 32 are supported (geometry.extra_walls adds one per STL)")
         self.r_max = float(r.max()) if len(r) else 0.0
         self.clump_count = 0
         if b.clumps is not None:
@@ -172,6 +175,14 @@ class Model:
         return -1
 
 
+def _swept_bounds(w: Wall) -> tuple[float, float, float]:
+    """(z_min, z_max, rho_max) of a wall's vertices about its vertical axis: every pose of a
+    rotating wall lies in this cylinder."""
+    v = np.asarray(w.mesh.vertices, float)
+    rho = np.hypot(v[:, 0], v[:, 1])
+    return float(v[:, 2].min()), float(v[:, 2].max()), float(rho.max())
+
+
 class State:
     """Dynamic arrays of the spheres (positions, velocities, angular velocities, forces)."""
 
@@ -198,20 +209,28 @@ class State:
 
 
 class Contacts:
-    """Neighbour lists with per-slot tangential springs, per-wall springs, diagnostics."""
+    """Neighbour lists with per-slot tangential springs, per-wall springs, diagnostics.
+
+    Slot s of sphere i is entry s * n + i of idx, hist and live (kernels/neighbors.py)."""
 
     def __init__(self, model: Model, capacity: int = 16, *, audit: bool = False):
         n = model.sphere_count
+        self.n = n
         self.device = model.device
         self.capacity = capacity
         with wp.ScopedDevice(model.device):
             self.count = wp.zeros(n, dtype=wp.int32)
             self.idx = wp.zeros(n * capacity, dtype=wp.int32)
             self.hist = wp.zeros(n * capacity, dtype=wp.vec3)
+            self.live = wp.zeros(n * capacity, dtype=wp.uint8)
             self.wall_hist = wp.zeros(max(n * model.wall_count, 1), dtype=wp.vec3)
+            self.wall_mask = wp.zeros(n, dtype=wp.int32)
             self.x_ref = wp.zeros(n, dtype=wp.vec3)
-            self.rebuild = wp.ones(1, dtype=wp.int32)
-            self.overflow = wp.zeros(1, dtype=wp.int32)
+            self.rebuild = wp.ones(1, dtype=wp.int32)  # 1: rebuild the list before the next step
+            self.need = wp.zeros(1, dtype=wp.int32)  # largest neighbour count near the capacity
+            self.go = wp.ones(1, dtype=wp.int32)  # 0: a build ran out of capacity; steps halt
+            self.build_counter = wp.zeros(1, dtype=wp.int32)
+            self.steps_done = wp.zeros(1, dtype=wp.int32)
             self.pair_count = wp.zeros(n, dtype=wp.int32)
             self.wall_count = wp.zeros(n, dtype=wp.int32)
             self.max_overlap = wp.zeros(n, dtype=float)
@@ -224,8 +243,26 @@ class Contacts:
             self.f_prev = wp.zeros(m, dtype=wp.vec3)  # the previous step's force and torque
             self.t_prev = wp.zeros(m, dtype=wp.vec3)
         self.audit = audit
-        self.builds = 0
+        self.spare = None  # (capacity, count, idx, hist, live): the buffers the next build writes
         self.torque_steps = 0
-        self.arrays = ["count", "idx", "hist", "wall_hist", "x_ref", "rebuild", "torque_acc"]
+        self.arrays = ["count", "idx", "hist", "live", "wall_hist", "wall_mask", "x_ref", "rebuild", "torque_acc"]
         if audit:
             self.arrays += ["e_diss", "e_work", "e_stored", "f_prev", "t_prev"]
+
+    @property
+    def builds(self) -> int:
+        """Neighbour-list builds so far."""
+        return int(self.build_counter.numpy()[0])
+
+    @builds.setter
+    def builds(self, value: int) -> None:
+        self.build_counter.fill_(int(value))
+
+    def table(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Host copies, one row per sphere: (count (n,), neighbour ids (n, capacity), springs
+        (n, capacity, 3), live flags (n, capacity)); entries beyond count[i] are unused."""
+        n, cap = self.n, self.capacity
+        idx = self.idx.numpy().reshape(cap, n).T
+        hist = self.hist.numpy().reshape(cap, n, 3).transpose(1, 0, 2)
+        live = self.live.numpy().reshape(cap, n).T
+        return self.count.numpy(), idx, hist, live

@@ -145,8 +145,12 @@ def surface_height(x: np.ndarray, d: float) -> float:
 class Runner:
     """Runs one scene into an output folder (run.h5, cell.pvd + vtk/, checkpoint.npz, summary.json)."""
 
-    def __init__(self, scene: Scene, out_dir: Path, *, device: str, resume: bool = False, progress: bool = True):
+    def __init__(
+        self, scene: Scene, out_dir: Path, *, device: str, resume: bool = False, progress: bool = True,
+        graphs: bool | None = None,
+    ):
         self.scene = scene
+        self.graphs = graphs  # None: graph replay where available (solver.graphs_available)
         self.out = Path(out_dir)
         self.device = resolve_device(device)
         self.progress = progress
@@ -179,7 +183,7 @@ class Runner:
                 r["layout.x"], r["layout.radius"], r["layout.kind"], float(r["scalar.cloud_top"]),
                 float(r["scalar.container_height"]), bodies,
             )
-        self.sim = Simulation(scene, self.device, lay)
+        self.sim = Simulation(scene, self.device, lay, graphs=self.graphs)
         self.stability = None
         if self.resume_data is None:  # refuse an unstable scene before the first step (docs/stability.md)
             from . import stability
@@ -278,7 +282,10 @@ class Runner:
 
         if self.resume_data is not None:
             r = self.resume_data
-            checkpoint.restore(r, state=sim.state, contacts=sim.contacts)
+            try:
+                checkpoint.restore(r, state=sim.state, contacts=sim.contacts)
+            except ValueError as exc:
+                raise RunError(f"cannot resume from {self.ckpt_path}: {exc}") from None
             phase = int(r["scalar.phase"])
             t_drive = float(r["scalar.t_drive"])
             settle_time = float(r["scalar.settle_time"])

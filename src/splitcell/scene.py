@@ -161,7 +161,8 @@ class Particles(_Strict):
 
 
 class FillMethod(str, enum.Enum):
-    lattice = "lattice"  # jittered lattice in the cell above the bottom, shuffled sizes: fast, O(N)
+    lattice = "lattice"  # jittered cubic lattice in the cell above the bottom, shuffled sizes: fast, O(N)
+    hexagonal = "hexagonal"  # jittered face-centred cubic stacking of triangular layers: starts dense
     random = "random"  # random sequential addition (uniform random positions, no overlaps)
 
 

@@ -131,7 +131,8 @@ def layout(scene: Scene) -> Layout:
                 templates, tid, radius=r_c, z_bottom=z_bottom,
                 packing_fraction=scene.fill.insert_packing_fraction, rng=rng, reject=reject,
             )
-            bodies = Bodies(bx, bq, tid)
+            o = fill.spatial_order(bx, 2 * scene.particles.diameter)
+            bodies = Bodies(bx[o], bq[o], tid[o])
         else:
             p, d_free, top = fill.fill_cylinder(
                 draw(n),
@@ -143,7 +144,8 @@ def layout(scene: Scene) -> Layout:
                 reject=reject,
                 overlap=scene.fill.initial_overlap,
             )
-            xs.append(p), rs.append(0.5 * d_free), ks.append(np.full(n, KIND_FREE, np.int32))
+            o = fill.spatial_order(p, 2 * scene.particles.diameter)
+            xs.append(p[o]), rs.append(0.5 * d_free[o]), ks.append(np.full(n, KIND_FREE, np.int32))
     except fill.FillError as exc:
         raise SetupError(str(exc)) from None
     d_max = fill.diameter_range(scene.particles)[1]
@@ -223,7 +225,7 @@ def time_step(scene: Scene, cloud_top: float) -> contact.TimeStep:
 class Simulation:
     """Everything a run needs, built from a scene: Model, State, Contacts, Stepper, dt."""
 
-    def __init__(self, scene: Scene, device: str, lay: Layout | None = None):
+    def __init__(self, scene: Scene, device: str, lay: Layout | None = None, *, graphs: bool | None = None):
         self.scene = scene
         self.device = device
         self.layout = lay if lay is not None else layout(scene)
@@ -247,7 +249,7 @@ class Simulation:
         self.contacts = Contacts(self.model, audit=audit)
         self.stepper = Stepper(
             self.model, dt=self.timestep.dt, skin=scene.run.skin * scene.particles.diameter,
-            drive=DriveSchedule(scene.drive.omega), audit=audit,
+            drive=DriveSchedule(scene.drive.omega), audit=audit, graphs=graphs,
         )
         self.fill_count = self.model.clump_count or int(np.sum(self.layout.free))
         self.fill_height = nominal_fill_height(scene, self.fill_count)

@@ -24,7 +24,7 @@ import warp as wp
 
 from splitcell.kernels.clumps import clump_step
 from splitcell.kernels.integrate import guard_check, integrate_spheres
-from splitcell.kernels.neighbors import build_neighbors
+from splitcell.kernels.neighbors import build_neighbors, commit_neighbors, finish_build, wall_candidates
 from splitcell.kernels.spheres import make_sphere_contacts
 from splitcell.kernels.walls import make_wall_contacts
 
@@ -61,10 +61,34 @@ class DriveSchedule:
         return math.fmod(a, 2 * math.pi) % (2 * math.pi)
 
 
-class Stepper:
-    """Advances a State; holds only the kernels' scratch (hash grid) and the drive schedule."""
+CHUNK = 64  # most steps in one CUDA-graph replay; shorter runs use 32, 16, ..., 1
 
-    def __init__(self, model: Model, *, dt: float, skin: float, drive: DriveSchedule | None = None, audit: bool = False):
+
+def graphs_available(device: str) -> bool:
+    """Graph replay with conditional nodes: CUDA graphs need CUDA 12.4+; on the CPU, Warp
+    records and replays the launches itself (measured 2.5x to 7x faster than eager launches
+    from Python on small scenes: the launch overhead goes)."""
+    d = wp.get_device(device)
+    return bool(d.is_cpu or wp.is_conditional_graph_supported())
+
+
+class Stepper:
+    """Advances a State; holds the kernels' scratch (hash grid, captured graphs) and the drive
+    schedule.
+
+    Two ways to run the same kernels in the same order (bit-identical results):
+    - eager: the host reads the rebuild flag before every step and launches each kernel;
+    - graphs (the default): up to CHUNK steps are captured once as a graph (a CUDA graph on a
+      GPU), the rebuild test a conditional node on the device; the host syncs once per replay,
+      not once per step, and Python launches nothing in between.
+      A build that runs out of slots clears `go`: the remaining steps of the replay are skipped,
+      the host grows the capacity, rebuilds and goes on from that step; nothing is dropped.
+    """
+
+    def __init__(
+        self, model: Model, *, dt: float, skin: float, drive: DriveSchedule | None = None, audit: bool = False,
+        graphs: bool | None = None,
+    ):
         self.model = model
         self.audit = audit  # energy bookkeeping compiled into the contact kernels
         self.sphere_contacts = make_sphere_contacts(audit)
@@ -77,105 +101,237 @@ class Stepper:
         self.grid = wp.HashGrid(dim, dim, dim, device=model.device)
         self.cell = 2 * model.r_max + skin
         self.gravity = wp.vec3(*model.gravity)
+        self.graphs = graphs_available(model.device) if graphs is None else bool(graphs)
+        self._graphs: dict = {}
+        self._loaded = False
+        with wp.ScopedDevice(model.device):
+            # disc (angle, omega) at the start of each step of a chunk, and at its end
+            self.poses = wp.zeros(CHUNK + 1, dtype=wp.vec2)
+        self._poses_host = wp.zeros(CHUNK + 1, dtype=wp.vec2, device="cpu", pinned=wp.get_device(model.device).is_cuda)
 
-    def rebuild(self, state: State, contacts: Contacts) -> None:
-        """Neighbour list from the current positions, springs carried over by pair identity."""
+    # ------------------------------------------------------------------ neighbour list
+
+    @staticmethod
+    def alert(capacity: int) -> int:
+        """A neighbour count above this grows the capacity at the next chance."""
+        return capacity - max(2, capacity // 8)
+
+    def _find(self, state: State, contacts: Contacts) -> None:
+        """New neighbour list into the spare buffers (need, go: see kernels/neighbors.py)."""
+        m = self.model
+        cap = contacts.capacity
+        _, new_count, new_idx, new_hist, new_live = contacts.spare
+        self.grid.build(state.x, self.cell)
+        wp.launch(
+            build_neighbors,
+            dim=m.sphere_count,
+            inputs=[
+                self.grid.id, state.x, m.radius, m.kind, m.body, m.r_max, self.skin, cap,
+                contacts.count, contacts.idx, contacts.hist, contacts.live,
+                new_count, new_idx, new_hist, new_live, self.alert(cap), contacts.need, contacts.go,
+            ],
+            device=m.device,
+        )
+
+    def _commit(self, state: State, contacts: Contacts) -> None:
+        """The new list replaces the old one (if complete); walls within reach; new reference
+        positions; the rebuild flag cleared."""
         m = self.model
         n = m.sphere_count
-        self.grid.build(state.x, self.cell)
-        cap = contacts.capacity
-        while True:
-            with wp.ScopedDevice(m.device):
-                new_count = wp.zeros(n, dtype=wp.int32)
-                new_idx = wp.zeros(n * cap, dtype=wp.int32)
-                new_hist = wp.zeros(n * cap, dtype=wp.vec3)
-            contacts.overflow.zero_()
+        _, new_count, new_idx, new_hist, new_live = contacts.spare
+        wp.launch(
+            commit_neighbors, dim=n,
+            inputs=[contacts.go, contacts.capacity, new_count, new_idx, new_hist, new_live,
+                    contacts.count, contacts.idx, contacts.hist, contacts.live],
+            device=m.device,
+        )
+        if m.wall_count:
             wp.launch(
-                build_neighbors,
+                wall_candidates,
                 dim=n,
                 inputs=[
-                    self.grid.id, state.x, m.radius, m.kind, m.body, m.r_max, self.skin, cap,
-                    contacts.count, contacts.idx, contacts.hist, contacts.capacity,
-                    new_count, new_idx, new_hist, contacts.overflow,
+                    m.mesh_ids, m.wall_rotating, m.wall_centre, m.wall_bounds, state.x, m.radius, m.kind,
+                    self.skin, contacts.wall_mask, contacts.wall_hist, contacts.wall_count,
                 ],
                 device=m.device,
             )
-            need = int(contacts.overflow.numpy()[0])
-            if need <= cap:
-                break
-            cap = int(math.ceil(need * 1.25 / 4) * 4)  # grow and rebuild; nothing is dropped
-        contacts.capacity = cap
-        contacts.count, contacts.idx, contacts.hist = new_count, new_idx, new_hist
         wp.copy(contacts.x_ref, state.x)
-        contacts.rebuild.zero_()
-        contacts.builds += 1
+        wp.launch(finish_build, dim=1, inputs=[contacts.go, contacts.rebuild, contacts.build_counter], device=m.device)
 
-    def step(self, state: State, contacts: Contacts, n: int = 1) -> None:
+    def _build_in_graph(self, state: State, contacts: Contacts) -> None:
+        self._find(state, contacts)
+        self._commit(state, contacts)
+
+    def grow(self, contacts: Contacts, need: int) -> None:
+        """Enough slots per sphere that `need` neighbours stay below the alert level; the
+        slot-major layout keeps the old entries where they are."""
+        m = self.model
+        n = m.sphere_count
+        cap = contacts.capacity
+        while self.alert(cap) < need:
+            cap = max(cap + 4, int(math.ceil(cap * 1.25 / 4) * 4))
+        if cap != contacts.capacity:
+            with wp.ScopedDevice(m.device):
+                for name, dtype in (("idx", wp.int32), ("hist", wp.vec3), ("live", wp.uint8)):
+                    new = wp.zeros(n * cap, dtype=dtype)
+                    old = getattr(contacts, name)
+                    wp.copy(new, old, count=old.shape[0])
+                    setattr(contacts, name, new)
+            contacts.capacity = cap
+        self._ensure_spare(contacts)
+
+    def _ensure_spare(self, contacts: Contacts) -> None:
+        """The buffers a build writes, at the current capacity."""
+        cap, n = contacts.capacity, self.model.sphere_count
+        if contacts.spare is None or contacts.spare[0] != cap:
+            with wp.ScopedDevice(self.model.device):  # written before read: no clearing needed
+                contacts.spare = (
+                    cap, wp.empty(n, dtype=wp.int32), wp.empty(n * cap, dtype=wp.int32),
+                    wp.empty(n * cap, dtype=wp.vec3), wp.empty(n * cap, dtype=wp.uint8),
+                )
+
+    def rebuild(self, state: State, contacts: Contacts) -> None:
+        """Neighbour list from the current positions, springs carried over by pair identity,
+        growing the capacity until every neighbour fits with room to spare; the walls within
+        reach of each sphere."""
+        self._ensure_spare(contacts)
+        while True:
+            contacts.need.zero_()
+            contacts.go.fill_(1)
+            self._find(state, contacts)
+            need = int(contacts.need.numpy()[0])
+            if need <= self.alert(contacts.capacity):
+                break
+            self.grow(contacts, need)  # and find again: nothing is dropped
+        self._commit(state, contacts)
+
+    # ------------------------------------------------------------------ stepping
+
+    def _set_poses(self, step0: int, k: int) -> None:
+        """Disc (angle, omega) at the start of steps step0 .. step0 + k (float64 on the host)."""
+        h = self._poses_host.numpy()
+        for s in range(k + 1):
+            t = (step0 + s) * self.dt
+            h[s] = (self.drive.angle_at(t), self.drive.omega_at(t))
+        wp.copy(self.poses, self._poses_host, count=k + 1)
+
+    def _advance(self, state: State, contacts: Contacts, s: int) -> None:
+        """Forces, walls, clumps and integration of step s of the chunk (poses s and s + 1)."""
         m = self.model
         dev = m.device
-        half_skin = 0.5 * self.skin
-        for _ in range(n):
-            if int(contacts.rebuild.numpy()[0]):
-                self.rebuild(state, contacts)
-            t = state.time
-            if self.audit:
-                if not contacts.audit:
-                    raise ValueError("an auditing Stepper needs Contacts(..., audit=True)")
-                wp.copy(contacts.f_prev, state.force)
-                wp.copy(contacts.t_prev, state.torque)
+        if self.audit:
+            if not contacts.audit:
+                raise ValueError("an auditing Stepper needs Contacts(..., audit=True)")
+            wp.copy(contacts.f_prev, state.force)
+            wp.copy(contacts.t_prev, state.torque)
+        wp.launch(
+            self.sphere_contacts,
+            dim=m.sphere_count,
+            inputs=[
+                state.x, state.v, state.w, m.radius, m.inv_mass, m.pair_params,
+                contacts.capacity, contacts.count, contacts.idx, contacts.hist, contacts.live, self.dt,
+                state.force, state.torque, contacts.pair_count, contacts.max_overlap,
+                m.kind, contacts.e_diss, contacts.e_work, contacts.e_stored,
+                contacts.f_prev, contacts.t_prev, m.inv_inertia, self.gravity,
+            ],
+            device=dev,
+        )
+        if m.wall_count:
             wp.launch(
-                self.sphere_contacts,
+                self.wall_contacts,
                 dim=m.sphere_count,
                 inputs=[
-                    state.x, state.v, state.w, m.radius, m.inv_mass, m.pair_params,
-                    contacts.capacity, contacts.count, contacts.idx, contacts.hist, self.dt,
-                    state.force, state.torque, contacts.pair_count, contacts.max_overlap,
-                    m.kind, contacts.e_diss, contacts.e_work, contacts.e_stored,
+                    m.mesh_ids, m.wall_rotating, m.wall_centre, self.poses, s, m.wall_index("disc"),
+                    state.x, state.v, state.w, m.radius, m.inv_mass, m.kind, m.wall_params,
+                    contacts.wall_hist, contacts.wall_mask, self.dt, state.force, state.torque,
+                    contacts.wall_count, contacts.max_overlap, contacts.torque_acc,
+                    contacts.e_diss, contacts.e_work, contacts.e_stored,
                     contacts.f_prev, contacts.t_prev, m.inv_inertia, self.gravity,
                 ],
                 device=dev,
             )
-            if m.wall_count:
-                wp.launch(
-                    self.wall_contacts,
-                    dim=m.sphere_count,
-                    inputs=[
-                        m.mesh_ids, m.wall_rotating, m.wall_centre,
-                        self.drive.angle_at(t), self.drive.omega_at(t), m.wall_index("disc"),
-                        state.x, state.v, state.w, m.radius, m.inv_mass, m.kind, m.wall_params,
-                        contacts.wall_hist, self.dt, state.force, state.torque,
-                        contacts.wall_count, contacts.max_overlap, contacts.torque_acc,
-                        contacts.e_diss, contacts.e_work, contacts.e_stored,
-                        contacts.f_prev, contacts.t_prev, m.inv_inertia, self.gravity,
-                    ],
-                    device=dev,
-                )
-            t1 = t + self.dt
-            if m.clump_count:  # only clump scenes launch (and so compile) kernels/clumps.py
-                wp.launch(
-                    clump_step,
-                    dim=m.clump_count,
-                    inputs=[
-                        state.body_x, state.body_q, state.body_v, state.body_l, state.body_w,
-                        m.body_inv_mass, m.body_inertia, m.member_start, m.member_count, m.member_offset,
-                        state.x, state.v, state.w, state.force, state.torque, self.gravity, self.dt,
-                    ],
-                    device=dev,
-                )
+        if m.clump_count:  # only clump scenes launch (and so compile) kernels/clumps.py
             wp.launch(
-                integrate_spheres,
-                dim=m.sphere_count,
+                clump_step,
+                dim=m.clump_count,
                 inputs=[
-                    state.x, state.v, state.w, state.force, state.torque, m.inv_mass, m.inv_inertia,
-                    m.kind, m.x_glued, self.gravity, self.dt,
-                    self.drive.angle_at(t1), self.drive.omega_at(t1), contacts.torque_acc,
-                    contacts.x_ref, half_skin, contacts.rebuild,
+                    state.body_x, state.body_q, state.body_v, state.body_l, state.body_w,
+                    m.body_inv_mass, m.body_inertia, m.member_start, m.member_count, m.member_offset,
+                    state.x, state.v, state.w, state.force, state.torque, self.gravity, self.dt,
                 ],
                 device=dev,
             )
-            contacts.torque_steps += 1
-            state.step += 1
+        wp.launch(
+            integrate_spheres,
+            dim=m.sphere_count,
+            inputs=[
+                state.x, state.v, state.w, state.force, state.torque, m.inv_mass, m.inv_inertia,
+                m.kind, m.x_glued, self.gravity, self.dt, self.poses, s + 1, contacts.torque_acc,
+                contacts.x_ref, 0.5 * self.skin, contacts.rebuild, contacts.steps_done,
+            ],
+            device=dev,
+        )
+
+    def step(self, state: State, contacts: Contacts, n: int = 1) -> None:
+        while n > 0:
+            k = min(n, CHUNK)
+            if self.graphs:
+                k = 1 << (k.bit_length() - 1)  # 64, 32, ..., 1: a few graphs serve any n
+            done = self._chunk(state, contacts, k)
+            contacts.torque_steps += done
+            state.step += done
             state.time = state.step * self.dt  # from the count, so a resumed run keeps the same times
+            n -= done
+
+    def _chunk(self, state: State, contacts: Contacts, k: int) -> int:
+        """Up to k steps; returns how many were taken."""
+        self._set_poses(state.step, k)
+        if not self.graphs:
+            for s in range(k):
+                if int(contacts.rebuild.numpy()[0]):
+                    self.rebuild(state, contacts)
+                self._advance(state, contacts, s)
+            return k
+        graph = self._graph(state, contacts, k)
+        contacts.need.zero_()
+        d0 = int(contacts.steps_done.numpy()[0])
+        wp.capture_launch(graph)
+        done = int(contacts.steps_done.numpy()[0]) - d0
+        need = int(contacts.need.numpy()[0])
+        if not int(contacts.go.numpy()[0]):
+            # a build ran out of slots at step `done`: the list was not committed; redo it
+            self.rebuild(state, contacts)
+        elif need > self.alert(contacts.capacity):
+            self.grow(contacts, need)  # before the next replay
+        return done
+
+    def _load_modules(self) -> None:
+        """Every module a graph launches must be loaded before capture (capture cannot compile)."""
+        if not self._loaded:
+            for kern in (build_neighbors, self.sphere_contacts, self.wall_contacts, integrate_spheres):
+                wp.load_module(kern.module, device=self.model.device)
+            if self.model.clump_count:
+                wp.load_module(clump_step.module, device=self.model.device)
+            self._loaded = True
+
+    def _graph(self, state: State, contacts: Contacts, k: int):
+        """The captured graph of k steps for the current buffers (recaptured when any changes)."""
+        self._load_modules()
+        self._ensure_spare(contacts)  # buffers exist before capture
+        names = [getattr(state, a).ptr for a in state.arrays]
+        names += [getattr(contacts, a).ptr for a in contacts.arrays]
+        names += [a.ptr for a in contacts.spare[1:]]
+        key = (k, contacts.capacity, tuple(names))
+        graph = self._graphs.get(key)
+        if graph is None:
+            if len(self._graphs) > 16:
+                self._graphs.clear()  # buffers changed (growth, restore): old graphs are stale
+            with wp.ScopedCapture(device=self.model.device, force_module_load=False) as cap:
+                for s in range(k):
+                    wp.capture_if(contacts.rebuild, on_true=self._build_in_graph, state=state, contacts=contacts)
+                    wp.capture_if(contacts.go, on_true=self._advance, state=state, contacts=contacts, s=s)
+            graph = self._graphs[key] = cap.graph
+        return graph
 
     # ------------------------------------------------------------------ diagnostics
 

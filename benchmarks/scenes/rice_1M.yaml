@@ -1,0 +1,66 @@
+# Benchmark (issue 7, GPU performance): rice L/d = 3.4 clumps, about 1M member spheres, in the
+# paper's cell. scenes/paper/rice34.yaml with a deeper fill (H = 15.3 d instead of 11 d) so that
+# the member spheres total ~1M; for benchmarks/bench_throughput.py and benchmarks/gpu_suite.sh.
+name: rice_1M
+description: >
+  rice grains (medium), L/d = 3.4 in the paper's cell D_p = 80 d, D_c = 140 d, filled to H = 15.3 d
+  (~77,000 grains of 13 member spheres, ~1.0M member spheres), random initial orientations, the
+  disc rough (glued grains), driven at Omega = 4.2 rad/s. As rice34 otherwise.
+assumptions:
+  - grain diameter d = 2 mm, L = 3.4 d; density 1450 kg/m^3 (single grain)
+  - rice grains are rows of spheres inscribed in a prolate spheroid (ends truncated at sphere radius d/4)
+  - grains are rigid clumps of overlapping spheres; mass and inertia of the union of the spheres
+  - Young's modulus softened to 5 MPa (as rice34; real grains ~1-60 GPa) for a larger dt; overlaps stay near 1% of d
+  - Poisson ratio 0.3, restitution 0.5, sliding friction 0.5 grain-grain and grain-wall (not measured in the paper)
+  - the settled packing fraction is 0.58, used to turn H into a grain count
+  - H = 30.5 mm (15.3 d) instead of the paper's 11 d, only to reach ~1M member spheres
+  - D_p = 0.16 m and D_c = 0.28 m (80 d and 140 d)
+  - the disc is made rough by a random layer of glued spheres of diameter d covering 55% of its area; the ring is smooth
+  - Omega = 4.2 rad/s, the paper's fastest rate
+  - the random insertion of clumps at packing 0.15 (as rice34) makes a loose cloud ~3.9 H high; the benchmark's short settling leaves it falling, stated with each result
+  - no torque reference (rice34 subtracts a mustard run's torque; a benchmark needs no other run)
+device: auto
+geometry:
+  container_diameter: 0.28     # D_c = 140 d, m
+  disc_diameter: 0.16          # D_p = 80 d, m
+  fill_height: 0.0305          # H = 15.3 d, m (rice34: 11 d)
+  wall_segments: 256
+  disc_roughness: glued
+material:
+  density: 1450               # kg/m^3
+  youngs_modulus: 5.0e6        # Pa
+  poisson_ratio: 0.3
+  restitution: 0.5
+  friction: 0.5
+  wall_friction: 0.5
+particles:
+  shape: rice
+  diameter: 0.002              # m
+  aspect_ratio: 3.4
+fill:
+  method: random               # the only insertion for clumps
+  seed: 1
+  packing_fraction: 0.58
+  insert_packing_fraction: 0.15
+  settle_max_time: 1.0         # s
+drive:
+  omega: 4.2                   # rad/s
+  ramp: 0.02                   # s
+run:
+  duration:
+    strain: 5.0                # nominal strain Omega R_p t / H (rice34: 15)
+  dt_fraction: 0.1
+  skin: 0.2
+outputs:
+  vtk:
+    every: null                # no VTK (GPU servers often lack pyvista)
+  hdf5:
+    series_every: 0.002        # s
+  checkpoint_every: null
+measurements:
+  shear_zone: true             # omega(r, z), erf fits of the zone, 10% borders
+  bands: {count: 15}           # surface bands of width d across the zone
+  tracers: 0.06                # 6% of the grains are surface tracers, as in the paper
+  order: true                  # 3D order tensor of a surface (2 d) and a bulk (4 d) layer
+  torque_transient: true
+  sample_every: 0.004          # s

@@ -1,0 +1,84 @@
+"""Graph replay (CUDA graphs on a GPU; Warp's recorded graphs on the CPU) takes the same steps
+as eager stepping, bit for bit: the same kernels in the same order, the rebuild test and a
+slot overflow handled on the device."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from splitcell.model import Contacts
+from splitcell.scene import load_scene
+from splitcell.simulation import Simulation
+
+DATA = Path(__file__).parent / "data"
+
+
+def _state(sim: Simulation) -> dict:
+    cnt, idx, hist, live = sim.contacts.table()
+    out = {k: getattr(sim.state, k).numpy() for k in sim.state.arrays}
+    w = int(cnt.max())  # entries beyond count are unused (and capacities may differ)
+    idx, hist, live = idx[:, :w], hist[:, :w], live[:, :w]
+    used = np.arange(w)[None, :] < cnt[:, None]
+    live = np.where(used, live, 0)
+    out.update(count=cnt, idx=np.where(used, idx, -1), live=live, hist=np.where(live[..., None] == 1, hist, 0.0))
+    out.update(wall_hist=sim.contacts.wall_hist.numpy(), torque=sim.contacts.torque_acc.numpy())
+    return out
+
+
+def _pair(scene_file: str, device: str, settle: int):
+    scene = load_scene(DATA / scene_file)
+    a = Simulation(scene, device, graphs=False)
+    a.start_drive(0.0)
+    a.stepper.step(a.state, a.contacts, settle)
+    b = Simulation(scene, device, a.layout, graphs=True)
+    b.start_drive(0.0)
+    for k in a.state.arrays:
+        getattr(b.state, k).assign(getattr(a.state, k).numpy())
+    b.contacts = Contacts(b.model, capacity=a.contacts.capacity)
+    for k in a.contacts.arrays:
+        src = getattr(a.contacts, k).numpy()
+        dst = getattr(b.contacts, k)
+        assert dst.shape[0] == src.shape[0], k
+        dst.assign(src)
+    b.state.step, b.state.time = a.state.step, a.state.time
+    b.contacts.torque_steps = a.contacts.torque_steps
+    return a, b
+
+
+def _assert_same(a: Simulation, b: Simulation):
+    sa, sb = _state(a), _state(b)
+    for k in sa:
+        np.testing.assert_array_equal(sa[k], sb[k], err_msg=k)
+    assert a.state.step == b.state.step and a.contacts.torque_steps == b.contacts.torque_steps
+
+
+@pytest.mark.parametrize("scene_file", ["tiny.yaml", "tiny_rice.yaml"])
+def test_graph_replay_equals_eager(device, scene_file):
+    """From one state (lists rebuilt on both), 3 x 237 steps (chunks 64 ... 1, several neighbour
+    builds inside the graphs): identical positions, velocities, springs and lists."""
+    a, b = _pair(scene_file, device, 400)
+    a.contacts.rebuild.fill_(1)
+    b.contacts.rebuild.fill_(1)
+    b0 = a.contacts.builds
+    for _ in range(3):
+        a.stepper.step(a.state, a.contacts, 237)
+        b.stepper.step(b.state, b.contacts, 237)
+        _assert_same(a, b)
+    assert a.contacts.builds - b0 >= 2  # the replays did rebuild on the device
+    assert b.contacts.builds >= 2
+    assert np.isclose(a.stepper.disc_torque(a.contacts), b.stepper.disc_torque(b.contacts), rtol=0, atol=0)
+
+
+def test_graph_overflow_grows_and_drops_nothing(device):
+    """A graph whose first build runs out of slots (2 per sphere in a dense bed) halts, grows
+    the capacity, rebuilds and goes on: the same steps as eager stepping with a large list."""
+    a, b = _pair("tiny.yaml", device, 3000)
+    a.contacts = Contacts(a.model, capacity=a.contacts.capacity)  # both rebuild, no springs
+    b.contacts = Contacts(b.model, capacity=2)
+    for n in (1, 64, 30):
+        a.stepper.step(a.state, a.contacts, n)
+        b.stepper.step(b.state, b.contacts, n)
+        _assert_same(a, b)
+    assert b.contacts.capacity > 2 and np.max(b.contacts.count.numpy()) > 2
+    assert a.contacts.builds == b.contacts.builds >= 1
