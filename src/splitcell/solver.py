@@ -324,6 +324,8 @@ class Stepper:
         key = (k, contacts.capacity, tuple(names))
         graph = self._graphs.get(key)
         if graph is None:
+            # the grid reserves its memory at its first build: not inside a conditional node
+            self.grid.build(state.x, self.cell)
             if len(self._graphs) > 16:
                 self._graphs.clear()  # buffers changed (growth, restore): old graphs are stale
             with wp.ScopedCapture(device=self.model.device, force_module_load=False) as cap:
