@@ -13,6 +13,7 @@ uninterrupted one; on the CPU it reproduces the trajectory exactly.
 
 from __future__ import annotations
 
+import contextlib
 import datetime
 import json
 import math
@@ -52,6 +53,24 @@ PHASE_SETTLE, PHASE_DRIVE, PHASE_DONE = 0, 1, 2
 
 class RunError(RuntimeError):
     pass
+
+
+class PhaseTimers:
+    """Wall seconds by phase, in the order first seen: `with timers("name"): ...` or add()."""
+
+    def __init__(self):
+        self.s: dict[str, float] = {}
+
+    def add(self, name: str, seconds: float) -> None:
+        self.s[name] = self.s.get(name, 0.0) + seconds
+
+    @contextlib.contextmanager
+    def __call__(self, name: str):
+        t = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.add(name, time.perf_counter() - t)
 
 
 def resolve_device(requested: str) -> str:
@@ -183,12 +202,16 @@ class Runner:
                 r["layout.x"], r["layout.radius"], r["layout.kind"], float(r["scalar.cloud_top"]),
                 float(r["scalar.container_height"]), bodies,
             )
+        t_setup = time.perf_counter()
         self.sim = Simulation(scene, self.device, lay, graphs=self.graphs)
+        self.timings = PhaseTimers()
+        self.timings.add("setup (fill, model, walls)", time.perf_counter() - t_setup)
         self.stability = None
         if self.resume_data is None:  # refuse an unstable scene before the first step (docs/stability.md)
             from . import stability
 
-            self.stability = stability.preflight(self.sim)
+            with self.timings("preflight"):
+                self.stability = stability.preflight(self.sim)
         self.out.mkdir(parents=True, exist_ok=True)  # only once the scene is known to be runnable
         self._sampled = False
         self._members = len(self.sim.model.host_clumps["owner"]) if self.sim.model.clump_count else 0
@@ -343,6 +366,7 @@ class Runner:
             print(f"{what}, {sim.glued_count} glued; fill height H = {sim.fill_height:.4g} m; device {self.device}")
         bar = None
         t0 = time.perf_counter()
+        first_call = True
         budget = max_steps
         try:
             from tqdm import tqdm
@@ -366,7 +390,22 @@ class Runner:
                 if budget is not None:
                     n = min(n, budget)
                 if n > 0:
-                    sim.stepper.step(sim.state, sim.contacts, n)
+                    if phase == PHASE_SETTLE:
+                        what = "settle"
+                    else:
+                        steady_from = t_end - int(sc.measurements.steady_fraction * drive_total)
+                        what = "drive, transient" if step < steady_from else "drive, steady window"
+                    k = n
+                    if first_call:  # kernel compile (or cache load) and graph capture
+                        with self.timings("first step (compile, capture)"):
+                            sim.stepper.step(sim.state, sim.contacts, 1)
+                            wp.synchronize_device(sim.device)
+                        k -= 1
+                        first_call = False
+                    if k:
+                        with self.timings(what):
+                            sim.stepper.step(sim.state, sim.contacts, k)
+                            wp.synchronize_device(sim.device)
                     if budget is not None:
                         budget -= n
                     if phase == PHASE_DRIVE:
@@ -390,9 +429,11 @@ class Runner:
                         if step >= t_end - drive_total // 2:
                             prof.observe(*sim.grains())
                 if sched.vtk_every and step % sched.vtk_every == 0:
-                    self._vtk_frame(vtk)
+                    with self.timings("outputs (VTK, snapshots, checkpoints)"):
+                        self._vtk_frame(vtk)
                 if sched.snap_every and step % sched.snap_every == 0:
-                    self._snapshot(h5, f"step_{step:09d}")
+                    with self.timings("outputs (VTK, snapshots, checkpoints)"):
+                        self._snapshot(h5, f"step_{step:09d}")
                 if sampler is not None and phase == PHASE_DRIVE and step % sched.sample_every == 0 and sim.state.time > t_drive:
                     if not self._sampled:
                         h5.set_attrs("measure", {**sampler.attrs(), "fill_height": sim.fill_height, "drive_start_s": t_drive})
@@ -400,7 +441,8 @@ class Runner:
                     x, v = sim.grains()
                     strain = (sim.state.time - t_drive) * sc.drive.omega * 0.5 * sc.geometry.disc_diameter / sim.fill_height
                     lengths = sim.grain_lengths()
-                    sampler.sample(h5, step, sim.state.time, abs(strain), x, v, sim.grain_axes(), lengths)
+                    with self.timings("sampling (measurements)"):
+                        sampler.sample(h5, step, sim.state.time, abs(strain), x, v, sim.grain_axes(), lengths)
                 if phase == PHASE_SETTLE and row is not None:
                     settled = step >= settle_min and row["kinetic_energy"] < ke_limit
                     if settled or step >= settle_max:
@@ -425,7 +467,8 @@ class Runner:
                         bar.close()
                         bar = None
                 if sched.ckpt_every and step % sched.ckpt_every == 0:
-                    save_all()
+                    with self.timings("outputs (VTK, snapshots, checkpoints)"):
+                        save_all()
                 if budget is not None and budget <= 0 and phase != PHASE_DONE:
                     save_all()
                     if bar is not None:
@@ -444,6 +487,8 @@ class Runner:
                 f"interrupted at step {sim.state.step}; continue with --resume from the last checkpoint in {self.out}"
             ) from None
         wall = wall_before + (time.perf_counter() - t0)
+        loop_s = time.perf_counter() - t0
+        t_end_wall = time.perf_counter()
         self._snapshot(h5, "final")
         h5.close()
         if vtk is not None:
@@ -451,6 +496,7 @@ class Runner:
                 self._vtk_frame(vtk)
             vtk.close()
         save_all()
+        self.timings.add("final outputs", time.perf_counter() - t_end_wall)
         summary = self._summary(wall, settle_time, t_drive, drive_steps, torque_rows, prof)
         if sc.measurements.energy_audit:
             summary["energy_audit"] = self._energy_audit()
@@ -458,19 +504,32 @@ class Runner:
             from .export import render_png
 
             try:
-                summary["picture"] = str(render_png(self.out))
+                with self.timings("picture (PNG)"):
+                    summary["picture"] = str(render_png(self.out))
             except RuntimeError as exc:  # no pyvista or no OpenGL here: the data are all saved
                 summary["picture"] = f"not rendered: {exc}"
+        summary["timings_s"] = self._timings(loop_s)
         (self.out / "summary.json").write_text(json.dumps(summary, indent=2))
         if sc.measurements.any:
             from .analysis import AnalysisError, analyze_run
             from .report import format_results
 
             try:
-                summary["results"] = format_results(analyze_run(self.out))
+                with self.timings("analysis and plots"):
+                    summary["results"] = format_results(analyze_run(self.out))
             except AnalysisError as exc:  # the raw tables are saved: `splitcell analyze` can retry
                 summary["results"] = f"analysis failed: {exc}; the data are in {self.h5_path}"
+            summary["timings_s"] = self._timings(loop_s)
+            saved = {k: v for k, v in summary.items() if k != "results"}
+            (self.out / "summary.json").write_text(json.dumps(saved, indent=2))
         return summary
+
+    def _timings(self, loop_s: float) -> dict:
+        """Wall seconds of this invocation by phase (a resumed run counts only its own part)."""
+        ph = dict(self.timings.s)
+        in_loop = [k for k in ph if k.startswith(("first step", "settle", "drive", "sampling", "outputs"))]
+        ph["host in the loop (series rows, guard, progress)"] = max(0.0, loop_s - sum(ph[k] for k in in_loop))
+        return {"phases": ph, "total_s": sum(ph.values())}
 
     def _energy_audit(self) -> dict:
         """Energy balance over the driven phase: W_disc = D + dKE + dPE + dE_elastic."""
@@ -683,5 +742,9 @@ def format_summary(s: dict) -> str:
         )
     if "results" in s:
         lines.append(s["results"])
+    tm = s.get("timings_s")
+    if tm:
+        parts = ", ".join(f"{k} {v:.1f}" for k, v in tm["phases"].items() if v >= 0.05)
+        lines.append(f"  wall time by phase, s: {parts}; total {tm['total_s']:.1f}")
     lines.append(f"  output in {s['output']}")
     return "\n".join(lines)

@@ -569,7 +569,8 @@ def reference_markdown() -> str:
             ann = getattr(f.annotation, "__name__", None) or str(f.annotation).replace("typing.", "")
             if isinstance(f.annotation, type) and issubclass(f.annotation, enum.Enum):
                 ann = " / ".join(m.value for m in f.annotation)
-            default = "required" if f.is_required() else repr(f.get_default(call_default_factory=True))
+            value = None if f.is_required() else f.get_default(call_default_factory=True)
+            default = "required" if f.is_required() else repr(value.value if isinstance(value, enum.Enum) else value)
             if sub is not None and not f.is_required():
                 default = "(section)"
             rows.append(f"| `{path}` | {ann} | {default} | {f.description or (sub.__doc__ or '').strip()} |")
