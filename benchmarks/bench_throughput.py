@@ -10,7 +10,8 @@ counts, timings, memory) to benchmarks/results/ or --json.
 --profile: after the timed region, `--profile-steps` more steps run under Warp's activity timing
 (wp.timing_begin / wp.timing_end: kernels, memcpy, memset and CUDA graph launches); the JSON then
 holds "kernel_profile", per kernel: name, calls, total ms, ms per step and fraction of the recorded
-GPU time. The timing adds an event pair per launch, so the profiled steps are not the timed ones.
+GPU time. The timing adds an event pair per launch, so the profiled steps are not the timed ones;
+they are launched eagerly (a replayed graph would show as one activity).
 On the CPU Warp records no activities: the profile is left empty with a note.
 """
 
@@ -93,6 +94,8 @@ def kernel_profile(sim: Simulation, steps: int, device) -> dict:
         flt |= wp.TIMING_GRAPH
         names.append("graph")
     builds0 = sim.contacts.builds
+    graphs = sim.stepper.graphs
+    sim.stepper.graphs = False  # a replayed graph is one activity: profile the same kernels eagerly
     wp.synchronize()
     t0 = time.perf_counter()
     wp.timing_begin(cuda_filter=flt)
@@ -100,6 +103,7 @@ def kernel_profile(sim: Simulation, steps: int, device) -> dict:
         sim.stepper.step(sim.state, sim.contacts, steps)
     finally:
         results = wp.timing_end()
+        sim.stepper.graphs = graphs
     wall = time.perf_counter() - t0
     agg: dict[str, list] = {}
     for r in results:

@@ -63,8 +63,8 @@ else
 mustard_eager|$REPO/scenes/paper/mustard.yaml|3008|0.15|150|--no-graphs
 bed_0.2M|$HERE/scenes/bed_0.2M.yaml|3008|0.02|120
 bed_1M|$HERE/scenes/bed_1M.yaml|1024|0.02|150
-bed_4M|$HERE/scenes/bed_4M.yaml|512|0.02|240
-rice_1M|$HERE/scenes/rice_1M.yaml|1024|0.2|200"
+bed_4M|$HERE/scenes/bed_4M.yaml|256|0.02|200
+rice_1M|$HERE/scenes/rice_1M.yaml|1024|0.17|200"
     BW_ARGS="--mib 1024 --reps 20"
 fi
 
