@@ -48,7 +48,7 @@ STATUS="$OUTDIR/status.txt"
 # name|scene|steps|settle time (s)|timeout (s)|extra bench arguments
 # mustard: the paper cell, as the earlier records in BENCHMARKS.md (settle 0.15 s from a random
 # cloud), with and without graph replay. The beds start on a face-centred cubic lattice (packing
-# ~0.58) and settle 0.02 s; rice_1M falls from a loose cloud (0.16 s) and settles 0.2 s.
+# ~0.66) and settle 0.03 s; rice_1M falls from a loose cloud (0.16 s) and settles 0.2 s.
 # Steps are multiples of 64 (one graph replay) so the timed region captures nothing new.
 if [ "$SMOKE" = "1" ]; then
     DEVICE="${DEVICE_SMOKE:-cpu}"
@@ -61,9 +61,9 @@ rice_1M|$REPO/tests/data/tiny_rice.yaml|20|0.001|300"
 else
     SCENES="mustard|$REPO/scenes/paper/mustard.yaml|3008|0.15|150
 mustard_eager|$REPO/scenes/paper/mustard.yaml|3008|0.15|150|--no-graphs
-bed_0.2M|$HERE/scenes/bed_0.2M.yaml|3008|0.02|120
-bed_1M|$HERE/scenes/bed_1M.yaml|1024|0.02|150
-bed_4M|$HERE/scenes/bed_4M.yaml|256|0.02|200
+bed_0.2M|$HERE/scenes/bed_0.2M.yaml|3008|0.03|120
+bed_1M|$HERE/scenes/bed_1M.yaml|1024|0.03|150
+bed_4M|$HERE/scenes/bed_4M.yaml|256|0.03|200
 rice_1M|$HERE/scenes/rice_1M.yaml|1024|0.17|200"
     BW_ARGS="--mib 1024 --reps 20"
 fi

@@ -31,3 +31,31 @@ def test_random_glued_layer_reaches_its_fraction_without_overlap():
     assert nn.min() >= d * (1 - 1e-9)
     frac = len(p) * math.pi * d * d / 4 / (math.pi * 0.05**2)
     assert 0.45 < frac <= 0.51
+
+
+def test_hexagonal_fill_is_dense_clear_and_spatially_ordered():
+    """Face-centred cubic stacking at pitch 1.02 d_max: no overlaps, packing 0.74 <d^3> /
+    (1.02 d_max)^3 in the interior; spatial_order puts neighbours close in memory."""
+    from splitcell.fill import fill_cylinder, spatial_order
+    from splitcell.scene import FillMethod
+
+    rng = np.random.default_rng(3)
+    d = rng.uniform(0.0019, 0.0021, 8000)
+    p, dd, top = fill_cylinder(d, radius=0.04, z_bottom=0.0, method=FillMethod.hexagonal, packing_fraction=0.6, rng=rng)
+    assert len(p) == len(d) and np.all(np.hypot(p[:, 0], p[:, 1]) + 0.5 * dd <= 0.04)
+    pairs = cKDTree(p).query_pairs(0.0022, output_type="ndarray")
+    gap = np.linalg.norm(p[pairs[:, 0]] - p[pairs[:, 1]], axis=1) - 0.5 * (dd[pairs[:, 0]] + dd[pairs[:, 1]])
+    assert gap.min() > 0
+    # whole layers (not the bottom one, not the partial top one) inside r < 3 cm
+    pitch = 1.02 * dd.max()
+    dz = pitch * math.sqrt(2.0 / 3.0)
+    layer = np.rint((p[:, 2] - p[:, 2].min()) / dz).astype(int)
+    assert np.allclose(p[:, 2], p[:, 2].min() + layer * dz, atol=0.02 * pitch)  # jitter 0.01 r_max
+    full = (layer >= 1) & (layer <= layer.max() - 1)
+    inner = full & (np.hypot(p[:, 0], p[:, 1]) < 0.03)
+    phi = np.sum(np.pi / 6 * dd[inner] ** 3) / (math.pi * 0.03**2 * dz * (layer.max() - 1))
+    want = math.pi / (3 * math.sqrt(2)) * np.mean(dd**3) / pitch**3
+    assert abs(phi / want - 1) < 0.03  # grains counted by centre inside the cylinder: edge noise ~1%
+    o = spatial_order(p, 2 * 0.002)
+    step = np.linalg.norm(np.diff(p[o], axis=0), axis=1)
+    assert np.median(step) < 0.25 * np.median(np.linalg.norm(np.diff(p, axis=0), axis=1))

@@ -149,8 +149,8 @@ def fill_cylinder(
     Returns (positions (N,3), diameters (N,) in the same order, top of the cloud, m). `packing_fraction` sets the height of the
     loose cloud (random method); the lattice uses a cubic lattice of pitch 1.05 d_max with a
     random jitter of 0.02 r_max and a random assignment of sizes to sites (packing 0.52 (d/1.05
-    d_max)^3); hexagonal stacks triangular layers of the same pitch face-centred cubic (0.74
-    (d/1.05 d_max)^3: about 0.55 for a +-5% spread, near the settled bed, so settling is short). `reject` marks
+    d_max)^3); hexagonal stacks triangular layers of pitch 1.02 d_max face-centred cubic, jitter
+    0.01 r_max (packing 0.74 (d/1.02 d_max)^3: about 0.60 for a +-5% spread, so settling is short). `reject` marks
     positions blocked by extra walls (see _rsa). `overlap` > 0 (lattice only, a stress test)
     shrinks the pitch to 2 r_max (1 - overlap): neighbouring grains of d_max then overlap by
     overlap x d_max (the jitter is then min(0.02, 0.05 overlap) r_max, so pair overlaps stay within about
@@ -163,7 +163,10 @@ def fill_cylinder(
     if r_in <= 0:
         raise FillError("the container is narrower than one grain")
     if method in (FillMethod.lattice, FillMethod.hexagonal):
-        pitch = 2.1 * r_max if overlap <= 0 else 2.0 * r_max * (1.0 - overlap)
+        # hexagonal: nearly touching (pitch 1.02 d_max, jitter 0.01 r_max: the closest pair stays
+        # 2.04 - 2 sqrt(3) 0.01 = 2.005 r_max apart), so the bed is dense before it settles
+        loose = 2.1 if method == FillMethod.lattice else 2.04
+        pitch = loose * r_max if overlap <= 0 else 2.0 * r_max * (1.0 - overlap)
         z0 = z_bottom + r_max * 1.02
         layers = int(math.ceil(n / max(1, len(_layer_sites(method, r_in, r_max, pitch, 0)))))
         pos = np.empty((0, 3))
@@ -176,7 +179,9 @@ def fill_cylinder(
             layers = int(math.ceil(layers * 1.5)) + 1
         pos = pos[np.argsort(pos[:, 2], kind="stable")][:n]  # fill from the bottom up
         # the jitter breaks the lattice's symmetry; with an asked overlap it is kept to 5% of it
-        jitter = 0.02 * r_max if overlap <= 0 else min(0.02, 0.05 * overlap) * r_max
+        jitter = (0.02 if method == FillMethod.lattice else 0.01) * r_max
+        if overlap > 0:
+            jitter = min(0.02, 0.05 * overlap) * r_max
         pos += rng.uniform(-jitter, jitter, pos.shape)
         rng.shuffle(pos)
         return pos, np.asarray(diameters, float), float(pos[:, 2].max() + r_max)
