@@ -17,6 +17,7 @@ One step (state at t -> t + dt):
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -292,7 +293,12 @@ class Stepper:
                     self.rebuild(state, contacts)
                 self._advance(state, contacts, s)
             return k
-        graph = self._graph(state, contacts, k)
+        try:
+            graph = self._graph(state, contacts, k)
+        except Exception as exc:  # noqa: BLE001 - a driver or Warp build that cannot capture this
+            warnings.warn(f"graph capture failed ({type(exc).__name__}: {exc}); stepping eagerly from here on", stacklevel=2)
+            self.graphs = False
+            return self._chunk(state, contacts, k)
         contacts.need.zero_()
         d0 = int(contacts.steps_done.numpy()[0])
         wp.capture_launch(graph)
@@ -308,10 +314,11 @@ class Stepper:
     def _load_modules(self) -> None:
         """Every module a graph launches must be loaded before capture (capture cannot compile)."""
         if not self._loaded:
-            for kern in (build_neighbors, self.sphere_contacts, self.wall_contacts, integrate_spheres):
+            kernels = [build_neighbors, self.sphere_contacts, integrate_spheres]
+            kernels += [self.wall_contacts] if self.model.wall_count else []
+            kernels += [clump_step] if self.model.clump_count else []
+            for kern in kernels:
                 wp.load_module(kern.module, device=self.model.device)
-            if self.model.clump_count:
-                wp.load_module(clump_step.module, device=self.model.device)
             self._loaded = True
 
     def _graph(self, state: State, contacts: Contacts, k: int):
