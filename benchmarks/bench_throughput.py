@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
+from splitcell.runner import surface_height
 from splitcell.scene import load_scene
 from splitcell.simulation import Simulation
 
@@ -70,14 +71,7 @@ def bed_state(sim: Simulation) -> dict:
         r_c = 0.5 * sim.scene.geometry.container_diameter
         out["mean_grain_speed_m_s"] = float(np.mean(np.linalg.norm(v, axis=1))) if len(v) else None
         inner = np.hypot(x[:, 0], x[:, 1]) < r_c - 2 * d
-        xs = x[inner]
-        key = np.floor(xs[:, :2] / (2 * d)).astype(np.int64)
-        key -= key.min(0)
-        flat = key[:, 0] * (int(key[:, 1].max()) + 1) + key[:, 1]
-        order = np.argsort(flat, kind="stable")
-        fs = flat[order]
-        starts = np.flatnonzero(np.r_[True, fs[1:] != fs[:-1]])
-        z_top = float(np.median(np.maximum.reduceat(xs[order, 2], starts))) + 0.5 * d
+        z_top = surface_height(x[inner], d) + 0.5 * d
         vol = float(np.sum(sim.grain_volumes()))
         out["surface_height_m"] = z_top
         out["packing_fraction_est"] = vol / (math.pi * r_c**2 * z_top) if z_top > 0 else None
