@@ -12,7 +12,7 @@ assumptions:
   - Young's modulus 10 MPa (the peer benchmark's), Poisson ratio 0.3, restitution 0.5, sliding friction 0.5 grain-grain and grain-wall
   - the settled packing fraction is 0.6, used to turn H = 39 mm into a particle count (the bed settles to ~0.55-0.6)
   - the cell keeps the paper's aspect (D_p/D_c = 80/140, H/D_c = 11/140); D_c = 0.48 m, D_p = 0.274 m
-  - the spheres start on a jittered face-centred cubic lattice of pitch 1.02 d_max (packing ~0.66, crystalline: denser than a random bed of ~0.6, so at least as many contacts per sphere), so the bed is dense after a short settling (stated with each result)
+  - the spheres start on a jittered face-centred cubic lattice of pitch 1.02 d_max (packing ~0.66, crystalline, denser than a random bed of ~0.6, so at least as many contacts per sphere), so the bed is dense after a short settling (stated with each result)
   - the disc is made rough by a random layer of glued spheres covering 55% of its area, as in the mustard scene; the ring is smooth
   - Omega = 2.453 rad/s, so that the disc rim moves at 0.336 m/s, as the paper cell's at 4.2 rad/s
   - wall_segments set so that the side wall's facets are ~3.4 mm wide, as in the paper cell
