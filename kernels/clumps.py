@@ -15,7 +15,11 @@ contiguously from member_start[b]):
 Quaternions are Warp's (x, y, z, w); R rotates body to world.
 """
 
+import functools
+
 import warp as wp
+
+from .periodic import min_image, wrap
 
 wp.set_module_options({"enable_backward": False})
 
@@ -43,52 +47,71 @@ def free_rotation(q: wp.quat, l_world: wp.vec3, inertia: wp.vec3, dt: float):
     return wp.normalize(q)
 
 
-@wp.kernel
-def clump_step(
-    body_x: wp.array(dtype=wp.vec3),
-    body_q: wp.array(dtype=wp.quat),
-    body_v: wp.array(dtype=wp.vec3),
-    body_l: wp.array(dtype=wp.vec3),
-    body_w: wp.array(dtype=wp.vec3),
-    body_inv_mass: wp.array(dtype=float),
-    body_inertia: wp.array(dtype=wp.vec3),
-    member_start: wp.array(dtype=wp.int32),
-    member_count: wp.array(dtype=wp.int32),
-    member_offset: wp.array(dtype=wp.vec3),
-    x: wp.array(dtype=wp.vec3),
-    v: wp.array(dtype=wp.vec3),
-    w: wp.array(dtype=wp.vec3),
-    force: wp.array(dtype=wp.vec3),
-    torque: wp.array(dtype=wp.vec3),
-    gravity: wp.vec3,
-    dt: float,
-):
-    b = wp.tid()
-    xb = body_x[b]
-    s0 = member_start[b]
-    n = member_count[b]
-    f = wp.vec3(0.0)
-    t = wp.vec3(0.0)
-    for k in range(n):
-        i = s0 + k
-        fi = force[i]
-        f += fi
-        t += wp.cross(x[i] - xb, fi) + torque[i]
-    vb = body_v[b] + (f * body_inv_mass[b] + gravity) * dt
-    xb = xb + vb * dt
-    lw = body_l[b] + t * dt
-    inertia = body_inertia[b]
-    q = free_rotation(body_q[b], lw, inertia, dt)
-    lb = wp.quat_rotate_inv(q, lw)
-    wb = wp.quat_rotate(q, wp.cw_div(lb, inertia))
-    body_x[b] = xb
-    body_v[b] = vb
-    body_q[b] = q
-    body_l[b] = lw
-    body_w[b] = wb
-    for k in range(n):
-        i = s0 + k
-        arm = wp.quat_rotate(q, member_offset[i])
-        x[i] = xb + arm
-        v[i] = vb + wp.cross(wb, arm)
-        w[i] = wb
+@functools.cache
+def make_clump_step(periodic: bool):
+    """The clump kernel; the periodic variant takes minimum-image lever arms and wraps the clump
+    centres and member positions into the box (kernels/periodic.py)."""
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def clump_step(
+        body_x: wp.array(dtype=wp.vec3),
+        body_q: wp.array(dtype=wp.quat),
+        body_v: wp.array(dtype=wp.vec3),
+        body_l: wp.array(dtype=wp.vec3),
+        body_w: wp.array(dtype=wp.vec3),
+        body_inv_mass: wp.array(dtype=float),
+        body_inertia: wp.array(dtype=wp.vec3),
+        member_start: wp.array(dtype=wp.int32),
+        member_count: wp.array(dtype=wp.int32),
+        member_offset: wp.array(dtype=wp.vec3),
+        x: wp.array(dtype=wp.vec3),
+        v: wp.array(dtype=wp.vec3),
+        w: wp.array(dtype=wp.vec3),
+        force: wp.array(dtype=wp.vec3),
+        torque: wp.array(dtype=wp.vec3),
+        gravity: wp.vec3,
+        dt: float,
+        box: wp.vec3,
+    ):
+        b = wp.tid()
+        xb = body_x[b]
+        s0 = member_start[b]
+        n = member_count[b]
+        f = wp.vec3(0.0)
+        t = wp.vec3(0.0)
+        for k in range(n):
+            i = s0 + k
+            fi = force[i]
+            f += fi
+            arm = x[i] - xb
+            if wp.static(periodic):
+                arm = min_image(arm, box)
+            t += wp.cross(arm, fi) + torque[i]
+        vb = body_v[b] + (f * body_inv_mass[b] + gravity) * dt
+        xb = xb + vb * dt
+        if wp.static(periodic):
+            xb = wrap(xb, box)
+        lw = body_l[b] + t * dt
+        inertia = body_inertia[b]
+        q = free_rotation(body_q[b], lw, inertia, dt)
+        lb = wp.quat_rotate_inv(q, lw)
+        wb = wp.quat_rotate(q, wp.cw_div(lb, inertia))
+        body_x[b] = xb
+        body_v[b] = vb
+        body_q[b] = q
+        body_l[b] = lw
+        body_w[b] = wb
+        for k in range(n):
+            i = s0 + k
+            arm = wp.quat_rotate(q, member_offset[i])
+            if wp.static(periodic):
+                x[i] = wrap(xb + arm, box)
+            else:
+                x[i] = xb + arm
+            v[i] = vb + wp.cross(wb, arm)
+            w[i] = wb
+
+    return clump_step
+
+
+clump_step = make_clump_step(False)

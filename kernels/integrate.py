@@ -1,63 +1,103 @@
 """Time integration of spheres (symplectic Euler) and the motion of glued grains.
 
 kind 0: free sphere. kind 1: glued to the rotating disc (pose from the reference position and
-the disc angle). kind 2: glued to a static surface. Glued grains add the axial torque they
+the disc angle). kind 2: glued to a static surface. kinds 4 and 5 (plane Couette cell, periodic
+variant only): glued to the bottom and the top plate. Glued grains add the axial torque they
 transmit to the disc to `torque_acc` (kind 1 only).
 """
 
+import functools
+
 import warp as wp
+
+from .periodic import min_image, wrap
 
 wp.set_module_options({"enable_backward": False})
 
 
-@wp.kernel
-def integrate_spheres(
-    x: wp.array(dtype=wp.vec3),
-    v: wp.array(dtype=wp.vec3),
-    w: wp.array(dtype=wp.vec3),
-    force: wp.array(dtype=wp.vec3),
-    torque: wp.array(dtype=wp.vec3),
-    inv_mass: wp.array(dtype=float),
-    inv_inertia: wp.array(dtype=float),
-    kind: wp.array(dtype=wp.int32),
-    x_glued: wp.array(dtype=wp.vec3),
-    gravity: wp.vec3,
-    dt: float,
-    disc_pose: wp.array(dtype=wp.vec2),
-    pose_index: int,
-    torque_acc: wp.array(dtype=float),
-    x_ref: wp.array(dtype=wp.vec3),
-    half_skin: float,
-    rebuild: wp.array(dtype=wp.int32),
-    steps_done: wp.array(dtype=wp.int32),
-):
-    """Advance one step; disc_pose[pose_index] = (angle, omega) of the disc at the end of the
-    step. Counts the step in steps_done[0]."""
-    i = wp.tid()
-    if i == 0:
-        steps_done[0] = steps_done[0] + 1
-    k = kind[i]
-    if k == 0:
-        vn = v[i] + (force[i] * inv_mass[i] + gravity) * dt
-        v[i] = vn
-        x[i] = x[i] + vn * dt
-        w[i] = w[i] + torque[i] * (inv_inertia[i] * dt)
-    elif k == 1:
-        p = x[i]
-        f = force[i]
-        torque_acc[i] = torque_acc[i] + p[0] * f[1] - p[1] * f[0] + torque[i][2]
-        pose = disc_pose[pose_index]
-        disc_omega = pose[1]
-        c = wp.cos(pose[0])
-        s = wp.sin(pose[0])
-        r = x_glued[i]
-        pn = wp.vec3(c * r[0] - s * r[1], s * r[0] + c * r[1], r[2])
-        x[i] = pn
-        v[i] = wp.vec3(-disc_omega * pn[1], disc_omega * pn[0], 0.0)
-        w[i] = wp.vec3(0.0, 0.0, disc_omega)
-    d = x[i] - x_ref[i]
-    if wp.dot(d, d) > half_skin * half_skin:
-        rebuild[0] = 1
+@functools.cache
+def make_integrate(periodic: bool):
+    """The integration kernel; the periodic variant (plane Couette cell) wraps positions into the
+    box, moves the plate grains (kinds 4 and 5) and takes the displacement test's minimum image."""
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def integrate_spheres(
+        x: wp.array(dtype=wp.vec3),
+        v: wp.array(dtype=wp.vec3),
+        w: wp.array(dtype=wp.vec3),
+        force: wp.array(dtype=wp.vec3),
+        torque: wp.array(dtype=wp.vec3),
+        inv_mass: wp.array(dtype=float),
+        inv_inertia: wp.array(dtype=float),
+        kind: wp.array(dtype=wp.int32),
+        x_glued: wp.array(dtype=wp.vec3),
+        gravity: wp.vec3,
+        dt: float,
+        disc_pose: wp.array(dtype=wp.vec2),
+        pose_index: int,
+        torque_acc: wp.array(dtype=float),
+        x_ref: wp.array(dtype=wp.vec3),
+        half_skin: float,
+        rebuild: wp.array(dtype=wp.int32),
+        steps_done: wp.array(dtype=wp.int32),
+        box: wp.vec3,
+        plate: wp.array(dtype=wp.float64),
+    ):
+        """Advance one step; disc_pose[pose_index] = (angle, omega) of the disc at the end of the
+        step (Couette: (displacement of the top plate along x wrapped into [0, L_x), wall speed)).
+        Counts the step in steps_done[0]. plate[0], plate[1]: the top plate's z offset from its
+        reference position and its z velocity (kernels/couette.py, already advanced this step)."""
+        i = wp.tid()
+        if i == 0:
+            steps_done[0] = steps_done[0] + 1
+        k = kind[i]
+        if k == 0:
+            vn = v[i] + (force[i] * inv_mass[i] + gravity) * dt
+            v[i] = vn
+            if wp.static(periodic):
+                x[i] = wrap(x[i] + vn * dt, box)
+            else:
+                x[i] = x[i] + vn * dt
+            w[i] = w[i] + torque[i] * (inv_inertia[i] * dt)
+        elif k == 1:
+            p = x[i]
+            f = force[i]
+            torque_acc[i] = torque_acc[i] + p[0] * f[1] - p[1] * f[0] + torque[i][2]
+            pose = disc_pose[pose_index]
+            disc_omega = pose[1]
+            c = wp.cos(pose[0])
+            s = wp.sin(pose[0])
+            r = x_glued[i]
+            pn = wp.vec3(c * r[0] - s * r[1], s * r[0] + c * r[1], r[2])
+            x[i] = pn
+            v[i] = wp.vec3(-disc_omega * pn[1], disc_omega * pn[0], 0.0)
+            w[i] = wp.vec3(0.0, 0.0, disc_omega)
+        if wp.static(periodic):
+            if k == 4 or k == 5:  # bottom plate (moves at -V) and top plate (+V, servo in z)
+                pose = disc_pose[pose_index]
+                sgn = float(-1.0)
+                dz = float(0.0)
+                vz = float(0.0)
+                if k == 5:
+                    sgn = 1.0
+                    dz = float(plate[0])
+                    vz = float(plate[1])
+                r = x_glued[i]
+                x[i] = wrap(wp.vec3(r[0] + sgn * pose[0], r[1], r[2] + dz), box)
+                v[i] = wp.vec3(sgn * pose[1], 0.0, vz)
+                w[i] = wp.vec3(0.0)
+            d = min_image(x[i] - x_ref[i], box)
+            if wp.dot(d, d) > half_skin * half_skin:
+                rebuild[0] = 1
+        else:
+            d = x[i] - x_ref[i]
+            if wp.dot(d, d) > half_skin * half_skin:
+                rebuild[0] = 1
+
+    return integrate_spheres
+
+
+integrate_spheres = make_integrate(False)
 
 
 @wp.kernel

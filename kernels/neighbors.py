@@ -17,46 +17,27 @@ Walls: at each build, `wall_candidates` marks (bit k of wall_mask[i]) the walls 
 reach before the next build; the wall kernel queries only those.
 """
 
+import functools
+
 import warp as wp
 
 wp.set_module_options({"enable_backward": False})
 
 
-@wp.kernel
-def build_neighbors(
-    grid: wp.uint64,
-    x: wp.array(dtype=wp.vec3),
-    radius: wp.array(dtype=float),
-    kind: wp.array(dtype=wp.int32),
-    body: wp.array(dtype=wp.int32),
-    r_max: float,
-    skin: float,
-    capacity: int,
-    old_count: wp.array(dtype=wp.int32),
-    old_idx: wp.array(dtype=wp.int32),
-    old_hist: wp.array(dtype=wp.vec3),
-    old_live: wp.array(dtype=wp.uint8),
-    new_count: wp.array(dtype=wp.int32),
-    new_idx: wp.array(dtype=wp.int32),
-    new_hist: wp.array(dtype=wp.vec3),
-    new_live: wp.array(dtype=wp.uint8),
-    alert: int,
-    need: wp.array(dtype=wp.int32),
-    go: wp.array(dtype=wp.int32),
+@wp.func
+def _scan(
+    grid: wp.uint64, xq: wp.vec3, reach: float, i: int, n: int, ri: float, ki: int, bi: int, skin: float,
+    x: wp.array(dtype=wp.vec3), radius: wp.array(dtype=float), kind: wp.array(dtype=wp.int32),
+    body: wp.array(dtype=wp.int32), capacity: int, n_old: int,
+    old_idx: wp.array(dtype=wp.int32), old_hist: wp.array(dtype=wp.vec3), old_live: wp.array(dtype=wp.uint8),
+    new_idx: wp.array(dtype=wp.int32), new_hist: wp.array(dtype=wp.vec3), new_live: wp.array(dtype=wp.uint8),
+    count_in: int,
 ):
-    """The neighbours of every sphere into the new_* buffers. need[0] rises to the largest count
-    above `alert` (the host grows the capacity before it runs out); a count above the capacity
-    clears go[0]: the list is incomplete and must not be committed."""
-    i = wp.tid()
-    n = x.shape[0]
-    xi = x[i]
-    ri = radius[i]
-    ki = kind[i]
-    bi = body[i]
-    query = wp.hash_grid_query(grid, xi, ri + r_max + skin)
+    """Neighbours of sphere i found around the query point xq (xi or one of its periodic images),
+    appended after count_in; returns the new count."""
+    count = count_in
+    query = wp.hash_grid_query(grid, xq, reach)
     j = int(0)
-    count = int(0)
-    n_old = old_count[i]
     while wp.hash_grid_query_next(query, j):
         if j == i:
             continue
@@ -66,7 +47,7 @@ def build_neighbors(
         if body[j] == bi:
             continue  # members of one clump never interact
         cut = ri + radius[j] + skin
-        d = x[j] - xi
+        d = x[j] - xq
         if wp.dot(d, d) < cut * cut:
             if count < capacity:
                 live = wp.uint8(0)
@@ -78,11 +59,85 @@ def build_neighbors(
                 new_idx[count * n + i] = j
                 new_live[count * n + i] = live
             count += 1
-    new_count[i] = count
-    if count > alert:
-        wp.atomic_max(need, 0, count)
-        if count > capacity:
-            go[0] = 0
+    return count
+
+
+@functools.cache
+def make_build_neighbors(periodic: bool):
+    """The build kernel; the periodic variant also queries the periodic images of a sphere that
+    lies within reach of a periodic face (the hash grid itself is not periodic). Pair distances
+    are taken to the image that was queried; the box is more than twice the cut-off long in every
+    periodic direction (checked on the host), so a neighbour is in reach of one image only."""
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def build_neighbors(
+        grid: wp.uint64,
+        x: wp.array(dtype=wp.vec3),
+        radius: wp.array(dtype=float),
+        kind: wp.array(dtype=wp.int32),
+        body: wp.array(dtype=wp.int32),
+        r_max: float,
+        skin: float,
+        capacity: int,
+        old_count: wp.array(dtype=wp.int32),
+        old_idx: wp.array(dtype=wp.int32),
+        old_hist: wp.array(dtype=wp.vec3),
+        old_live: wp.array(dtype=wp.uint8),
+        new_count: wp.array(dtype=wp.int32),
+        new_idx: wp.array(dtype=wp.int32),
+        new_hist: wp.array(dtype=wp.vec3),
+        new_live: wp.array(dtype=wp.uint8),
+        alert: int,
+        need: wp.array(dtype=wp.int32),
+        go: wp.array(dtype=wp.int32),
+        box: wp.vec3,
+    ):
+        """The neighbours of every sphere into the new_* buffers. need[0] rises to the largest count
+        above `alert` (the host grows the capacity before it runs out); a count above the capacity
+        clears go[0]: the list is incomplete and must not be committed."""
+        i = wp.tid()
+        n = x.shape[0]
+        xi = x[i]
+        ri = radius[i]
+        reach = ri + r_max + skin
+        n_old = old_count[i]
+        args_k = kind[i]
+        args_b = body[i]
+        count = _scan(grid, xi, reach, i, n, ri, args_k, args_b, skin, x, radius, kind, body, capacity, n_old,
+                      old_idx, old_hist, old_live, new_idx, new_hist, new_live, 0)
+        if wp.static(periodic):
+            # images shifted toward the far face when xi is within reach of a near one
+            sx = float(0.0)
+            sy = float(0.0)
+            if box[0] > 0.0:
+                if xi[0] < reach:
+                    sx = box[0]
+                elif xi[0] > box[0] - reach:
+                    sx = -box[0]
+            if box[1] > 0.0:
+                if xi[1] < reach:
+                    sy = box[1]
+                elif xi[1] > box[1] - reach:
+                    sy = -box[1]
+            if sx != 0.0:
+                count = _scan(grid, xi + wp.vec3(sx, 0.0, 0.0), reach, i, n, ri, args_k, args_b, skin, x, radius, kind,
+                              body, capacity, n_old, old_idx, old_hist, old_live, new_idx, new_hist, new_live, count)
+            if sy != 0.0:
+                count = _scan(grid, xi + wp.vec3(0.0, sy, 0.0), reach, i, n, ri, args_k, args_b, skin, x, radius, kind,
+                              body, capacity, n_old, old_idx, old_hist, old_live, new_idx, new_hist, new_live, count)
+            if sx != 0.0 and sy != 0.0:
+                count = _scan(grid, xi + wp.vec3(sx, sy, 0.0), reach, i, n, ri, args_k, args_b, skin, x, radius, kind,
+                              body, capacity, n_old, old_idx, old_hist, old_live, new_idx, new_hist, new_live, count)
+        new_count[i] = count
+        if count > alert:
+            wp.atomic_max(need, 0, count)
+            if count > capacity:
+                go[0] = 0
+
+    return build_neighbors
+
+
+build_neighbors = make_build_neighbors(False)
 
 
 @wp.kernel

@@ -10,13 +10,15 @@ import functools
 import warp as wp
 
 from .contact_law import ContactParams, contact_energy, hertz_mindlin
+from .periodic import min_image
 
 wp.set_module_options({"enable_backward": False})
 
 
 @functools.cache
-def make_sphere_contacts(audit: bool):
-    """The pair kernel, with (audit=True) or without the energy bookkeeping compiled in."""
+def make_sphere_contacts(audit: bool, periodic: bool = False):
+    """The pair kernel, with (audit=True) or without the energy bookkeeping compiled in; the
+    periodic variant takes the minimum image of every pair vector (box: kernels/periodic.py)."""
 
     @wp.kernel(module="unique", enable_backward=False)
     def sphere_contacts(
@@ -44,6 +46,7 @@ def make_sphere_contacts(audit: bool):
         t_prev: wp.array(dtype=wp.vec3),
         inv_inertia: wp.array(dtype=float),
         gravity: wp.vec3,
+        box: wp.vec3,
     ):
         i = wp.tid()
         n_spheres = x.shape[0]
@@ -63,6 +66,8 @@ def make_sphere_contacts(audit: bool):
             slot = s * n_spheres + i
             j = nbr_idx[slot]
             d = xi - x[j]
+            if wp.static(periodic):
+                d = min_image(d, box)
             rj = radius[j]
             dist = wp.length(d)
             delta = ri + rj - dist

@@ -658,7 +658,7 @@ from splitcell.scene import load_scene
 from splitcell.simulation import Simulation
 from splitcell.kernels.clumps import clump_step
 mod = clump_step.module
-assert mod is wp.get_module("splitcell.kernels.clumps")
+# (a kernel factory: the plain variant has its own module, distinct from the periodic one)
 def cpu_loaded():
     # Module.execs maps (device context, block_dim) -> ModuleExec; CPU execs are keyed by None
     return [str(k) for k in mod.execs if k[0] is None]

@@ -19,6 +19,19 @@ KIND_FREE = 0
 KIND_DISC = 1  # glued to the rotating disc
 KIND_STATIC = 2  # glued to a static surface
 KIND_CLUMP = 3  # member of a rigid clump (moved by kernels/clumps.py)
+KIND_PLATE_BOTTOM = 4  # glued to the bottom plate of the plane Couette cell (moves at -V along x)
+KIND_PLATE_TOP = 5  # glued to the top plate (moves at +V along x; servo along z: kernels/couette.py)
+
+
+@dataclass
+class Plates:
+    """The plane Couette cell's plates (SI): the top plate's servo constants."""
+
+    area: float  # m^2, L_x L_y
+    pressure: float  # target normal pressure P, Pa
+    mass: float  # kg, the top plate
+    damping: float  # 1/s, servo damping rate c
+    max_speed: float  # m/s, limit of the plate's z speed
 
 
 @dataclass
@@ -46,6 +59,8 @@ class ModelBuilder:
     kinds: list[np.ndarray] = field(default_factory=list)
     walls: list[Wall] = field(default_factory=list)
     clumps: dict | None = None
+    box: tuple[float, float, float] = (0.0, 0.0, 0.0)  # periodic lengths, m (0: not periodic)
+    plates: Plates | None = None
 
     def add_clumps(self, x: np.ndarray, q: np.ndarray, templates: list, template_id: np.ndarray) -> None:
         """Rigid clumps at centres x (B,3), orientations q (B,4, x y z w), shapes templates[template_id].
@@ -142,6 +157,20 @@ class Model:
                 dtype=wp.vec3,
             )
             self.wall_bounds = wp.array(np.array([_swept_bounds(w) for w in self.walls], np.float32).reshape(-1, 3), dtype=wp.vec3)
+        self.box = tuple(float(v) for v in b.box)
+        self.periodic = any(v > 0 for v in self.box)
+        self.plates = b.plates
+        if self.periodic:
+            bad = [k for k in (0, 1, 2) if self.box[k] < 0 or (self.box[k] > 0 and k == 2)]
+            if bad:
+                raise ValueError(f"box {self.box}: periodic lengths must be >= 0, along x and y only")
+        self.plate_range = (0, 0, 0)  # bottom_start, top_start, top_end
+        if b.plates is not None:
+            bot = np.flatnonzero(kind == KIND_PLATE_BOTTOM)
+            top = np.flatnonzero(kind == KIND_PLATE_TOP)
+            if not len(bot) or not len(top) or bot[-1] + 1 != top[0] or np.any(np.diff(bot) != 1) or np.any(np.diff(top) != 1):
+                raise ValueError("plate spheres must be contiguous: the bottom plate's, then the top plate's")
+            self.plate_range = (int(bot[0]), int(top[0]), int(top[-1]) + 1)
         if self.wall_count > 32:
             raise ValueError(f"{self.wall_count} walls: at most 32 are supported (geometry.extra_walls adds one per STL)")
         self.r_max = float(r.max()) if len(r) else 0.0
@@ -204,6 +233,12 @@ class State:
                 self.body_l = wp.zeros(model.clump_count, dtype=wp.vec3)  # world angular momentum
                 self.body_w = wp.zeros(model.clump_count, dtype=wp.vec3)
             self.arrays += ["body_x", "body_q", "body_v", "body_l", "body_w"]
+        if model.plates is not None:
+            from splitcell.kernels.couette import PLATE_SLOTS
+
+            # top plate z offset and velocity, speed-limit counter, force sums (kernels/couette.py)
+            self.plate = wp.zeros(PLATE_SLOTS, dtype=wp.float64, device=model.device)
+            self.arrays.append("plate")
         self.time = 0.0
         self.step = 0
 

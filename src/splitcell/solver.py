@@ -8,10 +8,15 @@ One step (state at t -> t + dt):
     sphere-sphere contacts   -> force, torque (overwritten), springs
     sphere-wall contacts     -> force, torque (added), wall springs, disc torque (only if walls)
     clump_step (only clumps) -> clump wrench, translation, split free rotation, member poses
+    plate_step (only Couette)-> forces on the plates, top plate servo along z (one thread)
     integrate                -> free spheres: symplectic Euler with gravity;
                                 glued grains: placed at the disc pose of t + dt;
                                 rebuild flag from every sphere's displacement
     t += dt
+
+Periodic boxes (the plane Couette cell, Model.box): the build, pair, clump and integration
+kernels are compiled in a periodic variant (minimum image, wrapped positions, image queries);
+a model without a box runs the plain variants, which contain none of that code.
 """
 
 from __future__ import annotations
@@ -22,9 +27,9 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from splitcell.kernels.clumps import clump_step
-from splitcell.kernels.integrate import guard_check, integrate_spheres
-from splitcell.kernels.neighbors import build_neighbors, commit_neighbors, finish_build, wall_candidates
+from splitcell.kernels.clumps import make_clump_step
+from splitcell.kernels.integrate import guard_check, make_integrate
+from splitcell.kernels.neighbors import commit_neighbors, finish_build, make_build_neighbors, wall_candidates
 from splitcell.kernels.spheres import make_sphere_contacts
 from splitcell.kernels.walls import make_wall_contacts
 
@@ -35,9 +40,10 @@ from .model import Contacts, Model, State
 class DriveSchedule:
     """Disc angular velocity against time: 0 before t_start, a linear ramp over `ramp`, then omega."""
 
-    omega: float  # rad/s
+    omega: float  # rad/s (Couette: the wall speed V, m/s)
     t_start: float = math.inf  # s
     ramp: float = 0.0  # s
+    period: float = 2 * math.pi  # the angle is wrapped into [0, period) (Couette: L_x, the plate shift)
 
     def omega_at(self, t: float) -> float:
         if t <= self.t_start:
@@ -47,7 +53,8 @@ class DriveSchedule:
         return self.omega
 
     def angle_at(self, t: float) -> float:
-        """Disc angle, rad, wrapped into [0, 2 pi) for float32 kernels."""
+        """Disc angle, rad, wrapped into [0, 2 pi) for float32 kernels (Couette: the top plate's
+        displacement along x, m, wrapped into [0, L_x))."""
         if t <= self.t_start:
             return 0.0
         s = t - self.t_start
@@ -58,7 +65,7 @@ class DriveSchedule:
                 a = 0.5 * self.omega * self.ramp + self.omega * (s - self.ramp)
         else:
             a = self.omega * s
-        return math.fmod(a, 2 * math.pi) % (2 * math.pi)
+        return math.fmod(a, self.period) % self.period
 
 
 CHUNK = 64  # most steps in one CUDA-graph replay; shorter runs use 32, 16, ..., 1
@@ -91,8 +98,22 @@ class Stepper:
     ):
         self.model = model
         self.audit = audit  # energy bookkeeping compiled into the contact kernels
-        self.sphere_contacts = make_sphere_contacts(audit)
+        self.periodic = model.periodic
+        self.box = wp.vec3(*model.box)
+        self.sphere_contacts = make_sphere_contacts(audit, self.periodic) if self.periodic else make_sphere_contacts(audit)
         self.wall_contacts = make_wall_contacts(audit)
+        self.build_neighbors = make_build_neighbors(self.periodic)
+        self.integrate = make_integrate(self.periodic)
+        self.clump_step = make_clump_step(self.periodic)
+        if self.periodic and model.wall_count:
+            raise ValueError("wall meshes in a periodic box are not supported (the Couette plates are glued spheres)")
+        cut = 2 * model.r_max + skin
+        short = [v for v in model.box[:2] if 0 < v <= 2 * cut]
+        if short:
+            raise ValueError(
+                f"periodic box length {short[0]:.4g} m is not more than twice the neighbour cut-off {cut:.4g} m "
+                "(2 r_max + skin): a sphere would meet two images of one neighbour"
+            )
         self.dt = dt
         self.skin = skin
         self.drive = drive or DriveSchedule(0.0)
@@ -108,6 +129,7 @@ class Stepper:
             # disc (angle, omega) at the start of each step of a chunk, and at its end
             self.poses = wp.zeros(CHUNK + 1, dtype=wp.vec2)
         self._poses_host = wp.zeros(CHUNK + 1, dtype=wp.vec2, device="cpu", pinned=wp.get_device(model.device).is_cuda)
+        self._no_plate = wp.zeros(1, dtype=wp.float64, device=model.device)  # placeholder argument
 
     # ------------------------------------------------------------------ neighbour list
 
@@ -123,12 +145,12 @@ class Stepper:
         _, new_count, new_idx, new_hist, new_live = contacts.spare
         self.grid.build(state.x, self.cell)
         wp.launch(
-            build_neighbors,
+            self.build_neighbors,
             dim=m.sphere_count,
             inputs=[
                 self.grid.id, state.x, m.radius, m.kind, m.body, m.r_max, self.skin, cap,
                 contacts.count, contacts.idx, contacts.hist, contacts.live,
-                new_count, new_idx, new_hist, new_live, self.alert(cap), contacts.need, contacts.go,
+                new_count, new_idx, new_hist, new_live, self.alert(cap), contacts.need, contacts.go, self.box,
             ],
             device=m.device,
         )
@@ -232,7 +254,7 @@ class Stepper:
                 contacts.capacity, contacts.count, contacts.idx, contacts.hist, contacts.live, self.dt,
                 state.force, state.torque, contacts.pair_count, contacts.max_overlap,
                 m.kind, contacts.e_diss, contacts.e_work, contacts.e_stored,
-                contacts.f_prev, contacts.t_prev, m.inv_inertia, self.gravity,
+                contacts.f_prev, contacts.t_prev, m.inv_inertia, self.gravity, self.box,
             ],
             device=dev,
         )
@@ -252,22 +274,35 @@ class Stepper:
             )
         if m.clump_count:  # only clump scenes launch (and so compile) kernels/clumps.py
             wp.launch(
-                clump_step,
+                self.clump_step,
                 dim=m.clump_count,
                 inputs=[
                     state.body_x, state.body_q, state.body_v, state.body_l, state.body_w,
                     m.body_inv_mass, m.body_inertia, m.member_start, m.member_count, m.member_offset,
-                    state.x, state.v, state.w, state.force, state.torque, self.gravity, self.dt,
+                    state.x, state.v, state.w, state.force, state.torque, self.gravity, self.dt, self.box,
                 ],
                 device=dev,
             )
+        plate = self._no_plate
+        if m.plates is not None:  # only the Couette cell launches (and so compiles) kernels/couette.py
+            from splitcell.kernels.couette import plate_step
+
+            pl = m.plates
+            b0, t0, t1 = m.plate_range
+            plate = state.plate
+            wp.launch(
+                plate_step, dim=1,
+                inputs=[state.force, b0, t0, t1, pl.pressure * pl.area, pl.mass, pl.damping, pl.max_speed,
+                        float(m.gravity[2]), self.dt, plate],
+                device=dev,
+            )
         wp.launch(
-            integrate_spheres,
+            self.integrate,
             dim=m.sphere_count,
             inputs=[
                 state.x, state.v, state.w, state.force, state.torque, m.inv_mass, m.inv_inertia,
                 m.kind, m.x_glued, self.gravity, self.dt, self.poses, s + 1, contacts.torque_acc,
-                contacts.x_ref, 0.5 * self.skin, contacts.rebuild, contacts.steps_done,
+                contacts.x_ref, 0.5 * self.skin, contacts.rebuild, contacts.steps_done, self.box, plate,
             ],
             device=dev,
         )
@@ -308,10 +343,14 @@ class Stepper:
     def _load_modules(self) -> None:
         """Every module a graph launches must be loaded before capture (capture cannot compile)."""
         if not self._loaded:
-            for kern in (build_neighbors, self.sphere_contacts, self.wall_contacts, integrate_spheres):
+            for kern in (self.build_neighbors, self.sphere_contacts, self.wall_contacts, self.integrate):
                 wp.load_module(kern.module, device=self.model.device)
             if self.model.clump_count:
-                wp.load_module(clump_step.module, device=self.model.device)
+                wp.load_module(self.clump_step.module, device=self.model.device)
+            if self.model.plates is not None:
+                from splitcell.kernels.couette import plate_step
+
+                wp.load_module(plate_step.module, device=self.model.device)
             self._loaded = True
 
     def _graph(self, state: State, contacts: Contacts, k: int):
@@ -351,6 +390,22 @@ class Stepper:
             device=m.device,
         )
         return tuple(int(b) if b < n else -1 for b in bad.numpy())
+
+    def plate_means(self, state: State) -> dict | None:
+        """Couette plates: mean forces (N) on the top and bottom plate, mean z offset (m) and
+        RMS z speed (m/s) of the top plate since the last call (which resets the sums), the
+        current offset and velocity, and the steps at which the speed limit acted (cumulative)."""
+        if self.model.plates is None:
+            return None
+        p = state.plate.numpy()
+        n = p[9]
+        out = {"z": float(p[0]), "vz": float(p[1]), "capped_steps": float(p[2]), "steps": float(n)}
+        if n > 0:
+            out.update(top_fx=p[3] / n, top_fz=p[4] / n, bottom_fx=p[5] / n, bottom_fz=p[6] / n,
+                       z_mean=p[7] / n, vz_rms=math.sqrt(max(p[8] / n, 0.0)))
+            p[3:10] = 0.0
+            state.plate.assign(p)
+        return out
 
     def disc_torque(self, contacts: Contacts) -> float:
         """Mean axial torque on the disc since the last call, N m (from grains on the mesh and
