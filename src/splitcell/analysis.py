@@ -1142,6 +1142,19 @@ def _resolve_reference(run: Run, reference) -> tuple[Path | None, str | None]:
     return p.resolve(), None
 
 
+def _cell_of(run_dir) -> str:
+    """geometry.cell of the scene a run was made with (split_bottom for older runs)."""
+    h5p = Path(run_dir) / "run.h5"
+    if not h5p.exists():
+        return "split_bottom"
+    with h5py.File(h5p, "r") as f:
+        sy = f["provenance"].attrs.get("scene_yaml") if "provenance" in f else None
+    if sy is None:
+        return "split_bottom"
+    scene = yaml.safe_load(sy.decode() if isinstance(sy, bytes) else str(sy))
+    return str(_scene_get(scene, "geometry.cell", "split_bottom") or "split_bottom")
+
+
 def analyze_run(
     run_dir: str | Path,
     *,
@@ -1161,6 +1174,10 @@ def analyze_run(
     steady_fraction: override measurements.steady_fraction (the last fraction of the samples).
     write: write results.json (off for re-analyses such as the convergence ladder).
     """
+    if _cell_of(run_dir) == "couette":  # the plane Couette cell has its own measurements
+        from .couette_analysis import analyze_couette
+
+        return analyze_couette(run_dir, plots=plots, steady_fraction=steady_fraction, write=write)
     run = load_run(run_dir)
     m = run.meas
     n_samples = len(run.rows["step"])

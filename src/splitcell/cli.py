@@ -31,7 +31,15 @@ def cmd_validate(args: argparse.Namespace) -> int:
         return _err(f"{args.scene}: {exc}")
     print(f"{args.scene}: valid scene '{scene.name}': {n} free grains")
     print("  " + ts.describe())
-    if lay is not None:  # the pre-run stability checks that `run` makes (splitcell.stability, docs/stability.md)
+    if lay is not None and scene.geometry.cell == "couette":  # the Couette cell's own pre-run check
+        from .couette import preflight, pressure_overlap
+
+        print(f"  {len(lay.x) - int(lay.free.sum())} plate spheres; a contact carrying P d^2 overlaps by {pressure_overlap(scene):.4f} d")
+        try:
+            preflight(scene)
+        except SetupError as exc:
+            return _err(f"{args.scene}: {exc}")
+    elif lay is not None:  # the pre-run stability checks that `run` makes (splitcell.stability, docs/stability.md)
         from .stability import check_layout
 
         rep = check_layout(scene, lay, ts)
@@ -136,6 +144,13 @@ def cmd_converge(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from .sweep import main_sweep
+
+    command = "splitcell sweep " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else "splitcell sweep"
+    return main_sweep(args.scenes, args.out, args.runs, args.device, args.jobs, args.rerun, command)
+
+
 def cmd_keys(args: argparse.Namespace) -> int:
     from .scene import reference_markdown
 
@@ -176,6 +191,15 @@ def main(argv: list[str] | None = None) -> int:
     a.add_argument("--bands", type=int, help="number of surface bands (default: the scene's, 15)")
     a.add_argument("--no-plots", action="store_true")
     a.set_defaults(func=cmd_analyze)
+
+    w = sub.add_parser("sweep", help="run plane Couette scenes and tabulate theta_av, S, mu against L/d (docs/couette/)")
+    w.add_argument("scenes", nargs="+", help="scene files, e.g. scenes/couette/*.yaml")
+    w.add_argument("--out", default="docs/couette", help="folder of the table, plots and README")
+    w.add_argument("--runs", default="runs/couette", help="folder of the run folders")
+    w.add_argument("--device", help="cpu, cuda or cuda:N (default: each scene's)")
+    w.add_argument("--jobs", type=int, default=1, help="runs at once (each is its own process)")
+    w.add_argument("--rerun", action="store_true", help="rerun scenes whose run folder already has results.json")
+    w.set_defaults(func=cmd_sweep)
 
     c = sub.add_parser("compare", help="gather runs into theta_av against L/d and against S (table and plots)")
     c.add_argument("run_dirs", nargs="+")

@@ -27,7 +27,7 @@ import warp as wp
 
 from . import __version__, checkpoint
 from .io.hdf5 import HDF5Writer
-from .scene import Scene, driven_time, scene_to_yaml
+from .scene import Scene, driven_time, nominal_strain_rate, scene_to_yaml
 from .shapes import order_tensor
 from .simulation import Bodies, Layout, Simulation
 from .solver import energy_terms, kinetic_energy, potential_energy
@@ -185,7 +185,12 @@ class Runner:
             )
         self.sim = Simulation(scene, self.device, lay, graphs=self.graphs)
         self.stability = None
-        if self.resume_data is None:  # refuse an unstable scene before the first step (docs/stability.md)
+        self.couette = self.sim.couette  # the plane Couette cell (couette.py)
+        if self.resume_data is None and self.couette:
+            from . import couette
+
+            couette.preflight(scene)
+        elif self.resume_data is None:  # refuse an unstable scene before the first step (docs/stability.md)
             from . import stability
 
             self.stability = stability.preflight(self.sim)
@@ -197,6 +202,11 @@ class Runner:
             self.series["order_S"] = "1"  # largest eigenvalue of the order tensor of all grain axes
         if scene.measurements.energy_audit:
             self.series.update({"wall_work": "J", "dissipated": "J", "elastic_energy": "J", "potential_energy": "J"})
+        if self.couette:
+            from .couette import SERIES as COUETTE_SERIES
+
+            self.series.update(COUETTE_SERIES)
+        self._couette_rows: list[dict] = []
 
     # ------------------------------------------------------------------ setup
 
@@ -258,7 +268,11 @@ class Runner:
         )
         guard_speed = sc.run.guard.max_speed or 20.0 * sim.timestep.v_char
         sampler = None
-        if sc.measurements.any:
+        if sc.measurements.any and self.couette:
+            from .couette import Sampler as CouetteSampler
+
+            sampler = CouetteSampler(sc, sim)
+        elif sc.measurements.any:
             from .measure import Sampler
 
             sampler = Sampler(
@@ -266,7 +280,7 @@ class Runner:
                 container_height=sim.layout.container_height,
             )
         d = sc.particles.diameter
-        prof = SurfaceProfile(0.5 * sc.geometry.container_diameter, d)
+        prof = SurfaceProfile(d if self.couette else 0.5 * sc.geometry.container_diameter, d)
         torque_rows: list[float] = []
         self._energy_rows: list[tuple] = []  # (phase, work, dissipated, elastic, kinetic, potential)
         phase = PHASE_SETTLE
@@ -277,6 +291,11 @@ class Runner:
         m_mean = sim.grain_mass_mean()
         ke_limit = sc.fill.settle_energy * m_mean * abs(sc.run.gravity) * d * sim.grain_count
         t_fall = math.sqrt(2 * sim.layout.cloud_top / max(abs(sc.run.gravity), 1e-9))
+        if self.couette:  # settled: grains and plate below settle_energy x P d^3 per grain, after the compression
+            from .couette import settle_energy_scale
+
+            ke_limit = sc.fill.settle_energy * settle_energy_scale(sc) * sim.grain_count
+            t_fall = (sim.layout.cloud_top - sim.fill_height) / sim.model.plates.max_speed
         settle_max = max(steps_of(sc.fill.settle_max_time), steps_of(t_fall))
         settle_min = steps_of(t_fall)
 
@@ -387,7 +406,9 @@ class Runner:
                         )
                     if phase == PHASE_DRIVE and sim.state.time >= t_drive:
                         torque_rows.append(row["drive_torque"])
-                        if step >= t_end - drive_total // 2:
+                        if self.couette:
+                            self._couette_rows.append(row)
+                        elif step >= t_end - drive_total // 2:
                             prof.observe(*sim.grains())
                 if sched.vtk_every and step % sched.vtk_every == 0:
                     self._vtk_frame(vtk)
@@ -398,11 +419,12 @@ class Runner:
                         h5.set_attrs("measure", {**sampler.attrs(), "fill_height": sim.fill_height, "drive_start_s": t_drive})
                         self._sampled = True
                     x, v = sim.grains()
-                    strain = (sim.state.time - t_drive) * sc.drive.omega * 0.5 * sc.geometry.disc_diameter / sim.fill_height
+                    strain = (sim.state.time - t_drive) * nominal_strain_rate(sc, sim.fill_height)
                     lengths = sim.grain_lengths()
                     sampler.sample(h5, step, sim.state.time, abs(strain), x, v, sim.grain_axes(), lengths)
                 if phase == PHASE_SETTLE and row is not None:
-                    settled = step >= settle_min and row["kinetic_energy"] < ke_limit
+                    ke = row["kinetic_energy"] + (0.5 * sim.model.plates.mass * float(sim.state.plate.numpy()[1]) ** 2 if self.couette else 0.0)
+                    settled = step >= settle_min and ke < ke_limit
                     if settled or step >= settle_max:
                         if not settled:
                             print(
@@ -452,6 +474,21 @@ class Runner:
             vtk.close()
         save_all()
         summary = self._summary(wall, settle_time, t_drive, drive_steps, torque_rows, prof)
+        if self.couette:
+            from .couette import summary as couette_summary
+
+            rows = self._couette_rows
+            if self.resume_data is not None:  # the rows before the restart are in the HDF5 series
+                with h5py.File(self.h5_path, "r") as f:
+                    sr = f["series"]
+                    ph = sr["phase"][...]
+                    t = sr["time"][...]
+                    keep = (ph >= PHASE_DRIVE) & (t >= t_drive)
+                    rows = [dict(zip(self.series, vals)) for vals in zip(*(sr[k][...][keep] for k in self.series))]
+            summary["couette"] = couette_summary(sim, rows, sc.measurements.steady_fraction)
+            summary["couette"]["nominal_strain_reached"] = (sim.state.time - t_drive - 0.5 * sc.drive.ramp) * nominal_strain_rate(sc, sim.fill_height)
+            summary["drive_torque_Nm"] = {"value": None, "error": None, "unit": "N m", "window": "no disc (couette)"}
+            summary["surface_omega_over_Omega"] = {"inner": None, "outer": None, "note": "no disc (couette)"}
         if sc.measurements.energy_audit:
             summary["energy_audit"] = self._energy_audit()
         if sim.model.clump_count and sc.outputs.png:
@@ -544,6 +581,10 @@ class Runner:
         c = sim.contacts
         t = sim.state.time
         ov = float(np.max(c.max_overlap.numpy())) if sim.model.sphere_count else 0.0
+        if self.couette:
+            from .couette import series_row as couette_row
+
+            extra = couette_row(sim)
         row = {
             "time": t,
             "phase": float(phase),
@@ -560,6 +601,8 @@ class Runner:
         }
         if sim.model.clump_count:
             row["order_S"] = order_tensor(sim.grain_axes())[1]
+        if self.couette:
+            row.update(extra)
         if self.scene.measurements.energy_audit:
             w, dis, el = energy_terms(c)
             row.update({"wall_work": w, "dissipated": dis, "elastic_energy": el,
@@ -609,10 +652,10 @@ class Runner:
         n = sim.model.sphere_count
         half = np.asarray(torque_rows[len(torque_rows) // 2 :], float)
         r_c, om = prof.profile
-        omega = sc.drive.omega
-        r_p = 0.5 * sc.geometry.disc_diameter
+        omega = sc.drive.omega or 0.0  # None in the Couette cell: no disc
+        r_p = 0.5 * (sc.geometry.disc_diameter or 0.0)
         inner = (r_c < 0.5 * r_p) & np.isfinite(om)
-        outer = (r_c > r_p + 0.5 * (0.5 * sc.geometry.container_diameter - r_p)) & np.isfinite(om)
+        outer = (r_c > r_p + 0.5 * (0.5 * (sc.geometry.container_diameter or 0.0) - r_p)) & np.isfinite(om)
 
         def ratio(sel):
             if not np.any(sel) or omega == 0:
@@ -671,6 +714,14 @@ def format_summary(s: dict) -> str:
         lines.append(f"  drive torque {t['value']:.3e}{err} N m ({t['window']})")
     if so["inner"] is not None:
         lines.append(f"  surface omega/Omega: {so['inner']:.3f} over the disc centre, {so['outer']:.3f} over the outer ring")
+    cc = s.get("couette")
+    if cc and "normal_stress_top" in cc:
+        sig, tau, mu = cc["normal_stress_top"], cc["shear_stress_top"], cc["mu_wall"]
+        lines.append(
+            f"  couette: gap {cc['gap']['value']:.4g} m, normal stress (top) {sig['value']:.4g} +- {sig['error'] or 0:.2g} Pa "
+            f"(target {cc['pressure_Pa']:.4g}, {100 * cc['pressure_error_top']:+.2f}%), shear stress {tau['value']:.4g} Pa, "
+            f"mu_wall {mu['value'] or 0:.3f} +- {mu['error'] or 0:.3f}, nominal strain {cc['nominal_strain_reached']:.3g}"
+        )
     lines.append(f"  max overlap / d = {s['max_overlap_ratio']:.2e}; neighbour builds {s['neighbour_builds']}")
     if "picture" in s:
         lines.append(f"  picture: {s['picture']}")

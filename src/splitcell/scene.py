@@ -38,12 +38,61 @@ class ExtraWall(_Strict):
     offset: tuple[float, float, float] = Field((0.0, 0.0, 0.0), description="translation after scaling, m")
 
 
-class Geometry(_Strict):
-    """The split-bottom cell: a static container (side wall and bottom ring from D_p to D_c) and a
-    rotating disc of diameter D_p at the bottom, all centred on the z axis with the bottom at z = 0."""
+class CouetteCell(_Strict):
+    """Plane Couette cell (the paper's simulations): a box periodic along x (flow) and y
+    (vorticity) between two rough plates normal to z (layers of glued spheres of diameter d). The
+    bottom plate moves at -V along x, the top plate at +V and, having a finite mass, is
+    servo-controlled along z to the normal pressure P (docs/physics.md). Nominal shear rate
+    2 V / h, inertial number I = (2 V / h) d sqrt(rho / P)."""
 
-    container_diameter: PositiveFloat = Field(description="D_c, inner diameter of the container, m")
-    disc_diameter: PositiveFloat = Field(description="D_p, diameter of the rotating bottom disc, m")
+    length: PositiveFloat = Field(description="L_x, periodic length along the flow direction x, m")
+    width: PositiveFloat = Field(description="L_y, periodic length along the vorticity direction y, m")
+    gap: PositiveFloat | None = Field(
+        None,
+        description="h, nominal gap between the plates' surfaces, m; converted to a grain count with fill.packing_fraction "
+        "(or give geometry.particle_count); the actual gap follows from the pressure",
+    )
+    pressure: PositiveFloat = Field(description="P, target normal pressure on the top plate, Pa")
+    wall_speed: PositiveFloat | None = Field(
+        None, description="V, speed of each plate along x, m/s (top +V, bottom -V); or give inertial_number"
+    )
+    inertial_number: Annotated[float, Field(gt=0.0, le=1.0)] | None = Field(
+        None, description="target I = (2 V / h) d sqrt(rho / P) with the nominal gap h; sets V (instead of wall_speed)"
+    )
+    plate_mass: PositiveFloat | None = Field(None, description="mass M of the top plate, kg (default: the total mass of the free grains)")
+    plate_damping: NonNegFloat = Field(
+        0.0, description="servo damping rate c, 1/s: the plate feels -M c v_z besides the grains and the pressure"
+    )
+    plate_max_speed: PositiveFloat | None = Field(
+        None,
+        description="limit of the top plate's z speed, m/s (default 0.15 sqrt(P / rho)); it caps the compression after "
+        "the fill, and the summary counts the steps at which it acted during the drive",
+    )
+    plate_pitch: Annotated[float, Field(ge=0.9, le=1.5)] = Field(
+        1.0, description="spacing of the plates' glued spheres (hexagonal layer), in grain diameters d"
+    )
+    plate_jitter: Annotated[float, Field(ge=0.0, le=0.5)] = Field(
+        0.1, description="random displacement of each glued plate sphere normal to the plate, in d (roughness)"
+    )
+
+    @model_validator(mode="after")
+    def _check(self) -> CouetteCell:
+        if (self.wall_speed is None) == (self.inertial_number is None):
+            raise ValueError("give exactly one of geometry.couette.wall_speed (m/s) or geometry.couette.inertial_number")
+        return self
+
+
+class Geometry(_Strict):
+    """The cell. split_bottom: a static container (side wall and bottom ring from D_p to D_c) and a
+    rotating disc of diameter D_p at the bottom, all centred on the z axis with the bottom at z = 0.
+    couette: the plane Couette cell of geometry.couette."""
+
+    cell: Literal["split_bottom", "couette"] = Field(
+        "split_bottom", description="split_bottom (the experiment's cell) or couette (the paper's simulation setup)"
+    )
+    couette: CouetteCell | None = Field(None, description="the plane Couette cell (cell: couette)")
+    container_diameter: PositiveFloat | None = Field(None, description="D_c, inner diameter of the container, m (split_bottom)")
+    disc_diameter: PositiveFloat | None = Field(None, description="D_p, diameter of the rotating bottom disc, m (split_bottom)")
     container_height: PositiveFloat | None = Field(
         None, description="height of the side wall, m (default: 3 x the fill height, at least 10 d)"
     )
@@ -70,6 +119,23 @@ class Geometry(_Strict):
 
     @model_validator(mode="after")
     def _check(self) -> Geometry:
+        if self.cell == "couette":
+            if self.couette is None:
+                raise ValueError("cell: couette needs the geometry.couette section (length, width, gap, pressure, wall_speed or inertial_number)")
+            given = [k for k in ("container_diameter", "disc_diameter", "fill_height") if getattr(self, k) is not None]
+            if given:
+                raise ValueError(
+                    f"geometry.{given[0]} belongs to the split-bottom cell; with cell: couette give the box in "
+                    "geometry.couette (length, width, gap) and remove it"
+                )
+            if (self.couette.gap is None) == (self.particle_count is None):
+                raise ValueError("give exactly one of geometry.couette.gap (m) or geometry.particle_count")
+            return self
+        if self.couette is not None:
+            raise ValueError("geometry.couette is for cell: couette; set geometry.cell: couette or remove the section")
+        missing = [k for k in ("container_diameter", "disc_diameter") if getattr(self, k) is None]
+        if missing:
+            raise ValueError(f"the split-bottom cell needs geometry.{missing[0]} (m)")
         if (self.fill_height is None) == (self.particle_count is None):
             raise ValueError("give exactly one of geometry.fill_height (m) or geometry.particle_count")
         if self.disc_diameter >= self.container_diameter:
@@ -198,20 +264,22 @@ class Fill(_Strict):
 
 
 class Drive(_Strict):
-    """Rotation of the bottom disc (counterclockwise about +z for omega > 0)."""
+    """Rotation of the bottom disc (counterclockwise about +z for omega > 0). In the Couette cell the
+    plates' speed is geometry.couette's; start and ramp apply to it."""
 
-    omega: float = Field(description="angular velocity Omega of the disc, rad/s")
-    start: NonNegFloat = Field(0.0, description="delay after settling before the disc starts, s")
-    ramp: NonNegFloat = Field(0.0, description="linear ramp from 0 to Omega, s (0: a step)")
+    omega: float | None = Field(None, description="angular velocity Omega of the disc, rad/s (split_bottom: required; couette: not used)")
+    start: NonNegFloat = Field(0.0, description="delay after settling before the disc (plates) start, s")
+    ramp: NonNegFloat = Field(0.0, description="linear ramp from 0 to Omega (to V), s (0: a step)")
 
 
 class Duration(_Strict):
     """How long the disc is driven; give exactly one. The nominal strain is Omega R_p t / H (disc-rim
-    displacement over the fill height)."""
+    displacement over the fill height); in the Couette cell 2 V t / h (relative plate displacement
+    over the nominal gap)."""
 
     time: PositiveFloat | None = Field(None, description="driven time, s")
     turns: PositiveFloat | None = Field(None, description="disc revolutions")
-    strain: PositiveFloat | None = Field(None, description="nominal strain Omega R_p t / H")
+    strain: PositiveFloat | None = Field(None, description="nominal strain Omega R_p t / H (couette: 2 V t / h)")
 
     @model_validator(mode="after")
     def _check(self) -> Duration:
@@ -297,6 +365,14 @@ class Measurements(_Strict):
     torque_reference: str | None = Field(
         None, description="run folder of the mustard-sphere reference, subtracted from the torque transient"
     )
+    couette: bool = Field(
+        False,
+        description="plane Couette cell: velocity profile across the gap (linear fit, shear rate, I), theta_av, S and D "
+        "of the grains in the central part of the gap, wall friction mu = shear / normal stress (docs/measurements.md)",
+    )
+    central_fraction: Annotated[float, Field(gt=0.0, le=1.0)] = Field(
+        0.6, description="couette: fraction of the gap, centred, whose grains give theta_av, S and D (the paper: 0.6)"
+    )
     sample_every: PositiveFloat | None = Field(
         None, description="simulated seconds between measurement samples (default: outputs.hdf5.series_every)"
     )
@@ -318,11 +394,11 @@ class Measurements(_Strict):
 
     @property
     def any(self) -> bool:
-        return bool(self.shear_zone or self.bands or self.tracers or self.order or self.torque_transient)
+        return bool(self.shear_zone or self.bands or self.tracers or self.order or self.torque_transient or self.couette)
 
 
 class Scene(_Strict):
-    """One run of the split-bottom cell."""
+    """One run of the split-bottom cell (or of the plane Couette cell: geometry.cell)."""
 
     name: str = Field(description="short name of the scene")
     description: str = Field("", description="what the scene is for")
@@ -332,7 +408,7 @@ class Scene(_Strict):
     material: Material
     particles: Particles
     fill: Fill = Field(default_factory=Fill)
-    drive: Drive
+    drive: Drive = Field(default_factory=Drive, description="the disc's rotation (split_bottom: required, with drive.omega)")
     run: Run
     outputs: Outputs = Field(default_factory=Outputs)
     measurements: Measurements = Field(default_factory=Measurements)
@@ -348,6 +424,12 @@ class Scene(_Strict):
     def _check(self) -> Scene:
         d = self.particles.diameter
         g = self.geometry
+        if g.cell == "couette":
+            return self._check_couette()
+        if self.measurements.couette:
+            raise ValueError("measurements.couette needs geometry.cell: couette")
+        if self.drive.omega is None:
+            raise ValueError("drive.omega (rad/s) is required for the split-bottom cell")
         if g.disc_diameter < 4 * d:
             raise ValueError(f"geometry.disc_diameter ({g.disc_diameter} m) must be at least 4 grain diameters ({4 * d} m)")
         if (g.container_diameter - g.disc_diameter) < 2 * d:
@@ -361,6 +443,36 @@ class Scene(_Strict):
             raise ValueError("fill.initial_overlap is for spheres (particles.shape: sphere); clumps are filled without overlap")
         if self.drive.omega == 0 and self.run.duration.time is None:
             raise ValueError("drive.omega is 0: give run.duration.time, since turns and strain never elapse")
+        return self
+
+    def _check_couette(self) -> Scene:
+        c = self.geometry.couette
+        d = self.particles.diameter
+        if self.drive.omega is not None:
+            raise ValueError("drive.omega is for the split-bottom cell; the Couette plates move at geometry.couette.wall_speed "
+                             "(or .inertial_number): remove drive.omega")
+        if self.run.duration.turns is not None:
+            raise ValueError("run.duration.turns is for the split-bottom cell; give run.duration.strain (2 V t / h) or .time")
+        m = self.measurements
+        other = [k for k in ("shear_zone", "bands", "tracers", "order", "torque_transient", "torque_reference")
+                 if getattr(m, k) not in (None, False)]
+        if other:
+            raise ValueError(f"measurements.{other[0]} is a split-bottom measurement; the Couette cell has measurements.couette")
+        if m.energy_audit:
+            raise ValueError("measurements.energy_audit is not implemented for the Couette cell (the plates' work is not booked)")
+        if self.fill.initial_overlap > 0 or self.fill.method != FillMethod.random:
+            raise ValueError("the Couette cell is filled by random insertion: use fill.method: random, fill.initial_overlap: 0")
+        length = grain_length(self.particles)
+        need = max(2 * length, 4 * d)
+        for key in ("length", "width"):
+            v = getattr(c, key)
+            if v < need:
+                raise ValueError(
+                    f"geometry.couette.{key} = {v} m is shorter than {need:.4g} m = max(2 L, 4 d): a grain would meet "
+                    "its own periodic image; make the box longer"
+                )
+        if c.gap is not None and c.gap < 4 * d:
+            raise ValueError(f"geometry.couette.gap = {c.gap} m is below 4 d ({4 * d:.4g} m)")
         return self
 
 
@@ -539,8 +651,27 @@ def scene_to_yaml(scene: Scene) -> str:
     return yaml.safe_dump(scene.model_dump(mode="json"), sort_keys=False)
 
 
+def grain_length(p: Particles) -> float:
+    """Nominal tip-to-tip length of a grain, m: L = aspect_ratio x d (d for spheres; the extent of a custom shape)."""
+    if p.shape == Shape.custom:
+        o, r = p.custom.offsets, p.custom.radii
+        return 2 * max(math.sqrt(sum(v * v for v in oi)) + ri for oi, ri in zip(o, r))
+    return (p.aspect_ratio or 1.0) * p.diameter
+
+
+def couette_wall_speed(scene: Scene, gap: float) -> float:
+    """V, m/s: geometry.couette.wall_speed, or from the inertial number, V = I h sqrt(P / rho) / (2 d)."""
+    c = scene.geometry.couette
+    if c.wall_speed is not None:
+        return c.wall_speed
+    return c.inertial_number * gap * math.sqrt(c.pressure / scene.material.density) / (2 * scene.particles.diameter)
+
+
 def nominal_strain_rate(scene: Scene, fill_height: float) -> float:
-    """Omega R_p / H, 1/s: the nominal strain rate that `run.duration.strain` refers to."""
+    """Omega R_p / H, 1/s: the nominal strain rate that `run.duration.strain` refers to (Couette:
+    2 V / h with the nominal gap h passed as fill_height)."""
+    if scene.geometry.cell == "couette":
+        return 2 * couette_wall_speed(scene, fill_height) / fill_height
     return abs(scene.drive.omega) * 0.5 * scene.geometry.disc_diameter / fill_height
 
 
@@ -549,7 +680,7 @@ def driven_time(scene: Scene, fill_height: float) -> float:
     dur = scene.run.duration
     if dur.time is not None:
         return dur.time
-    if dur.turns is not None:
+    if dur.turns is not None:  # split-bottom only (validated)
         return dur.turns * 2 * math.pi / abs(scene.drive.omega) + scene.drive.ramp / 2
     return dur.strain / nominal_strain_rate(scene, fill_height) + scene.drive.ramp / 2
 

@@ -9,8 +9,10 @@ import numpy as np
 
 from . import contact, fill, shapes
 from .geometry import Wall, split_bottom_walls
-from .model import KIND_DISC, KIND_FREE, KIND_STATIC, Contacts, Material, Model, ModelBuilder, State
-from .scene import Roughness, Scene, Shape
+from .model import (
+    KIND_DISC, KIND_FREE, KIND_PLATE_BOTTOM, KIND_PLATE_TOP, KIND_STATIC, Contacts, Material, Model, ModelBuilder, State,
+)
+from .scene import Roughness, Scene, Shape, couette_wall_speed
 from .solver import DriveSchedule, Stepper
 
 
@@ -81,6 +83,9 @@ def particle_count(scene: Scene) -> int:
     g = scene.geometry
     if g.particle_count is not None:
         return g.particle_count
+    if g.cell == "couette":
+        c = g.couette
+        return max(1, int(round(c.length * c.width * c.gap * scene.fill.packing_fraction / grain_volume(scene))))
     vol = math.pi * (0.5 * g.container_diameter) ** 2 * g.fill_height * scene.fill.packing_fraction
     return max(1, int(round(vol / grain_volume(scene))))
 
@@ -88,6 +93,9 @@ def particle_count(scene: Scene) -> int:
 def nominal_fill_height(scene: Scene, count: int) -> float:
     """H, m: given, or the height `count` grains fill at fill.packing_fraction."""
     g = scene.geometry
+    if g.cell == "couette":  # the nominal gap h between the plates' surfaces
+        c = g.couette
+        return c.gap if c.gap is not None else count * grain_volume(scene) / scene.fill.packing_fraction / (c.length * c.width)
     if g.fill_height is not None:
         return g.fill_height
     vol = count * grain_volume(scene) / scene.fill.packing_fraction
@@ -97,6 +105,10 @@ def nominal_fill_height(scene: Scene, count: int) -> float:
 def layout(scene: Scene) -> Layout:
     """Seeded initial positions of glued and free grains (reproducible from fill.seed)."""
     g = scene.geometry
+    if g.cell == "couette":
+        from . import couette
+
+        return couette.layout(scene)
     rng = np.random.default_rng(scene.fill.seed)
     r_c, r_p = 0.5 * g.container_diameter, 0.5 * g.disc_diameter
     xs, rs, ks = [], [], []
@@ -194,6 +206,8 @@ def wall_blocker(walls: list[Wall]):
 
 def walls_of(scene: Scene, container_height: float) -> list[Wall]:
     g = scene.geometry
+    if g.cell == "couette":
+        return []  # the plates are glued spheres
     return split_bottom_walls(
         container_diameter=g.container_diameter,
         disc_diameter=g.disc_diameter,
@@ -207,7 +221,13 @@ def time_step(scene: Scene, cloud_top: float) -> contact.TimeStep:
     """dt for the scene. The characteristic impact speed is the larger of the disc rim speed
     Omega R_p and the free-fall speed from the top of the inserted cloud, sqrt(2 g z_top)."""
     m = scene.material
-    v_char = max(abs(scene.drive.omega) * 0.5 * scene.geometry.disc_diameter, math.sqrt(2 * abs(scene.run.gravity) * cloud_top), 1e-3)
+    if scene.geometry.cell == "couette":
+        from .couette import characteristic_speed
+
+        v_char = max(characteristic_speed(scene, nominal_fill_height(scene, particle_count(scene))),
+                     math.sqrt(2 * abs(scene.run.gravity) * cloud_top), 1e-3)
+    else:
+        v_char = max(abs(scene.drive.omega) * 0.5 * scene.geometry.disc_diameter, math.sqrt(2 * abs(scene.run.gravity) * cloud_top), 1e-3)
     try:
         return contact.choose_time_step(
             d_min=fill.diameter_range(scene.particles)[0],
@@ -232,24 +252,37 @@ class Simulation:
         self.timestep = time_step(scene, self.layout.cloud_top)
         self.walls = walls_of(scene, self.layout.container_height)
         b = ModelBuilder(material_of(scene), gravity=(0.0, 0.0, -scene.run.gravity))
+        self.couette = scene.geometry.cell == "couette"
         self.templates = None
         if self.layout.bodies is not None:
             self.templates = clump_templates(scene)
             bd = self.layout.bodies
             b.add_clumps(bd.x, bd.q, self.templates, bd.template_id)
-        for k in (KIND_FREE, KIND_DISC, KIND_STATIC):
+        for k in (KIND_FREE, KIND_DISC, KIND_STATIC, KIND_PLATE_BOTTOM, KIND_PLATE_TOP):
             sel = self.layout.kind == k
             if np.any(sel):
                 b.add_spheres(self.layout.x[sel], self.layout.radius[sel], kind=k)
         for w in self.walls:
             b.add_wall(w)
+        self.wall_speed = 0.0
+        if self.couette:
+            from . import couette
+
+            b.box = couette.box_of(scene)
+            n_free = len(self.layout.bodies.x) if self.layout.bodies is not None else int(np.sum(self.layout.free))
+            self.wall_speed = couette_wall_speed(scene, nominal_fill_height(scene, n_free))
+            if self.layout.bodies is not None:
+                mass = scene.material.density * sum(self.templates[t].volume for t in self.layout.bodies.template_id)
+            else:
+                mass = scene.material.density * float(np.sum(4.0 / 3.0 * np.pi * self.layout.radius[self.layout.free] ** 3))
+            b.plates = couette.plates_of(scene, mass)
         self.model: Model = b.finalize(device)
         self.state = State(self.model)
         audit = scene.measurements.energy_audit
         self.contacts = Contacts(self.model, audit=audit)
         self.stepper = Stepper(
             self.model, dt=self.timestep.dt, skin=scene.run.skin * scene.particles.diameter,
-            drive=DriveSchedule(scene.drive.omega), audit=audit, graphs=graphs,
+            drive=self._schedule(), audit=audit, graphs=graphs,
         )
         self.fill_count = self.model.clump_count or int(np.sum(self.layout.free))
         self.fill_height = nominal_fill_height(scene, self.fill_count)
@@ -265,7 +298,8 @@ class Simulation:
 
     @property
     def glued_count(self) -> int:
-        return int(np.sum((self.model.host_kind == 1) | (self.model.host_kind == 2)))
+        k = self.model.host_kind
+        return int(np.sum((k == KIND_DISC) | (k == KIND_STATIC) | (k == KIND_PLATE_BOTTOM) | (k == KIND_PLATE_TOP)))
 
     def grain_mass_mean(self) -> float:
         """Mean mass of a free grain, kg."""
@@ -300,5 +334,22 @@ class Simulation:
         q = self.state.body_q.numpy().astype(np.float64)
         return shapes.rotate(q, np.tile([1.0, 0.0, 0.0], (len(q), 1)))
 
+    def _schedule(self, t_start: float = math.inf) -> DriveSchedule:
+        """The disc's schedule, or (Couette) the plates': speed V, displacement wrapped into [0, L_x)."""
+        if self.couette:
+            return DriveSchedule(self.wall_speed, t_start=t_start, ramp=self.scene.drive.ramp,
+                                 period=self.scene.geometry.couette.length)
+        return DriveSchedule(self.scene.drive.omega, t_start=t_start, ramp=self.scene.drive.ramp)
+
     def start_drive(self, t_start: float) -> None:
-        self.stepper.drive = DriveSchedule(self.scene.drive.omega, t_start=t_start, ramp=self.scene.drive.ramp)
+        self.stepper.drive = self._schedule(t_start)
+
+    def plate_surfaces(self) -> tuple[float, float]:
+        """Couette: z of the bottom and the top plate's surfaces (m): the mean height of the glued
+        spheres' centres plus (bottom) or minus (top) d / 2."""
+        d = self.scene.particles.diameter
+        kind = self.model.host_kind
+        z0 = self.model.host_x0[:, 2]
+        zb = float(np.mean(z0[kind == KIND_PLATE_BOTTOM])) + 0.5 * d
+        zt = float(np.mean(z0[kind == KIND_PLATE_TOP])) - 0.5 * d + float(self.state.plate.numpy()[0])
+        return zb, zt

@@ -1,0 +1,361 @@
+"""The plane Couette cell (the paper's simulation setup): layout, plates, box, pre-run check.
+
+Frame: x is the flow direction (periodic, length L_x), y the vorticity direction (periodic,
+L_y), z the gradient direction. The bottom plate is a hexagonal layer of glued spheres of
+diameter d with centres near z = 0 (surface at z = d/2); the top plate the same layer mirrored,
+above the inserted cloud. Both layers tile the periodic box exactly (their spacing is stretched
+to fit) and each sphere is displaced along z by up to +-plate_jitter d / 2 (roughness).
+
+The bottom plate moves at -V along x, the top plate at +V; the top plate has a mass M and is
+servo-controlled along z to the pressure P (kernels/couette.py). Positions of every sphere are
+kept wrapped into [0, L_x) x [0, L_y).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .model import KIND_FREE, KIND_PLATE_BOTTOM, KIND_PLATE_TOP, Plates
+from .scene import Scene
+
+
+def box_of(scene: Scene) -> tuple[float, float, float]:
+    c = scene.geometry.couette
+    return (c.length, c.width, 0.0)
+
+
+def plate_layer(scene: Scene, z0: float, sign: float, rng: np.random.Generator) -> np.ndarray:
+    """Centres (m) of one plate's glued spheres: a hexagonal layer tiling L_x x L_y, centres at
+    z0 + sign * jitter, jitter uniform in [0, plate_jitter d] (toward the grains: sign +1 for the
+    bottom plate, -1 for the top)."""
+    c = scene.geometry.couette
+    d = scene.particles.diameter
+    a = c.plate_pitch * d
+    nx = max(1, int(round(c.length / a)))
+    ny = max(2, 2 * int(round(c.width / (a * math.sqrt(3)) )))  # even: rows alternate and tile
+    ax, ay = c.length / nx, c.width / ny
+    i, j = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
+    x = (ax * (i + 0.5 * (j % 2)) + rng.uniform(0, c.length)) % c.length
+    y = (ay * j + rng.uniform(0, c.width)) % c.width
+    z = z0 + sign * rng.uniform(0.0, c.plate_jitter * d, x.size)
+    return np.column_stack([x.ravel(), y.ravel(), z])
+
+
+def fill_box(
+    templates: list, template_id: np.ndarray, *, box: tuple[float, float], z_lo: float, height: float,
+    rng: np.random.Generator, clumps: bool, max_rounds: int = 3000,
+):
+    """Random sequential addition of grains (clumps, or spheres as one-sphere templates) in the
+    periodic box L_x x L_y between z_lo and z_lo + height (every member inside), isotropic random
+    orientations; a candidate is accepted when no member overlaps a placed member (periodic
+    minimum image along x and y). Returns (centres wrapped into the box (N,3), quaternions (N,4),
+    top of the cloud, m)."""
+    from .fill import FillError
+    from .shapes import random_quaternions, rotate
+
+    lx, ly = box
+    template_id = np.asarray(template_id)
+    nb = len(template_id)
+    r_mem = max(float(t.radii.max()) for t in templates)
+    r_bound = max(t.bounding_radius for t in templates)
+    z_box = 4 * (z_lo + height + 2 * r_bound) + 1.0  # the k-d tree's z period: never wraps
+    placed_x = np.zeros((nb, 3))
+    placed_q = np.tile([0.0, 0.0, 0.0, 1.0], (nb, 1))
+    members = np.empty((0, 3))
+    members_r = np.empty(0)
+    todo = np.arange(nb)
+    per = np.array([lx, ly, z_box])
+
+    def wrapped(p):
+        q = p.copy()
+        q[:, 0] %= lx
+        q[:, 1] %= ly
+        q[:, :2] = np.where(q[:, :2] >= per[:2], 0.0, q[:, :2])  # float rounding at the upper face
+        return q
+
+    for _ in range(max_rounds):
+        if len(todo) == 0:
+            top = float(np.max(members[:, 2] + members_r)) if len(members) else z_lo
+            return placed_x, placed_q, top
+        m = min(max(len(todo), 2048), 100_000)
+        owner = todo[np.arange(m) % len(todo)]
+        cx = np.column_stack([rng.uniform(0, lx, m), rng.uniform(0, ly, m), rng.uniform(z_lo, z_lo + height, m)])
+        cq = random_quaternions(m, rng) if clumps else np.tile([0.0, 0.0, 0.0, 1.0], (m, 1))
+        counts = np.array([len(templates[template_id[o]].radii) for o in owner])
+        cand = np.repeat(np.arange(m), counts)
+        offs = np.vstack([templates[template_id[o]].offsets for o in owner])
+        rr = np.concatenate([templates[template_id[o]].radii for o in owner])
+        p = cx[cand] + rotate(cq[cand], offs)
+        bad = (p[:, 2] - rr < z_lo) | (p[:, 2] + rr > z_lo + height)
+        p = wrapped(p)
+        if len(members):
+            tree = cKDTree(members, boxsize=per)
+            dist, idx = tree.query(p, k=min(16, len(members)), distance_upper_bound=2 * r_mem)
+            dist = dist.reshape(len(p), -1)
+            idx = idx.reshape(len(p), -1)
+            hit = idx < len(members)
+            other = np.where(hit, members_r[np.minimum(idx, len(members) - 1)], 0.0)
+            bad |= np.any(hit & (dist < rr[:, None] + other), axis=1)
+            if dist.shape[1] == 16:
+                bad |= hit[:, -1]
+        ok = np.ones(m, bool)
+        np.logical_and.at(ok, cand, ~bad)
+        alive = np.flatnonzero(ok)
+        _, first = np.unique(owner[alive], return_index=True)
+        alive = alive[np.sort(first)]
+        keep = np.zeros(m, bool)
+        keep[alive] = True
+        sel = keep[cand]
+        if len(alive) > 1:
+            ps, rs, cs = p[sel], rr[sel], cand[sel]
+            pairs = cKDTree(ps, boxsize=per).query_pairs(2 * r_mem, output_type="ndarray")
+            if len(pairs):
+                a, b = pairs[:, 0], pairs[:, 1]
+                dv = ps[a] - ps[b]
+                dv[:, :2] -= per[:2] * np.round(dv[:, :2] / per[:2])
+                clash = (cs[a] != cs[b]) & (np.linalg.norm(dv, axis=1) < rs[a] + rs[b])
+                for ca, cb in zip(cs[a[clash]], cs[b[clash]]):
+                    if keep[ca] and keep[cb]:
+                        keep[max(ca, cb)] = False
+            sel = keep[cand]
+        done = np.flatnonzero(keep)
+        placed_x[owner[done]] = wrapped(cx[done])
+        placed_q[owner[done]] = cq[done]
+        members = np.vstack([members, p[sel]])
+        members_r = np.concatenate([members_r, rr[sel]])
+        placed = np.zeros(nb, bool)
+        placed[owner[done]] = True
+        todo = todo[~placed[todo]]
+    raise FillError(
+        f"random insertion placed only {nb - len(todo)} of {nb} grains in the Couette box: lower "
+        "fill.insert_packing_fraction (a looser, taller cloud)"
+    )
+
+
+def layout(scene: Scene):
+    """Seeded initial layout of the Couette cell: free grains (or clumps) between the plates, the
+    bottom plate's and the top plate's glued spheres (kinds 4 and 5, in that order after the
+    free grains). Layout.container_height is the top plate's reference surface height (m)."""
+    from . import fill, shapes
+    from .simulation import Bodies, Layout, SetupError, clump_templates, grain_volume, particle_count
+
+    c = scene.geometry.couette
+    d = scene.particles.diameter
+    rng = np.random.default_rng(scene.fill.seed)
+    n = particle_count(scene)
+    bottom = plate_layer(scene, 0.0, 1.0, rng)
+    z_lo = 0.5 * d + c.plate_jitter * d  # above every bottom plate sphere
+    vol = n * grain_volume(scene)
+    height = vol / (scene.fill.insert_packing_fraction * c.length * c.width)
+    bodies = None
+    try:
+        if scene.particles.is_clump:
+            templates = clump_templates(scene)
+            tid = rng.integers(len(templates), size=n)
+            bx, bq, top = fill_box(templates, tid, box=(c.length, c.width), z_lo=z_lo, height=height, rng=rng, clumps=True)
+            o = fill.spatial_order(bx, 2 * d)
+            bodies = Bodies(bx[o], bq[o], tid[o])
+            xs, rs = np.zeros((0, 3)), np.zeros(0)
+        else:
+            dia = fill.sample_diameters(scene.particles, n, rng)
+            templates = [shapes.make_template(np.zeros((1, 3)), np.array([0.5 * di])) for di in dia]
+            px, _, top = fill_box(templates, np.arange(n), box=(c.length, c.width), z_lo=z_lo, height=height, rng=rng, clumps=False)
+            o = fill.spatial_order(px, 2 * d)
+            xs, rs = px[o], 0.5 * dia[o]
+    except fill.FillError as exc:
+        raise SetupError(str(exc)) from None
+    z_top_surface = max(top, z_lo + height) + c.plate_jitter * d
+    top_plate = plate_layer(scene, z_top_surface + 0.5 * d, -1.0, rng)
+    x = np.vstack([xs, bottom, top_plate])
+    r = np.concatenate([rs, np.full(len(bottom) + len(top_plate), 0.5 * d)])
+    kind = np.concatenate([
+        np.full(len(xs), KIND_FREE, np.int32),
+        np.full(len(bottom), KIND_PLATE_BOTTOM, np.int32),
+        np.full(len(top_plate), KIND_PLATE_TOP, np.int32),
+    ])
+    return Layout(x, r, kind, z_top_surface, z_top_surface, bodies)
+
+
+def plates_of(scene: Scene, grain_mass_total: float) -> Plates:
+    c = scene.geometry.couette
+    v_max = c.plate_max_speed or 0.15 * math.sqrt(c.pressure / scene.material.density)
+    return Plates(
+        area=c.length * c.width, pressure=c.pressure, mass=c.plate_mass or grain_mass_total,
+        damping=c.plate_damping, max_speed=v_max,
+    )
+
+
+def characteristic_speed(scene: Scene, gap: float) -> float:
+    """Largest relative speed expected at a contact, m/s: 2 V (plate against the far side) or the
+    plate's speed limit during the compression."""
+    c = scene.geometry.couette
+    from .scene import couette_wall_speed
+
+    v_max = c.plate_max_speed or 0.15 * math.sqrt(c.pressure / scene.material.density)
+    return max(2 * couette_wall_speed(scene, gap), v_max)
+
+
+def pressure_overlap(scene: Scene) -> float:
+    """Hertz overlap / d of a contact carrying P d^2 (one grain's share of the plate load; grains
+    of width d, R* = d/4): the static compression the pressure imposes."""
+    from .contact import effective_modulus
+
+    m = scene.material
+    d = scene.particles.diameter
+    e_star = effective_modulus(m.youngs_modulus, m.poisson_ratio, m.youngs_modulus, m.poisson_ratio)
+    k_n = 4.0 / 3.0 * e_star * math.sqrt(0.25 * d)
+    return (scene.geometry.couette.pressure * d * d / k_n) ** (2.0 / 3.0) / d
+
+
+def preflight(scene: Scene) -> None:
+    """Refuse a Couette scene whose pressure alone would overlap contacts beyond the guard's limit."""
+    from .simulation import SetupError
+
+    ov = pressure_overlap(scene)
+    lim = scene.run.guard.max_overlap
+    if ov > 0.5 * lim:
+        raise SetupError(
+            f"geometry.couette.pressure: a contact carrying P d^2 overlaps by {ov:.3f} d, more than half of "
+            f"run.guard.max_overlap = {lim}; lower the pressure or raise material.youngs_modulus "
+            f"(to at least {scene.material.youngs_modulus * (ov / (0.25 * lim)) ** 1.5:.3g} Pa for a quarter of the limit)"
+        )
+    if ov > 0.02:
+        print(f"warning: couette: a contact carrying P d^2 overlaps by {ov:.3f} d (E/P is small; the grains are soft)")
+
+
+# ------------------------------------------------------------------------------ run time
+
+SERIES = {
+    "gap": "m",  # mean distance between the plates' surfaces since the previous row
+    "plate_vz_rms": "m/s",  # RMS z speed of the top plate since the previous row
+    "normal_stress_top": "Pa",  # F_z of the grains on the top plate / A (mean since the previous row)
+    "normal_stress_bottom": "Pa",  # -F_z on the bottom plate / A
+    "shear_stress_top": "Pa",  # -F_x on the top plate / A (the grains hold the top plate back)
+    "shear_stress_bottom": "Pa",  # F_x on the bottom plate / A
+    "plate_capped_steps": "1",  # steps so far at which the plate's speed limit acted
+}
+
+
+def settle_energy_scale(scene: Scene) -> float:
+    """Energy per grain, J, that fill.settle_energy multiplies in the Couette cell: P d^3."""
+    return scene.geometry.couette.pressure * scene.particles.diameter**3
+
+
+def series_row(sim) -> dict[str, float]:
+    """The Couette columns of a series row (means since the previous row; resets the sums)."""
+    pm = sim.stepper.plate_means(sim.state)
+    area = sim.model.plates.area
+    zb, _ = sim.plate_surfaces()
+    d = sim.scene.particles.diameter
+    kind = sim.model.host_kind
+    zt_ref = float(np.mean(sim.model.host_x0[kind == KIND_PLATE_TOP, 2])) - 0.5 * d
+    if pm.get("steps", 0) > 0 and "top_fz" in pm:
+        return {
+            "gap": zt_ref + pm["z_mean"] - zb,
+            "plate_vz_rms": pm["vz_rms"],
+            "normal_stress_top": pm["top_fz"] / area,
+            "normal_stress_bottom": -pm["bottom_fz"] / area,
+            "shear_stress_top": -pm["top_fx"] / area,
+            "shear_stress_bottom": pm["bottom_fx"] / area,
+            "plate_capped_steps": pm["capped_steps"],
+        }
+    return {"gap": zt_ref + pm["z"] - zb, "plate_vz_rms": abs(pm["vz"]), "normal_stress_top": 0.0, "normal_stress_bottom": 0.0,
+            "shear_stress_top": 0.0, "shear_stress_bottom": 0.0, "plate_capped_steps": pm["capped_steps"]}
+
+
+class Sampler:
+    """Couette measurements per sample (docs/measurements.md), into /measure:
+
+    - rows:     time, strain (nominal 2 V t_eff / h), gap (m, instantaneous), surface_height
+                (the top plate's surface, m; the split-bottom column name)
+    - profile:  bins of width d/2 in z above the bottom plate's surface (up to 2 h): grain count,
+                sums of v_x and v_x^2 (grain centres of mass)
+    - corder:   count and sums of l l^T (components ff, fg, fv, gg, gv, vv in the frame flow x,
+                gradient z, vorticity y) of the grains whose centre lies in the central
+                measurements.central_fraction of the instantaneous gap; and the same per z bin
+                of width d (order against height)
+    """
+
+    def __init__(self, scene: Scene, sim):
+        self.scene = scene
+        self.sim = sim
+        self.d = scene.particles.diameter
+        self.dz = 0.5 * self.d
+        self.h_nom = sim.fill_height
+        self.nz = int(math.ceil(2 * self.h_nom / self.dz))
+        self.nz_o = int(math.ceil(2 * self.h_nom / self.d))
+        self.central = scene.measurements.central_fraction
+        self.wall_speed = sim.wall_speed
+
+    def attrs(self) -> dict:
+        return {"profile_dz": self.dz, "order_dz": self.d, "central_fraction": self.central,
+                "wall_speed": self.wall_speed, "nominal_gap": self.h_nom, "cell": "couette",
+                "box_length": self.scene.geometry.couette.length, "box_width": self.scene.geometry.couette.width}
+
+    def sample(self, h5, step, time, strain, x, v, axes, length) -> None:
+        zb, zt = self.sim.plate_surfaces()
+        gap = zt - zb
+        x = x.astype(np.float64)
+        v = v.astype(np.float64)
+        h5.append_table("rows", step, {"time": [time], "strain": [strain], "gap": [gap], "surface_height": [zt]},
+                        {"time": "s", "strain": "1", "gap": "m", "surface_height": "m"})
+        z = x[:, 2] - zb
+        iz = np.floor(z / self.dz).astype(int)
+        ok = (iz >= 0) & (iz < self.nz)
+        k = iz[ok]
+
+        def binned(w=None, n=self.nz, idx=k):
+            return np.bincount(idx, w, minlength=n)[None, :n].astype(np.float64)
+
+        h5.append_table(
+            "profile", step,
+            {"count": binned(), "vx_sum": binned(v[ok, 0]), "vx2_sum": binned(v[ok, 0] ** 2)},
+            {"count": "1", "vx_sum": "m/s", "vx2_sum": "m^2/s^2"},
+        )
+        if axes is None:
+            return
+        ell = np.column_stack([axes[:, 0], axes[:, 2], axes[:, 1]])  # (flow, gradient, vorticity)
+        comps = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)]
+        lo, hi = 0.5 * (1 - self.central) * gap, 0.5 * (1 + self.central) * gap
+        mid = (z >= lo) & (z < hi)
+        q = np.array([[np.sum(ell[mid, a] * ell[mid, b]) for a, b in comps]])
+        io = np.floor(z / self.d).astype(int)
+        oko = (io >= 0) & (io < self.nz_o)
+        qz = np.stack([np.bincount(io[oko], ell[oko, a] * ell[oko, b], minlength=self.nz_o)[: self.nz_o] for a, b in comps], -1)
+        h5.append_table(
+            "corder", step,
+            {"count": np.array([float(np.sum(mid))]), "ll_sum": q,
+             "z_count": binned(None, self.nz_o, io[oko]), "z_ll_sum": qz[None]},
+            {"count": "1", "ll_sum": "1 (ff, fg, fv, gg, gv, vv)", "z_count": "1", "z_ll_sum": "1 (ff, fg, fv, gg, gv, vv)"},
+        )
+
+
+def summary(sim, series_rows: list[dict], steady_fraction: float) -> dict:
+    """The Couette part of summary.json: means over the last steady_fraction of the driven rows."""
+    sc = sim.scene
+    c = sc.geometry.couette
+    out = {
+        "box_m": [c.length, c.width], "nominal_gap_m": sim.fill_height, "wall_speed_m_s": sim.wall_speed,
+        "pressure_Pa": c.pressure, "plate_mass_kg": sim.model.plates.mass,
+        "nominal_shear_rate_per_s": 2 * sim.wall_speed / sim.fill_height,
+        "nominal_inertial_number": 2 * sim.wall_speed / sim.fill_height * sc.particles.diameter * math.sqrt(sc.material.density / c.pressure),
+    }
+    if not series_rows:
+        return out
+    from .runner import block_error
+
+    rows = series_rows[len(series_rows) - max(1, int(round(steady_fraction * len(series_rows)))):]
+    for key in ("gap", "normal_stress_top", "normal_stress_bottom", "shear_stress_top", "shear_stress_bottom"):
+        a = np.array([r[key] for r in rows], float)
+        out[key] = {"value": float(np.mean(a)), "error": block_error(a) if len(a) >= 4 else None,
+                    "unit": SERIES[key], "window": f"last {steady_fraction:g} of the driven rows"}
+    sig = np.array([0.5 * (r["normal_stress_top"] + r["normal_stress_bottom"]) for r in rows])
+    tau = np.array([0.5 * (r["shear_stress_top"] + r["shear_stress_bottom"]) for r in rows])
+    out["mu_wall"] = {"value": float(np.mean(tau) / np.mean(sig)) if np.mean(sig) else None,
+                      "error": (block_error(tau / np.where(sig != 0, sig, np.nan)) if len(sig) >= 4 else None), "unit": "1"}
+    out["pressure_error_top"] = float(np.mean([r["normal_stress_top"] for r in rows]) / c.pressure - 1)
+    out["plate_capped_steps"] = float(series_rows[-1]["plate_capped_steps"])
+    return out

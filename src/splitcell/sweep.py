@@ -1,0 +1,200 @@
+"""`splitcell sweep`: run Couette scenes (scenes/couette/*.yaml) and gather theta_av, S, D, I and
+mu against L/d into a table (sweep.csv, sweep.json), plots (theta_vs_aspect.png,
+S_vs_aspect.png, theta_vs_S.png, mu_vs_I.png) and a README.md with the commands, the device
+and the wall times.
+
+Each scene runs as its own `splitcell run` process (up to --jobs at once) into RUNS/<name>; a run
+folder that already holds results.json is reused unless --rerun.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+COLUMNS = [
+    "scene", "aspect_ratio", "grains", "theta_av_deg", "theta_av_err", "S", "S_err", "D", "D_err",
+    "inertial_number", "inertial_number_err", "inertial_number_nominal", "mu_wall", "mu_wall_err",
+    "shear_rate_per_s", "shear_rate_over_nominal", "profile_R2_central", "pressure_deviation_top",
+    "strain_nominal_reached", "strain_measured_reached", "window_strain_span", "steady_drift_test",
+    "wall_s", "sphere_steps", "device",
+]
+
+
+def cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def _v(q, key="value"):
+    return q.get(key) if isinstance(q, dict) else None
+
+
+def row_of(res: dict) -> dict:
+    c = res.get("couette", {})
+    sw = res.get("steady_window", {})
+    st = res.get("strain", {})
+    return {
+        "scene": res.get("scene"), "aspect_ratio": res["run"].get("aspect_ratio"), "grains": res["run"].get("grains"),
+        "theta_av_deg": _v(c.get("theta_av_deg")), "theta_av_err": _v(c.get("theta_av_deg"), "error"),
+        "S": _v(c.get("S")), "S_err": _v(c.get("S"), "error"), "D": _v(c.get("D")), "D_err": _v(c.get("D"), "error"),
+        "inertial_number": _v(c.get("inertial_number")), "inertial_number_err": _v(c.get("inertial_number"), "error"),
+        "inertial_number_nominal": _v(c.get("inertial_number_nominal")),
+        "mu_wall": _v(c.get("mu_wall")), "mu_wall_err": _v(c.get("mu_wall"), "error"),
+        "shear_rate_per_s": _v(c.get("shear_rate_per_s")), "shear_rate_over_nominal": _v(c.get("shear_rate_over_nominal")),
+        "profile_R2_central": _v(c.get("profile_R2_central")), "pressure_deviation_top": _v(c.get("pressure_deviation_top")),
+        "strain_nominal_reached": _v(st.get("nominal_reached")), "strain_measured_reached": _v(st.get("measured_reached")),
+        "window_strain_span": sw.get("strain_span_nominal"),
+        "steady_drift_test": (sw.get("drift") or {}).get("steady"),
+        "wall_s": _v(res.get("cost", {}).get("wall_s")), "sphere_steps": _v(res.get("cost", {}).get("sphere_steps")),
+        "device": res.get("device"),
+    }
+
+
+def run_scenes(scenes: list[Path], runs: Path, *, device: str | None, jobs: int, rerun: bool) -> dict[str, float]:
+    """Run every scene not yet done; returns the wall time (s) of each run launched here."""
+    from .scene import load_scene
+
+    todo = []
+    for sp in scenes:
+        name = load_scene(sp).name
+        rd = runs / name
+        if rerun or not (rd / "results.json").exists():
+            todo.append((sp, rd))
+    running: list = []
+    walls: dict[str, float] = {}
+    while todo or running:
+        while todo and len(running) < max(1, jobs):
+            sp, rd = todo.pop(0)
+            cmd = [sys.executable, "-m", "splitcell.cli", "run", str(sp), "--out", str(rd), "--quiet"]
+            if device:
+                cmd += ["--device", device]
+            rd.mkdir(parents=True, exist_ok=True)
+            log = open(rd / "run.log", "w")
+            print(f"sweep: {' '.join(cmd[2:])}")
+            running.append((subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT), rd, time.perf_counter(), log))
+        time.sleep(2.0)
+        for item in list(running):
+            proc, rd, t0, log = item
+            if proc.poll() is not None:
+                log.close()
+                running.remove(item)
+                walls[rd.name] = time.perf_counter() - t0
+                print(f"sweep: {rd.name} finished (exit {proc.returncode}) after {walls[rd.name]:.0f} s")
+    return walls
+
+
+def gather(run_dirs: list[Path], out: Path) -> list[dict]:
+    from .analysis import analyze_run
+
+    rows = []
+    for rd in run_dirs:
+        rj = rd / "results.json"
+        res = json.loads(rj.read_text()) if rj.exists() else analyze_run(rd)
+        rows.append(row_of(res))
+    rows.sort(key=lambda r: (r["aspect_ratio"] or 0))
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "sweep.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=COLUMNS)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: ("" if r.get(k) is None else r[k]) for k in COLUMNS})
+    units = {"theta_av_deg": "deg", "S": "1", "D": "1", "inertial_number": "1", "mu_wall": "1", "shear_rate_per_s": "1/s",
+             "wall_s": "s", "aspect_ratio": "1 (L/d)"}
+    (out / "sweep.json").write_text(json.dumps({"columns": COLUMNS, "units": units, "rows": rows}, indent=1))
+    plot_sweep(rows, out)
+    return rows
+
+
+def plot_sweep(rows: list[dict], out: Path) -> None:
+    import numpy as np
+
+    from .plots import _fig
+
+    def arr(k):
+        return np.array([np.nan if r.get(k) is None else float(r[k]) for r in rows], float)
+
+    ld, th, the, S, Se = arr("aspect_ratio"), arr("theta_av_deg"), arr("theta_av_err"), arr("S"), arr("S_err")
+    for name, x, xe, y, ye, xl, yl in (
+        ("theta_vs_aspect", ld, None, th, the, "L/d", "theta_av (deg)"),
+        ("S_vs_aspect", ld, None, S, Se, "L/d", "S"),
+        ("theta_vs_S", S, Se, th, the, "S", "theta_av (deg)"),
+        ("mu_vs_I", arr("inertial_number"), arr("inertial_number_err"), arr("mu_wall"), arr("mu_wall_err"), "inertial number I", "mu = shear / normal stress"),
+    ):
+        fig, ax = _fig(4.8, 3.8)
+        a = ax[0, 0]
+        a.errorbar(x, y, xerr=xe, yerr=ye, fmt="x", color="tab:red", ms=7, capsize=3, label="splitcell, plane Couette (CPU)")
+        if name == "mu_vs_I":
+            for xi, yi, li in zip(x, y, ld):
+                if np.isfinite(xi) and np.isfinite(yi):
+                    a.annotate(f"L/d {li:g}", (xi, yi), fontsize=7, xytext=(3, 3), textcoords="offset points")
+        a.set_xlabel(xl)
+        a.set_ylabel(yl)
+        a.legend(fontsize=7)
+        fig.savefig(out / f"{name}.png", dpi=120)
+
+
+def _fmt(v, e=None, digits=3):
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "n/a"
+    s = f"{v:.{digits}g}"
+    return s + (f" +- {e:.2g}" if e is not None else "")
+
+
+def write_readme(rows: list[dict], out: Path, *, command: str, walls: dict, total_wall: float, device: str) -> None:
+    lines = [
+        "# Plane Couette sweep: theta_av, S against L/d",
+        "",
+        f"Produced by `{command}` (splitcell sweep; the scenes are scenes/couette/*.yaml).",
+        f"Device: {device}; CPU: {cpu_model()}. Wall time of this invocation: {total_wall:.0f} s "
+        "(runs reused from an earlier invocation cost nothing here; each run's own wall time is in the table).",
+        "",
+        "| L/d | grains | theta_av (deg) | S | D | I (measured) | mu = tau/sigma | strain reached (nominal / measured) | window strain | drift test | wall (s) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['aspect_ratio']:g} | {r['grains']} | {_fmt(r['theta_av_deg'], r['theta_av_err'])} | {_fmt(r['S'], r['S_err'])} | "
+            f"{_fmt(r['D'], r['D_err'])} | {_fmt(r['inertial_number'], r['inertial_number_err'])} | {_fmt(r['mu_wall'], r['mu_wall_err'])} | "
+            f"{_fmt(r['strain_nominal_reached'])} / {_fmt(r['strain_measured_reached'])} | {_fmt(r['window_strain_span'])} | "
+            f"{'steady' if r['steady_drift_test'] else ('drifting' if r['steady_drift_test'] is False else 'n/a')} | {_fmt(r['wall_s'], None, 4)} |"
+        )
+    lines += [
+        "",
+        "Files: sweep.csv and sweep.json (every column, with the errors), theta_vs_aspect.png, S_vs_aspect.png, "
+        "theta_vs_S.png, mu_vs_I.png; each run's results.json and plots (velocity profile, order against strain, wall "
+        "stresses) are in its run folder, which is not committed.",
+    ]
+    (out / "README.md").write_text("\n".join(lines) + "\n")
+
+
+def main_sweep(scenes: list[str], out: str, runs: str, device: str | None, jobs: int, rerun: bool, command: str) -> int:
+    t0 = time.perf_counter()
+    paths = [Path(s) for s in scenes]
+    runs_p = Path(runs)
+    walls = run_scenes(paths, runs_p, device=device, jobs=jobs, rerun=rerun)
+    from .scene import load_scene
+
+    dirs = [runs_p / load_scene(p).name for p in paths]
+    missing = [d for d in dirs if not (d / "results.json").exists()]
+    if missing:
+        print(f"sweep: no results in {', '.join(map(str, missing))} (see run.log there)", file=sys.stderr)
+    done = [d for d in dirs if (d / "results.json").exists()]
+    if not done:
+        return 1
+    rows = gather(done, Path(out))
+    dev = rows[0].get("device") or "?"
+    write_readme(rows, Path(out), command=command, walls=walls, total_wall=time.perf_counter() - t0, device=dev)
+    print(f"sweep: {len(rows)} runs gathered into {out}")
+    return 0 if not missing else 1
