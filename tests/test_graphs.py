@@ -53,7 +53,7 @@ def _assert_same(a: Simulation, b: Simulation):
     assert a.state.step == b.state.step and a.contacts.torque_steps == b.contacts.torque_steps
 
 
-@pytest.mark.parametrize("scene_file", ["tiny.yaml", "tiny_rice.yaml"])
+@pytest.mark.parametrize("scene_file", ["tiny.yaml", "tiny_rice.yaml", "tiny_couette.yaml"])
 def test_graph_replay_equals_eager(device, scene_file):
     """From one state (lists rebuilt on both), 3 x 237 steps (chunks 64 ... 1, several neighbour
     builds inside the graphs): identical positions, velocities, springs and lists."""

@@ -6,7 +6,7 @@ description: >
   measured in the central 60% of the gap (Borzsonyi et al.).
 assumptions:
   - spheres of d = 2 mm, diameters uniform in d (1 +- 0.1) so that the packing does not crystallise
-  - density 1000 kg/m^3; Young's modulus softened to 2 MPa so that dt is larger (E/P = 4000; a contact carrying P d^2 overlaps by 0.8% of d, the largest overlaps in the drive are a few %)
+  - density 1000 kg/m^3; Young's modulus softened to 5 MPa so that dt is larger (E/P = 10000; a contact carrying P d^2 overlaps by 0.4% of d; at 2 MPa chains reached the guard's 10% overlap)
   - restitution 0.5, sliding friction 0.5 (not given in the paper); the plates' glued spheres use the grain-grain constants
   - no gravity; the top plate's mass equals the total grain mass; no servo damping
   - box 12 d x 14 d (flow x vorticity), nominal gap 20 d at packing fraction 0.58 (the grain count follows); the actual gap follows from the pressure
@@ -23,7 +23,7 @@ geometry:
     plate_pitch: 1.2           # glued spheres 1.2 d apart: a rough plate (no grain fits through)
 material:
   density: 1000.0
-  youngs_modulus: 2.0e6
+  youngs_modulus: 5.0e6
   poisson_ratio: 0.3
   restitution: 0.5
   friction: 0.5
@@ -38,11 +38,13 @@ fill:
   packing_fraction: 0.58
   insert_packing_fraction: 0.3
   settle_energy: 1.0e-3        # x P d^3 per grain (grains and plate)
-  settle_max_time: 0.5         # s
+  settle_max_time: 0.45        # s
+drive:
+  ramp: 0.05                   # s: the plates reach V gently (a step start overlapped chains by 10% of d)
 run:
   gravity: 0.0
   duration:
-    strain: 30.0               # nominal 2 V t / h
+    strain: 10.0               # nominal 2 V t / h
   dt_fraction: 0.1
   skin: 0.25
 outputs:

@@ -1,0 +1,200 @@
+"""Plane Couette cell: periodic contacts, momentum across the faces, the plate servo, the scene."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from physics_setup import make_material
+from splitcell.model import Contacts, ModelBuilder, State
+from splitcell.scene import SceneError, parse_scene
+from splitcell.solver import Stepper
+
+DATA = Path(__file__).parent / "data"
+R = 1e-3  # sphere radius, m
+
+
+def _periodic_model(x, r, box, device="cpu", mu=0.5):
+    b = ModelBuilder(make_material(0.5, mu, mu), gravity=(0.0, 0.0, 0.0))
+    b.add_spheres(np.asarray(x, float), np.asarray(r, float))
+    b.box = box
+    m = b.finalize(device)
+    return m, State(m), Contacts(m)
+
+
+def _min_image_pairs(x, r, box):
+    """Overlapping pairs (i < j) by brute force with the minimum image along x and y."""
+    d = x[:, None, :] - x[None, :, :]
+    for k in (0, 1):
+        d[..., k] -= box[k] * np.round(d[..., k] / box[k])
+    dist = np.linalg.norm(d, axis=2)
+    i, j = np.nonzero(np.triu(dist < (r[:, None] + r[None, :]), 1))
+    raw = np.linalg.norm(x[i] - x[j], axis=1)
+    return len(i), int(np.sum(raw > r[i] + r[j]))  # all pairs, pairs that touch across a face
+
+
+def test_momentum_is_conserved_across_the_periodic_faces(device):
+    """120 frictional spheres with random velocities in a small periodic box (no gravity, no
+    walls): at every check the contacts the kernels count equal a brute-force minimum-image count
+    (many of them across a face), spheres cross the faces, and the total momentum stays at its
+    initial value to float32 round-off."""
+    rng = np.random.default_rng(4)
+    box = (12 * R, 10 * R, 0.0)
+    pts = []
+    while len(pts) < 120:  # random non-overlapping start in a slab 6 R thick
+        p = np.array([rng.uniform(0, box[0]), rng.uniform(0, box[1]), rng.uniform(0, 6 * R)])
+        ok = True
+        for q in pts:
+            dd = p - q
+            dd[:2] -= np.array(box[:2]) * np.round(dd[:2] / np.array(box[:2]))
+            if np.linalg.norm(dd) < 2.02 * R:
+                ok = False
+                break
+        if ok:
+            pts.append(p)
+    x0 = np.array(pts)
+    r = np.full(len(x0), R)
+    m, s, c = _periodic_model(x0, r, box, device)
+    v0 = rng.normal(0, 0.5, (len(x0), 3))
+    v0[:, 2] *= 0.2
+    s.v.assign(v0.astype(np.float32))
+    dt = 2e-6
+    st = Stepper(m, dt=dt, skin=0.2 * R)
+    mass = m.host_mass
+    p0 = (mass[:, None] * s.v.numpy().astype(np.float64)).sum(0)
+    scale = float(np.sum(mass * np.linalg.norm(s.v.numpy(), axis=1)))
+    across = 0
+    crossed = 0
+    x_prev = s.x.numpy().copy()
+    for _ in range(30):
+        st.step(s, c, 100)
+        x = s.x.numpy()
+        assert np.all((x[:, :2] >= 0) & (x[:, :2] <= np.array(box[:2]))), "positions are kept in the box"
+        crossed += int(np.sum(np.abs(x[:, :2] - x_prev[:, :2]) > 0.5 * np.array(box[:2])))
+        x_prev = x.copy()
+        n_pairs, n_across = _min_image_pairs(x.astype(np.float64), r, box)
+        assert int(c.pair_count.numpy().sum()) // 2 == n_pairs
+        across += n_across
+    p1 = (mass[:, None] * s.v.numpy().astype(np.float64)).sum(0)
+    assert crossed > 20 and across > 5
+    assert np.all(np.abs(p1 - p0) < 2e-6 * scale), (p1 - p0) / scale
+
+
+def _pair_run(x_a, device, steps, v_common, graphs=False):
+    """Two spheres colliding head-on along x with a sliding component along y, both carried at
+    v_common along x; returns per step (normal-force proxy: |force on sphere 0|, |spring|)."""
+    box = (20 * R, 20 * R, 0.0)
+    x = np.array([x_a, x_a + np.array([1.98 * R, 0.0, 0.0])])
+    x[:, 0] %= box[0]
+    m, s, c = _periodic_model(x, [R, R], box, device)
+    v = np.array([[v_common + 0.05, 0.02, 0.0], [v_common - 0.05, -0.02, 0.0]], np.float32)
+    s.v.assign(v)
+    st = Stepper(m, dt=2e-7, skin=0.1 * R, graphs=graphs)
+    out = []
+    for _ in range(steps):
+        st.step(s, c, 1)
+        _, idx, hist, live = c.table()
+        f = s.force.numpy()[0]
+        out.append((np.linalg.norm(f), np.linalg.norm(hist[0, 0]) if c.count.numpy()[0] else 0.0,
+                    int(c.pair_count.numpy()[0]), s.x.numpy()[0, 0]))
+    return np.array(out), c.builds
+
+
+def test_sphere_crossing_a_periodic_face_keeps_its_contacts(device):
+    """A colliding pair carried across the face x = L (the first sphere wraps from L to 0 while
+    they touch, several neighbour rebuilds in between) sees the same contact at every step as
+    the same pair in the middle of the box: same force and tangential spring to float32
+    round-off of the coordinates (relative 1e-3), never a lost contact."""
+    steps = 700
+    mid, builds_mid = _pair_run(np.array([8 * R, 10 * R, 5 * R]), device, steps, 5.0)
+    edge, builds_edge = _pair_run(np.array([20 * R - 1.2 * R, 10 * R, 5 * R]), device, steps, 5.0)
+    touching = mid[:, 2] > 0
+    assert touching.sum() > 200 and builds_edge >= 3
+    wrapped = np.nonzero(np.diff(edge[:, 3]) < -10 * R)[0]
+    assert len(wrapped) == 1 and touching[wrapped[0]], "sphere 0 crosses the face while in contact"
+    np.testing.assert_array_equal(edge[:, 2], mid[:, 2])
+    fmax, smax = mid[:, 0].max(), mid[:, 1].max()
+    assert smax > 0
+    np.testing.assert_allclose(edge[:, 0], mid[:, 0], rtol=0, atol=1e-3 * fmax)
+    np.testing.assert_allclose(edge[:, 1], mid[:, 1], rtol=0, atol=1e-3 * smax)
+
+
+@pytest.fixture(scope="module")
+def couette_run(tmp_path_factory):
+    from splitcell.runner import Runner
+    from splitcell.scene import load_scene
+
+    out = tmp_path_factory.mktemp("couette")
+    text = (DATA / "tiny_couette.yaml").read_text().replace("    strain: 2.0", "    strain: 4.0")
+    summary = Runner(parse_scene(text, DATA / "tiny_couette.yaml"), out, device="cpu", progress=False).run()
+    return out, summary
+
+
+def test_servo_holds_the_target_pressure(couette_run):
+    """Steady state of the tiny Couette cell (second half of a nominal strain of 4): the mean
+    normal stress on the top plate is the target pressure within 2%; the bottom plate carries
+    the same load; the speed limit never acted during the drive."""
+    out, s = couette_run
+    c = s["couette"]
+    assert abs(c["pressure_error_top"]) < 0.02
+    assert c["normal_stress_bottom"]["value"] == pytest.approx(c["pressure_Pa"], rel=0.1)
+    assert c["nominal_strain_reached"] == pytest.approx(4.0, rel=0.01)
+    import h5py
+
+    with h5py.File(out / "run.h5") as f:
+        ph = f["series/phase"][...]
+        capped = f["series/plate_capped_steps"][...]
+    drive = np.nonzero(ph >= 1)[0]
+    assert capped[drive[-1]] == capped[drive[0]]
+
+
+def test_couette_results_have_errors_and_cost(couette_run):
+    import json
+
+    out, _ = couette_run
+    res = json.loads((out / "results.json").read_text())
+    c = res["couette"]
+    for key in ("theta_av_deg", "S", "D", "shear_rate_per_s", "inertial_number", "mu_wall", "normal_stress_Pa"):
+        assert c[key]["value"] is not None and c[key]["error"] is not None and "unit" in c[key], key
+    assert 0 < c["S"]["value"] < 1 and 0 < c["mu_wall"]["value"] < 1.5
+    assert res["cost"]["wall_s"]["value"] > 0 and res["cost"]["sphere_steps"]["value"] > 0
+    assert (out / "plots" / "velocity_profile.png").is_file()
+
+
+BASE = (DATA / "tiny_couette.yaml").read_text()
+
+
+@pytest.mark.parametrize(
+    "edit, expect",
+    [
+        (("    inertial_number: 0.05\n", ""), "give exactly one of geometry.couette.wall_speed"),
+        (("    length: 0.012\n", "    length: 0.008\n"), "geometry.couette.length = 0.008 m is shorter than"),
+        (("  cell: couette\n", "  cell: couette\n  disc_diameter: 0.05\n"), "geometry.disc_diameter belongs to the split-bottom cell"),
+        (("run:\n", "drive:\n  omega: 1.0\nrun:\n"), "drive.omega is for the split-bottom cell"),
+        (("  couette: true\n", "  couette: true\n  order: true\n"), "measurements.order is a split-bottom measurement"),
+        (("  cell: couette\n", "  cell: kuette\n"), "geometry.cell"),
+    ],
+)
+def test_couette_scene_errors_name_the_key(edit, expect):
+    with pytest.raises(SceneError) as info:
+        parse_scene(BASE.replace(*edit), "x.yaml")
+    assert expect in str(info.value)
+
+
+def test_split_bottom_never_builds_periodic_kernels():
+    """Pay for use: a split-bottom step builds only the plain kernel variants."""
+    import subprocess
+    import sys
+
+    code = (
+        "from splitcell.scene import load_scene\nfrom splitcell.simulation import Simulation\n"
+        f"sim = Simulation(load_scene({str(DATA / 'tiny.yaml')!r}), 'cpu')\nsim.stepper.step(sim.state, sim.contacts, 3)\n"
+        "import sys\nfrom splitcell.kernels import neighbors, integrate, clumps\n"
+        "print('PROBE', 'splitcell.kernels.couette' in sys.modules, neighbors.make_build_neighbors.cache_info().currsize,"
+        " integrate.make_integrate.cache_info().currsize, clumps.make_clump_step.cache_info().currsize, sim.stepper.periodic)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    line = [ln for ln in out.stdout.splitlines() if ln.startswith("PROBE")][-1]
+    assert line.split()[1:] == ["False", "1", "1", "1", "False"]
