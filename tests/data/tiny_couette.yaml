@@ -28,7 +28,7 @@ fill:
   seed: 2
   insert_packing_fraction: 0.3
   settle_energy: 1.0e-3
-  settle_max_time: 0.1
+  settle_max_time: 0.2
 run:
   gravity: 0.0
   duration:
