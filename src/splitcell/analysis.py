@@ -1032,6 +1032,12 @@ def torque_section(run: Run, sz: ShearZone | None, reference: Path | None, ref_n
         out["M_max_over_M_inf"] = _q(1.0 + p[0], e[0], "1", method=meth)
         out["fit"] = {"chi2_red": _f(chi2_red), "rows": len(idx), "from_strain": _f(g_fit[0]), "to_strain": _f(g_fit[-1]),
                       "per_row_sigma": _f(sig), "fit_start": "the peak of the excess torque (running mean), after the drive ramp"}
+        if p[0] < 0:
+            out["fit"]["note"] = (
+                "the fitted excess is negative (M_max/M_inf < 1): the decaying part is a deficit, not the excess "
+                "torque of a random orientation the paper's model describes"
+                + ("; the reference's own startup transient is larger than this run's" if model is _exp_model_ref else "")
+            )
     else:
         out["gamma_trans"] = _not_fitted("1", reason)
         out["M_max_over_M_inf"] = _not_fitted("1", reason)

@@ -22,6 +22,7 @@ a model without a box runs the plain variants, which contain none of that code.
 from __future__ import annotations
 
 import math
+import os
 import warnings
 from dataclasses import dataclass
 
@@ -73,11 +74,17 @@ CHUNK = 64  # most steps in one CUDA-graph replay; shorter runs use 32, 16, ...,
 
 
 def graphs_available(device: str) -> bool:
-    """Graph replay with conditional nodes: CUDA graphs need CUDA 12.4+; on the CPU, Warp
-    records and replays the launches itself (measured 2.5x to 7x faster than eager launches
-    from Python on small scenes: the launch overhead goes)."""
+    """Whether graph replay is the default on this device.
+
+    CPU: yes (Warp records and replays the launches; 2.5x to 7x faster than eager launches from
+    Python on small scenes, bit-identical: tests/test_graphs.py).
+    CUDA: not yet. The capture succeeds, but instantiating the graph (the rebuild as a
+    conditional node) fails with "invalid argument" in wp_cuda_graph_create_exec (Warp 1.19,
+    driver 580, H100, 2026-12-14); SPLITCELL_CUDA_GRAPHS=1 opts in for testing a fix."""
     d = wp.get_device(device)
-    return bool(d.is_cpu or wp.is_conditional_graph_supported())
+    if d.is_cpu:
+        return True
+    return os.environ.get("SPLITCELL_CUDA_GRAPHS") == "1" and wp.is_conditional_graph_supported()
 
 
 class Stepper:
@@ -328,15 +335,16 @@ class Stepper:
                     self.rebuild(state, contacts)
                 self._advance(state, contacts, s)
             return k
-        try:
-            graph = self._graph(state, contacts, k)
-        except Exception as exc:  # noqa: BLE001 - a driver or Warp build that cannot capture this
-            warnings.warn(f"graph capture failed ({type(exc).__name__}: {exc}); stepping eagerly from here on", stacklevel=2)
-            self.graphs = False
-            return self._chunk(state, contacts, k)
         contacts.need.zero_()
         d0 = int(contacts.steps_done.numpy()[0])
-        wp.capture_launch(graph)
+        try:
+            graph = self._graph(state, contacts, k)
+            wp.capture_launch(graph)  # the first launch instantiates the graph
+        except Exception as exc:  # noqa: BLE001 - a driver or Warp build that cannot capture or instantiate this
+            warnings.warn(f"graph replay failed ({type(exc).__name__}: {exc}); stepping eagerly from here on", stacklevel=2)
+            self.graphs = False
+            self._graphs.clear()
+            return self._chunk(state, contacts, k)
         done = int(contacts.steps_done.numpy()[0]) - d0
         need = int(contacts.need.numpy()[0])
         if not int(contacts.go.numpy()[0]):
