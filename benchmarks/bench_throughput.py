@@ -148,13 +148,15 @@ def main() -> None:
     ap.add_argument("--json", help="output JSON path")
     ap.add_argument("--profile", action="store_true", help="after the timed steps, profile --profile-steps more per kernel")
     ap.add_argument("--profile-steps", type=int, default=200)
-    ap.add_argument("--no-graphs", action="store_true", help="eager stepping (one host sync per step), for comparison")
+    g = ap.add_mutually_exclusive_group()
+    g.add_argument("--no-graphs", action="store_true", help="eager stepping (one host sync per step), for comparison")
+    g.add_argument("--graphs", action="store_true", help="graph replay even where it is not the default (CUDA: experimental)")
     a = ap.parse_args()
     wp.config.quiet = True
     wp.init()
     scene = load_scene(a.scene)
     t0 = time.perf_counter()
-    sim = Simulation(scene, a.device, graphs=False if a.no_graphs else None)
+    sim = Simulation(scene, a.device, graphs=False if a.no_graphs else (True if a.graphs else None))
     t_build = time.perf_counter() - t0
     t0 = time.perf_counter()
     sim.stepper.step(sim.state, sim.contacts, 1)

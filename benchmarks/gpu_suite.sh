@@ -41,14 +41,16 @@ PY="${PYTHON:-python}"
 DEVICE="${DEVICE:-cuda:0}"
 PROFILE_STEPS="${PROFILE_STEPS:-200}"
 SMOKE="${SMOKE:-0}"
-ITEMS="${ITEMS:-nvidia_smi bandwidth agreement mustard mustard_eager bed_0.2M bed_1M bed_4M rice_1M}"
+ITEMS="${ITEMS:-nvidia_smi bandwidth agreement mustard mustard_graphs bed_0.2M bed_1M bed_4M rice_1M}"
 STATUS="$OUTDIR/status.txt"
 : > "$STATUS"
 
 # name|scene|steps|settle time (s)|timeout (s)|extra bench arguments
 # mustard: the paper cell, as the earlier records in BENCHMARKS.md (settle 0.15 s from a random
-# cloud), with and without graph replay. The beds start on a face-centred cubic lattice (packing
-# ~0.66) and settle 0.03 s; rice_1M falls from a loose cloud (0.16 s) and settles 0.2 s.
+# cloud), eager (the CUDA default) and with CUDA graph replay forced (experimental: it failed to
+# instantiate on an H100 on 2026-12-14; the bench then falls back to eager with a warning). The beds start on a face-centred cubic lattice (packing
+# ~0.66) and settle 0.03 s (4M: 0.05 s, its 30 layers take longer to close their gaps); rice_1M falls
+# from a loose cloud (0.16 s) and settles 0.3 s (at 0.17 s it was still falling: 2026-12-14).
 # Steps are multiples of 64 (one graph replay) so the timed region captures nothing new.
 if [ "$SMOKE" = "1" ]; then
     DEVICE="${DEVICE_SMOKE:-cpu}"
@@ -60,11 +62,11 @@ rice_1M|$REPO/tests/data/tiny_rice.yaml|20|0.001|300"
     PROFILE_STEPS=20
 else
     SCENES="mustard|$REPO/scenes/paper/mustard.yaml|3008|0.15|150
-mustard_eager|$REPO/scenes/paper/mustard.yaml|3008|0.15|150|--no-graphs
+mustard_graphs|$REPO/scenes/paper/mustard.yaml|3008|0.15|150|--graphs
 bed_0.2M|$HERE/scenes/bed_0.2M.yaml|3008|0.03|120
 bed_1M|$HERE/scenes/bed_1M.yaml|1024|0.03|150
-bed_4M|$HERE/scenes/bed_4M.yaml|256|0.03|200
-rice_1M|$HERE/scenes/rice_1M.yaml|1024|0.17|200"
+bed_4M|$HERE/scenes/bed_4M.yaml|256|0.05|240
+rice_1M|$HERE/scenes/rice_1M.yaml|1024|0.3|240"
     BW_ARGS="--mib 1024 --reps 20"
 fi
 
