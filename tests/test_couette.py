@@ -1,6 +1,5 @@
 """Plane Couette cell: periodic contacts, momentum across the faces, the plate servo, the scene."""
 
-import math
 from pathlib import Path
 
 import numpy as np
@@ -127,7 +126,6 @@ def test_sphere_crossing_a_periodic_face_keeps_its_contacts(device):
 @pytest.fixture(scope="module")
 def couette_run(tmp_path_factory):
     from splitcell.runner import Runner
-    from splitcell.scene import load_scene
 
     out = tmp_path_factory.mktemp("couette")
     text = (DATA / "tiny_couette.yaml").read_text().replace("    strain: 2.0", "    strain: 4.0")
