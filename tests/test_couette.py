@@ -204,3 +204,32 @@ def test_split_bottom_never_builds_periodic_kernels():
     assert out.returncode == 0, out.stderr[-3000:]
     line = [ln for ln in out.stdout.splitlines() if ln.startswith("PROBE")][-1]
     assert line.split()[1:] == ["False", "1", "1", "1", "False"]
+
+
+def test_random_plate_layer_is_saturated_and_closed():
+    """The random plate layer (plate_packing: random): centres at least plate_pitch d apart
+    (minimum image) and saturated, i.e. no point of the periodic plate lies farther than
+    plate_pitch d (+ the saturation grid's half diagonal) from a centre, so no grain of width d
+    passes through; the hollows are deeper than the hexagonal layer's (largest hole radius
+    beyond the hexagonal pitch / sqrt 3)."""
+    from scipy.spatial import cKDTree
+
+    from splitcell.couette import random_layer
+
+    d, lx, ly, s, grid = 2e-3, 0.012, 0.014, 0.9, 0.02
+    p = random_layer(lx, ly, s * d, np.random.default_rng(3), grid * d)
+    tree = cKDTree(p, boxsize=[lx, ly])
+    nn, _ = tree.query(p, k=2)
+    assert nn[:, 1].min() >= s * d * (1 - 1e-12)
+    probe = np.random.default_rng(4).uniform(0, 1, (100_000, 2)) * [lx, ly]
+    hole, _ = tree.query(probe)
+    assert hole.max() <= (s + grid / math.sqrt(2)) * d
+    assert hole.max() < 0.95 * d  # a grain of width d (the spheres' smallest, 0.9 d: 0.95 d) cannot pass
+    assert hole.max() > 1.2 * d / math.sqrt(3)
+
+
+def test_random_plate_pitch_must_close_the_layer():
+    text = BASE.replace("    plate_pitch: 1.2\n", "    plate_packing: random\n    plate_pitch: 1.0\n")
+    with pytest.raises(SceneError) as info:
+        parse_scene(text, "x.yaml")
+    assert "plate_pitch = 1.0 with plate_packing: random" in str(info.value)

@@ -1,10 +1,11 @@
 """The plane Couette cell (the paper's simulation setup): layout, plates, box, pre-run check.
 
 Frame: x is the flow direction (periodic, length L_x), y the vorticity direction (periodic,
-L_y), z the gradient direction. The bottom plate is a hexagonal layer of glued spheres of
-diameter d with centres near z = 0 (surface at z = d/2); the top plate the same layer mirrored,
-above the inserted cloud. Both layers tile the periodic box exactly (their spacing is stretched
-to fit) and each sphere is displaced along z by up to +-plate_jitter d / 2 (roughness).
+L_y), z the gradient direction. The bottom plate is a layer of glued spheres of diameter d with
+centres near z = 0 (surface at z = d/2): hexagonal (tiling the periodic box exactly, its
+spacing stretched to fit) or a saturated random layer (plate_packing: random); the top plate a
+layer of the same kind (drawn independently) above the inserted cloud. Each sphere is displaced
+along z by up to plate_jitter d toward the grains (roughness).
 
 The bottom plate moves at -V along x, the top plate at +V; the top plate has a mass M and is
 servo-controlled along z to the pressure P (kernels/couette.py). Positions of every sphere are
@@ -27,12 +28,59 @@ def box_of(scene: Scene) -> tuple[float, float, float]:
     return (c.length, c.width, 0.0)
 
 
+def random_layer(lx: float, ly: float, s: float, rng: np.random.Generator, grid: float) -> np.ndarray:
+    """Saturated random sequential addition of points in the periodic rectangle lx x ly, at
+    least s apart (minimum image): random candidates first, then the remaining holes from a
+    grid of spacing `grid` (a random eligible grid point at a time) until no grid point lies
+    s or more from every centre. Returns (n, 2) points."""
+    pts: list[np.ndarray] = []
+    per = np.array([lx, ly])
+
+    def free(p):
+        if not pts:
+            return True
+        dv = np.asarray(pts) - p
+        dv -= per * np.round(dv / per)
+        return bool(np.min(np.einsum("ij,ij->i", dv, dv)) >= s * s)
+
+    misses = 0
+    while misses < 2000:  # random phase: stop after 2000 rejections in a row
+        p = rng.uniform(0.0, 1.0, 2) * per
+        if free(p):
+            pts.append(p)
+            misses = 0
+        else:
+            misses += 1
+    gx, gy = np.meshgrid(np.arange(0.0, lx, grid), np.arange(0.0, ly, grid), indexing="ij")
+    g = np.column_stack([gx.ravel(), gy.ravel()])
+    d2 = np.full(len(g), np.inf)
+    for p in pts:
+        dv = g - p
+        dv -= per * np.round(dv / per)
+        np.minimum(d2, np.einsum("ij,ij->i", dv, dv), out=d2)
+    while True:  # saturation: fill every hole that a grid point resolves
+        ok = np.flatnonzero(d2 >= s * s)
+        if len(ok) == 0:
+            return np.asarray(pts)
+        p = g[rng.choice(ok)]
+        pts.append(p)
+        dv = g - p
+        dv -= per * np.round(dv / per)
+        np.minimum(d2, np.einsum("ij,ij->i", dv, dv), out=d2)
+
+
 def plate_layer(scene: Scene, z0: float, sign: float, rng: np.random.Generator) -> np.ndarray:
-    """Centres (m) of one plate's glued spheres: a hexagonal layer tiling L_x x L_y, centres at
-    z0 + sign * jitter, jitter uniform in [0, plate_jitter d] (toward the grains: sign +1 for the
-    bottom plate, -1 for the top)."""
+    """Centres (m) of one plate's glued spheres: a hexagonal layer tiling L_x x L_y (spacing
+    plate_pitch d, stretched to fit) or a saturated random layer (plate_packing: random; centres
+    at least plate_pitch d apart, saturated on a grid of 0.02 d), centres at z0 + sign * jitter,
+    jitter uniform in [0, plate_jitter d] (toward the grains: sign +1 for the bottom plate, -1
+    for the top)."""
     c = scene.geometry.couette
     d = scene.particles.diameter
+    if c.plate_packing == "random":
+        xy = random_layer(c.length, c.width, c.plate_pitch * d, rng, 0.02 * d)
+        z = z0 + sign * rng.uniform(0.0, c.plate_jitter * d, len(xy))
+        return np.column_stack([xy, z])
     a = c.plate_pitch * d
     nx = max(1, int(round(c.length / a)))
     ny = max(2, 2 * int(round(c.width / (a * math.sqrt(3)) )))  # even: rows alternate and tile

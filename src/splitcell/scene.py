@@ -68,8 +68,15 @@ class CouetteCell(_Strict):
         description="limit of the top plate's z speed, m/s (default 0.15 sqrt(P / rho)); it caps the compression after "
         "the fill, and the summary counts the steps at which it acted during the drive",
     )
+    plate_packing: Literal["hexagonal", "random"] = Field(
+        "hexagonal",
+        description="the plates' glued layer: hexagonal (spacing plate_pitch d, stretched to tile the box) or random "
+        "(random sequential addition, saturated: centres at least plate_pitch d apart and no point of the plate farther "
+        "than plate_pitch d from a centre; deep, irregular hollows)",
+    )
     plate_pitch: Annotated[float, Field(ge=0.9, le=1.5)] = Field(
-        1.0, description="spacing of the plates' glued spheres (hexagonal layer), in grain diameters d"
+        1.0, description="spacing of the plates' glued spheres, in grain diameters d (hexagonal: the lattice spacing; "
+        "random: the least distance between centres, at most 0.94 so that no grain fits through)"
     )
     plate_jitter: Annotated[float, Field(ge=0.0, le=0.5)] = Field(
         0.1, description="random displacement of each glued plate sphere normal to the plate, in d (roughness)"
@@ -79,6 +86,11 @@ class CouetteCell(_Strict):
     def _check(self) -> CouetteCell:
         if (self.wall_speed is None) == (self.inertial_number is None):
             raise ValueError("give exactly one of geometry.couette.wall_speed (m/s) or geometry.couette.inertial_number")
+        if self.plate_packing == "random" and self.plate_pitch > 0.94:
+            raise ValueError(
+                f"geometry.couette.plate_pitch = {self.plate_pitch} with plate_packing: random: a saturated random layer "
+                "leaves holes up to plate_pitch d wide, through which a grain of width d could pass; give at most 0.94"
+            )
         return self
 
 
