@@ -8,7 +8,8 @@ assumptions:
   - spheres of d = 2 mm, diameters uniform in d (1 +- 0.1) so that the packing does not crystallise
   - density 1000 kg/m^3; Young's modulus softened to 5 MPa so that dt is larger (E/P = 10000; a contact carrying P d^2 overlaps by 0.4% of d; at 2 MPa chains reached the guard's 10% overlap)
   - restitution 0.5, sliding friction 0.5 (not given in the paper); the plates' glued spheres use the grain-grain constants
-  - no gravity; the top plate's mass equals the total grain mass; no servo damping
+  - "rough plates: a saturated random layer of glued spheres (centres >= 0.9 d apart, height jitter 0.1 d) with sparse glued bumps (>= 2 d apart) on it; a hexagonal 1.2 d layer let the grains slip (central shear rate 0.2-0.55 of 2 V / h)"
+  - no gravity; the top plate's mass equals the total grain mass; servo damping 150 /s (the undamped plate rang at ~25 Hz with +-30% of P)
   - box 12 d x 14 d (flow x vorticity), nominal gap 20 d at packing fraction 0.58 (the grain count follows); the actual gap follows from the pressure
   - nominal inertial number 0.05 (2 V / h d sqrt(rho / P)); the measured one is reported
 device: cpu
@@ -20,7 +21,10 @@ geometry:
     gap: 0.040                 # h = 20 d, m
     pressure: 500.0            # P, Pa
     inertial_number: 0.05
-    plate_pitch: 1.2           # glued spheres 1.2 d apart: a rough plate (no grain fits through)
+    plate_packing: random      # a saturated random layer of glued spheres of diameter d (no lattice: no layering, no crystallisation)
+    plate_pitch: 0.9           # centres at least 0.9 d apart; no hole wider than 0.9 d (no grain fits through)
+    plate_bumps: 2.0           # plus glued spheres resting on it, at least 2 d apart: bumps ~d high that grains lock between
+    plate_damping: 150.0       # 1/s, about the plate's ringing frequency (2 pi x 25 Hz): damps the undamped plate's oscillation
 material:
   density: 1000.0
   youngs_modulus: 5.0e6
@@ -44,7 +48,7 @@ drive:
 run:
   gravity: 0.0
   duration:
-    strain: 10.0               # nominal 2 V t / h
+    strain: 20.0               # nominal 2 V t / h (the measured central strain is larger: the layers next to the plates are carried along)
   dt_fraction: 0.1
   skin: 0.25
 outputs:
@@ -54,5 +58,5 @@ outputs:
   png: false
 measurements:
   couette: true
-  steady_fraction: 0.5
+  steady_fraction: 0.6        # the last 60%: nominal strain 8-20
   central_fraction: 0.6

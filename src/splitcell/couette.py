@@ -80,7 +80,31 @@ def plate_layer(scene: Scene, z0: float, sign: float, rng: np.random.Generator) 
     if c.plate_packing == "random":
         xy = random_layer(c.length, c.width, c.plate_pitch * d, rng, 0.02 * d)
         z = z0 + sign * rng.uniform(0.0, c.plate_jitter * d, len(xy))
-        return np.column_stack([xy, z])
+        return add_bumps(scene, np.column_stack([xy, z]), sign, rng)
+    return add_bumps(scene, hexagonal_layer(scene, z0, sign, rng), sign, rng)
+
+
+def add_bumps(scene: Scene, base: np.ndarray, sign: float, rng: np.random.Generator) -> np.ndarray:
+    """The base layer plus, with plate_bumps > 0, a saturated random layer of spheres of diameter
+    d at least plate_bumps d apart, each resting on the base (touching its highest neighbour
+    toward the grains, overlapping none)."""
+    c = scene.geometry.couette
+    if not c.plate_bumps:
+        return base
+    d = scene.particles.diameter
+    per = np.array([c.length, c.width])
+    xy = random_layer(c.length, c.width, c.plate_bumps * d, rng, 0.05 * d)
+    dv = xy[:, None, :] - base[None, :, :2]
+    dv -= per * np.round(dv / per)
+    r2 = np.einsum("ijk,ijk->ij", dv, dv)
+    lift = np.where(r2 < d * d, np.sqrt(np.maximum(d * d - r2, 0.0)), -np.inf)
+    z = np.max(sign * base[None, :, 2] + lift, axis=1) * sign
+    return np.vstack([base, np.column_stack([xy, z])])
+
+
+def hexagonal_layer(scene: Scene, z0: float, sign: float, rng: np.random.Generator) -> np.ndarray:
+    c = scene.geometry.couette
+    d = scene.particles.diameter
     a = c.plate_pitch * d
     nx = max(1, int(round(c.length / a)))
     ny = max(2, 2 * int(round(c.width / (a * math.sqrt(3)) )))  # even: rows alternate and tile
@@ -195,7 +219,7 @@ def layout(scene: Scene):
     rng = np.random.default_rng(scene.fill.seed)
     n = particle_count(scene)
     bottom = plate_layer(scene, 0.0, 1.0, rng)
-    z_lo = 0.5 * d + c.plate_jitter * d  # above every bottom plate sphere
+    z_lo = max(0.5 * d + c.plate_jitter * d, float(bottom[:, 2].max()) + 0.5 * d)  # above every bottom plate sphere
     vol = n * grain_volume(scene)
     height = vol / (scene.fill.insert_packing_fraction * c.length * c.width)
     bodies = None
@@ -215,8 +239,10 @@ def layout(scene: Scene):
             xs, rs = px[o], 0.5 * dia[o]
     except fill.FillError as exc:
         raise SetupError(str(exc)) from None
-    z_top_surface = max(top, z_lo + height) + c.plate_jitter * d
-    top_plate = plate_layer(scene, z_top_surface + 0.5 * d, -1.0, rng)
+    top_plate = plate_layer(scene, 0.0, -1.0, rng)
+    reach = -float(top_plate[:, 2].min())  # the top layer's extent below its reference plane
+    z_top_surface = max(top, z_lo + height) + max(c.plate_jitter * d, reach)
+    top_plate[:, 2] += z_top_surface + 0.5 * d
     x = np.vstack([xs, bottom, top_plate])
     r = np.concatenate([rs, np.full(len(bottom) + len(top_plate), 0.5 * d)])
     kind = np.concatenate([

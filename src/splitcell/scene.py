@@ -78,6 +78,10 @@ class CouetteCell(_Strict):
         1.0, description="spacing of the plates' glued spheres, in grain diameters d (hexagonal: the lattice spacing; "
         "random: the least distance between centres, at most 0.94 so that no grain fits through)"
     )
+    plate_bumps: NonNegFloat = Field(
+        0.0, description="spacing, in d, of a sparse second layer of glued spheres (diameter d) resting on the first, "
+        "random and saturated at that least spacing (0: none; e.g. 2: bumps about d high, a grain's width apart)"
+    )
     plate_jitter: Annotated[float, Field(ge=0.0, le=0.5)] = Field(
         0.1, description="random displacement of each glued plate sphere normal to the plate, in d (roughness)"
     )
@@ -86,6 +90,8 @@ class CouetteCell(_Strict):
     def _check(self) -> CouetteCell:
         if (self.wall_speed is None) == (self.inertial_number is None):
             raise ValueError("give exactly one of geometry.couette.wall_speed (m/s) or geometry.couette.inertial_number")
+        if 0.0 < self.plate_bumps < 1.5:
+            raise ValueError(f"geometry.couette.plate_bumps = {self.plate_bumps}: give 0 (none) or a spacing of at least 1.5 d")
         if self.plate_packing == "random" and self.plate_pitch > 0.94:
             raise ValueError(
                 f"geometry.couette.plate_pitch = {self.plate_pitch} with plate_packing: random: a saturated random layer "
