@@ -209,9 +209,9 @@ def test_split_bottom_never_builds_periodic_kernels():
 def test_random_plate_layer_is_saturated_and_closed():
     """The random plate layer (plate_packing: random): centres at least plate_pitch d apart
     (minimum image) and saturated, i.e. no point of the periodic plate lies farther than
-    plate_pitch d (+ the saturation grid's half diagonal) from a centre, so no grain of width d
-    passes through; the hollows are deeper than the hexagonal layer's (largest hole radius
-    beyond the hexagonal pitch / sqrt 3)."""
+    plate_pitch d (+ the saturation grid's half diagonal) from a centre, so no grain passes
+    through (a sphere of 0.9 d, the smallest, needs a hole of 0.95 d); the hollows are deeper
+    than the hexagonal 1.2 d layer's (largest hole radius beyond 1.2 d / sqrt 3)."""
     from scipy.spatial import cKDTree
 
     from splitcell.couette import random_layer
@@ -229,7 +229,36 @@ def test_random_plate_layer_is_saturated_and_closed():
 
 
 def test_random_plate_pitch_must_close_the_layer():
-    text = BASE.replace("    plate_pitch: 1.2\n", "    plate_packing: random\n    plate_pitch: 1.0\n")
+    text = BASE.replace("    plate_pitch: 0.9\n", "    plate_pitch: 1.0\n")
     with pytest.raises(SceneError) as info:
         parse_scene(text, "x.yaml")
     assert "plate_pitch = 1.0 with plate_packing: random" in str(info.value)
+
+
+def test_plate_bumps_rest_on_the_layer():
+    """plate_bumps: the bumps are at least plate_bumps d apart, each touches the base layer
+    (distance d to its nearest base sphere, to round-off) and overlaps none, and stands on the
+    grains' side of it; the top plate is the mirror image of that rule."""
+    from splitcell.couette import plate_layer
+
+    sc = parse_scene(BASE, "x.yaml")
+    c = sc.geometry.couette
+    d = sc.particles.diameter
+    per = np.array([c.length, c.width])
+    for sign in (1.0, -1.0):
+        p = plate_layer(sc, 0.0, sign, np.random.default_rng(5))
+        flat = sc.model_copy(deep=True)
+        flat.geometry.couette.plate_bumps = 0.0
+        base = plate_layer(flat, 0.0, sign, np.random.default_rng(5))  # the bumps are drawn after the base
+        np.testing.assert_array_equal(p[: len(base)], base)
+        bumps = p[len(base):]
+        nb = len(bumps)
+        assert nb >= 3 and np.all(sign * base[:, 2] <= c.plate_jitter * d + 1e-12) and np.all(sign * bumps[:, 2] > 0.4 * d)
+        dv = bumps[:, None, :] - base[None, :, :]
+        dv[..., :2] -= per * np.round(dv[..., :2] / per)
+        dist = np.linalg.norm(dv, axis=2).min(1)
+        np.testing.assert_allclose(dist, d, rtol=1e-9)
+        db = bumps[:, None, :2] - bumps[None, :, :2]
+        db -= per * np.round(db / per)
+        sep = np.linalg.norm(db, axis=2) + np.eye(nb) * 1e9
+        assert sep.min() >= c.plate_bumps * d * (1 - 1e-12)
