@@ -48,7 +48,7 @@ drive:
 run:
   gravity: 0.0
   duration:
-    strain: 20.0               # nominal 2 V t / h (the measured central strain is larger: the layers next to the plates are carried along)
+    strain: 40.0               # nominal 2 V t / h; the measured central strain differs (the layers next to the plates are carried along)
   dt_fraction: 0.1
   skin: 0.25
 outputs:
@@ -58,5 +58,5 @@ outputs:
   png: false
 measurements:
   couette: true
-  steady_fraction: 0.6        # the last 60%: nominal strain 8-20
+  steady_fraction: 0.5        # the last half: nominal strain 20-40 (at 20, S of L/d 5 was still rising)
   central_fraction: 0.6
