@@ -240,6 +240,8 @@ def analyze_couette(run_dir: str | Path, *, plots: bool = True, steady_fraction:
         "nominal_reached": _q(2 * V * t_eff / h_nom, None, "1", definition="2 V t_eff / h_nom"),
         "measured_reached": _q(b_c * t_eff, None, "1", definition="gamma_dot (central fit) x t_eff"),
         "window_span_nominal": _q(span, None, "1"),
+        "window_span_measured": _q(b_c * float(t_rows[-1] - t_rows[win.i0]) if n else math.nan, None, "1",
+                                   definition="gamma_dot (central fit) x the window's duration"),
     }
     if np.isfinite(span) and span < 2.0:
         res["steady_window"]["warning"] = f"the steady window spans a nominal strain of only {span:.3g}: block errors underestimate the uncertainty"

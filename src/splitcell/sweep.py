@@ -22,7 +22,8 @@ COLUMNS = [
     "scene", "aspect_ratio", "grains", "theta_av_deg", "theta_av_err", "S", "S_err", "D", "D_err",
     "inertial_number", "inertial_number_err", "inertial_number_nominal", "mu_wall", "mu_wall_err",
     "shear_rate_per_s", "shear_rate_over_nominal", "profile_R2_central", "pressure_deviation_top",
-    "strain_nominal_reached", "strain_measured_reached", "window_strain_span", "steady_drift_test",
+    "strain_nominal_reached", "strain_measured_reached", "window_strain_span", "window_strain_span_measured",
+    "steady_drift_test", "drift_theta_deg", "drift_theta_err", "drift_S", "drift_S_err",
     "wall_s", "sphere_steps", "device",
 ]
 
@@ -55,8 +56,12 @@ def row_of(res: dict) -> dict:
         "shear_rate_per_s": _v(c.get("shear_rate_per_s")), "shear_rate_over_nominal": _v(c.get("shear_rate_over_nominal")),
         "profile_R2_central": _v(c.get("profile_R2_central")), "pressure_deviation_top": _v(c.get("pressure_deviation_top")),
         "strain_nominal_reached": _v(st.get("nominal_reached")), "strain_measured_reached": _v(st.get("measured_reached")),
-        "window_strain_span": sw.get("strain_span_nominal"),
+        "window_strain_span": sw.get("strain_span_nominal"), "window_strain_span_measured": _v(st.get("window_span_measured")),
         "steady_drift_test": (sw.get("drift") or {}).get("steady"),
+        "drift_theta_deg": _v((sw.get("drift") or {}).get("theta_second_minus_first_deg")),
+        "drift_theta_err": _v((sw.get("drift") or {}).get("theta_second_minus_first_deg"), "error"),
+        "drift_S": _v((sw.get("drift") or {}).get("S_second_minus_first")),
+        "drift_S_err": _v((sw.get("drift") or {}).get("S_second_minus_first"), "error"),
         "wall_s": _v(res.get("cost", {}).get("wall_s")), "sphere_steps": _v(res.get("cost", {}).get("sphere_steps")),
         "device": res.get("device"),
     }
@@ -160,15 +165,20 @@ def write_readme(rows: list[dict], out: Path, *, command: str, walls: dict, tota
         f"Device: {device}; CPU: {cpu_model()}. Wall time of this invocation: {total_wall:.0f} s "
         "(runs reused from an earlier invocation cost nothing here; each run's own wall time is in the table).",
         "",
-        "| L/d | grains | theta_av (deg) | S | D | I (measured) | mu = tau/sigma | strain reached (nominal / measured) | window strain | drift test | wall (s) |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| L/d | grains | theta_av (deg) | S | D | I (measured) | mu = tau/sigma | gamma_dot / (2V/h) | strain reached (nominal / measured) | window strain (nominal / measured) | drift test (dtheta deg, dS) | wall (s) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in rows:
         lines.append(
             f"| {r['aspect_ratio']:g} | {r['grains']} | {_fmt(r['theta_av_deg'], r['theta_av_err'])} | {_fmt(r['S'], r['S_err'])} | "
             f"{_fmt(r['D'], r['D_err'])} | {_fmt(r['inertial_number'], r['inertial_number_err'])} | {_fmt(r['mu_wall'], r['mu_wall_err'])} | "
-            f"{_fmt(r['strain_nominal_reached'])} / {_fmt(r['strain_measured_reached'])} | {_fmt(r['window_strain_span'])} | "
-            f"{'steady' if r['steady_drift_test'] else ('drifting' if r['steady_drift_test'] is False else 'n/a')} | {_fmt(r['wall_s'], None, 4)} |"
+            f"{_fmt(r['shear_rate_over_nominal'])} | "
+            f"{_fmt(r['strain_nominal_reached'])} / {_fmt(r['strain_measured_reached'])} | "
+            f"{_fmt(r['window_strain_span'])} / {_fmt(r.get('window_strain_span_measured'))} | "
+            f"{'steady' if r['steady_drift_test'] else ('drifting' if r['steady_drift_test'] is False else 'n/a')}"
+            + (f" ({_fmt(r.get('drift_theta_deg'), r.get('drift_theta_err'), 2)}, {_fmt(r.get('drift_S'), r.get('drift_S_err'), 2)})"
+               if r.get("drift_S") is not None else "")
+            + f" | {_fmt(r['wall_s'], None, 4)} |"
         )
     lines += [
         "",
