@@ -229,7 +229,7 @@ def test_random_plate_layer_is_saturated_and_closed():
 
 
 def test_random_plate_pitch_must_close_the_layer():
-    text = BASE.replace("    plate_pitch: 0.9\n", "    plate_pitch: 1.0\n")
+    text = BASE.replace("    plate_pitch: 1.2\n", "    plate_packing: random\n    plate_pitch: 1.0\n")
     with pytest.raises(SceneError) as info:
         parse_scene(text, "x.yaml")
     assert "plate_pitch = 1.0 with plate_packing: random" in str(info.value)
@@ -241,7 +241,8 @@ def test_plate_bumps_rest_on_the_layer():
     grains' side of it; the top plate is the mirror image of that rule."""
     from splitcell.couette import plate_layer
 
-    sc = parse_scene(BASE, "x.yaml")
+    text = BASE.replace("    plate_pitch: 1.2\n", "    plate_packing: random\n    plate_pitch: 0.9\n    plate_bumps: 2.0\n")
+    sc = parse_scene(text, "x.yaml")
     c = sc.geometry.couette
     d = sc.particles.diameter
     per = np.array([c.length, c.width])

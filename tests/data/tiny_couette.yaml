@@ -2,7 +2,6 @@
 name: tiny_couette
 assumptions:
   - chains of d = 2 mm, E softened to 1 MPa, no gravity
-  - the sweep's plates (random layer with bumps) and servo damping
 device: cpu
 geometry:
   cell: couette
@@ -12,10 +11,7 @@ geometry:
     gap: 0.012
     pressure: 500.0
     inertial_number: 0.05
-    plate_packing: random
-    plate_pitch: 0.9
-    plate_bumps: 2.0
-    plate_damping: 150.0
+    plate_pitch: 1.2
 material:
   density: 1000.0
   youngs_modulus: 1.0e6
