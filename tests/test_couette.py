@@ -1,5 +1,6 @@
 """Plane Couette cell: periodic contacts, momentum across the faces, the plate servo, the scene."""
 
+import math
 from pathlib import Path
 
 import numpy as np
