@@ -17,8 +17,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.spatial import cKDTree
 
+from .fill import accept_clumps
 from .model import KIND_FREE, KIND_PLATE_BOTTOM, KIND_PLATE_TOP, Plates
 from .scene import Scene
 
@@ -163,36 +163,7 @@ def fill_box(
         p = cx[cand] + rotate(cq[cand], offs)
         bad = (p[:, 2] - rr < z_lo) | (p[:, 2] + rr > z_lo + height)
         p = wrapped(p)
-        if len(members):
-            tree = cKDTree(members, boxsize=per)
-            dist, idx = tree.query(p, k=min(16, len(members)), distance_upper_bound=2 * r_mem)
-            dist = dist.reshape(len(p), -1)
-            idx = idx.reshape(len(p), -1)
-            hit = idx < len(members)
-            other = np.where(hit, members_r[np.minimum(idx, len(members) - 1)], 0.0)
-            bad |= np.any(hit & (dist < rr[:, None] + other), axis=1)
-            if dist.shape[1] == 16:
-                bad |= hit[:, -1]
-        ok = np.ones(m, bool)
-        np.logical_and.at(ok, cand, ~bad)
-        alive = np.flatnonzero(ok)
-        _, first = np.unique(owner[alive], return_index=True)
-        alive = alive[np.sort(first)]
-        keep = np.zeros(m, bool)
-        keep[alive] = True
-        sel = keep[cand]
-        if len(alive) > 1:
-            ps, rs, cs = p[sel], rr[sel], cand[sel]
-            pairs = cKDTree(ps, boxsize=per).query_pairs(2 * r_mem, output_type="ndarray")
-            if len(pairs):
-                a, b = pairs[:, 0], pairs[:, 1]
-                dv = ps[a] - ps[b]
-                dv[:, :2] -= per[:2] * np.round(dv[:, :2] / per[:2])
-                clash = (cs[a] != cs[b]) & (np.linalg.norm(dv, axis=1) < rs[a] + rs[b])
-                for ca, cb in zip(cs[a[clash]], cs[b[clash]]):
-                    if keep[ca] and keep[cb]:
-                        keep[max(ca, cb)] = False
-            sel = keep[cand]
+        keep, sel = accept_clumps(p, rr, bad, cand, owner, m, members, members_r, r_mem, boxsize=per)
         done = np.flatnonzero(keep)
         placed_x[owner[done]] = wrapped(cx[done])
         placed_q[owner[done]] = cq[done]

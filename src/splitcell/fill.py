@@ -253,6 +253,48 @@ def glued_layer(
     return np.asarray(pos).reshape(-1, 3), np.asarray(dia)
 
 
+def accept_clumps(p, rr, bad, cand, owner, m, members, members_r, r_mem, boxsize=None):
+    """One round of random clump insertion. Of m candidate clumps (member centres p, radii rr,
+    candidate index cand per member, grain owner per candidate; bad: members already out of
+    bounds), keep at most one candidate per grain whose members touch no placed member and no
+    member of a kept candidate of another clump. boxsize: the periodic box (scipy cKDTree
+    boxsize; x and y by minimum image), or None. Returns (keep per candidate, sel per member)."""
+    periodic = boxsize is not None
+    if len(members):
+        tree = cKDTree(members, boxsize=boxsize) if periodic else cKDTree(members)
+        dist, idx = tree.query(p, k=min(16, len(members)), distance_upper_bound=2 * r_mem)
+        dist = dist.reshape(len(p), -1)
+        idx = idx.reshape(len(p), -1)
+        hit = idx < len(members)
+        other = np.where(hit, members_r[np.minimum(idx, len(members) - 1)], 0.0)
+        bad = bad | np.any(hit & (dist < rr[:, None] + other), axis=1)
+        if dist.shape[1] == 16:
+            bad |= hit[:, -1]
+    ok = np.ones(m, bool)
+    np.logical_and.at(ok, cand, ~bad)
+    alive = np.flatnonzero(ok)
+    _, first = np.unique(owner[alive], return_index=True)
+    alive = alive[np.sort(first)]
+    keep = np.zeros(m, bool)
+    keep[alive] = True
+    sel = keep[cand]
+    if len(alive) > 1:
+        ps, rs, cs = p[sel], rr[sel], cand[sel]
+        pairs = (cKDTree(ps, boxsize=boxsize) if periodic else cKDTree(ps)).query_pairs(2 * r_mem, output_type="ndarray")
+        if len(pairs):
+            a, b = pairs[:, 0], pairs[:, 1]
+            dv = ps[a] - ps[b]
+            if periodic:
+                per = np.asarray(boxsize, float)
+                dv[:, :2] -= per[:2] * np.round(dv[:, :2] / per[:2])
+            clash = (cs[a] != cs[b]) & (np.linalg.norm(dv, axis=1) < rs[a] + rs[b])
+            for ca, cb in zip(cs[a[clash]], cs[b[clash]]):
+                if keep[ca] and keep[cb]:
+                    keep[max(ca, cb)] = False
+        sel = keep[cand]
+    return keep, sel
+
+
 def fill_cylinder_clumps(
     templates: list,
     template_id: np.ndarray,
@@ -303,33 +345,7 @@ def fill_cylinder_clumps(
         bad = (np.hypot(p[:, 0], p[:, 1]) + rr > radius) | (p[:, 2] - rr < z_bottom)
         if reject is not None:
             bad |= reject(p, rr)
-        if len(members):
-            dist, idx = cKDTree(members).query(p, k=min(16, len(members)), distance_upper_bound=2 * r_mem)
-            dist = dist.reshape(len(p), -1)
-            idx = idx.reshape(len(p), -1)
-            hit = idx < len(members)
-            other = np.where(hit, members_r[np.minimum(idx, len(members) - 1)], 0.0)
-            bad |= np.any(hit & (dist < rr[:, None] + other), axis=1)
-            if dist.shape[1] == 16:
-                bad |= hit[:, -1]
-        ok = np.ones(m, bool)
-        np.logical_and.at(ok, cand, ~bad)
-        alive = np.flatnonzero(ok)
-        _, first = np.unique(owner[alive], return_index=True)
-        alive = alive[np.sort(first)]
-        keep = np.zeros(m, bool)
-        keep[alive] = True
-        sel = keep[cand]
-        if len(alive) > 1:
-            ps, rs, cs = p[sel], rr[sel], cand[sel]
-            pairs = cKDTree(ps).query_pairs(2 * r_mem, output_type="ndarray")
-            if len(pairs):
-                a, b = pairs[:, 0], pairs[:, 1]
-                clash = (cs[a] != cs[b]) & (np.linalg.norm(ps[a] - ps[b], axis=1) < rs[a] + rs[b])
-                for ca, cb in zip(cs[a[clash]], cs[b[clash]]):
-                    if keep[ca] and keep[cb]:
-                        keep[max(ca, cb)] = False
-            sel = keep[cand]
+        keep, sel = accept_clumps(p, rr, bad, cand, owner, m, members, members_r, r_mem)
         done = np.flatnonzero(keep)
         placed_x[owner[done]] = cx[done]
         placed_q[owner[done]] = cq[done]
