@@ -7,7 +7,9 @@
 # Items, in order, each under its own `timeout` (the suite goes on when one fails or times out):
 #   nvidia_smi   nvidia-smi -q | head -n 60                        -> nvidia_smi.txt
 #   bandwidth    benchmarks/bandwidth.py (1 GiB float32 copies)    -> bandwidth.json
+#   graph_probe  benchmarks/graph_probe.py                         -> graph_probe.json (what a conditional graph body accepts)
 #   agreement    benchmarks/gpu_cpu_agreement.py --json            -> agreement.json (also warms the kernel cache)
+#   mustard, mustard_split, mustard_full: the paper cell eager, and with graph replay in either mode
 #   bed_0.2M, bed_1M, bed_4M, rice_1M
 #                benchmarks/bench_throughput.py --profile          -> thr_<name>.json
 # Every item's stdout and stderr go to OUTDIR/<item>.log; OUTDIR/status.txt lists each item's
@@ -22,7 +24,8 @@
 # Environment (all optional):
 #   PYTHON      interpreter (default: python)
 #   DEVICE      cuda:0 (default) or cpu
-#   ITEMS       space-separated subset of: nvidia_smi bandwidth agreement bed_0.2M bed_1M bed_4M rice_1M
+#   ITEMS       space-separated subset of: nvidia_smi bandwidth graph_probe agreement mustard mustard_split
+#               mustard_full bed_0.2M bed_1M bed_4M rice_1M
 #   SMOKE=1     CPU smoke test of the script itself: tiny scenes, few steps, a 64 MiB bandwidth array
 #   STEPS_<name>, SETTLE_<name>, TIMEOUT_<name>   per-scene overrides, <name> with . -> _ (e.g. STEPS_bed_0_2M)
 #   PROFILE_STEPS   steps under the kernel profiler (default 200)
@@ -41,17 +44,19 @@ PY="${PYTHON:-python}"
 DEVICE="${DEVICE:-cuda:0}"
 PROFILE_STEPS="${PROFILE_STEPS:-200}"
 SMOKE="${SMOKE:-0}"
-ITEMS="${ITEMS:-nvidia_smi bandwidth agreement mustard mustard_graphs bed_0.2M bed_1M bed_4M rice_1M}"
+ITEMS="${ITEMS:-nvidia_smi bandwidth graph_probe agreement mustard mustard_split mustard_full bed_0.2M bed_1M bed_4M rice_1M}"
 STATUS="$OUTDIR/status.txt"
 : > "$STATUS"
 
 # name|scene|steps|settle time (s)|timeout (s)|extra bench arguments
 # mustard: the paper cell, as the earlier records in BENCHMARKS.md (settle 0.15 s from a random
-# cloud), eager (the CUDA default) and with CUDA graph replay forced (experimental: it failed to
-# instantiate on an H100 on 2026-12-14; the bench then falls back to eager with a warning). The beds start on a face-centred cubic lattice (packing
-# ~0.66) and settle 0.03 s (4M: 0.05 s, its 30 layers take longer to close their gaps); rice_1M falls
-# from a loose cloud (0.16 s) and settles 0.3 s (at 0.17 s it was still falling: 2026-12-14).
-# Steps are multiples of 64 (one graph replay) so the timed region captures nothing new.
+# cloud), eager and with CUDA graph replay in each mode (solver.Stepper: "split", the CUDA default,
+# rebuilds between replays; "full" rebuilds inside the graph, which failed to instantiate on an H100
+# on 2026-12-14: the bench then falls back to eager with a warning). The beds start on a
+# face-centred cubic lattice (packing ~0.66) and settle 0.03 s (4M: 0.1 s, its 30 layers take
+# longer to close their gaps); rice_1M falls from a loose cloud (0.16 s) and settles 0.3 s (at
+# 0.17 s it was still falling: 2026-12-14). The beds and rice run with the device's default
+# stepping. Steps are multiples of 64 (one graph replay).
 if [ "$SMOKE" = "1" ]; then
     DEVICE="${DEVICE_SMOKE:-cpu}"
     SCENES="bed_0.2M|$REPO/tests/data/tiny.yaml|20|0.001|300
@@ -61,12 +66,13 @@ rice_1M|$REPO/tests/data/tiny_rice.yaml|20|0.001|300"
     BW_ARGS="--mib 64 --reps 3"
     PROFILE_STEPS=20
 else
-    SCENES="mustard|$REPO/scenes/paper/mustard.yaml|3008|0.15|150
-mustard_graphs|$REPO/scenes/paper/mustard.yaml|3008|0.15|150|--graphs
+    SCENES="mustard|$REPO/scenes/paper/mustard.yaml|6016|0.15|150|--no-graphs
+mustard_split|$REPO/scenes/paper/mustard.yaml|6016|0.15|150|--graphs --graph-mode split
+mustard_full|$REPO/scenes/paper/mustard.yaml|6016|0.15|150|--graphs --graph-mode full
 bed_0.2M|$HERE/scenes/bed_0.2M.yaml|3008|0.03|120
-bed_1M|$HERE/scenes/bed_1M.yaml|1024|0.03|150
-bed_4M|$HERE/scenes/bed_4M.yaml|256|0.05|240
-rice_1M|$HERE/scenes/rice_1M.yaml|1024|0.3|240"
+bed_1M|$HERE/scenes/bed_1M.yaml|2048|0.03|150
+bed_4M|$HERE/scenes/bed_4M.yaml|512|0.1|240
+rice_1M|$HERE/scenes/rice_1M.yaml|2048|0.3|240"
     BW_ARGS="--mib 1024 --reps 20"
 fi
 
@@ -107,6 +113,9 @@ fi
 if want bandwidth; then
     # shellcheck disable=SC2086
     run_item bandwidth 120 "$PY" "$HERE/bandwidth.py" --device "$DEVICE" $BW_ARGS --json "$OUTDIR/bandwidth.json"
+fi
+if want graph_probe; then
+    run_item graph_probe 300 "$PY" "$HERE/graph_probe.py" --device "$DEVICE" --json "$OUTDIR/graph_probe.json"
 fi
 if want agreement; then
     run_item agreement 300 "$PY" "$HERE/gpu_cpu_agreement.py" --json "$OUTDIR/agreement.json"
@@ -151,18 +160,20 @@ for p in sorted(out.glob("*.json")):
             extra = f"  {r['clumps']} clumps, {r.get('member_sphere_steps_per_s', 0):.3e} member-sphere-steps/s"
         pk = bed.get("packing_fraction_est")
         rows.append(
-            f"{r.get('scene', p.stem):12s} {r.get('spheres', 0):>10,d} {sps or 0:>12.3e} {r.get('steps_per_s', 0):>9.1f} "
+            f"{p.stem[4:]:14s} {r.get('spheres', 0):>10,d} {sps or 0:>12.3e} {r.get('steps_per_s', 0):>9.1f} "
             f"{(f'{bps:.0f}' if bps else '-'):>8s} {r.get('contacts_per_sphere_at_end') or 0:>6.2f} "
-            f"{(f'{pk:.3f}' if pk else '-'):>6s} {r.get('settle_time_s', 0):>7.3f}  {r.get('device_name', '?')}{extra}"
+            f"{(f'{pk:.3f}' if pk else '-'):>6s} {r.get('settle_time_s', 0):>7.3f} {str(r.get('graph_mode') or 'eager'):>6s} {r.get('device_name', '?')}{extra}"
         )
     elif b == "bandwidth":
         print(f"bandwidth: {r.get('memcpy_GB_s', 0):.0f} GB/s memcpy, {r.get('kernel_copy_GB_s', 0):.0f} GB/s kernel copy "
               f"(read+write, {r.get('array_bytes', 0) / 2**30:.2f} GiB, {r.get('device_name')})")
+    elif b == "graph_probe":
+        print("graph probes: " + ", ".join(f"{q['probe']} {'ok' if q['ok'] else 'FAIL'}" for q in r.get("probes", [])))
     elif b == "gpu_cpu_agreement":
         a = r.get("after_50") or {}
         print(f"agreement: after 50 steps max dx/d {a.get('max_dx_over_d')}, max dv/vmax {a.get('max_dv_over_vmax')} ({r.get('device_name')})")
 if rows:
-    print(f"{'scene':12s} {'spheres':>10s} {'sph-step/s':>12s} {'steps/s':>9s} {'B/sph':>8s} {'z':>6s} {'phi':>6s} {'settle':>7s}  device")
+    print(f"{'item':14s} {'spheres':>10s} {'sph-step/s':>12s} {'steps/s':>9s} {'B/sph':>8s} {'z':>6s} {'phi':>6s} {'settle':>7s} {'mode':>6s} device")
     print("\n".join(rows))
     print("(z: contacts per sphere at the end of the timed steps; phi: packing estimate before them; settle: s of untimed settling)")
 else:

@@ -176,6 +176,13 @@ def finish_build(go: wp.array(dtype=wp.int32), rebuild: wp.array(dtype=wp.int32)
 
 
 @wp.kernel
+def halt_on_rebuild(rebuild: wp.array(dtype=wp.int32), go: wp.array(dtype=wp.int32)):
+    """Graph mode "split": a step that raised the rebuild flag stops the replay (the host rebuilds)."""
+    if rebuild[0] != 0:
+        go[0] = 0
+
+
+@wp.kernel
 def wall_candidates(
     meshes: wp.array(dtype=wp.uint64),
     wall_rotating: wp.array(dtype=wp.int32),

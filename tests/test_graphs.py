@@ -26,12 +26,13 @@ def _state(sim: Simulation) -> dict:
     return out
 
 
-def _pair(scene_file: str, device: str, settle: int):
+def _pair(scene_file: str, device: str, settle: int, mode: str = "full"):
     scene = load_scene(DATA / scene_file)
     a = Simulation(scene, device, graphs=False)
     a.start_drive(0.0)
     a.stepper.step(a.state, a.contacts, settle)
     b = Simulation(scene, device, a.layout, graphs=True)
+    b.stepper.graph_mode = mode
     b.start_drive(0.0)
     for k in a.state.arrays:
         getattr(b.state, k).assign(getattr(a.state, k).numpy())
@@ -53,11 +54,13 @@ def _assert_same(a: Simulation, b: Simulation):
     assert a.state.step == b.state.step and a.contacts.torque_steps == b.contacts.torque_steps
 
 
+@pytest.mark.parametrize("mode", ["full", "split"])
 @pytest.mark.parametrize("scene_file", ["tiny.yaml", "tiny_rice.yaml", "tiny_couette.yaml"])
-def test_graph_replay_equals_eager(device, scene_file):
+def test_graph_replay_equals_eager(device, scene_file, mode):
     """From one state (lists rebuilt on both), 3 x 237 steps (chunks 64 ... 1, several neighbour
-    builds inside the graphs): identical positions, velocities, springs and lists."""
-    a, b = _pair(scene_file, device, 400)
+    builds inside the graphs, or between replays cut short by the rebuild flag in mode
+    "split"): identical positions, velocities, springs and lists."""
+    a, b = _pair(scene_file, device, 400, mode)
     a.contacts.rebuild.fill_(1)
     b.contacts.rebuild.fill_(1)
     b0 = a.contacts.builds
@@ -70,10 +73,11 @@ def test_graph_replay_equals_eager(device, scene_file):
     assert np.isclose(a.stepper.disc_torque(a.contacts), b.stepper.disc_torque(b.contacts), rtol=0, atol=0)
 
 
-def test_graph_overflow_grows_and_drops_nothing(device):
+@pytest.mark.parametrize("mode", ["full", "split"])
+def test_graph_overflow_grows_and_drops_nothing(device, mode):
     """A graph whose first build runs out of slots (2 per sphere in a dense bed) halts, grows
     the capacity, rebuilds and goes on: the same steps as eager stepping with a large list."""
-    a, b = _pair("tiny.yaml", device, 3000)
+    a, b = _pair("tiny.yaml", device, 3000, mode)
     a.contacts = Contacts(a.model, capacity=a.contacts.capacity)  # both rebuild, no springs
     b.contacts = Contacts(b.model, capacity=2)
     for n in (1, 64, 30):
@@ -82,3 +86,26 @@ def test_graph_overflow_grows_and_drops_nothing(device):
         _assert_same(a, b)
     assert b.contacts.capacity > 2 and np.max(b.contacts.count.numpy()) > 2
     assert a.contacts.builds == b.contacts.builds >= 1
+
+
+def test_split_mode_cuts_replays_at_rebuilds(device):
+    """Mode "split": a replay stops at the step that raised the rebuild flag, so a run with
+    several builds takes more replays than chunks, yet the same number of steps."""
+    a, b = _pair("tiny.yaml", device, 400, "split")
+    calls = []
+    chunk = b.stepper._chunk
+
+    def counted(state, contacts, k):
+        done = chunk(state, contacts, k)
+        calls.append((k, done))
+        return done
+
+    b.stepper._chunk = counted
+    b0 = b.contacts.builds
+    b.stepper.step(b.state, b.contacts, 640)
+    assert sum(d for _, d in calls) == 640
+    builds = b.contacts.builds - b0
+    assert builds >= 2
+    assert sum(1 for k, d in calls if d < k) >= 1  # some replay was cut short by a rebuild
+    a.stepper.step(a.state, a.contacts, 640)
+    _assert_same(a, b)

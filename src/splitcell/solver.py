@@ -31,7 +31,9 @@ import warp as wp
 
 from splitcell.kernels.clumps import make_clump_step
 from splitcell.kernels.integrate import guard_check, make_integrate
-from splitcell.kernels.neighbors import commit_neighbors, finish_build, make_build_neighbors, wall_candidates
+from splitcell.kernels.neighbors import (
+    commit_neighbors, finish_build, halt_on_rebuild, make_build_neighbors, wall_candidates,
+)
 from splitcell.kernels.spheres import make_sphere_contacts
 from splitcell.kernels.walls import make_wall_contacts
 
@@ -73,18 +75,28 @@ class DriveSchedule:
 CHUNK = 64  # most steps in one CUDA-graph replay; shorter runs use 32, 16, ..., 1
 
 
-def graphs_available(device: str) -> bool:
-    """Whether graph replay is the default on this device.
+GRAPH_MODES = ("full", "split")
 
-    CPU: yes (Warp records and replays the launches; 2.5x to 7x faster than eager launches from
-    Python on small scenes, bit-identical: tests/test_graphs.py).
-    CUDA: not yet. The capture succeeds, but instantiating the graph (the rebuild as a
-    conditional node) fails with "invalid argument" in wp_cuda_graph_create_exec (Warp 1.19,
-    driver 580, H100, 2026-12-14); SPLITCELL_CUDA_GRAPHS=1 opts in for testing a fix."""
+
+def graphs_available(device: str) -> bool:
+    """Whether graph replay is the default on this device (CPU and CUDA: yes; on CUDA
+    SPLITCELL_CUDA_GRAPHS=0 turns it off, and a graph that fails to capture or launch falls back
+    to eager stepping with a warning)."""
     d = wp.get_device(device)
     if d.is_cpu:
         return True
-    return os.environ.get("SPLITCELL_CUDA_GRAPHS") == "1" and wp.is_conditional_graph_supported()
+    return os.environ.get("SPLITCELL_CUDA_GRAPHS", "") != "0" and wp.is_conditional_graph_supported()
+
+
+def default_graph_mode(device: str) -> str:
+    """How a replay handles the neighbour rebuild (see Stepper): "full" on the CPU, "split" on
+    CUDA, where a conditional body that builds the hash grid fails to instantiate ("invalid
+    argument" in wp_cuda_graph_create_exec: Warp 1.19, driver 580, H100, 2026-12-14).
+    SPLITCELL_CUDA_GRAPHS=full|split picks one on CUDA."""
+    if wp.get_device(device).is_cpu:
+        return "full"
+    env = os.environ.get("SPLITCELL_CUDA_GRAPHS", "")
+    return env if env in GRAPH_MODES else "split"
 
 
 class Stepper:
@@ -96,13 +108,20 @@ class Stepper:
     - graphs (the default): up to CHUNK steps are captured once as a graph (a CUDA graph on a
       GPU), the rebuild test a conditional node on the device; the host syncs once per replay,
       not once per step, and Python launches nothing in between.
-      A build that runs out of slots clears `go`: the remaining steps of the replay are skipped,
-      the host grows the capacity, rebuilds and goes on from that step; nothing is dropped.
+      Two graph modes:
+      - "full": the rebuild (hash grid, list, wall candidates) is a conditional node inside the
+        graph. A build that runs out of slots clears `go`: the remaining steps of the replay are
+        skipped, the host grows the capacity, rebuilds and goes on from that step.
+      - "split": the graph holds only the steps' kernels; a step that raises the rebuild flag
+        clears `go`, the rest of the replay is skipped and the host rebuilds before the next
+        one. One host sync per rebuild or per CHUNK steps, whichever comes first; the
+        conditional bodies hold kernel launches only (CUDA: see default_graph_mode).
+      Nothing is dropped in either: the same steps, bit for bit.
     """
 
     def __init__(
         self, model: Model, *, dt: float, skin: float, drive: DriveSchedule | None = None, audit: bool = False,
-        graphs: bool | None = None,
+        graphs: bool | None = None, graph_mode: str | None = None,
     ):
         self.model = model
         self.audit = audit  # energy bookkeeping compiled into the contact kernels
@@ -131,6 +150,9 @@ class Stepper:
         self.cell = 2 * model.r_max + skin
         self.gravity = wp.vec3(*model.gravity)
         self.graphs = graphs_available(model.device) if graphs is None else bool(graphs)
+        self.graph_mode = graph_mode or default_graph_mode(model.device)
+        if self.graph_mode not in GRAPH_MODES:
+            raise ValueError(f"graph_mode {self.graph_mode!r}: use one of {GRAPH_MODES}")
         self._graphs: dict = {}
         self._loaded = False
         with wp.ScopedDevice(model.device):
@@ -245,8 +267,9 @@ class Stepper:
             h[s] = (self.drive.angle_at(t), self.drive.omega_at(t))
         wp.copy(self.poses, self._poses_host, count=k + 1)
 
-    def _advance(self, state: State, contacts: Contacts, s: int) -> None:
-        """Forces, walls, clumps and integration of step s of the chunk (poses s and s + 1)."""
+    def _advance(self, state: State, contacts: Contacts, s: int, halt: bool = False) -> None:
+        """Forces, walls, clumps and integration of step s of the chunk (poses s and s + 1);
+        halt: clear `go` when the step raised the rebuild flag (graph mode "split")."""
         m = self.model
         dev = m.device
         if self.audit:
@@ -314,6 +337,8 @@ class Stepper:
             ],
             device=dev,
         )
+        if halt:
+            wp.launch(halt_on_rebuild, dim=1, inputs=[contacts.rebuild, contacts.go], device=dev)
 
     def step(self, state: State, contacts: Contacts, n: int = 1) -> None:
         while n > 0:
@@ -335,6 +360,11 @@ class Stepper:
                     self.rebuild(state, contacts)
                 self._advance(state, contacts, s)
             return k
+        split = self.graph_mode == "split"
+        if split:
+            if int(contacts.rebuild.numpy()[0]):
+                self.rebuild(state, contacts)
+            contacts.go.fill_(1)
         contacts.need.zero_()
         d0 = int(contacts.steps_done.numpy()[0])
         try:
@@ -346,6 +376,8 @@ class Stepper:
             self._graphs.clear()
             return self._chunk(state, contacts, k)
         done = int(contacts.steps_done.numpy()[0]) - d0
+        if split:
+            return done  # a raised rebuild flag is served at the start of the next chunk
         need = int(contacts.need.numpy()[0])
         if not int(contacts.go.numpy()[0]):
             # a build ran out of slots at step `done`: the list was not committed; redo it
@@ -358,7 +390,7 @@ class Stepper:
         """Every module a graph launches must be loaded before capture (capture cannot compile)."""
         if not self._loaded:
             # commit_neighbors: the plain kernels of kernels/neighbors.py (one module)
-            kernels = [self.build_neighbors, commit_neighbors, self.sphere_contacts, self.integrate]
+            kernels = [self.build_neighbors, commit_neighbors, self.sphere_contacts, self.integrate, halt_on_rebuild]
             kernels += [self.wall_contacts] if self.model.wall_count else []
             kernels += [self.clump_step] if self.model.clump_count else []
             if self.model.plates is not None:
@@ -376,17 +408,19 @@ class Stepper:
         names = [getattr(state, a).ptr for a in state.arrays]
         names += [getattr(contacts, a).ptr for a in contacts.arrays]
         names += [a.ptr for a in contacts.spare[1:]]
-        key = (k, contacts.capacity, tuple(names))
+        key = (k, self.graph_mode, contacts.capacity, tuple(names))
         graph = self._graphs.get(key)
         if graph is None:
-            # the grid reserves its memory at its first build: not inside a conditional node
-            self.grid.build(state.x, self.cell)
+            full = self.graph_mode == "full"
+            if full:  # the grid reserves its memory at its first build: not inside a conditional node
+                self.grid.build(state.x, self.cell)
             if len(self._graphs) > 16:
                 self._graphs.clear()  # buffers changed (growth, restore): old graphs are stale
             with wp.ScopedCapture(device=self.model.device, force_module_load=False) as cap:
                 for s in range(k):
-                    wp.capture_if(contacts.rebuild, on_true=self._build_in_graph, state=state, contacts=contacts)
-                    wp.capture_if(contacts.go, on_true=self._advance, state=state, contacts=contacts, s=s)
+                    if full:
+                        wp.capture_if(contacts.rebuild, on_true=self._build_in_graph, state=state, contacts=contacts)
+                    wp.capture_if(contacts.go, on_true=self._advance, state=state, contacts=contacts, s=s, halt=not full)
             graph = self._graphs[key] = cap.graph
         return graph
 
