@@ -109,3 +109,37 @@ def test_split_mode_cuts_replays_at_rebuilds(device):
     assert sum(1 for k, d in calls if d < k) >= 1  # some replay was cut short by a rebuild
     a.stepper.step(a.state, a.contacts, 640)
     _assert_same(a, b)
+
+
+@pytest.mark.parametrize("scene_file", ["tiny.yaml", "tiny_rice.yaml"])
+def test_device_series_match_host_reductions(device, scene_file):
+    """Stepper.series (device reductions, one small read) gives the time-series row the host
+    computes from full copies: disc torque, kinetic energy, contact counts, largest overlap and,
+    for clumps, the order tensor of the axes."""
+    from splitcell.shapes import order_tensor, order_tensor_from_moment
+    from splitcell.solver import kinetic_energy
+
+    scene = load_scene(DATA / scene_file)
+    sim = Simulation(scene, device)
+    sim.start_drive(0.0)
+    st, c = sim.stepper, sim.contacts
+    st.step(sim.state, c, 3000)  # settled enough to touch the walls and each other
+    steps = c.torque_steps
+    torque = float(np.sum(c.torque_acc.numpy(), dtype=np.float64)) / steps
+    ke = kinetic_energy(sim.model, sim.state)
+    pairs = float(np.sum(c.pair_count.numpy())) / 2
+    walls = float(np.sum(c.wall_count.numpy()))
+    ov = float(np.max(c.max_overlap.numpy()))
+    axes = sim.grain_axes()
+    row = st.series(sim.state, c)
+    assert ke > 0 and pairs > 0 and walls > 0 and torque != 0.0
+    assert row["drive_torque_z"] == pytest.approx(torque, rel=1e-6)
+    assert row["kinetic_energy"] == pytest.approx(ke, rel=1e-6)
+    assert row["contacts"] == pairs and row["wall_contacts"] == walls
+    assert row["max_overlap"] == ov
+    assert c.torque_steps == 0 and not np.any(c.torque_acc.numpy())  # reset, as disc_torque does
+    if axes is not None:
+        ref = order_tensor(axes)
+        got = order_tensor_from_moment(row["ll"] / row["clumps"])
+        np.testing.assert_allclose(got[0], ref[0], atol=1e-6)
+        assert got[1] == pytest.approx(ref[1], abs=1e-6)

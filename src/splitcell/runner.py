@@ -29,9 +29,9 @@ import warp as wp
 from . import __version__, checkpoint
 from .io.hdf5 import HDF5Writer
 from .scene import Scene, driven_time, nominal_strain_rate, scene_to_yaml
-from .shapes import order_tensor
+from .shapes import order_tensor_from_moment
 from .simulation import Bodies, Layout, Simulation
-from .solver import energy_terms, kinetic_energy, potential_energy
+from .solver import energy_terms, potential_energy
 
 SERIES = {
     "time": "s",
@@ -639,27 +639,28 @@ class Runner:
         sim = self.sim
         c = sim.contacts
         t = sim.state.time
-        ov = float(np.max(c.max_overlap.numpy())) if sim.model.sphere_count else 0.0
         if self.couette:
             from .couette import series_row as couette_row
 
             extra = couette_row(sim)
+        sums = sim.stepper.series(sim.state, c)  # device reductions: a few numbers cross to the host
+        ov = sums["max_overlap"]
         row = {
             "time": t,
             "phase": float(phase),
             "disc_angle": sim.stepper.drive.angle_at(t),
             "disc_omega": sim.stepper.drive.omega_at(t),
-            "drive_torque": -sim.stepper.disc_torque(c),
-            "kinetic_energy": kinetic_energy(sim.model, sim.state),
-            "contacts": float(np.sum(c.pair_count.numpy())) / 2,
-            "wall_contacts": float(np.sum(c.wall_count.numpy())),
+            "drive_torque": -sums["drive_torque_z"],
+            "kinetic_energy": sums["kinetic_energy"],
+            "contacts": sums["contacts"],
+            "wall_contacts": sums["wall_contacts"],
             "max_overlap": ov,
             "max_overlap_ratio": ov / self.scene.particles.diameter,
             "neighbour_builds": float(c.builds),
             "neighbour_capacity": float(c.capacity),
         }
         if sim.model.clump_count:
-            row["order_S"] = order_tensor(sim.grain_axes())[1]
+            row["order_S"] = order_tensor_from_moment(sums["ll"] / sums["clumps"])[1]
         if self.couette:
             row.update(extra)
         if self.scene.measurements.energy_audit:

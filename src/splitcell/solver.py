@@ -34,6 +34,7 @@ from splitcell.kernels.integrate import guard_check, make_integrate
 from splitcell.kernels.neighbors import (
     commit_neighbors, finish_build, halt_on_rebuild, make_build_neighbors, wall_candidates,
 )
+from splitcell.kernels.observe import KE, LL, PAIRS, SERIES_SLOTS, SERIES_THREADS, TORQUE, WALLS, clump_series, sphere_series
 from splitcell.kernels.spheres import make_sphere_contacts
 from splitcell.kernels.walls import make_wall_contacts
 
@@ -160,6 +161,7 @@ class Stepper:
             self.poses = wp.zeros(CHUNK + 1, dtype=wp.vec2)
         self._poses_host = wp.zeros(CHUNK + 1, dtype=wp.vec2, device="cpu", pinned=wp.get_device(model.device).is_cuda)
         self._no_plate = wp.zeros(1, dtype=wp.float64, device=model.device)  # placeholder argument
+        self._series = None  # (sums, largest overlap) of series(), made at its first call
 
     # ------------------------------------------------------------------ neighbour list
 
@@ -456,6 +458,47 @@ class Stepper:
             p[3:10] = 0.0
             state.plate.assign(p)
         return out
+
+    def series(self, state: State, contacts: Contacts) -> dict:
+        """The time-series quantities from device reductions (kernels/observe.py), one read:
+        drive_torque_z (as disc_torque, and resetting it), kinetic_energy (J, as
+        kinetic_energy()), contacts (pairs), wall_contacts, max_overlap (m), and for clumps
+        ll, the 3x3 sum of l l over the clumps' axes, with clumps their number."""
+        m = self.model
+        dev = m.device
+        if self._series is None:
+            self._series = (wp.zeros(SERIES_SLOTS, dtype=wp.float64, device=dev), wp.zeros(1, dtype=float, device=dev))
+        out, ov = self._series
+        out.zero_()
+        ov.zero_()
+        n = m.sphere_count
+        threads = max(1, min(n, SERIES_THREADS))
+        wp.launch(
+            sphere_series, dim=threads,
+            inputs=[n, threads, contacts.torque_acc, state.v, state.w, m.inv_mass, m.radius, m.kind,
+                    contacts.pair_count, contacts.wall_count, contacts.max_overlap, out, ov],
+            device=dev,
+        )
+        if m.clump_count:
+            threads = min(m.clump_count, SERIES_THREADS)
+            wp.launch(
+                clump_series, dim=threads,
+                inputs=[m.clump_count, threads, state.body_q, state.body_v, state.body_w, state.body_l, m.body_inv_mass, out],
+                device=dev,
+            )
+        h = out.numpy()
+        row = {
+            "drive_torque_z": float(h[TORQUE]) / contacts.torque_steps if contacts.torque_steps else 0.0,
+            "kinetic_energy": float(h[KE]), "contacts": float(h[PAIRS]) / 2, "wall_contacts": float(h[WALLS]),
+            "max_overlap": float(ov.numpy()[0]),
+        }
+        if m.clump_count:
+            a = h[LL:LL + 6]
+            row["ll"] = np.array([[a[0], a[1], a[2]], [a[1], a[3], a[4]], [a[2], a[4], a[5]]])
+            row["clumps"] = m.clump_count
+        contacts.torque_acc.zero_()
+        contacts.torque_steps = 0
+        return row
 
     def disc_torque(self, contacts: Contacts) -> float:
         """Mean axial torque on the disc since the last call, N m (from grains on the mesh and
