@@ -755,6 +755,7 @@ class Runner:
             },
             "max_overlap_ratio": float(np.max(sim.contacts.max_overlap.numpy())) / sc.particles.diameter,
             "neighbour_builds": sim.contacts.builds,
+            "stepping": f"graph replay ({sim.stepper.graph_mode})" if sim.stepper.graphs else "eager",
             "output": str(self.out),
         }
 
@@ -767,7 +768,7 @@ def format_summary(s: dict) -> str:
         f"scene {s['scene']} on {s['device']}",
         f"  grains: {s['free_grains']} free + {s['glued_grains']} glued; dt = {s['dt_s']:.3e} s",
         f"  settled at t = {s['settle_time_s']:.4f} s; driven until t = {s['end_time_s']:.4f} s ({s['steps']} steps)",
-        f"  wall time {s['wall_s']:.1f} s, {s['sphere_steps_per_s'] or 0:.3e} sphere-steps/s",
+        f"  wall time {s['wall_s']:.1f} s, {s['sphere_steps_per_s'] or 0:.3e} sphere-steps/s ({s.get('stepping', 'eager')})",
     ]
     if t["value"] is not None:
         err = f" +- {t['error']:.2e}" if t["error"] is not None else ""
