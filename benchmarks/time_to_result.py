@@ -21,6 +21,7 @@ T0 = time.perf_counter()
 import argparse  # noqa: E402
 import datetime  # noqa: E402
 import json  # noqa: E402
+import os  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import warp as wp  # noqa: E402
@@ -39,6 +40,8 @@ def main() -> None:
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scene key (VALUE as YAML)")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
     a = ap.parse_args()
+    cache = os.environ.get("WARP_CACHE_PATH")
+    cold = cache is not None and not any(Path(cache).glob("**/*.*"))  # an empty cache: every kernel compiles
     path = Path(a.scene)
     data = yaml.safe_load(path.read_text())
     for item in a.set:
@@ -66,6 +69,8 @@ def main() -> None:
         "device_name": wp.get_device(device).name,
         "date": datetime.date.today().isoformat(),
         "process_wall_s": total,
+        "kernel_cache": "cold (empty WARP_CACHE_PATH)" if cold else "as found (warm unless this is a fresh machine)",
+        "stepping": summary.get("stepping"),
         "startup_s (imports, Warp init)": total - summary["timings_s"]["total_s"],
         "phases_s": summary["timings_s"]["phases"],
         "steps": summary["steps"],

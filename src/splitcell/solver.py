@@ -391,8 +391,10 @@ class Stepper:
     def _load_modules(self) -> None:
         """Every module a graph launches must be loaded before capture (capture cannot compile)."""
         if not self._loaded:
-            # commit_neighbors: the plain kernels of kernels/neighbors.py (one module)
-            kernels = [self.build_neighbors, commit_neighbors, self.sphere_contacts, self.integrate, halt_on_rebuild]
+            # commit_neighbors: the plain kernels of kernels/neighbors.py (one module); sphere_series:
+            # kernels/observe.py, launched between replays (loaded here so its compile counts as
+            # the first step's)
+            kernels = [self.build_neighbors, commit_neighbors, self.sphere_contacts, self.integrate, sphere_series]
             kernels += [self.wall_contacts] if self.model.wall_count else []
             kernels += [self.clump_step] if self.model.clump_count else []
             if self.model.plates is not None:
