@@ -152,9 +152,14 @@ def commit_neighbors(
     idx: wp.array(dtype=wp.int32),
     hist: wp.array(dtype=wp.vec3),
     live: wp.array(dtype=wp.uint8),
+    x: wp.array(dtype=wp.vec3),
+    x_ref: wp.array(dtype=wp.vec3),
 ):
-    """Copy a complete new list (go[0] != 0) over the current one."""
+    """Copy a complete new list (go[0] != 0) over the current one; the reference positions of
+    the displacement test become the current ones (a kernel, not a memcpy: graph bodies then
+    hold kernels and the hash grid's own operations only)."""
     i = wp.tid()
+    x_ref[i] = x[i]
     if go[0] == 0:
         return
     n = count.shape[0]

@@ -196,7 +196,7 @@ class Stepper:
         wp.launch(
             commit_neighbors, dim=n,
             inputs=[contacts.go, contacts.capacity, new_count, new_idx, new_hist, new_live,
-                    contacts.count, contacts.idx, contacts.hist, contacts.live],
+                    contacts.count, contacts.idx, contacts.hist, contacts.live, state.x, contacts.x_ref],
             device=m.device,
         )
         if m.wall_count:
@@ -209,7 +209,6 @@ class Stepper:
                 ],
                 device=m.device,
             )
-        wp.copy(contacts.x_ref, state.x)
         wp.launch(finish_build, dim=1, inputs=[contacts.go, contacts.rebuild, contacts.build_counter], device=m.device)
 
     def _build_in_graph(self, state: State, contacts: Contacts) -> None:
