@@ -80,13 +80,14 @@ GRAPH_MODES = ("full", "split")
 
 
 def graphs_available(device: str) -> bool:
-    """Whether graph replay is the default on this device (CPU and CUDA: yes; on CUDA
-    SPLITCELL_CUDA_GRAPHS=0 turns it off, and a graph that fails to capture or launch falls back
-    to eager stepping with a warning)."""
+    """Whether graph replay is the default on this device. CPU: yes. CUDA: only with
+    SPLITCELL_CUDA_GRAPHS=1, split or full (see default_graph_mode) until a GPU run has shown the
+    mode works there. A graph that fails to capture or launch falls back to eager stepping with a
+    warning."""
     d = wp.get_device(device)
     if d.is_cpu:
         return True
-    return os.environ.get("SPLITCELL_CUDA_GRAPHS", "") != "0" and wp.is_conditional_graph_supported()
+    return os.environ.get("SPLITCELL_CUDA_GRAPHS", "") in ("1",) + GRAPH_MODES and wp.is_conditional_graph_supported()
 
 
 def default_graph_mode(device: str) -> str:
