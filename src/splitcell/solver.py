@@ -80,20 +80,21 @@ GRAPH_MODES = ("full", "split")
 
 
 def graphs_available(device: str) -> bool:
-    """Whether graph replay is the default on this device. CPU: yes. CUDA: only with
-    SPLITCELL_CUDA_GRAPHS=1, split or full (see default_graph_mode) until a GPU run has shown the
-    mode works there. A graph that fails to capture or launch falls back to eager stepping with a
-    warning."""
+    """Whether graph replay is the default on this device: yes on the CPU and on CUDA (12.4+
+    drivers, conditional nodes); SPLITCELL_CUDA_GRAPHS=0 turns it off on CUDA. A graph that
+    fails to capture or launch falls back to eager stepping with a warning."""
     d = wp.get_device(device)
     if d.is_cpu:
         return True
-    return os.environ.get("SPLITCELL_CUDA_GRAPHS", "") in ("1",) + GRAPH_MODES and wp.is_conditional_graph_supported()
+    return os.environ.get("SPLITCELL_CUDA_GRAPHS", "") != "0" and wp.is_conditional_graph_supported()
 
 
 def default_graph_mode(device: str) -> str:
     """How a replay handles the neighbour rebuild (see Stepper): "full" on the CPU, "split" on
-    CUDA, where a conditional body that builds the hash grid fails to instantiate ("invalid
-    argument" in wp_cuda_graph_create_exec: Warp 1.19, driver 580, H100, 2026-12-14).
+    CUDA. On CUDA a conditional body that builds the hash grid fails to instantiate ("invalid
+    argument" in wp_cuda_graph_create_exec; Warp 1.19, driver 580, H100, 2026-12-14:
+    benchmarks/graph_probe.py), most likely because HashGrid.build copies its descriptor from
+    pageable host memory, which CUDA does not allow in a conditional body.
     SPLITCELL_CUDA_GRAPHS=full|split picks one on CUDA."""
     if wp.get_device(device).is_cpu:
         return "full"
