@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from pathlib import Path
 
 import h5py
@@ -116,7 +117,9 @@ def analyze_couette(run_dir: str | Path, *, plots: bool = True, steady_fraction:
         with np.errstate(invalid="ignore", divide="ignore"):
             bl_v.append(prof["vx_sum"][blk].sum(0) / c_b)
     bl_v = np.array(bl_v)
-    v_err = np.nanstd(bl_v, axis=0, ddof=1) / math.sqrt(nb) if nb >= 2 else np.full(nz, np.nan)
+    with warnings.catch_warnings():  # bins outside the gap hold fewer than 2 blocks: NaN, as intended
+        warnings.simplefilter("ignore", RuntimeWarning)
+        v_err = np.nanstd(bl_v, axis=0, ddof=1) / math.sqrt(nb) if nb >= 2 else np.full(nz, np.nan)
     a_c, b_c, r2_c, res_c = _linfit(zc[cen], vx[cen], cnt[cen])
     a_f, b_f, r2_f, res_f = _linfit(zc[full], vx[full], cnt[full])
     slopes_c = [_linfit(zc[cen], bv[cen], cnt[cen])[1] for bv in bl_v if np.all(np.isfinite(bv[cen]))]
