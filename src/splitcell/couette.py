@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from .fill import accept_clumps
+from .fill import insert_clumps
 from .model import KIND_FREE, KIND_PLATE_BOTTOM, KIND_PLATE_TOP, Plates
 from .scene import Scene
 
@@ -125,21 +125,17 @@ def fill_box(
     orientations; a candidate is accepted when no member overlaps a placed member (periodic
     minimum image along x and y). Returns (centres wrapped into the box (N,3), quaternions (N,4),
     top of the cloud, m)."""
-    from .fill import FillError
-    from .shapes import random_quaternions, rotate
+    from .shapes import random_quaternions
 
     lx, ly = box
-    template_id = np.asarray(template_id)
-    nb = len(template_id)
-    r_mem = max(float(t.radii.max()) for t in templates)
     r_bound = max(t.bounding_radius for t in templates)
     z_box = 4 * (z_lo + height + 2 * r_bound) + 1.0  # the k-d tree's z period: never wraps
-    placed_x = np.zeros((nb, 3))
-    placed_q = np.tile([0.0, 0.0, 0.0, 1.0], (nb, 1))
-    members = np.empty((0, 3))
-    members_r = np.empty(0)
-    todo = np.arange(nb)
     per = np.array([lx, ly, z_box])
+
+    def sample(m):
+        cx = np.column_stack([rng.uniform(0, lx, m), rng.uniform(0, ly, m), rng.uniform(z_lo, z_lo + height, m)])
+        cq = random_quaternions(m, rng) if clumps else np.tile([0.0, 0.0, 0.0, 1.0], (m, 1))
+        return cx, cq
 
     def wrapped(p):
         q = p.copy()
@@ -148,33 +144,10 @@ def fill_box(
         q[:, :2] = np.where(q[:, :2] >= per[:2], 0.0, q[:, :2])  # float rounding at the upper face
         return q
 
-    for _ in range(max_rounds):
-        if len(todo) == 0:
-            top = float(np.max(members[:, 2] + members_r)) if len(members) else z_lo
-            return placed_x, placed_q, top
-        m = min(max(len(todo), 2048), 100_000)
-        owner = todo[np.arange(m) % len(todo)]
-        cx = np.column_stack([rng.uniform(0, lx, m), rng.uniform(0, ly, m), rng.uniform(z_lo, z_lo + height, m)])
-        cq = random_quaternions(m, rng) if clumps else np.tile([0.0, 0.0, 0.0, 1.0], (m, 1))
-        counts = np.array([len(templates[template_id[o]].radii) for o in owner])
-        cand = np.repeat(np.arange(m), counts)
-        offs = np.vstack([templates[template_id[o]].offsets for o in owner])
-        rr = np.concatenate([templates[template_id[o]].radii for o in owner])
-        p = cx[cand] + rotate(cq[cand], offs)
-        bad = (p[:, 2] - rr < z_lo) | (p[:, 2] + rr > z_lo + height)
-        p = wrapped(p)
-        keep, sel = accept_clumps(p, rr, bad, cand, owner, m, members, members_r, r_mem, boxsize=per)
-        done = np.flatnonzero(keep)
-        placed_x[owner[done]] = wrapped(cx[done])
-        placed_q[owner[done]] = cq[done]
-        members = np.vstack([members, p[sel]])
-        members_r = np.concatenate([members_r, rr[sel]])
-        placed = np.zeros(nb, bool)
-        placed[owner[done]] = True
-        todo = todo[~placed[todo]]
-    raise FillError(
-        f"random insertion placed only {nb - len(todo)} of {nb} grains in the Couette box: lower "
-        "fill.insert_packing_fraction (a looser, taller cloud)"
+    return insert_clumps(
+        templates, template_id, sample=sample,
+        out_of_bounds=lambda p, rr: (p[:, 2] - rr < z_lo) | (p[:, 2] + rr > z_lo + height),
+        wrap=wrapped, boxsize=per, z_empty=z_lo, max_rounds=max_rounds, where=" in the Couette box",
     )
 
 

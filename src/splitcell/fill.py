@@ -295,6 +295,64 @@ def accept_clumps(p, rr, bad, cand, owner, m, members, members_r, r_mem, boxsize
     return keep, sel
 
 
+def insert_clumps(
+    templates: list,
+    template_id: np.ndarray,
+    *,
+    sample,
+    out_of_bounds,
+    wrap=None,
+    boxsize=None,
+    z_empty: float = 0.0,
+    max_rounds: int = 3000,
+    where: str = "",
+    hint: str = "",
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """Random sequential addition of rigid clumps in rounds of up to 100,000 candidates: each
+    grain still to place gets a candidate pose from sample(m) -> (centres (m,3), quaternions
+    (m,4)); out_of_bounds(p, rr) flags member spheres that leave the region; wrap (periodic
+    boxes) maps positions into the box, boxsize is the matching cKDTree period (accept_clumps).
+    Returns (centres (B,3), quaternions (B,4) x y z w, top of the cloud (z_empty for no grains))."""
+    from .shapes import rotate
+
+    template_id = np.asarray(template_id)
+    nb = len(template_id)
+    r_mem = max(float(t.radii.max()) for t in templates)
+    placed_x = np.zeros((nb, 3))
+    placed_q = np.tile([0.0, 0.0, 0.0, 1.0], (nb, 1))
+    members = np.empty((0, 3))
+    members_r = np.empty(0)
+    todo = np.arange(nb)
+    for _ in range(max_rounds):
+        if len(todo) == 0:
+            top = float(np.max(members[:, 2] + members_r)) if len(members) else z_empty
+            return placed_x, placed_q, top
+        m = min(max(len(todo), 2048), 100_000)
+        owner = todo[np.arange(m) % len(todo)]
+        cx, cq = sample(m)
+        counts = np.array([len(templates[template_id[o]].radii) for o in owner])
+        cand = np.repeat(np.arange(m), counts)
+        offs = np.vstack([templates[template_id[o]].offsets for o in owner])
+        rr = np.concatenate([templates[template_id[o]].radii for o in owner])
+        p = cx[cand] + rotate(cq[cand], offs)
+        bad = out_of_bounds(p, rr)
+        if wrap is not None:
+            p, cx = wrap(p), wrap(cx)
+        keep, sel = accept_clumps(p, rr, bad, cand, owner, m, members, members_r, r_mem, boxsize=boxsize)
+        done = np.flatnonzero(keep)
+        placed_x[owner[done]] = cx[done]
+        placed_q[owner[done]] = cq[done]
+        members = np.vstack([members, p[sel]])
+        members_r = np.concatenate([members_r, rr[sel]])
+        placed = np.zeros(nb, bool)
+        placed[owner[done]] = True
+        todo = todo[~placed[todo]]
+    raise FillError(
+        f"random insertion placed only {nb - len(todo)} of {nb} grains{where}: lower "
+        f"fill.insert_packing_fraction (a looser, taller cloud){hint}"
+    )
+
+
 def fill_cylinder_clumps(
     templates: list,
     template_id: np.ndarray,
@@ -313,50 +371,29 @@ def fill_cylinder_clumps(
     The cloud's height is set by `packing_fraction` of the grains' volume. Returns (centres (B,3),
     quaternions (B,4) x y z w, top of the cloud, m).
     """
-    from .shapes import random_quaternions, rotate
+    from .shapes import random_quaternions
 
     template_id = np.asarray(template_id)
-    nb = len(template_id)
     vol = float(sum(templates[t].volume for t in template_id))
     height = vol / (packing_fraction * math.pi * radius**2)
     r_mem = max(float(t.radii.max()) for t in templates)
     r_bound = max(t.bounding_radius for t in templates)
-    z0 = z_bottom
-    placed_x = np.zeros((nb, 3))
-    placed_q = np.zeros((nb, 4))
-    members = np.empty((0, 3))
-    members_r = np.empty(0)
-    todo = np.arange(nb)
-    for _ in range(max_rounds):
-        if len(todo) == 0:
-            top = float(np.max(members[:, 2] + members_r))
-            return placed_x, placed_q, top
-        m = min(max(len(todo), 2048), 100_000)
-        owner = todo[np.arange(m) % len(todo)]
+
+    def sample(m):
         rad = (radius - r_mem) * np.sqrt(rng.uniform(0, 1, m))
         phi = rng.uniform(0, 2 * np.pi, m)
-        cx = np.column_stack([rad * np.cos(phi), rad * np.sin(phi), rng.uniform(z0 + r_mem, z0 + height + r_bound, m)])
-        cq = random_quaternions(m, rng)
-        counts = np.array([len(templates[template_id[o]].radii) for o in owner])
-        cand = np.repeat(np.arange(m), counts)
-        offs = np.vstack([templates[template_id[o]].offsets for o in owner])
-        rr = np.concatenate([templates[template_id[o]].radii for o in owner])
-        p = cx[cand] + rotate(cq[cand], offs)
+        z = rng.uniform(z_bottom + r_mem, z_bottom + height + r_bound, m)
+        return np.column_stack([rad * np.cos(phi), rad * np.sin(phi), z]), random_quaternions(m, rng)
+
+    def out_of_bounds(p, rr):
         bad = (np.hypot(p[:, 0], p[:, 1]) + rr > radius) | (p[:, 2] - rr < z_bottom)
         if reject is not None:
             bad |= reject(p, rr)
-        keep, sel = accept_clumps(p, rr, bad, cand, owner, m, members, members_r, r_mem)
-        done = np.flatnonzero(keep)
-        placed_x[owner[done]] = cx[done]
-        placed_q[owner[done]] = cq[done]
-        members = np.vstack([members, p[sel]])
-        members_r = np.concatenate([members_r, rr[sel]])
-        placed = np.zeros(nb, bool)
-        placed[owner[done]] = True
-        todo = todo[~placed[todo]]
-    raise FillError(
-        f"random insertion placed only {nb - len(todo)} of {nb} grains: lower "
-        "fill.insert_packing_fraction (a looser, taller cloud) or raise geometry.container_height"
+        return bad
+
+    return insert_clumps(
+        templates, template_id, sample=sample, out_of_bounds=out_of_bounds, max_rounds=max_rounds,
+        hint=" or raise geometry.container_height",
     )
 
 
