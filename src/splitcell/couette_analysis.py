@@ -51,6 +51,16 @@ def _order(ll_sum, n):
     return o
 
 
+def _theta_s(ll_sums, counts, use) -> tuple[list, list]:
+    """theta (deg) and S per row of six l l sums with its grain count; NaN where not use."""
+    th, S = [], []
+    for ll, c, u in zip(ll_sums, counts, use):
+        o = _order(ll, float(c)) if u else {"theta": math.nan, "S": math.nan}
+        th.append(o["theta"])
+        S.append(o["S"])
+    return th, S
+
+
 def _block_rows(times, t0, t1, nb):
     sel = np.nonzero((times >= t0) & (times <= t1))[0]
     return [b for b in np.array_split(sel, nb) if len(b)] if len(sel) else []
@@ -193,15 +203,7 @@ def analyze_couette(run_dir: str | Path, *, plots: bool = True, steady_fraction:
         out["director_flow_gradient_vorticity"] = _list(o["director"])
         out["grain_samples_central"] = int(ntot)
         # evolution: per sample
-        th, S = [], []
-        for k in range(n):
-            if c_s[k] > 0:
-                ok = _order(l_s[k], float(c_s[k]))
-                th.append(ok["theta"])
-                S.append(ok["S"])
-            else:
-                th.append(math.nan)
-                S.append(math.nan)
+        th, S = _theta_s(l_s[:n], c_s[:n], c_s[:n] > 0)
         res["order_vs_strain"] = {"strain_nominal": _list(rows["strain"]), "theta_deg": _list(th), "S": _list(S)}
         # drift: first against second half of the steady window
         half = [win.blocks[: nb // 2], win.blocks[nb // 2:]]
@@ -223,15 +225,7 @@ def analyze_couette(run_dir: str | Path, *, plots: bool = True, steady_fraction:
         zc_o = (np.arange(cord["z_count"].shape[1]) + 0.5) * float(attrs["order_dz"])
         zcnt = cord["z_count"][win.i0:].sum(0)
         zll = cord["z_ll_sum"][win.i0:].sum(0)
-        sz, tz = [], []
-        for k in range(len(zc_o)):
-            if zcnt[k] >= 10 and zc_o[k] < gap_w:
-                ok = _order(zll[k], float(zcnt[k]))
-                sz.append(ok["S"])
-                tz.append(ok["theta"])
-            else:
-                sz.append(math.nan)
-                tz.append(math.nan)
+        tz, sz = _theta_s(zll, zcnt, (zcnt >= 10) & (zc_o < gap_w))
         res["order_vs_z"] = {"z_m": _list(zc_o), "S": _list(sz), "theta_deg": _list(tz), "grain_samples": _list(zcnt)}
     # ---- strain
     span = float(rows["strain"][-1] - rows["strain"][win.i0]) if n else math.nan
