@@ -1,0 +1,60 @@
+# The paper's split-bottom cell (Borzsonyi et al.) with rice grains (medium), L/d = 3.4. Meant for a GPU.
+name: rice34
+description: >
+  rice grains (medium), L/d = 3.4 in the paper's cell: D_p = 80 d, D_c = 140 d, H = 11 d, random initial orientations,
+  the disc rough (glued grains), driven at the paper's fastest rate Omega = 4.2 rad/s.
+assumptions:
+  - grain diameter d = 2 mm, L = 3.4 d; density 1450 kg/m^3 (single grain)
+  - rice grains are rows of spheres inscribed in a prolate spheroid (ends truncated at sphere radius d/4)
+  - grains are rigid clumps of overlapping spheres; mass and inertia of the union of the spheres
+  - Young's modulus softened to 5 MPa (real grains ~1-60 GPa) for a larger dt; overlaps stay near 1% of d
+  - Poisson ratio 0.3, restitution 0.5, sliding friction 0.5 grain-grain and grain-wall (not measured in the paper)
+  - the settled packing fraction is 0.58, used to turn H into a grain count
+  - D_p = 0.16 m and D_c = 0.28 m (80 d and 140 d)
+  - the disc is made rough by a random layer of glued spheres of diameter d covering 55% of its area; the ring is smooth
+  - Omega = 4.2 rad/s, the paper's fastest rate (theta_av does not depend on the rate in the paper), so a given strain takes the fewest steps
+device: auto
+geometry:
+  container_diameter: 0.28     # D_c = 140 d, m
+  disc_diameter: 0.16          # D_p = 80 d, m
+  fill_height: 0.022             # H = 11 d, m
+  wall_segments: 256
+  disc_roughness: glued
+material:
+  density: 1450               # kg/m^3
+  youngs_modulus: 5.0e6        # Pa
+  poisson_ratio: 0.3
+  restitution: 0.5
+  friction: 0.5
+  wall_friction: 0.5
+particles:
+  shape: rice
+  diameter: 0.002              # m
+  aspect_ratio: 3.4
+fill:
+  method: random
+  seed: 1
+  packing_fraction: 0.58
+  insert_packing_fraction: 0.15
+  settle_max_time: 1.0         # s
+drive:
+  omega: 4.2                   # rad/s
+  ramp: 0.02                   # s
+run:
+  duration:
+    strain: 15.0               # nominal strain Omega R_p t / H (at 5 theta_av was still falling: docs/examples/rice34_h200)
+  dt_fraction: 0.1
+  skin: 0.2
+outputs:
+  vtk:
+    every: null
+  hdf5:
+    series_every: 0.002        # s
+  checkpoint_every: 0.1        # s
+measurements:
+  shear_zone: true             # omega(r, z), erf fits of the zone, 10% borders
+  bands: {count: 15}           # surface bands of width d across the zone
+  tracers: 0.06                # 6% of the grains are surface tracers, as in the paper
+  order: true                  # 3D order tensor of a surface (2 d) and a bulk (4 d) layer
+  torque_transient: true
+  sample_every: 0.004          # s
