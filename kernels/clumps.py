@@ -4,13 +4,17 @@ Only scenes with elongated grains launch this module. One thread per clump (memb
 contiguously from member_start[b]):
 
     F = sum f_i,  T = sum (x_i - X) x f_i + tau_i
-    V += (F / M + g) dt;  X += V dt
+    V += (F / M + g) dt;  X += V dt            (X the two-float pair body_x + body_x_lo: kernels/twofloat.py)
     L += T dt                                    (world angular momentum: exact if T = 0)
     free rotation over dt by the symmetric splitting R1(dt/2) R2(dt/2) R3(dt) R2(dt/2) R1(dt/2)
     of the body-frame kinetic energy (Dullweber, Leimkuhler & McLachlan 1997): each sub-step an
     exact rotation about one principal axis; symplectic and time-reversible, so |L| and L are
     conserved exactly and the energy error stays bounded (no drift)
     omega = R (l / I);  members: x_i = X + R o_i, v_i = V + omega x (x_i - X), w_i = omega
+
+Member positions are rounded once, fl(body_x + (body_x_lo + R o_i)): within about one float32
+spacing of the true one at every step, with no error carried from step to step (they have no
+low part of their own).
 
 Quaternions are Warp's (x, y, z, w); R rotates body to world.
 """
@@ -20,6 +24,7 @@ import functools
 import warp as wp
 
 from .periodic import min_image, wrap
+from .twofloat import advance, wrap_pair
 
 wp.set_module_options({"enable_backward": False})
 
@@ -55,6 +60,7 @@ def make_clump_step(periodic: bool):
     @wp.kernel(module="unique", enable_backward=False)
     def clump_step(
         body_x: wp.array(dtype=wp.vec3),
+        body_x_lo: wp.array(dtype=wp.vec3),
         body_q: wp.array(dtype=wp.quat),
         body_v: wp.array(dtype=wp.vec3),
         body_l: wp.array(dtype=wp.vec3),
@@ -88,15 +94,16 @@ def make_clump_step(periodic: bool):
                 arm = min_image(arm, box)
             t += wp.cross(arm, fi) + torque[i]
         vb = body_v[b] + (f * body_inv_mass[b] + gravity) * dt
-        xb = xb + vb * dt
+        xb, xl = advance(xb, body_x_lo[b], vb * dt)
         if wp.static(periodic):
-            xb = wrap(xb, box)
+            xb, xl = wrap_pair(xb, xl, box)
         lw = body_l[b] + t * dt
         inertia = body_inertia[b]
         q = free_rotation(body_q[b], lw, inertia, dt)
         lb = wp.quat_rotate_inv(q, lw)
         wb = wp.quat_rotate(q, wp.cw_div(lb, inertia))
         body_x[b] = xb
+        body_x_lo[b] = xl
         body_v[b] = vb
         body_q[b] = q
         body_l[b] = lw
@@ -105,9 +112,9 @@ def make_clump_step(periodic: bool):
             i = s0 + k
             arm = wp.quat_rotate(q, member_offset[i])
             if wp.static(periodic):
-                x[i] = wrap(xb + arm, box)
+                x[i] = wrap(xb + (xl + arm), box)
             else:
-                x[i] = xb + arm
+                x[i] = xb + (xl + arm)
             v[i] = vb + wp.cross(wb, arm)
             w[i] = wb
 

@@ -1,9 +1,18 @@
 """Time integration of spheres (symplectic Euler) and the motion of glued grains.
 
-kind 0: free sphere. kind 1: glued to the rotating disc (pose from the reference position and
-the disc angle). kind 2: glued to a static surface. kinds 4 and 5 (plane Couette cell, periodic
-variant only): glued to the bottom and the top plate. Glued grains add the axial torque they
-transmit to the disc to `torque_acc` (kind 1 only).
+kind 0: free sphere, its position the two-float pair (x, x_lo) of kernels/twofloat.py: v dt is
+added to x_lo and carried into x exactly, so a slow grain advances at its speed whatever float32
+spacing x has. kind 1: glued to the rotating disc (pose from the reference position and the disc's
+cos and sin, computed in float64 on the host: no float32 angle to round). kind 2: glued to a static
+surface. kinds 4 and 5 (plane Couette cell, periodic variant only): glued to the bottom and the top
+plate. Glued grains are placed afresh each step (x_lo stays 0: their position error is bounded, it
+does not accumulate). Glued grains add the axial torque they transmit to the disc to `torque_acc`
+(kind 1 only).
+
+The pose array (Stepper.poses, wp.vec4 per step): [0] cos and [1] sin of the disc angle, [2] the
+disc's angular velocity (rad/s; Couette: the wall speed V, m/s), [3] Couette: the top plate's
+displacement along x wrapped into [0, L_x) (m); split-bottom cell: the disc angle wrapped into
+[0, 2 pi) (rad, for reference: no kernel reads it).
 """
 
 import functools
@@ -11,6 +20,7 @@ import functools
 import warp as wp
 
 from .periodic import min_image, wrap
+from .twofloat import advance, wrap_pair
 
 wp.set_module_options({"enable_backward": False})
 
@@ -23,6 +33,7 @@ def make_integrate(periodic: bool):
     @wp.kernel(module="unique", enable_backward=False)
     def integrate_spheres(
         x: wp.array(dtype=wp.vec3),
+        x_lo: wp.array(dtype=wp.vec3),
         v: wp.array(dtype=wp.vec3),
         w: wp.array(dtype=wp.vec3),
         force: wp.array(dtype=wp.vec3),
@@ -33,7 +44,7 @@ def make_integrate(periodic: bool):
         x_glued: wp.array(dtype=wp.vec3),
         gravity: wp.vec3,
         dt: float,
-        disc_pose: wp.array(dtype=wp.vec2),
+        disc_pose: wp.array(dtype=wp.vec4),
         pose_index: int,
         torque_acc: wp.array(dtype=float),
         x_ref: wp.array(dtype=wp.vec3),
@@ -43,8 +54,7 @@ def make_integrate(periodic: bool):
         box: wp.vec3,
         plate: wp.array(dtype=wp.float64),
     ):
-        """Advance one step; disc_pose[pose_index] = (angle, omega) of the disc at the end of the
-        step (Couette: (displacement of the top plate along x wrapped into [0, L_x), wall speed)).
+        """Advance one step; disc_pose[pose_index]: the pose at the end of the step (module docstring).
         Counts the step in steps_done[0]. plate[0], plate[1]: the top plate's z offset from its
         reference position and its z velocity (kernels/couette.py, already advanced this step)."""
         i = wp.tid()
@@ -54,19 +64,20 @@ def make_integrate(periodic: bool):
         if k == 0:
             vn = v[i] + (force[i] * inv_mass[i] + gravity) * dt
             v[i] = vn
+            hi, lo = advance(x[i], x_lo[i], vn * dt)
             if wp.static(periodic):
-                x[i] = wrap(x[i] + vn * dt, box)
-            else:
-                x[i] = x[i] + vn * dt
+                hi, lo = wrap_pair(hi, lo, box)
+            x[i] = hi
+            x_lo[i] = lo
             w[i] = w[i] + torque[i] * (inv_inertia[i] * dt)
         elif k == 1:
             p = x[i]
             f = force[i]
             torque_acc[i] = torque_acc[i] + p[0] * f[1] - p[1] * f[0] + torque[i][2]
             pose = disc_pose[pose_index]
-            disc_omega = pose[1]
-            c = wp.cos(pose[0])
-            s = wp.sin(pose[0])
+            disc_omega = pose[2]
+            c = pose[0]
+            s = pose[1]
             r = x_glued[i]
             pn = wp.vec3(c * r[0] - s * r[1], s * r[0] + c * r[1], r[2])
             x[i] = pn
@@ -83,8 +94,8 @@ def make_integrate(periodic: bool):
                     dz = float(plate[0])
                     vz = float(plate[1])
                 r = x_glued[i]
-                x[i] = wrap(wp.vec3(r[0] + sgn * pose[0], r[1], r[2] + dz), box)
-                v[i] = wp.vec3(sgn * pose[1], 0.0, vz)
+                x[i] = wrap(wp.vec3(r[0] + sgn * pose[3], r[1], r[2] + dz), box)
+                v[i] = wp.vec3(sgn * pose[2], 0.0, vz)
                 w[i] = wp.vec3(0.0)
             d = min_image(x[i] - x_ref[i], box)
             if wp.dot(d, d) > half_skin * half_skin:

@@ -1,8 +1,8 @@
 """Sphere-triangle-mesh contacts with moving (rotating) walls.
 
 Each wall is a wp.Mesh in its own body frame. Rotating walls (wall_rotating[k] = 1) turn with the
-disc, at angle and angular velocity disc_pose[pose_index] = (angle, omega) about a vertical axis through
-wall_centre[k]; the others are static. A sphere is queried in the wall's frame (so a
+disc, at the pose disc_pose[pose_index] = (cos, sin of the angle, omega, angle) about a vertical axis
+through wall_centre[k] (cos and sin from float64 on the host: kernels/integrate.py); the others are static. A sphere is queried in the wall's frame (so a
 rotating disc needs no refit), against the closest feature of the mesh (face, edge or vertex):
 one contact per sphere and wall, with its own tangential spring. Walls that must touch a sphere
 at two places at once (the disc and the ring at the split) are separate meshes.
@@ -34,7 +34,7 @@ def make_wall_contacts(audit: bool):
         meshes: wp.array(dtype=wp.uint64),
         wall_rotating: wp.array(dtype=wp.int32),
         wall_centre: wp.array(dtype=wp.vec3),
-        disc_pose: wp.array(dtype=wp.vec2),
+        disc_pose: wp.array(dtype=wp.vec4),
         pose_index: int,
         torque_wall: int,
         x: wp.array(dtype=wp.vec3),
@@ -66,8 +66,7 @@ def make_wall_contacts(audit: bool):
             return  # no wall within reach (glued grains ride on their wall: always 0)
         n_walls = meshes.shape[0]
         pose = disc_pose[pose_index]
-        disc_angle = pose[0]
-        disc_omega = pose[1]
+        disc_omega = pose[2]
         xi = x[i]
         ri = radius[i]
         f = wp.vec3(0.0)
@@ -83,13 +82,13 @@ def make_wall_contacts(audit: bool):
                 continue
             slot = i * n_walls + k
             ctr = wall_centre[k]
-            angle = float(0.0)
+            ca = float(1.0)
+            sa = float(0.0)
             omega = float(0.0)
             if wall_rotating[k] != 0:
-                angle = disc_angle
+                ca = pose[0]
+                sa = pose[1]
                 omega = disc_omega
-            ca = wp.cos(angle)
-            sa = wp.sin(angle)
             local = rot_z(xi - ctr, ca, -sa)
             q = wp.mesh_query_point_no_sign(meshes[k], local, ri)
             if not q.result:

@@ -51,6 +51,9 @@ def restore(data: dict, *, state: State, contacts: Contacts) -> None:
         setattr(contacts, k, wp.array(data[f"contacts.{k}"], dtype=old.dtype, device=dev))
     for k in state.arrays:
         old = getattr(state, k)
+        if k.endswith("_lo") and f"state.{k}" not in data:
+            old.zero_()  # written before positions had a low part (kernels/twofloat.py): 0 is exact for it
+            continue
         setattr(state, k, wp.array(data[f"state.{k}"], dtype=old.dtype, device=dev))
     state.step = int(data["scalar.step"])
     state.time = float(data["scalar.time"])

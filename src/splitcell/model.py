@@ -212,27 +212,45 @@ def _swept_bounds(w: Wall) -> tuple[float, float, float]:
     return float(v[:, 2].min()), float(v[:, 2].max()), float(rho.max())
 
 
+def split_float32(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """float64 positions as the two-float pair (hi, lo) of kernels/twofloat.py: hi = fl32(x),
+    lo = fl32(x - hi); hi + lo equals x to about 2^-48 |x|."""
+    x = np.asarray(x, np.float64)
+    hi = x.astype(np.float32)
+    return hi, (x - hi.astype(np.float64)).astype(np.float32)
+
+
 class State:
-    """Dynamic arrays of the spheres (positions, velocities, angular velocities, forces)."""
+    """Dynamic arrays of the spheres (positions, velocities, angular velocities, forces).
+
+    Positions are float32 pairs (kernels/twofloat.py): `x`, what every kernel reads, and `x_lo`,
+    the remainder the integrators carry for free spheres (0 for glued grains and clump members,
+    which are placed afresh each step); likewise `body_x` and `body_x_lo` for clump centres.
+    `positions()` and `body_positions()` give the sums in float64."""
 
     def __init__(self, model: Model):
         n = model.sphere_count
+        hi, lo = split_float32(model.host_x0)
+        lo[model.host_kind != KIND_FREE] = 0.0  # only free spheres carry a low part
         with wp.ScopedDevice(model.device):
-            self.x = wp.array(model.host_x0.astype(np.float32), dtype=wp.vec3)
+            self.x = wp.array(hi, dtype=wp.vec3)
+            self.x_lo = wp.array(lo, dtype=wp.vec3)
             self.v = wp.zeros(n, dtype=wp.vec3)
             self.w = wp.zeros(n, dtype=wp.vec3)
             self.force = wp.zeros(n, dtype=wp.vec3)
             self.torque = wp.zeros(n, dtype=wp.vec3)
-        self.arrays = ["x", "v", "w", "force", "torque"]
+        self.arrays = ["x", "x_lo", "v", "w", "force", "torque"]
         if model.clump_count:
             c = model.host_clumps
+            bhi, blo = split_float32(c["x"])
             with wp.ScopedDevice(model.device):
-                self.body_x = wp.array(c["x"].astype(np.float32), dtype=wp.vec3)
+                self.body_x = wp.array(bhi, dtype=wp.vec3)
+                self.body_x_lo = wp.array(blo, dtype=wp.vec3)
                 self.body_q = wp.array(c["q"].astype(np.float32), dtype=wp.quat)
                 self.body_v = wp.zeros(model.clump_count, dtype=wp.vec3)
                 self.body_l = wp.zeros(model.clump_count, dtype=wp.vec3)  # world angular momentum
                 self.body_w = wp.zeros(model.clump_count, dtype=wp.vec3)
-            self.arrays += ["body_x", "body_q", "body_v", "body_l", "body_w"]
+            self.arrays += ["body_x", "body_x_lo", "body_q", "body_v", "body_l", "body_w"]
         if model.plates is not None:
             from splitcell.kernels.couette import PLATE_SLOTS
 
@@ -241,6 +259,14 @@ class State:
             self.arrays.append("plate")
         self.time = 0.0
         self.step = 0
+
+    def positions(self) -> np.ndarray:
+        """Host copy of every sphere's position, float64 (n, 3): x + x_lo."""
+        return self.x.numpy().astype(np.float64) + self.x_lo.numpy()
+
+    def body_positions(self) -> np.ndarray:
+        """Host copy of the clump centres, float64 (B, 3): body_x + body_x_lo."""
+        return self.body_x.numpy().astype(np.float64) + self.body_x_lo.numpy()
 
 
 class Contacts:

@@ -671,12 +671,14 @@ class Runner:
 
     def _snapshot(self, h5: HDF5Writer, name: str) -> None:
         """Grain state into /snapshots/<name>: spheres' positions and velocities, or for clumps
-        the clump poses (members follow from /static/clump_member_offset)."""
+        the clump poses (members follow from /static/clump_member_offset). Positions in float64
+        (the two-float state summed: State.positions), the rest float32."""
         st = self.sim.state
         if self.sim.model.clump_count:
-            snap = {f"clump_{k}": getattr(st, f"body_{k}").numpy() for k in ("x", "q", "v", "w")}
+            snap = {f"clump_{k}": getattr(st, f"body_{k}").numpy() for k in ("q", "v", "w")}
+            snap = {"clump_x": st.body_positions(), **snap}
         else:
-            snap = {"position": st.x.numpy(), "velocity": st.v.numpy(), "angular_velocity": st.w.numpy()}
+            snap = {"position": st.positions(), "velocity": st.v.numpy(), "angular_velocity": st.w.numpy()}
         h5.write_snapshot(name, snap, {"time": st.time, "step": st.step, "disc_angle": self.sim.stepper.drive.angle_at(st.time)})
 
     def _vtk_frame(self, vtk) -> None:
@@ -700,7 +702,7 @@ class Runner:
             data.update({"grain_id": grain, "axis": axis, "orientation": quat})
         vtk.write_frame(
             sim.state.time,
-            sim.state.x.numpy().astype(np.float64),
+            sim.state.positions(),
             m.host_radius,
             point_data=data,
             wall_angles={w.name: sim.stepper.drive.angle_at(sim.state.time) for w in sim.walls if w.rotating},

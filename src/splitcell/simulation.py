@@ -308,11 +308,12 @@ class Simulation:
         return float(np.mean(self.model.host_mass[self.model.host_kind == KIND_FREE]))
 
     def grains(self) -> tuple[np.ndarray, np.ndarray]:
-        """Host copies of the free grains' centres and velocities (clump centres of mass)."""
+        """Host copies of the free grains' centres (float64, State.positions) and velocities
+        (clump centres of mass)."""
         if self.model.clump_count:
-            return self.state.body_x.numpy(), self.state.body_v.numpy()
+            return self.state.body_positions(), self.state.body_v.numpy()
         n = self.model.free_count
-        return self.state.x.numpy()[:n], self.state.v.numpy()[:n]
+        return self.state.positions()[:n], self.state.v.numpy()[:n]
 
     def grain_volumes(self) -> np.ndarray:
         """Volume of every free grain, m^3."""

@@ -159,9 +159,9 @@ class Stepper:
         self._graphs: dict = {}
         self._loaded = False
         with wp.ScopedDevice(model.device):
-            # disc (angle, omega) at the start of each step of a chunk, and at its end
-            self.poses = wp.zeros(CHUNK + 1, dtype=wp.vec2)
-        self._poses_host = wp.zeros(CHUNK + 1, dtype=wp.vec2, device="cpu", pinned=wp.get_device(model.device).is_cuda)
+            # disc (cos, sin, omega, angle) at the start of each step of a chunk, and at its end
+            self.poses = wp.zeros(CHUNK + 1, dtype=wp.vec4)
+        self._poses_host = wp.zeros(CHUNK + 1, dtype=wp.vec4, device="cpu", pinned=wp.get_device(model.device).is_cuda)
         self._no_plate = wp.zeros(1, dtype=wp.float64, device=model.device)  # placeholder argument
         self._series = None  # (sums, largest overlap) of series(), made at its first call
 
@@ -263,11 +263,15 @@ class Stepper:
     # ------------------------------------------------------------------ stepping
 
     def _set_poses(self, step0: int, k: int) -> None:
-        """Disc (angle, omega) at the start of steps step0 .. step0 + k (float64 on the host)."""
+        """Disc poses at the start of steps step0 .. step0 + k, computed in float64 on the host:
+        (cos, sin of the angle, omega, the angle wrapped into [0, period)); the kernels rotate
+        with the cos and sin, rounded once to float32 (no float32 angle: kernels/integrate.py).
+        Couette: [2] the wall speed, [3] the plate shift along x."""
         h = self._poses_host.numpy()
         for s in range(k + 1):
             t = (step0 + s) * self.dt
-            h[s] = (self.drive.angle_at(t), self.drive.omega_at(t))
+            a = self.drive.angle_at(t)
+            h[s] = (math.cos(a), math.sin(a), self.drive.omega_at(t), a)
         wp.copy(self.poses, self._poses_host, count=k + 1)
 
     def _advance(self, state: State, contacts: Contacts, s: int, halt: bool = False) -> None:
@@ -311,7 +315,7 @@ class Stepper:
                 self.clump_step,
                 dim=m.clump_count,
                 inputs=[
-                    state.body_x, state.body_q, state.body_v, state.body_l, state.body_w,
+                    state.body_x, state.body_x_lo, state.body_q, state.body_v, state.body_l, state.body_w,
                     m.body_inv_mass, m.body_inertia, m.member_start, m.member_count, m.member_offset,
                     state.x, state.v, state.w, state.force, state.torque, self.gravity, self.dt, self.box,
                 ],
@@ -334,7 +338,7 @@ class Stepper:
             self.integrate,
             dim=m.sphere_count,
             inputs=[
-                state.x, state.v, state.w, state.force, state.torque, m.inv_mass, m.inv_inertia,
+                state.x, state.x_lo, state.v, state.w, state.force, state.torque, m.inv_mass, m.inv_inertia,
                 m.kind, m.x_glued, self.gravity, self.dt, self.poses, s + 1, contacts.torque_acc,
                 contacts.x_ref, 0.5 * self.skin, contacts.rebuild, contacts.steps_done, self.box, plate,
             ],
@@ -518,9 +522,9 @@ def potential_energy(model: Model, state: State, g: float) -> float:
     """Gravitational potential energy m g z of the free spheres and clumps, J."""
     pe = 0.0
     if model.clump_count:
-        pe += float(np.sum(model.host_clumps["mass"] * state.body_x.numpy()[:, 2].astype(np.float64))) * g
+        pe += float(np.sum(model.host_clumps["mass"] * state.body_positions()[:, 2])) * g
     free = model.host_kind == 0
-    return pe + float(np.sum(model.host_mass[free] * state.x.numpy()[free, 2].astype(np.float64))) * g
+    return pe + float(np.sum(model.host_mass[free] * state.positions()[free, 2])) * g
 
 
 def energy_terms(contacts: Contacts) -> tuple[float, float, float]:
