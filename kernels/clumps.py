@@ -10,6 +10,8 @@ contiguously from member_start[b]):
     of the body-frame kinetic energy (Dullweber, Leimkuhler & McLachlan 1997): each sub-step an
     exact rotation about one principal axis; symplectic and time-reversible, so |L| and L are
     conserved exactly and the energy error stays bounded (no drift)
+    (the orientation is the float32 pair body_q + body_q_lo, composed with the step's rotation in
+    float64: compose_pair)
     omega = R (l / I);  members: x_i = X + R o_i, v_i = V + omega x (x_i - X), w_i = omega
 
 Member positions are rounded once, fl(body_x + (body_x_lo + R o_i)): within about one float32
@@ -41,15 +43,38 @@ def axis_rotation(l: wp.vec3, q: wp.quat, inertia: wp.vec3, k: int, h: float):
 
 
 @wp.func
-def free_rotation(q: wp.quat, l_world: wp.vec3, inertia: wp.vec3, dt: float):
+def rotation_increment(q: wp.quat, l_world: wp.vec3, inertia: wp.vec3, dt: float):
+    """The body-frame rotation r of one step's free rotation (the new orientation is q r)."""
     l = wp.quat_rotate_inv(q, l_world)
+    r = wp.quat_identity()
     h = 0.5 * dt
-    l, q = axis_rotation(l, q, inertia, 0, h)
-    l, q = axis_rotation(l, q, inertia, 1, h)
-    l, q = axis_rotation(l, q, inertia, 2, dt)
-    l, q = axis_rotation(l, q, inertia, 1, h)
-    l, q = axis_rotation(l, q, inertia, 0, h)
-    return wp.normalize(q)
+    l, r = axis_rotation(l, r, inertia, 0, h)
+    l, r = axis_rotation(l, r, inertia, 1, h)
+    l, r = axis_rotation(l, r, inertia, 2, dt)
+    l, r = axis_rotation(l, r, inertia, 1, h)
+    l, r = axis_rotation(l, r, inertia, 0, h)
+    return r
+
+
+@wp.func
+def compose_pair(hi: wp.quat, lo: wp.quat, r: wp.quat):
+    """The orientation (hi + lo) r, normalised, as a new float32 pair (hi', lo'): composed in
+    float64, so a rotation of a small fraction of a float32 spacing per step is not rounded away
+    (a float32 quaternion is spaced 6e-8: at dt = 9 us a grain turning slower than ~0.01 rad/s
+    would not turn at all). r itself is float32, accurate to its own round-off (relative 1e-7 of
+    the step's angle)."""
+    q = wp.quatd(
+        wp.float64(hi[0]) + wp.float64(lo[0]), wp.float64(hi[1]) + wp.float64(lo[1]),
+        wp.float64(hi[2]) + wp.float64(lo[2]), wp.float64(hi[3]) + wp.float64(lo[3]),
+    )
+    rd = wp.quatd(wp.float64(r[0]), wp.float64(r[1]), wp.float64(r[2]), wp.float64(r[3]))
+    q = wp.normalize(q * rd)
+    h = wp.quat(wp.float32(q[0]), wp.float32(q[1]), wp.float32(q[2]), wp.float32(q[3]))
+    l = wp.quat(
+        wp.float32(q[0] - wp.float64(h[0])), wp.float32(q[1] - wp.float64(h[1])),
+        wp.float32(q[2] - wp.float64(h[2])), wp.float32(q[3] - wp.float64(h[3])),
+    )
+    return h, l
 
 
 @functools.cache
@@ -62,6 +87,7 @@ def make_clump_step(periodic: bool):
         body_x: wp.array(dtype=wp.vec3),
         body_x_lo: wp.array(dtype=wp.vec3),
         body_q: wp.array(dtype=wp.quat),
+        body_q_lo: wp.array(dtype=wp.quat),
         body_v: wp.array(dtype=wp.vec3),
         body_l: wp.array(dtype=wp.vec3),
         body_w: wp.array(dtype=wp.vec3),
@@ -99,13 +125,15 @@ def make_clump_step(periodic: bool):
             xb, xl = wrap_pair(xb, xl, box)
         lw = body_l[b] + t * dt
         inertia = body_inertia[b]
-        q = free_rotation(body_q[b], lw, inertia, dt)
+        q0 = body_q[b]
+        q, q_lo = compose_pair(q0, body_q_lo[b], rotation_increment(q0, lw, inertia, dt))
         lb = wp.quat_rotate_inv(q, lw)
         wb = wp.quat_rotate(q, wp.cw_div(lb, inertia))
         body_x[b] = xb
         body_x_lo[b] = xl
         body_v[b] = vb
         body_q[b] = q
+        body_q_lo[b] = q_lo
         body_l[b] = lw
         body_w[b] = wb
         for k in range(n):

@@ -193,3 +193,58 @@ def test_glued_grains_follow_the_disc_after_many_turns(turns):
         v = s.v.numpy().astype(np.float64)
         x = s.x.numpy().astype(np.float64)
         np.testing.assert_allclose(v[:, :2], omega * np.column_stack([-x[:, 1], x[:, 0]]), rtol=4 * U, atol=0)
+
+
+def _quat_mul32(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Hamilton product of (x, y, z, w) quaternions in float32 (rows)."""
+    pv, pw = p[:, :3], p[:, 3:]
+    qv, qw = q[:, :3], q[:, 3:]
+    return np.concatenate([pw * qv + qw * pv + np.cross(pv, qv), pw * qw - np.sum(pv * qv, 1, keepdims=True)], 1)
+
+
+def test_slow_clump_rotation_is_not_rounded_away():
+    """Rice clumps spinning torque-free about a transverse principal axis (a steady rotation of an
+    axisymmetric body) at 1e-3 .. 10 rad/s turn by N (|L| / I) dt within 8 u relative: each step's
+    angle carries the float32 round-off of l in the body frame (3 u), of l / I and of the product
+    with dt (2 u) and of sin(phi/2) (u), with the same sign at worst, and nothing else accumulates
+    (the orientation is a float32 pair composed in float64, kernels/clumps.py: compose_pair). The
+    control, the old float32 update q <- normalize(q r) emulated in numpy, does not turn at all at
+    1e-3 rad/s (phi / 2 = 4.5e-9 is below the quaternion's spacing, 6e-8)."""
+    from splitcell.shapes import rotate
+
+    rates = np.array([1e-3, 1e-2, 1e-1, 1.0, 10.0])
+    n = len(rates)
+    x0 = far_positions(n)
+    rng = np.random.default_rng(3)
+    q0 = rng.normal(size=(n, 4))
+    q0 /= np.linalg.norm(q0, axis=1, keepdims=True)
+    b = ModelBuilder(make_material(0.5, 0.5, 0.5), gravity=(0.0, 0.0, 0.0))
+    b.add_clumps(x=x0, q=q0, templates=generate("rice", 3.4, 2e-3, None), template_id=np.zeros(n, int))
+    m = b.finalize("cpu")
+    s, c = State(m), Contacts(m)
+    inertia = m.body_inertia.numpy().astype(np.float64)[:, 2]  # float32, as the kernel divides
+    axis = rotate(q0, np.tile([0.0, 0.0, 1.0], (n, 1)))  # body axis 2 in the world
+    s.body_l.assign((axis * (inertia * rates)[:, None]).astype(np.float32))
+    Stepper(m, dt=DT, skin=0.2e-3).step(s, c, STEPS)
+    dt32 = float(np.float32(DT))
+    want = np.linalg.norm(s.body_l.numpy().astype(np.float64), axis=1) / inertia * STEPS * dt32
+    inv = q0.copy()
+    inv[:, :3] *= -1
+    rel_q = _quat_mul32(inv, s.body_orientations())  # float64 inputs: a float64 product
+    got = 2 * np.arctan2(np.linalg.norm(rel_q[:, :3], axis=1), rel_q[:, 3])
+    rel = np.abs(got / want - 1)
+    assert np.all(rel <= 8 * U), rel
+    assert np.all(rel <= 1e-3)
+    qn = s.body_orientations()
+    np.testing.assert_allclose(np.linalg.norm(qn, axis=1), 1.0, atol=1e-15)
+
+    # control: the float32 update of the orientation (the same step rotation, rounded each step)
+    half = (0.5 * rates * dt32).astype(np.float32)
+    r = np.concatenate([np.zeros((n, 2), np.float32), np.sin(half)[:, None], np.cos(half)[:, None]], 1)
+    q32 = q0.astype(np.float32)
+    for _ in range(STEPS):
+        q32 = _quat_mul32(q32, r)
+        q32 = q32 / np.linalg.norm(q32, axis=1, keepdims=True).astype(np.float32)
+    rel_q = _quat_mul32(inv.astype(np.float32), q32).astype(np.float64)
+    old = 2 * np.arctan2(np.linalg.norm(rel_q[:, :3], axis=1), rel_q[:, 3])
+    assert abs(old[0] / want[0] - 1) > 1e-3, old / want - 1

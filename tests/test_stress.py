@@ -7,7 +7,7 @@ kernels do with the formulas the checks use:
 - the largest overlap of a head-on impact, elastic (15 m* v^2 / (16 E* sqrt(R*)))^(2/5) and
   damped (x the factor of the dimensionless ODE), sphere-sphere and sphere-wall;
 - the overlaps and elastic energy of an overlapped lattice fill (fill.initial_overlap);
-- the float32 rounding of slow motion that the float32 check warns about;
+- slow motion far from the origin (two-float positions) and the float32 check's limits;
 - that each refusal names the key, the value, the limit and the fix, and that the fix it names
   is enough.
 
@@ -210,26 +210,43 @@ def test_refusal_of_split_jam(tmp_path):
     assert not [g for g in stability.check_layout(s2, lay2, time_step(s2, lay2.cloud_top)).refusals if g.check == "jam"]
 
 
-def test_float32_motion_is_quantised(device):
-    """What the float32 check is about: a free sphere at x = 0.029 m (float32 spacing 1.86e-9 m)
-    moving at 0.4 spacings per step does not move at all; at 1.3 spacings per step it moves one
-    spacing per step (23 % too slow). The check warns below 10 spacings of the rim per step."""
+def test_float32_check_and_slow_motion(device, tmp_path):
+    """What the float32 check is about. A free sphere at x = 0.029 m (float32 spacing 1.86e-9 m)
+    moving 0.4 or 1.3 spacings per step would not move at all, or move one spacing per step (23 %
+    too slow), if x += v dt were rounded to float32; with the two-float positions
+    (kernels/twofloat.py) it moves N v dt within N u (2 |v dt| + ulp / 2) (u = 2^-24: the
+    roundings of v dt and of x_lo + v dt; tests/test_slow_motion.py derives it). So e_slow (rim:
+    0.97 spacings per step) no longer warns; a drive whose rim step is below 10 spacings of the low
+    part (2^-24 ulp(R_c)) still warns, below half of one it is refused."""
     x0, dt, steps = 0.029, 1e-5, 200
     ulp = stability.ulp32(x0)
-    for per_step, want in ((0.4, 0.0), (1.3, 1.0)):
+    dt32 = float(np.float32(dt))
+    for per_step in (0.4, 1.3):
         b = ModelBuilder(material(0.5), gravity=(0.0, 0.0, 0.0))
         b.add_spheres([[x0, 0.0, 0.0]], 1e-3)
         m = b.finalize(device)
         s, c = State(m), Contacts(m)
         s.v.assign(np.array([[per_step * ulp / dt, 0, 0]], np.float32))
         Stepper(m, dt=dt, skin=1e-4).step(s, c, steps)
-        moved = float(s.x.numpy()[0, 0]) - float(np.float32(x0))
-        assert moved / (steps * ulp) == pytest.approx(want, abs=1e-6)
+        v_dt = float(s.v.numpy()[0, 0]) * dt32
+        moved = float(s.positions()[0, 0]) - x0
+        assert abs(moved - steps * v_dt) <= steps * 2.0**-24 * (2 * v_dt + 0.5 * ulp)
+    text = (STRESS / "e_slow.yaml").read_text()
     scene = load_scene(STRESS / "e_slow.yaml")
     lay = layout(scene)
     rep = stability.check_layout(scene, lay, time_step(scene, lay.cloud_top))
-    assert rep.estimates["rim_step_ulp"] < stability.ULP_WARN
-    assert any(f.check == "float32" and f.key == "drive.omega" for f in rep.warnings) and not rep.refusals
+    assert rep.estimates["rim_step_ulp"] < stability.ULP_WARN  # below 10 float32 spacings per step ...
+    assert not [f for f in rep.findings if f.check == "float32" and f.key == "drive.omega"] and not rep.refusals  # ... resolved
+    lo_steps = rep.estimates["rim_step_lo_ulp"]
+    for factor, level in ((5.0 / lo_steps, stability.WARN), (0.25 / lo_steps, stability.REFUSE)):
+        p = tmp_path / f"slow_{level}.yaml"
+        omega = 0.0062 * factor
+        assert "omega: 0.0062 " in text
+        p.write_text(text.replace("omega: 0.0062 ", f"omega: {omega:.6e} "))
+        sc = load_scene(p)
+        rep = stability.check_layout(sc, lay, time_step(sc, lay.cloud_top))
+        (f,) = [f for f in rep.findings if f.check == "float32" and f.key == "drive.omega"]
+        assert f.level == level and "low part" in f.message and "drive.omega" in f.message
 
 
 def test_project_scenes_are_not_refused():

@@ -225,8 +225,9 @@ class State:
 
     Positions are float32 pairs (kernels/twofloat.py): `x`, what every kernel reads, and `x_lo`,
     the remainder the integrators carry for free spheres (0 for glued grains and clump members,
-    which are placed afresh each step); likewise `body_x` and `body_x_lo` for clump centres.
-    `positions()` and `body_positions()` give the sums in float64."""
+    which are placed afresh each step); likewise `body_x` + `body_x_lo` for clump centres and
+    `body_q` + `body_q_lo` for their orientations. `positions()`, `body_positions()` and
+    `body_orientations()` give the sums in float64."""
 
     def __init__(self, model: Model):
         n = model.sphere_count
@@ -246,11 +247,13 @@ class State:
             with wp.ScopedDevice(model.device):
                 self.body_x = wp.array(bhi, dtype=wp.vec3)
                 self.body_x_lo = wp.array(blo, dtype=wp.vec3)
-                self.body_q = wp.array(c["q"].astype(np.float32), dtype=wp.quat)
+                qhi, qlo = split_float32(c["q"])
+                self.body_q = wp.array(qhi, dtype=wp.quat)
+                self.body_q_lo = wp.array(qlo, dtype=wp.quat)
                 self.body_v = wp.zeros(model.clump_count, dtype=wp.vec3)
                 self.body_l = wp.zeros(model.clump_count, dtype=wp.vec3)  # world angular momentum
                 self.body_w = wp.zeros(model.clump_count, dtype=wp.vec3)
-            self.arrays += ["body_x", "body_x_lo", "body_q", "body_v", "body_l", "body_w"]
+            self.arrays += ["body_x", "body_x_lo", "body_q", "body_q_lo", "body_v", "body_l", "body_w"]
         if model.plates is not None:
             from splitcell.kernels.couette import PLATE_SLOTS
 
@@ -267,6 +270,10 @@ class State:
     def body_positions(self) -> np.ndarray:
         """Host copy of the clump centres, float64 (B, 3): body_x + body_x_lo."""
         return self.body_x.numpy().astype(np.float64) + self.body_x_lo.numpy()
+
+    def body_orientations(self) -> np.ndarray:
+        """Host copy of the clump orientations, float64 (B, 4), x y z w: body_q + body_q_lo."""
+        return self.body_q.numpy().astype(np.float64) + self.body_q_lo.numpy()
 
 
 class Contacts:

@@ -672,11 +672,11 @@ class Runner:
     def _snapshot(self, h5: HDF5Writer, name: str) -> None:
         """Grain state into /snapshots/<name>: spheres' positions and velocities, or for clumps
         the clump poses (members follow from /static/clump_member_offset). Positions in float64
-        (the two-float state summed: State.positions), the rest float32."""
+        and orientations in float64 (the two-float state summed: State.positions), the rest float32."""
         st = self.sim.state
         if self.sim.model.clump_count:
-            snap = {f"clump_{k}": getattr(st, f"body_{k}").numpy() for k in ("q", "v", "w")}
-            snap = {"clump_x": st.body_positions(), **snap}
+            snap = {"clump_x": st.body_positions(), "clump_q": st.body_orientations(),
+                    "clump_v": st.body_v.numpy(), "clump_w": st.body_w.numpy()}
         else:
             snap = {"position": st.positions(), "velocity": st.v.numpy(), "angular_velocity": st.w.numpy()}
         h5.write_snapshot(name, snap, {"time": st.time, "step": st.step, "disc_angle": self.sim.stepper.drive.angle_at(st.time)})

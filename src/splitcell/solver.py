@@ -315,7 +315,7 @@ class Stepper:
                 self.clump_step,
                 dim=m.clump_count,
                 inputs=[
-                    state.body_x, state.body_x_lo, state.body_q, state.body_v, state.body_l, state.body_w,
+                    state.body_x, state.body_x_lo, state.body_q, state.body_q_lo, state.body_v, state.body_l, state.body_w,
                     m.body_inv_mass, m.body_inertia, m.member_start, m.member_count, m.member_offset,
                     state.x, state.v, state.w, state.force, state.torque, self.gravity, self.dt, self.box,
                 ],

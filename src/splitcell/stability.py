@@ -37,12 +37,16 @@ own, at least the grain width d for clump members; of a pair, the smaller one's)
    1, the guard's speed limit and the time step bound (dt <= 0.2 min(t_c(v), t_R), the bound a hand
    dt is held to).
 4. guard: a run.guard.max_speed below the characteristic speed would stop healthy grains: REFUSED.
-5. float32 (the state is float32): the disc rim advances Omega R_p dt per step; below half a
-   float32 spacing of the coordinates at R_c nothing can follow the disc (REFUSED), below 10
-   spacings a grain's displacement per step is rounded by more than 5% (WARNED). The disc angle
-   (float32, wrapped into [0, 2 pi)) advancing less than one spacing per step moves the disc and
-   its glued grains in jumps (WARNED). A static overlap below 10 spacings of the coordinates
-   resolves contact forces to worse than 15% (WARNED).
+5. float32 (positions are float32 pairs x + x_lo, kernels/twofloat.py): a displacement per step
+   is added to the low part, whose spacing is at most lo_ulp = 2^-24 ulp(R_c) (ulp: the float32
+   spacing of the coordinates at R_c); the disc rim advancing Omega R_p dt below lo_ulp / 2 per
+   step cannot be followed by any free grain (REFUSED), below 10 lo_ulp its displacements are
+   rounded by more than 5% (WARNED): 9e-15 m per step in the paper's cell (R_c = 0.14 m), a rim
+   speed of 1e-9 m/s at dt = 9 us, so no practical drive reaches it. The disc pose reaches the kernels as float32 cos and
+   sin computed in float64 (no float32 angle), so glued grains are within a few spacings of their
+   exact pose at any angular speed: no check. What float32 still limits is contact geometry, read
+   from x alone: a static overlap below 10 spacings of the coordinates resolves contact forces to
+   worse than 15% (WARNED).
 6. jam (spheres, glued disc): a free sphere on the ring next to the split, pushed by a glued disc
    grain whose contact lies at an elevation theta above its equator, is in static balance when the
    grain-grain and the wall friction are both at least tan(45 deg - theta/2) (1 for equal sizes):
@@ -71,8 +75,9 @@ CONTACTS_PER_GRAIN = 6.0
 FORCE_TAIL = 5.0
 STATIC_WARN = 0.01  # mean static overlap / d above which a warning is given
 # float32 resolution (check 5)
-ULP_REFUSE = 0.5  # rim displacement per step, in float32 spacings, below which nothing follows the disc
+ULP_REFUSE = 0.5  # rim displacement per step, in spacings of the positions' low part, below which nothing follows the disc
 ULP_WARN = 10.0  # ... below which a displacement is rounded by more than 5%
+LO_BITS = 24  # the low part x_lo (|x_lo| <= ulp/2) is spaced at most 2^-24 ulp (kernels/twofloat.py)
 STATIC_ULP_WARN = 10.0  # static overlap in float32 spacings below which F_n is resolved worse than 15%
 
 
@@ -502,36 +507,30 @@ def check_scene(scene: Scene, *, timestep: contact.TimeStep, fill_height: float,
             f"{mat.youngs_modulus * (mean_ov / STATIC_WARN) ** 1.5:.3g} Pa brings it to {STATIC_WARN:g} d",
         ))
 
-    # 5. float32 resolution of the state
+    # 5. float32 resolution of the state (two-float positions: the low part's spacing)
     r_c = 0.5 * g.container_diameter
     ulp_r = ulp32(r_c)
+    lo_ulp = ulp_r * 2.0**-LO_BITS
     dt = timestep.dt
     if scene.drive.omega != 0:
-        per_step = rim * dt / ulp_r
-        est["rim_step_ulp"] = per_step
+        per_step = rim * dt / lo_ulp
+        est["rim_step_ulp"] = rim * dt / ulp_r  # in spacings of the float32 coordinates (kernels' x)
+        est["rim_step_lo_ulp"] = per_step  # in spacings of the low part
         if per_step < ULP_REFUSE:
             add(Finding(
-                "float32", REFUSE, "drive.omega", rim * dt, ULP_REFUSE * ulp_r, "m",
-                f"the disc rim advances {rim * dt:.3g} m per step (Omega R_p dt), less than half the float32 spacing "
-                f"of the coordinates at R_c ({ulp_r:.3g} m): no free grain can follow the disc; raise drive.omega "
-                f"(rad/s) to at least {abs(scene.drive.omega) * ULP_REFUSE / per_step:.3g} or run.dt_fraction (at most 0.2)",
+                "float32", REFUSE, "drive.omega", rim * dt, ULP_REFUSE * lo_ulp, "m",
+                f"the disc rim advances {rim * dt:.3g} m per step (Omega R_p dt), less than half the spacing of the "
+                f"positions' low part at R_c ({lo_ulp:.3g} m = 2^-{LO_BITS} x the float32 spacing {ulp_r:.3g} m): no free "
+                f"grain can follow the disc; raise drive.omega (rad/s) to at least "
+                f"{abs(scene.drive.omega) * ULP_REFUSE / per_step:.3g} or run.dt_fraction (at most 0.2)",
             ))
         elif per_step < ULP_WARN:
             add(Finding(
                 "float32", WARN, "drive.omega", per_step, ULP_WARN, "ulp",
-                f"the disc rim advances only {per_step:.2f} float32 spacings of the coordinates per step "
-                f"({rim * dt:.3g} m of {ulp_r:.3g} m): grain displacements per step are rounded by up to "
-                f"{50 / per_step:.0f}% at the rim speed and more below it (the float32 state resolves the motion "
-                f"poorly; drive.omega >= {abs(scene.drive.omega) * ULP_WARN / per_step:.3g} rad/s avoids it)",
-            ))
-        ang = abs(scene.drive.omega) * dt
-        ulp_a = ulp32(2 * math.pi)
-        est["angle_step_ulp"] = ang / ulp_a
-        if ang < ulp_a:
-            add(Finding(
-                "float32", WARN, "drive.omega", ang, ulp_a, "rad",
-                f"the disc turns {ang:.3g} rad per step, less than the float32 spacing of its angle near 2 pi "
-                f"({ulp_a:.3g} rad): the disc mesh and the glued grains move in jumps of up to {ulp_a * 0.5 * g.disc_diameter:.2g} m",
+                f"the disc rim advances only {per_step:.2f} spacings of the positions' low part per step "
+                f"({rim * dt:.3g} m of {lo_ulp:.3g} m): grain displacements per step are rounded by up to "
+                f"{50 / per_step:.0f}% at the rim speed and more below it (drive.omega >= "
+                f"{abs(scene.drive.omega) * ULP_WARN / per_step:.3g} rad/s avoids it)",
             ))
     top = max(r_c, layout.cloud_top if layout is not None else fill_height)
     st_ulp = mean_ov * d_ref / ulp32(top)
