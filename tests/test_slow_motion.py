@@ -14,7 +14,9 @@ an exact TwoSum (kernels/twofloat.py). Bounds used below (u = 2^-24, float32 rou
   (3 sqrt(2) + 1) u |r_xy| of the exact rotation (the rounding of r, of cos and sin, of the two
   products and of their sum), however many turns the disc has made: nothing accumulates.
 
-The control emulates the old float32 update in numpy and shows it fails the 0.1% at the slow
+Every test runs on the CPU and, where a GPU is present, on cuda:0 (tests/conftest.py): the bounds
+are round-off bounds, which a fused multiply-add only tightens. The control emulates the old
+float32 update in numpy and shows it fails the 0.1% at the slow
 speeds, so the test can tell the two schemes apart.
 """
 
@@ -65,7 +67,7 @@ def displacement_bound(v_dt: np.ndarray, x: np.ndarray) -> np.ndarray:
     return U * (3.0 + ulp32(x).max(axis=1) / (2.0 * v_dt))
 
 
-def test_free_spheres_advance_at_their_speed():
+def test_free_spheres_advance_at_their_speed(device):
     """Free spheres at |x_k| ~ 0.14 m moving at 1e-5 .. 1e-2 m/s (no contacts, no gravity) travel
     N v dt within the two-float bound (module docstring) and within 0.1%; the old float32
     update, emulated, does not (grains below ulp / (2 dt) = 0.8 mm/s would not move at all)."""
@@ -74,7 +76,7 @@ def test_free_spheres_advance_at_their_speed():
     vel = SPEEDS[:, None] * directions(n)
     b = ModelBuilder(make_material(0.5, 0.5, 0.5), gravity=(0.0, 0.0, 0.0))
     b.add_spheres(x0, R)
-    m = b.finalize("cpu")
+    m = b.finalize(device)
     s, c = State(m), Contacts(m)
     s.v.assign(vel.astype(np.float32))
     Stepper(m, dt=DT, skin=0.2 * R).step(s, c, STEPS)
@@ -100,7 +102,7 @@ def test_free_spheres_advance_at_their_speed():
     assert np.all(rel_old[SPEEDS < 1e-3] > 1e-3), rel_old
 
 
-def test_periodic_wrap_keeps_the_low_part():
+def test_periodic_wrap_keeps_the_low_part(device):
     """In a periodic box (the Couette cell's kernels) slow spheres cross x = L and x = 0 once
     during the run: the unwrapped displacement is N v dt within the same bound (the wrap shifts
     by exactly L, the float32 box length the kernels use)."""
@@ -115,7 +117,7 @@ def test_periodic_wrap_keeps_the_low_part():
     x0[:, 2] = 0.1
     b = ModelBuilder(make_material(0.5, 0.5, 0.5), gravity=(0.0, 0.0, 0.0), box=(L, L, 0.0))
     b.add_spheres(x0, R)
-    m = b.finalize("cpu")
+    m = b.finalize(device)
     s, c = State(m), Contacts(m)
     vel = np.zeros((len(v), 3), np.float32)
     vel[:, 0] = v
@@ -132,7 +134,7 @@ def test_periodic_wrap_keeps_the_low_part():
     assert np.all((x >= 0.0) & (x <= L32))
 
 
-def test_clump_centres_advance_at_their_speed():
+def test_clump_centres_advance_at_their_speed(device):
     """Rice clumps (L/d 3.4, d = 2 mm) with centres at |x_k| ~ 0.14 m translating at 1e-5 ..
     1e-2 m/s without rotation (L = 0): body_x + body_x_lo advances N V dt within the bound of
     the module docstring and 0.1%; every member sphere's float32 x is within one float32
@@ -143,7 +145,7 @@ def test_clump_centres_advance_at_their_speed():
     q = np.tile([0.0, 0.0, 0.0, 1.0], (n, 1))
     b = ModelBuilder(make_material(0.5, 0.5, 0.5), gravity=(0.0, 0.0, 0.0))
     b.add_clumps(x=x0, q=q, templates=tpl, template_id=np.zeros(n, int))
-    m = b.finalize("cpu")
+    m = b.finalize(device)
     s, c = State(m), Contacts(m)
     vel = SPEEDS[:, None] * directions(n)
     s.body_v.assign(vel.astype(np.float32))
@@ -166,7 +168,7 @@ def test_clump_centres_advance_at_their_speed():
 
 
 @pytest.mark.parametrize("turns", [0.3, 830.0])
-def test_glued_grains_follow_the_disc_after_many_turns(turns):
+def test_glued_grains_follow_the_disc_after_many_turns(turns, device):
     """Glued disc grains at r = 0.05 .. 0.14 m, Omega = 0.52 rad/s, stepped from a time at which
     the disc has turned `turns` times (830 turns: 1e4 s of driving): each position is within
     (3 sqrt(2) + 1) u |r_xy| per component of the exact float64 rotation of its reference
@@ -177,7 +179,7 @@ def test_glued_grains_follow_the_disc_after_many_turns(turns):
     x0 = np.column_stack([rr * np.cos(phi), rr * np.sin(phi), np.full(len(rr), 0.002)])
     b = ModelBuilder(make_material(0.5, 0.5, 0.5), gravity=(0.0, 0.0, 0.0))
     b.add_spheres(x0, R, kind=KIND_DISC)
-    m = b.finalize("cpu")
+    m = b.finalize(device)
     s, c = State(m), Contacts(m)
     st = Stepper(m, dt=DT, skin=0.2 * R, drive=DriveSchedule(omega, t_start=0.0))
     s.step = int(turns * 2 * math.pi / omega / DT)
@@ -202,7 +204,7 @@ def _quat_mul32(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     return np.concatenate([pw * qv + qw * pv + np.cross(pv, qv), pw * qw - np.sum(pv * qv, 1, keepdims=True)], 1)
 
 
-def test_slow_clump_rotation_is_not_rounded_away():
+def test_slow_clump_rotation_is_not_rounded_away(device):
     """Rice clumps spinning torque-free about a transverse principal axis (a steady rotation of an
     axisymmetric body) at 1e-3 .. 10 rad/s turn by N (|L| / I) dt within 8 u relative: each step's
     angle carries the float32 round-off of l in the body frame (3 u), of l / I and of the product
@@ -220,7 +222,7 @@ def test_slow_clump_rotation_is_not_rounded_away():
     q0 /= np.linalg.norm(q0, axis=1, keepdims=True)
     b = ModelBuilder(make_material(0.5, 0.5, 0.5), gravity=(0.0, 0.0, 0.0))
     b.add_clumps(x=x0, q=q0, templates=generate("rice", 3.4, 2e-3, None), template_id=np.zeros(n, int))
-    m = b.finalize("cpu")
+    m = b.finalize(device)
     s, c = State(m), Contacts(m)
     inertia = m.body_inertia.numpy().astype(np.float64)[:, 2]  # float32, as the kernel divides
     axis = rotate(q0, np.tile([0.0, 0.0, 1.0], (n, 1)))  # body axis 2 in the world
@@ -248,3 +250,34 @@ def test_slow_clump_rotation_is_not_rounded_away():
     rel_q = _quat_mul32(inv.astype(np.float32), q32).astype(np.float64)
     old = 2 * np.arctan2(np.linalg.norm(rel_q[:, :3], axis=1), rel_q[:, 3])
     assert abs(old[0] / want[0] - 1) > 1e-3, old / want - 1
+
+
+def test_checkpoint_keeps_the_low_parts(device, tmp_path):
+    """A checkpoint holds x_lo, body_x_lo and body_q_lo (State.arrays): slow clumps restored from
+    one take the same steps bit for bit as the run that was not interrupted."""
+    from splitcell import checkpoint
+
+    n = 4
+    x0 = far_positions(n)
+    q0 = np.tile([0.0, 0.0, 0.0, 1.0], (n, 1))
+    b = ModelBuilder(make_material(0.5, 0.5, 0.5), gravity=(0.0, 0.0, -9.81))
+    b.add_clumps(x=x0, q=q0, templates=generate("rice", 3.4, 2e-3, None), template_id=np.zeros(n, int))
+    m = b.finalize(device)
+
+    def start():
+        s, c = State(m), Contacts(m)
+        s.body_v.assign((1e-5 * directions(n)).astype(np.float32))
+        s.body_l.assign((1e-14 * directions(n)).astype(np.float32))
+        return s, c, Stepper(m, dt=DT, skin=0.2e-3)
+
+    a, ca, sa = start()
+    sa.step(a, ca, 300)
+    path = tmp_path / "ck.npz"
+    checkpoint.save(path, state=a, contacts=ca, arrays={}, extra={})
+    assert np.any(a.body_x_lo.numpy() != 0) and np.any(a.body_q_lo.numpy() != 0)
+    sa.step(a, ca, 300)
+    r, cr, sr = start()
+    checkpoint.restore(checkpoint.load(path), state=r, contacts=cr)
+    sr.step(r, cr, 300)
+    for k in a.arrays:
+        np.testing.assert_array_equal(getattr(a, k).numpy(), getattr(r, k).numpy(), err_msg=k)

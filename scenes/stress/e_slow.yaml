@@ -4,8 +4,8 @@ description: >
   The base cell of spheres with the disc at Omega = 6.2e-3 rad/s: the inertial number of the
   shear zone is about 2e-4. In 0.05 s the disc turns by 3e-4 rad only; the case tests that the
   quasi-static bed stays stable. The disc rim moves about one float32 spacing of the coordinates
-  per step, so the pre-run check warns that such slow motion is resolved poorly (see
-  docs/stability.md).
+  per step: the two-float positions (issue 16) resolve that, so the pre-run check no longer warns
+  (see docs/stability.md).
 assumptions:
   - "spheres of d = 4 mm, density 1100 kg/m^3 (seed-like), in D_p = 9 d, D_c = 15 d; the disc rough with the project's default glued layer (geometry.glued_packing), the ring smooth"
   - "Young's modulus softened to 5 MPa as in scenes/quick.yaml; Poisson ratio 0.3, restitution 0.5"
