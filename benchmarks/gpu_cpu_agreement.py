@@ -55,7 +55,7 @@ def main() -> None:
         cpu.stepper.step(cpu.state, cpu.contacts, n - done)
         gpu.stepper.step(gpu.state, gpu.contacts, n - done)
         done = n
-        xc, xg = cpu.state.x.numpy(), gpu.state.x.numpy()
+        xc, xg = cpu.state.positions(), gpu.state.positions()
         vc, vg = cpu.state.v.numpy(), gpu.state.v.numpy()
         v_scale = float(np.max(np.linalg.norm(vc, axis=1)))
         rec[f"after_{n}"] = {

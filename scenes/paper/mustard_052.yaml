@@ -1,7 +1,7 @@
 # scenes/paper/mustard.yaml driven at the paper's slower rate Omega = 0.52 rad/s (issue 16): the
 # same cell, grains, seed and preparation; only the drive and the output intervals (per unit of
 # strain, as at 4.2 rad/s) differ. For the rate independence of the zone shape: compare its
-# shear-zone fit and bands with the 4.2 rad/s run (splitcell compare). Meant for a GPU.
+# shear-zone fit and bands (results.json of splitcell analyze) with the 4.2 rad/s run. Meant for a GPU.
 name: mustard_052
 description: >
   Split-bottom cell of the paper: D_p = 80 d, D_c = 140 d, H = 11 d, mustard seeds as slightly
