@@ -58,8 +58,8 @@ class DriveSchedule:
         return self.omega
 
     def angle_at(self, t: float) -> float:
-        """Disc angle, rad, wrapped into [0, 2 pi) in float64 (the kernels get its cos and sin; Couette: the top plate's
-        displacement along x, m, wrapped into [0, L_x))."""
+        """Disc angle, rad, wrapped into [0, 2 pi) in float64 (the kernels get its cos and sin;
+        Couette: the top plate's displacement along x, m, wrapped into [0, L_x))."""
         if t <= self.t_start:
             return 0.0
         s = t - self.t_start
