@@ -151,6 +151,21 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return main_sweep(args.scenes, args.out, args.runs, args.device, args.jobs, args.rerun, command)
 
 
+def cmd_campaign(args: argparse.Namespace) -> int:
+    from .campaign import CampaignError, main_campaign
+
+    if (args.campaign is None) == (args.report is None):
+        return _err("give a campaign file (splitcell campaign CAMPAIGN.yaml) or --report DIR, not both")
+    try:
+        return main_campaign(
+            args.campaign, report_dir=args.report, out=args.out, scheduler=args.scheduler, workers=args.workers,
+            device=args.device, max_steps=args.max_steps, rerun=args.rerun, progress=not args.quiet, validate_only=args.validate,
+        )
+    except CampaignError as exc:  # a bad file or combination, or Dask missing: nothing ran
+        print(str(exc), file=sys.stderr)
+        return 2
+
+
 def cmd_keys(args: argparse.Namespace) -> int:
     from .scene import reference_markdown
 
@@ -200,6 +215,19 @@ def main(argv: list[str] | None = None) -> int:
     w.add_argument("--jobs", type=int, default=1, help="runs at once (each is its own process)")
     w.add_argument("--rerun", action="store_true", help="rerun scenes whose run folder already has results.json")
     w.set_defaults(func=cmd_sweep)
+
+    m = sub.add_parser("campaign", help="scenes x overrides x seeds on Dask: every run, then one table and figures (docs/campaigns.md)")
+    m.add_argument("campaign", nargs="?", help="campaign file (docs/campaigns.md)")
+    m.add_argument("--report", metavar="DIR", help="only regenerate the table and figures from the run folders in DIR")
+    m.add_argument("--out", help="folder of the run folders (default: the file's out:, else runs/<name>)")
+    m.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://host:8786 (default: a local cluster)")
+    m.add_argument("--workers", type=int, help="worker processes of the local CPU cluster (default: one per core, at most one per run)")
+    m.add_argument("--device", help="cpu, cuda or cuda:N for every run (default: each scene's)")
+    m.add_argument("--max-steps", type=int, help="stop each run after this many steps, leaving a checkpoint (continue by running again)")
+    m.add_argument("--rerun", action="store_true", help="run again from the start, also the finished runs")
+    m.add_argument("--validate", action="store_true", help="only check every combination and list the runs")
+    m.add_argument("--quiet", action="store_true", help="no progress bar")
+    m.set_defaults(func=cmd_campaign)
 
     c = sub.add_parser("compare", help="gather runs into theta_av against L/d and against S (table and plots)")
     c.add_argument("run_dirs", nargs="+")

@@ -3,8 +3,9 @@ mu against L/d into a table (sweep.csv, sweep.json), plots (theta_vs_aspect.png,
 S_vs_aspect.png, theta_vs_S.png, mu_vs_I.png) and a README.md with the commands, the device
 and the wall times.
 
-Each scene runs as its own `splitcell run` process (up to --jobs at once) into RUNS/<name>; a run
-folder that already holds results.json is reused unless --rerun.
+It is a campaign (campaign.py) of these scenes without overrides: each scene runs as one Dask
+task (up to --jobs worker processes at once) into RUNS/<name>; a finished run folder is reused
+unless --rerun, a killed one continues from its checkpoint.
 """
 
 from __future__ import annotations
@@ -13,7 +14,6 @@ import csv
 import json
 import math
 import platform
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -68,36 +68,15 @@ def row_of(res: dict) -> dict:
 
 
 def run_scenes(scenes: list[Path], runs: Path, *, device: str | None, jobs: int, rerun: bool) -> dict[str, float]:
-    """Run every scene not yet done; returns the wall time (s) of each run launched here."""
-    from .scene import load_scene
+    """Run every scene not yet done, as a campaign of these scenes (campaign.py: one Dask task per
+    scene on a LocalCluster of `jobs` worker processes, into RUNS/<scene name>, resumed from a
+    checkpoint where one exists); returns the wall time (s) of each run launched here."""
+    from .campaign import execute, plan
 
-    todo = []
-    for sp in scenes:
-        name = load_scene(sp).name
-        rd = runs / name
-        if rerun or not (rd / "results.json").exists():
-            todo.append((sp, rd))
-    running: list = []
-    walls: dict[str, float] = {}
-    while todo or running:
-        while todo and len(running) < max(1, jobs):
-            sp, rd = todo.pop(0)
-            cmd = [sys.executable, "-m", "splitcell.cli", "run", str(sp), "--out", str(rd), "--quiet"]
-            if device:
-                cmd += ["--device", device]
-            rd.mkdir(parents=True, exist_ok=True)
-            log = open(rd / "run.log", "w")
-            print(f"sweep: {' '.join(cmd[2:])}")
-            running.append((subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT), rd, time.perf_counter(), log))
-        time.sleep(2.0)
-        for item in list(running):
-            proc, rd, t0, log = item
-            if proc.poll() is not None:
-                log.close()
-                running.remove(item)
-                walls[rd.name] = time.perf_counter() - t0
-                print(f"sweep: {rd.name} finished (exit {proc.returncode}) after {walls[rd.name]:.0f} s")
-    return walls
+    data = {"name": "sweep", "scenes": [str(Path(s).resolve()) for s in scenes]}
+    p = plan(Path("splitcell sweep"), out=runs, device=device, data=data)
+    results = execute(p, workers=max(1, jobs), rerun=rerun)
+    return {rid: r["wall_s"] for rid, r in results.items() if "wall_s" in r}
 
 
 def gather(run_dirs: list[Path], out: Path) -> list[dict]:
@@ -193,7 +172,13 @@ def main_sweep(scenes: list[str], out: str, runs: str, device: str | None, jobs:
     t0 = time.perf_counter()
     paths = [Path(s) for s in scenes]
     runs_p = Path(runs)
-    walls = run_scenes(paths, runs_p, device=device, jobs=jobs, rerun=rerun)
+    from .campaign import CampaignError
+
+    try:
+        walls = run_scenes(paths, runs_p, device=device, jobs=jobs, rerun=rerun)
+    except CampaignError as exc:  # a bad scene, or Dask distributed missing: nothing ran
+        print(str(exc), file=sys.stderr)
+        return 2
     from .scene import load_scene
 
     dirs = [runs_p / load_scene(p).name for p in paths]
