@@ -24,11 +24,11 @@ from splitcell.campaign import RUN_INFO, cluster_config, main_campaign  # noqa: 
 from splitcell.cli import main  # noqa: E402
 
 TINY = Path(__file__).resolve().parent / "data" / "tiny.yaml"
-# cut the tiny scene short: 0.02 s of settling at most, 0.01 s driven (~650 steps), no VTK
-SHORT = f"""  outputs.vtk.every: null
-  fill.settle_max_time: 0.02
+# cut the tiny scene short: 0.005 s of settling at most, 0.01 s driven (~650 steps), no VTK
+SHORT = """  outputs.vtk.every: null
+  fill.settle_max_time: 0.005
   run.duration.time: 0.01
-  outputs.hdf5.series_every: 0.0005
+  outputs.hdf5.series_every: 0.001
 """
 
 
@@ -72,20 +72,18 @@ out: runs
     assert not (tmp_path / "runs").exists()
 
 
-def test_grid_runs_reference_first_failure_reported_then_skipped(client, tmp_path, capsys):
-    """drive.omega x {reference, sample, failing run}: the reference (renamed tinyref, torque
-    transient on) runs at each omega, the sample subtracts the reference of its own omega and starts
-    only after that one ended; tinybad's guard (max_speed 1e-9 m/s) stops it at its first check, which
-    is reported (exit 1) while the rest finish. A second invocation starts only the failed runs; the
-    report is rebuilt from the folders alone."""
+def test_grid_runs_reference_first_then_skipped(client, tmp_path, capsys):
+    """drive.omega x {reference, sample}: the reference (renamed tinyref, torque transient on) runs
+    at each omega, the sample (another fill seed) subtracts the reference of its own omega and
+    starts only after that one ended. A second invocation starts nothing; the report is rebuilt
+    from the folders alone, identical."""
     camp = tmp_path / "grid.yaml"
     camp.write_text(f"""name: grid
 scenes:
   - scene: {TINY}
     set: {{name: tinyref, measurements.torque_reference: null}}
-  - {TINY}
   - scene: {TINY}
-    set: {{name: tinybad, run.guard.max_speed: 1.0e-9}}
+    set: {{fill.seed: 4}}
 set:
 {SHORT}  measurements.torque_transient: true
   measurements.torque_reference: ../tinyref
@@ -94,9 +92,7 @@ grid:
 out: runs
 """)
     out = tmp_path / "runs"
-    assert main_campaign(str(camp), client=client, progress=False) == 1
-    cap = capsys.readouterr()
-    assert "FAILED tinybad__drive.omega=4" in cap.err and "max_speed" in cap.err
+    assert main_campaign(str(camp), client=client, progress=False) == 0
     for om in ("4", "6"):
         ref, sam = out / f"tinyref__drive.omega={om}", out / f"tiny__drive.omega={om}"
         for d in (ref, sam):
@@ -108,16 +104,15 @@ out: runs
         sam_start = [e["time"] for e in _events(sam) if e["event"] == "start"][0]
         assert sam_start >= ref_end
     rows = json.loads((out / "report" / "campaign.json").read_text())["rows"]
-    assert len(rows) == 4  # tinybad has no finished run to average
+    assert len(rows) == 4
     assert all(r["M_inf_Nm"] is not None and r["M_inf_err"] is not None for r in rows)
     assert (out / "report" / "torque_transients.png").exists()
     starts = {d.name: len(_events(d)) for d in out.iterdir() if d.is_dir() and d.name != "report"}
 
-    assert main_campaign(str(camp), client=client, progress=False) == 1  # tinybad fails again
-    assert "4 finished (skipped), 2 to run" in capsys.readouterr().out
-    for d in out.iterdir():
-        if d.is_dir() and d.name != "report":
-            assert len(_events(d)) == starts[d.name] + (2 if d.name.startswith("tinybad") else 0)
+    capsys.readouterr()
+    assert main_campaign(str(camp), client=client, progress=False) == 0
+    assert "4 finished (skipped), 0 to run" in capsys.readouterr().out
+    assert {d.name: len(_events(d)) for d in out.iterdir() if d.is_dir() and d.name != "report"} == starts
 
     before = (out / "report" / "campaign.csv").read_text()
     for f in (out / "report").iterdir():
@@ -126,15 +121,19 @@ out: runs
     assert (out / "report" / "campaign.csv").read_text() == before
 
 
-def test_killed_worker_task_is_retried_from_its_checkpoint(client, tmp_path):
+def test_killed_worker_task_is_retried_from_its_checkpoint(client, tmp_path, capsys):
     """The worker running the task is killed (SIGKILL) once the run has written a checkpoint;
     the scheduler runs the task again (allowed-failures), the run resumes from that checkpoint
-    and finishes."""
+    and finishes. Beside it, tinybad's guard (max_speed 1e-9 m/s) stops that run at its first
+    check: the failure is reported (exit status 1) and does not stop the other run."""
     camp = tmp_path / "kill.yaml"
     camp.write_text(f"""name: kill
-scenes: [{TINY}]
+scenes:
+  - {TINY}
+  - scene: {TINY}
+    set: {{name: tinybad, run.guard.max_speed: 1.0e-9}}
 set:
-{SHORT.replace('run.duration.time: 0.01', 'run.duration.time: 0.1')}  outputs.checkpoint_every: 0.002
+{SHORT.replace('run.duration.time: 0.01', 'run.duration.time: 0.05')}  outputs.checkpoint_every: 0.01
 out: runs
 """)
     d = tmp_path / "runs" / "tiny"
@@ -146,13 +145,15 @@ out: runs
     while time.time() - t0 < 120 and not killed:
         time.sleep(0.05)
         if (d / "checkpoint.npz").exists() and _events(d):
-            busy = [w for w, ks in client.processing().items() if any("splitcell-run-tiny" in str(k) for k in ks)]
+            busy = [w for w, ks in client.processing().items() if any(str(k).startswith("splitcell-run-tiny-") for k in ks)]
             if busy:
                 pid = client.run(os.getpid, workers=busy)[busy[0]]
                 os.kill(pid, signal.SIGKILL)
                 killed = True
     th.join(180)
-    assert killed and codes == [0]
+    assert killed and codes == [1]
+    err = capsys.readouterr().err
+    assert "FAILED tinybad: " in err and "max_speed" in err
     ev = _events(d)
     starts = [e for e in ev if e["event"] == "start"]
     assert len(starts) == 2 and starts[0]["resume"] is False and starts[1]["resume"] is True

@@ -551,7 +551,8 @@ def _wait(client, futures: dict, results: dict, *, progress: bool, poll_s: float
     pending = dict(futures)
     walls: list[float] = []
     failed = 0
-    bar = tqdm(total=len(futures), unit="run", desc="campaign", disable=not progress, file=sys.stderr, dynamic_ncols=True)
+    bar = tqdm(total=len(futures), unit="run", desc="campaign", disable=None if progress else True, file=sys.stderr, dynamic_ncols=True)
+    quiet_bar = bar.disable  # no bar (--quiet, or stderr not a terminal): a closing line instead
     t0 = time.perf_counter()
     try:
         while pending:
@@ -588,7 +589,7 @@ def _wait(client, futures: dict, results: dict, *, progress: bool, poll_s: float
                 time.sleep(poll_s)
     finally:
         bar.close()
-    if not progress:
+    if quiet_bar:
         print(f"campaign: {len(futures)} runs in {time.perf_counter() - t0:.0f} s, {failed} failed")
 
 
@@ -743,39 +744,48 @@ def report(out_dir: str | Path, report_dir: str | Path | None = None) -> dict:
     return {"rows": rows, "aggregated": agg, "figures": figs, "dir": str(rep)}
 
 
-SERIES = (("surface", "o", "tab:blue"), ("bulk", "s", "tab:red"), ("bands", "^", "tab:green"), ("couette", "D", "tab:purple"))
-
-
 def plot_campaign(rows: list[dict], rep: Path) -> dict:
-    """theta_av and S against L/d and against the inertial number I (each layer that has values),
-    with error bars: theta_vs_aspect.png, S_vs_aspect.png, theta_vs_I.png, S_vs_I.png."""
+    """theta_av and S against L/d and against the inertial number I, with error bars:
+    theta_vs_aspect.png, S_vs_aspect.png, theta_vs_I.png, S_vs_I.png. One series per layer that
+    has values (surface, bulk, band mean, couette) and per value of the overrides other than the
+    x axis's (e.g. one per drive.omega), so that points of different rates are told apart."""
     import numpy as np
 
     from .plots import _fig
 
-    def col(name):
-        return np.array([np.nan if r.get(name) is None else float(r[name]) for r in rows], float)
+    def val(r, name):
+        return np.nan if r.get(name) is None else float(r[name])
 
     files = {}
-    for xname, xerr, xl in (("aspect_ratio", None, "L/d"), ("inertial_number", "inertial_number_err", "inertial number I")):
-        x = col(xname)
-        xe = col(xerr) if xerr else None
+    colors = ["tab:blue", "tab:red", "tab:green", "tab:purple", "tab:orange", "tab:brown", "tab:pink", "tab:olive", "tab:cyan"]
+    marks = {"surface": "o", "bulk": "s", "bands": "^", "couette": "D"}
+    for xname, xerr, xl, xkey in (("aspect_ratio", None, "L/d", "particles.aspect_ratio"),
+                                  ("inertial_number", "inertial_number_err", "inertial number I", "geometry.couette.inertial_number")):
+        def label_of(r):
+            ov = {k: v for k, v in r.get("overrides", {}).items() if k != xkey}
+            return ", ".join(f"{k.split('.')[-1]} {v}" for k, v in ov.items())
+
+        labels = sorted({label_of(r) for r in rows})
         for y, yl in (("theta_av", r"$\theta_{av}$ (deg)"), ("S", "S")):
-            fig, ax = _fig(5.5, 4.0)
+            fig, ax = _fig(6.0, 4.2)
             a = ax[0][0]
             drawn = 0
-            for k, (layer, mk, c) in enumerate(SERIES):
-                vy = col(f"{layer}_{y}_deg" if y == "theta_av" else f"{layer}_{y}")
-                ve = col(f"{layer}_{y}_err")
-                ok = np.isfinite(x) & np.isfinite(vy)
-                if ok.any():
-                    a.errorbar(x[ok], vy[ok], ve[ok], None if xe is None else xe[ok], fmt=mk, color=c, capsize=2, label=layer)
+            for layer, mk in marks.items():
+                vname = f"{layer}_theta_av_deg" if y == "theta_av" else f"{layer}_S"
+                for li, lab in enumerate(labels):
+                    rs = [r for r in rows if label_of(r) == lab and np.isfinite(val(r, xname)) and np.isfinite(val(r, vname))]
+                    if not rs:
+                        continue
+                    x = np.array([val(r, xname) for r in rs])
+                    xe = None if xerr is None else np.array([val(r, xerr) for r in rs])
+                    a.errorbar(x, [val(r, vname) for r in rs], [val(r, f"{layer}_{y}_err") for r in rs], xe, fmt=mk,
+                               color=colors[li % len(colors)], capsize=2, label=f"{layer}" + (f", {lab}" if lab else ""))
                     drawn += 1
             if not drawn:
                 continue
             a.set_xlabel(xl)
             a.set_ylabel(yl)
-            a.legend(fontsize=7)
+            a.legend(fontsize=6)
             name = f"{y.split('_')[0]}_vs_{'aspect' if xname == 'aspect_ratio' else 'I'}"
             fig.savefig(rep / f"{name}.png", dpi=120)
             files[name] = str(rep / f"{name}.png")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -65,10 +66,16 @@ def material_of(scene: Scene) -> Material:
 def clump_templates(scene: Scene) -> list[shapes.Template]:
     """The scene's clump shapes, reproducible from fill.seed (a random stream of their own)."""
     p = scene.particles
-    rng = np.random.default_rng([scene.fill.seed, 7])
     if p.shape == Shape.custom:
         return [shapes.make_template(np.asarray(p.custom.offsets), np.asarray(p.custom.radii))]
-    return shapes.generate(p.shape.value, p.aspect_ratio, p.diameter, rng, p.templates)
+    return list(_generated_templates(p.shape.value, p.aspect_ratio, p.diameter, scene.fill.seed, p.templates))
+
+
+@lru_cache(maxsize=32)
+def _generated_templates(shape: str, aspect_ratio: float, diameter: float, seed: int, count: int) -> tuple:
+    """Cached (read-only templates): counting the grains, choosing dt and filling one scene each ask
+    for them, and a campaign validates many combinations of one shape (seconds per chain set)."""
+    return tuple(shapes.generate(shape, aspect_ratio, diameter, np.random.default_rng([seed, 7]), count))
 
 
 def grain_volume(scene: Scene) -> float:
