@@ -536,12 +536,11 @@ def execute(plan_: Plan, *, client=None, scheduler: str | None = None, workers: 
 
 
 def _dashboard(client) -> str:
+    """The dashboard's address (its pages need bokeh where the scheduler runs)."""
     import importlib.util
 
-    link = getattr(client, "dashboard_link", None)
-    if importlib.util.find_spec("bokeh") is None:
-        return "off (pip install bokeh)"
-    return link or "n/a"
+    link = getattr(client, "dashboard_link", None) or "n/a"
+    return link + ("" if importlib.util.find_spec("bokeh") else " (without bokeh here it shows only: pip install bokeh)")
 
 
 def _wait(client, futures: dict, results: dict, *, progress: bool, poll_s: float) -> None:
