@@ -134,9 +134,6 @@ class Plan:
     out: Path
     runs: list[PlannedRun] = field(default_factory=list)
 
-    def by_id(self) -> dict[str, PlannedRun]:
-        return {r.id: r for r in self.runs}
-
 
 def _load_yaml(path: Path) -> Any:
     try:
@@ -231,6 +228,7 @@ def plan(path: str | Path, *, out: str | Path | None = None, device: str | None 
     problems: dict[str, list[str]] = {}  # message -> run ids
     file_problems: list[str] = []
     runs: list[PlannedRun] = []
+    combos = 0
     gkeys = list(camp.grid)
     seeds = camp.seeds or [None]
     for si, entry in enumerate(camp.scenes):
@@ -256,6 +254,7 @@ def plan(path: str | Path, *, out: str | Path | None = None, device: str | None 
         fixed = [(k, v, ("set",)) for k, v in camp.set.items()] + [(k, v, ("scenes", si, "set")) for k, v in entry.set.items()]
         for combo in itertools.product(*[range(len(v)) for _, v, _ in axes], range(len(seeds))):
             *gi, seed_i = combo
+            combos += 1
             seed = seeds[seed_i]
             ov: dict[str, Any] = {}
             origin: dict[str, str] = {}  # key path -> "campaign line N"
@@ -316,7 +315,7 @@ def plan(path: str | Path, *, out: str | Path | None = None, device: str | None 
             bad_ids.update(ids)
             shown = ", ".join(ids[:4]) + (f", ... ({len(ids)} in all)" if len(ids) > 4 else "")
             msgs.append(f"{msg}  [{'run' if len(ids) == 1 else 'runs'} {shown}]")
-        head = f"{cpath}: {len(msgs)} problem(s)" + (f" in {len(bad_ids)} of {len(runs)} combinations" if bad_ids else "") + "; nothing was run"
+        head = f"{cpath}: {len(msgs)} problem(s)" + (f" in {len(bad_ids)} of {combos} combinations" if bad_ids else "") + "; nothing was run"
         raise CampaignError(cpath, msgs, header=head)
     return Plan(camp, cpath, out_p, runs)
 
@@ -413,7 +412,7 @@ def run_task(spec: dict, *after: Any) -> dict:
 
     d = Path(spec["dir"])
     d.mkdir(parents=True, exist_ok=True)
-    resume = (d / "checkpoint.npz").is_file() and not spec.get("fresh")
+    resume = (d / "checkpoint.npz").is_file()
     worker = f"{socket.gethostname()}:{os.getpid()}"
     _log(d, event="start", worker=worker, resume=resume)
     t0 = time.perf_counter()
@@ -517,6 +516,10 @@ def execute(plan_: Plan, *, client=None, scheduler: str | None = None, workers: 
           f"{len(plan_.runs) - len(todo)} finished (skipped), {len(todo)} to run")
     for r in plan_.runs:
         _write_info(plan_, r)
+    if rerun:  # from the start: without checkpoint and summary (a run retried after a lost worker then resumes)
+        for r in todo:
+            for f in ("checkpoint.npz", "summary.json", "results.json"):
+                (plan_.out / r.id / f).unlink(missing_ok=True)
     if not todo:
         return results
     ctx = contextlib.nullcontext((client, "the given client")) if client is not None else open_client(
@@ -528,7 +531,7 @@ def execute(plan_: Plan, *, client=None, scheduler: str | None = None, workers: 
         order = sorted(todo, key=lambda r: not r.is_reference)  # references first: their futures exist for the samples
         for r in order:
             spec = {"id": r.id, "dir": str((plan_.out / r.id).resolve()), "scene_yaml": r.yaml_text,
-                    "device": r.device, "max_steps": max_steps, "fresh": rerun}
+                    "device": r.device, "max_steps": max_steps}
             deps = [futures[r.reference]] if r.reference in futures else []
             futures[r.id] = cl.submit(run_task, spec, *deps, key=f"splitcell-run-{r.id}-{token}", pure=False)
         _wait(cl, futures, results, progress=progress, poll_s=poll_s)
