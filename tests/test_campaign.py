@@ -72,6 +72,18 @@ out: runs
     assert not (tmp_path / "runs").exists()
 
 
+def test_example_campaigns_are_valid_files():
+    """The committed campaign files pass the schema (their combinations are validated by
+    `splitcell campaign FILE --validate`, which builds every clump template set: too slow here)."""
+    from splitcell.campaign import load_campaign
+
+    files = sorted((Path(__file__).resolve().parents[1] / "campaigns").glob("*.yaml"))
+    assert len(files) >= 2
+    for f in files:
+        camp, _ = load_campaign(f)
+        assert camp.scenes and camp.out
+
+
 def test_grid_runs_reference_first_then_skipped(client, tmp_path, capsys):
     """drive.omega x {reference, sample}: the reference (renamed tinyref, torque transient on) runs
     at each omega, the sample (another fill seed) subtracts the reference of its own omega and

@@ -172,7 +172,7 @@ def load_campaign(path: str | Path, data: Any = None) -> tuple[Campaign, Any]:
             elif e["type"] == "missing":
                 msg = "required key is missing"
             found, value = _value_at(data, loc)
-            shown = f"got {value!r}; " if found and not isinstance(value, (dict, list)) else ""
+            shown = f"got {value!r}; " if found and not isinstance(value, (dict, list)) and e["type"] != "string_pattern_mismatch" else ""
             probs.append(f"{where}{keypath}: {shown}{msg}")
         raise CampaignError(p, probs) from None
 
