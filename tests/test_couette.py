@@ -262,3 +262,19 @@ def test_plate_bumps_rest_on_the_layer():
         db -= per * np.round(db / per)
         sep = np.linalg.norm(db, axis=2) + np.eye(nb) * 1e9
         assert sep.min() >= c.plate_bumps * d * (1 - 1e-12)
+
+
+def test_tiny_couette_grains_tilt_toward_the_extensional_axis(couette_run):
+    """The tiny real Couette run (chains L/d 2.5, I ~ 0.05, nominal strain 4): in steady shear
+    elongated grains align at a small positive angle toward the extensional axis (the paper,
+    and every simulation of sheared rods), so theta_av > 0, by more than 2 block errors (a
+    flipped gradient or wall direction gives theta_av < 0); the measured shear rate has the
+    sign of the imposed one (top plate at +V along x: v_x rises with z)."""
+    import json
+
+    out, _ = couette_run
+    c = json.loads((out / "results.json").read_text())["couette"]
+    th = c["theta_av_deg"]
+    print(f"theta_av = {th['value']:.2f} +- {th['error']:.2f} deg, S = {c['S']['value']:.3f}")
+    assert th["value"] > 2 * th["error"] > 0
+    assert c["shear_rate_per_s"]["value"] > 0
