@@ -231,6 +231,7 @@ def pressure_overlap(scene: Scene) -> float:
 def preflight(scene: Scene) -> None:
     """Refuse a Couette scene whose pressure alone would overlap contacts beyond the guard's limit."""
     from .simulation import SetupError
+    from .stability import up
 
     ov = pressure_overlap(scene)
     lim = scene.run.guard.max_overlap
@@ -238,7 +239,7 @@ def preflight(scene: Scene) -> None:
         raise SetupError(
             f"geometry.couette.pressure: a contact carrying P d^2 overlaps by {ov:.3f} d, more than half of "
             f"run.guard.max_overlap = {lim}; lower the pressure or raise material.youngs_modulus "
-            f"(to at least {scene.material.youngs_modulus * (ov / (0.25 * lim)) ** 1.5:.3g} Pa for a quarter of the limit)"
+            f"(to at least {up(scene.material.youngs_modulus * (ov / (0.25 * lim)) ** 1.5)} Pa for a quarter of the limit)"
         )
     if ov > 0.02:
         print(f"warning: couette: a contact carrying P d^2 overlaps by {ov:.3f} d (E/P is small; the grains are soft)")

@@ -164,9 +164,11 @@ def layout(scene: Scene) -> Layout:
     h_nom = nominal_fill_height(scene, n)
     height = g.container_height or max(3 * h_nom, top + d_max, 10 * scene.particles.diameter)
     if top > height:
+        from .stability import up as _up
+
         raise SetupError(
             f"the inserted cloud reaches z = {top:.4g} m, above geometry.container_height = {height:.4g} m; "
-            f"raise geometry.container_height to at least {top + d_max:.4g} m or fill.insert_packing_fraction "
+            f"raise geometry.container_height to at least {_up(top + d_max, 4)} m or fill.insert_packing_fraction "
             f"(now {scene.fill.insert_packing_fraction})"
         )
     kind = np.concatenate(ks) if ks else np.zeros(0, np.int32)

@@ -147,6 +147,23 @@ def ulp32(x: float) -> float:
     return float(np.spacing(np.float32(abs(x))))
 
 
+def up(x: float, digits: int = 3) -> str:
+    """x rounded up to `digits` significant digits, as text: a named "at least" fix that is enough."""
+    return _rounded(x, digits, math.ceil)
+
+
+def down(x: float, digits: int = 3) -> str:
+    """x rounded down to `digits` significant digits, as text: a named "at most" fix that is enough."""
+    return _rounded(x, digits, math.floor)
+
+
+def _rounded(x: float, digits: int, fn) -> str:
+    if x == 0 or not math.isfinite(x):
+        return f"{x:.{digits}g}"
+    e = math.floor(math.log10(abs(x))) - digits + 1
+    return f"{fn(x / 10.0**e) * 10.0**e:.{digits}g}"
+
+
 def guard_speed(scene: Scene, v_char: float) -> float:
     """The run-time guard's speed limit, m/s (as Runner uses it)."""
     return scene.run.guard.max_speed or 20.0 * v_char
@@ -387,8 +404,7 @@ def check_scene(scene: Scene, *, timestep: contact.TimeStep, fill_height: float,
             est["release_speed"] = v_rel
             v_coll = max(v_coll, v_rel)
             if ini["energy"] > lift:
-                # U ~ delta^(5/2): the overlap at which U equals the lift energy
-                ok = asked * (lift / ini["energy"]) ** 0.4 if asked > 0 else 0.0
+                ok = _overlap_at_lift(scene, layout, asked, ini["energy"], n_free * m_grain * grav) if asked > 0 else 0.0
                 fix = f"give fill.initial_overlap <= {ok:.3g} (fraction of d), or " if asked > 0 else ""
                 need = layout.cloud_top + ini["energy"] / (n_free * m_grain * grav)
                 add(Finding(
@@ -397,7 +413,7 @@ def check_scene(scene: Scene, *, timestep: contact.TimeStep, fill_height: float,
                     f"{ini['energy']:.3e} J of elastic energy, more than the {lift:.3e} J that lift all {n_free} grains "
                     f"from the top of the cloud (z = {layout.cloud_top:.4g} m) over the side wall "
                     f"(geometry.container_height = {layout.container_height:.4g} m): released, it would throw grains "
-                    f"out of the cell; {fix}raise geometry.container_height to at least {need:.3g} m",
+                    f"out of the cell; {fix}raise geometry.container_height to at least {up(need)} m",
                 ))
             if v_rel > v_guard:
                 add(Finding(
@@ -415,8 +431,8 @@ def check_scene(scene: Scene, *, timestep: contact.TimeStep, fill_height: float,
                 bound = contact.STABLE_FRACTION * min(t_c, timestep.rayleigh_time)
                 est["release_contact_time"] = t_c
                 if timestep.dt > bound:
-                    fix = (f"give run.dt <= {bound:.3e} s" if timestep.by_hand else
-                           f"lower run.dt_fraction to {scene.run.dt_fraction * bound / timestep.dt:.3g}")
+                    fix = (f"give run.dt <= {down(bound, 4)} s" if timestep.by_hand else
+                           f"lower run.dt_fraction to {down(timestep.fraction * bound / timestep.dt)}")
                     add(Finding(
                         "initial", REFUSE, "run.dt" if timestep.by_hand else "run.dt_fraction", timestep.dt, bound, "s",
                         f"at the release speed {v_rel:.3g} m/s of the initial overlaps the Hertz contact time is "
@@ -439,7 +455,7 @@ def check_scene(scene: Scene, *, timestep: contact.TimeStep, fill_height: float,
     def fixes(c: dict) -> str:
         e_need = mat.youngs_modulus * (c["ratio"] / limit) ** 2.5  # delta ~ E*^(-2/5)
         v_ok = v_coll * (limit / c["ratio"]) ** 1.25  # delta ~ v^(4/5)
-        return (f"raise material.youngs_modulus to at least {e_need:.3g} Pa, bring the impact speed below {v_ok:.3g} m/s "
+        return (f"raise material.youngs_modulus to at least {up(e_need)} Pa, bring the impact speed below {down(v_ok)} m/s "
                 f"(a lower cloud: fill.insert_packing_fraction up to 0.35 or fill.method: lattice; drive.omega, rad/s), "
                 f"or raise run.guard.max_overlap (fraction of d, at most 1)")
 
@@ -492,7 +508,7 @@ def check_scene(scene: Scene, *, timestep: contact.TimeStep, fill_height: float,
             f"under the weight of the bed (H = {fill_height:.4g} m, bottom pressure at most phi rho g H = {pressure:.3g} Pa) "
             f"the largest contact forces ({FORCE_TAIL:g} x the mean {f_mean:.3g} N) overlap by {max_ov:.3f} d, above "
             f"run.guard.max_overlap = {limit}: the settled bed would trip the guard; raise material.youngs_modulus to at "
-            f"least {e_need:.3g} Pa, lower the bed (geometry.fill_height or .particle_count) or raise run.guard.max_overlap",
+            f"least {up(e_need)} Pa, lower the bed (geometry.fill_height or .particle_count) or raise run.guard.max_overlap",
         ))
     elif mean_ov > STATIC_WARN:
         add(Finding(
@@ -514,7 +530,7 @@ def check_scene(scene: Scene, *, timestep: contact.TimeStep, fill_height: float,
                 "float32", REFUSE, "drive.omega", rim * dt, ULP_REFUSE * ulp_r, "m",
                 f"the disc rim advances {rim * dt:.3g} m per step (Omega R_p dt), less than half the float32 spacing "
                 f"of the coordinates at R_c ({ulp_r:.3g} m): no free grain can follow the disc; raise drive.omega "
-                f"(rad/s) to at least {abs(scene.drive.omega) * ULP_REFUSE / per_step:.3g} or run.dt_fraction (at most 0.2)",
+                f"(rad/s) to at least {up(abs(scene.drive.omega) * ULP_REFUSE / per_step)} or run.dt_fraction (at most 0.2)",
             ))
         elif per_step < ULP_WARN:
             add(Finding(
@@ -543,6 +559,38 @@ def check_scene(scene: Scene, *, timestep: contact.TimeStep, fill_height: float,
             f"coordinates ({ulp32(top):.3g} m): contact forces are resolved to about {150 / st_ulp:.0f}%",
         ))
     return rep
+
+
+def _overlap_at_lift(scene: Scene, lay, asked: float, energy: float, weight: float) -> float:
+    """The largest fill.initial_overlap (3 significant digits) whose layout stores at most the
+    lift energy. First guess: U ~ overlap^(5/2) with the lattice's height scaled by its pitch
+    d (1 - overlap) (a smaller overlap raises the cloud and lowers the lift energy weight (H_c -
+    z_top)); the contacts with the walls and the jitter make U deviate from that scaling by ~1%,
+    so each guess is checked on its rebuilt layout and lowered until it holds."""
+    from scipy.optimize import brentq
+
+    from .simulation import layout as build_layout
+
+    z_lo = float(np.min(lay.x[lay.free, 2])) if np.any(lay.free) else 0.0
+    span = lay.cloud_top - z_lo
+
+    def excess(ov):
+        top = z_lo + span * (1 - ov) / (1 - asked)
+        return energy * (ov / asked) ** 2.5 - weight * max(lay.container_height - top, 0.0)
+
+    if not excess(0.0) < 0 < excess(asked):
+        return 0.0
+    ok = float(down(brentq(excess, 0.0, asked)))
+    for _ in range(8):
+        sc = scene.model_copy(deep=True)
+        sc.fill.initial_overlap = ok
+        lay2 = build_layout(sc)
+        u2 = initial_overlaps(sc, lay2)["energy"]
+        lift2 = weight * max(lay2.container_height - lay2.cloud_top, 0.0)
+        if u2 <= lift2:
+            return ok
+        ok = float(down(ok * min((lift2 / u2) ** 0.4, 0.999)))
+    return ok
 
 
 def check_layout(scene: Scene, lay, timestep: contact.TimeStep) -> Report:
