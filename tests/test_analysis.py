@@ -17,6 +17,7 @@ import pytest
 import yaml
 from scipy.special import erf
 
+from plotcheck import assert_drawn, count_colour
 from splitcell.analysis import analyze_run, compare_runs, fitted_borders, order_parameters, order_tensor
 
 D = 0.004  # grain diameter, m
@@ -269,8 +270,15 @@ def test_erf_fit_phi_and_borders(oriented_runs):
         within(e["R_c_m"], RC_TRUE, 4)
     # results.json on disk equals the returned dict; plots written
     assert json.loads((p / "results.json").read_text())["shear_zone"]["R_c_m"] == sz["R_c_m"]
-    for name in ("shear_zone", "bands", "torque", "orientation_evolution"):
-        assert (p / "plots" / f"{name}.png").stat().st_size > 1000
+    # the plots show the data: pixel size of the figure and the marks: the depth profiles'
+    # colours (shear zone), 2 x 13 fitted bands' black markers (bands), the red fit line
+    # (torque), the viridis density map (orientation evolution)
+    plot = p / "plots"
+    assert_drawn(plot / "shear_zone.png", (11, 4.2), 120, colours=("tab:blue", "tab:orange", "tab:green"))
+    assert_drawn(plot / "bands.png", (9, 3.8), 120, black_marks=2 * 13, ms=4)
+    assert_drawn(plot / "torque.png", (10, 3.8), 120, colours=("red",))
+    img = assert_drawn(plot / "orientation_evolution.png", (6.4, 6.0), 120)
+    assert sum(count_colour(img, c, 0.06) for c in ("#440154", "#21918c", "#fde725", "#3b528b", "#5ec962")) > 0.01 * img[..., 0].size
     assert res["cost"]["wall_s"]["value"] == 12.5 and res["cost"]["sphere_steps"]["value"] == 123456
     assert res["torque"]["strain"] == "local"
 
@@ -357,5 +365,5 @@ def test_compare_runs_table(oriented_runs, tmp_path):
     assert float(rows[1]["bulk_S"]) == pytest.approx(true_order(*BULK)["S"], abs=0.02)
     js = json.loads((tmp_path / "cmp" / "comparison.json").read_text())
     assert len(js["rows"]) == 2
-    for name in ("theta_vs_aspect.png", "theta_vs_S.png"):
-        assert (tmp_path / "cmp" / name).stat().st_size > 1000
+    for name in ("theta_vs_aspect.png", "theta_vs_S.png"):  # surface, bulk and bands points: blue, red, green marks
+        assert_drawn(tmp_path / "cmp" / name, (5.5, 4.0), 120, colours=("tab:blue", "tab:red", "tab:green"))

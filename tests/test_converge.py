@@ -3,6 +3,7 @@
 import json
 from pathlib import Path
 
+from plotcheck import assert_drawn
 from splitcell.converge import contact_ladder, write_tables
 from splitcell.scene import load_scene
 
@@ -19,5 +20,6 @@ def test_contact_ladder_converges(tmp_path):
     write_tables(tmp_path, rows, None, "cpu")
     data = json.loads((tmp_path / "convergence.json").read_text())
     assert len(data["contact"]) == 3
-    assert (tmp_path / "convergence.png").stat().st_size > 1000
+    # both error curves drawn (C0 blue restitution, C1 orange contact time)
+    assert_drawn(tmp_path / "convergence.png", (6, 4.2), 110, colours=("tab:blue", "tab:orange"))
     assert "| 0.01 |" in (tmp_path / "convergence.md").read_text()

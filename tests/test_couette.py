@@ -164,7 +164,10 @@ def test_couette_results_have_errors_and_cost(couette_run):
         assert c[key]["value"] is not None and c[key]["error"] is not None and "unit" in c[key], key
     assert 0 < c["S"]["value"] < 1 and 0 < c["mu_wall"]["value"] < 1.5
     assert res["cost"]["wall_s"]["value"] > 0 and res["cost"]["sphere_steps"]["value"] > 0
-    assert (out / "plots" / "velocity_profile.png").is_file()
+    from plotcheck import assert_drawn
+
+    # the profile's points (C0 blue) and its linear fit (C1 orange) are drawn
+    assert_drawn(out / "plots" / "velocity_profile.png", (5.2, 4.2), 110, colours=("tab:blue", "tab:orange"))
 
 
 BASE = (DATA / "tiny_couette.yaml").read_text()

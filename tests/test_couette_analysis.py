@@ -6,8 +6,9 @@ The state is built from physics in the lab frame (x flow, y vorticity, z gradien
 plate moves at -V, the top at +V, so v_x(z) = -V + 2 V (z - z_b) / h, a shear rate 2 V / h; the
 grains' axes lie in the (x, z) plane of the flow direction t = v/|v| and the extensional axis
 of the strain-rate tensor (from finite differences of the velocity field), at theta_0 from t
-toward that axis (+theta_0) or away from it (-theta_0). The plates carry a normal stress P and a
-shear stress mu P (both walls, 1% noise). The analysis must return the shear rate, the inertial
+toward that axis (+theta_0) or away from it (-theta_0). The plates carry a normal stress sigma
+(8% above the target pressure P: the analysis must use the measured stress) and a shear
+stress mu sigma (both walls, 1% noise). The analysis must return the shear rate, the inertial
 number gamma_dot d sqrt(rho / sigma), theta_av with its sign (positive toward the extensional
 axis), S of the generating distribution and mu.
 """
@@ -36,6 +37,7 @@ RHO = SCENE.material.density
 H_GAP = 0.012  # gap between the plates' surfaces, m
 V = 0.05  # wall speed, m/s: shear rate 2 V / h = 8.33 1/s
 MU = 0.35  # wall friction of the synthetic stresses
+SIGMA_OVER_P = 1.08  # the synthetic walls' normal stress is 8% above the target P (the analysis must use the measured one)
 N_GRAINS = 3000
 N_SAMPLES = 16
 THETA, S_PHI, S_PSI = 12.0, 15.0, 10.0  # deg: angle toward the extensional axis, in-plane and out-of-plane spread
@@ -81,7 +83,7 @@ def write_run(path: Path, theta: float, seed: int) -> Path:
     h5 = HDF5Writer(path / "run.h5", static={}, provenance={"scene_yaml": scene_to_yaml(SCENE)}, series=series)
     t_drive, dt = 0.1, 1e-5
     h5.set_attrs("measure", {**smp.attrs(), "drive_start_s": t_drive})
-    P = C.pressure
+    P = C.pressure * SIGMA_OVER_P
     for i in range(N_SAMPLES):
         time = t_drive + 0.01 * (i + 1)
         step = int(round(time / dt))
@@ -126,7 +128,7 @@ def within(q, truth, k=4.0):
 
 @pytest.mark.parametrize("theta", [THETA, -THETA])
 def test_couette_analysis_recovers_the_synthetic_run(couette_results, theta):
-    """Shear rate 2 V / h, I = gamma_dot d sqrt(rho / sigma) with sigma = P, mu, S and theta_av
+    """Shear rate 2 V / h, I = gamma_dot d sqrt(rho / sigma) with the measured sigma, mu, S and theta_av
     with its sign, each within 4 block errors (a false failure is a 1e-4 event). The errors are
     bounded too, so that a flipped frame cannot pass on a wide error: the shear rate's below 2%
     (0.1 V noise over ~10^4 grain samples per bin), theta's below theta/5 (the sign at 5 sigma),
@@ -136,8 +138,8 @@ def test_couette_analysis_recovers_the_synthetic_run(couette_results, theta):
     within(c["shear_rate_per_s"], gd)
     assert c["shear_rate_per_s"]["error"] < 0.02 * gd
     assert c["inertial_number"]["value"] == pytest.approx(c["shear_rate_per_s"]["value"] * D * math.sqrt(RHO / c["normal_stress_Pa"]["value"]), rel=1e-12)
-    within(c["inertial_number"], gd * D * math.sqrt(RHO / C.pressure))
-    within(c["normal_stress_Pa"], C.pressure)
+    within(c["inertial_number"], gd * D * math.sqrt(RHO / (SIGMA_OVER_P * C.pressure)))
+    within(c["normal_stress_Pa"], SIGMA_OVER_P * C.pressure)
     within(c["mu_wall"], MU)
     assert c["mu_wall"]["error"] < 0.01 * MU
     within(c["theta_av_deg"], theta)

@@ -151,14 +151,25 @@ def write_synthetic_run(path: Path, omega: float, theta: float, *, seed: int, ri
     return path
 
 
+class _Runs(dict):
+    """Analysed synthetic runs, built on first use: theta = +10 and -10 deg toward the
+    extensional axis, for Omega = +2 and -2 rad/s."""
+
+    def __init__(self, factory):
+        super().__init__()
+        self.factory = factory
+
+    def __missing__(self, key):
+        omega, theta = key
+        seed = 10 + [(2.0, THETA), (-2.0, THETA), (2.0, -THETA), (-2.0, -THETA)].index(key)
+        p = write_synthetic_run(self.factory.mktemp(f"frames{seed}"), omega, theta, seed=seed)
+        self[key] = analyze_run(p, plots=False)
+        return self[key]
+
+
 @pytest.fixture(scope="module")
 def frame_runs(tmp_path_factory):
-    """theta = +10 and -10 deg toward the extensional axis, for Omega = +2 and -2 rad/s."""
-    out = {}
-    for k, (omega, theta) in enumerate([(2.0, THETA), (-2.0, THETA), (2.0, -THETA), (-2.0, -THETA)]):
-        p = write_synthetic_run(tmp_path_factory.mktemp(f"frames{k}"), omega, theta, seed=10 + k)
-        out[(omega, theta)] = analyze_run(p, plots=False)
-    return out
+    return _Runs(tmp_path_factory)
 
 
 def within(q, truth, k):

@@ -48,6 +48,10 @@ def _pair(scene_file: str, device: str, settle: int, mode: str = "full"):
 
 
 def _assert_same(a: Simulation, b: Simulation):
+    # b stepped by graph replay throughout: a failed capture or launch would have fallen back to
+    # eager stepping (with a warning), and the comparison would prove nothing
+    assert b.stepper.graphs and len(b.stepper._graphs) > 0, "graph replay fell back to eager stepping"
+    assert not a.stepper.graphs
     sa, sb = _state(a), _state(b)
     for k in sa:
         np.testing.assert_array_equal(sa[k], sb[k], err_msg=k)

@@ -1,6 +1,7 @@
 """End-to-end runs of a tiny cell on the CPU: outputs read back, resume equals uninterrupted."""
 
 import json
+import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -120,7 +121,15 @@ def test_glued_ring_does_not_wedge(tmp_path):
     s = Runner(scene, tmp_path / "out", device="cpu", progress=False).run()
     assert s["glued_grains"] > 40
     assert s["max_overlap_ratio"] < 0.05
-    assert 0 < s["drive_torque_Nm"]["value"] < 1.0
+    # The mean drive torque is held by the static boundaries (ring and side wall) against the
+    # bed of weight W = N m g, at radii <= R_c. A grain resting on a rough (glued) layer with its
+    # contacts within 45 deg of the vertical resists sliding with an effective friction of at
+    # most tan(atan(mu) + 45 deg) = (1 + mu) / (1 - mu) (3 for mu = 0.5), so
+    # 0 < M < (1 + mu) / (1 - mu) W R_c (3.9e-3 N m here; the smooth-disc estimate mu W R_p is 3.8e-4)
+    mu, d, rho = scene.material.friction, scene.particles.diameter, scene.material.density
+    W = scene.geometry.particle_count * rho * math.pi / 6 * d**3 * 9.81
+    bound = (1 + mu) / (1 - mu) * W * 0.5 * scene.geometry.container_diameter
+    assert 0 < s["drive_torque_Nm"]["value"] < bound
 
 
 def test_neighbour_capacity_grows_and_drops_nothing():
