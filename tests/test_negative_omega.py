@@ -1,6 +1,7 @@
 """Negative Omega in the engine: the disc turns the other way and so does everything it drives.
 
-The tiny cell driven from the start at Omega = +5 and -5 rad/s (ramp 5 ms): the glued disc grains
+The tiny cell driven from the start at Omega = +5 and -5 rad/s (ramp 5 ms, and -5 without a
+ramp): the glued disc grains
 sit at the disc pose, their azimuth advanced by Omega (t - ramp/2) (the ramp's angle) to float32
 round-off of the positions (1e-9 m over r ~ 1e-2 m: 1e-6 rad); the free grains resting on the
 disc (r < R_p - d, within 1.5 d of the bottom) are carried by the rough disc well inside the
@@ -20,9 +21,10 @@ from splitcell.simulation import Simulation
 DATA = Path(__file__).parent / "data"
 
 
-@pytest.mark.parametrize("omega", [5.0, -5.0])
-def test_negative_omega_turns_the_disc_and_the_grains_the_other_way(omega):
+@pytest.mark.parametrize("omega, ramp", [(5.0, 0.005), (-5.0, 0.005), (-5.0, 0.0)])
+def test_negative_omega_turns_the_disc_and_the_grains_the_other_way(omega, ramp):
     text = (DATA / "tiny.yaml").read_text().replace("  omega: 5.0\n", f"  omega: {omega}\n")
+    text = text.replace("  ramp: 0.005\n", f"  ramp: {ramp}\n")
     sc = parse_scene(text, "tiny.yaml")
     sim = Simulation(sc, "cpu")
     sim.start_drive(0.0)

@@ -134,8 +134,8 @@ def test_initial_release_speed_refused_and_the_fixes_are_enough():
 
 def test_initial_release_time_step_refused_and_the_named_dt_is_enough():
     """The time step at the release speed of the initial overlaps: dt must stay below 0.2 x
-    min(t_c(v_release), t_R). For any real material the Rayleigh time is the smaller one unless
-    v approaches sqrt(E / rho) (t_c / t_R ~ (E/rho)^0.1 v^-0.2), so no scene reaches this refusal
+    min(t_c(v_release), t_R). The Rayleigh time is the smaller one unless v exceeds
+    1.15 sqrt(E / rho) (nu = 0.3: t_c / t_R ~ (E/rho)^0.1 v^-0.2), so no scene reaches this refusal
     before the overlap checks; the check itself is tested here with a TimeStep whose Rayleigh
     bound is lifted (t_R = inf), the contact-time part alone. A hand dt between the bound at
     v_char and the bound at the release speed is refused; the dt it names passes."""

@@ -1,0 +1,230 @@
+"""Mutation check: targeted one-line breaks of the physics and the measurement path, each of which
+the test suite must catch.
+
+Each mutation replaces one exact string (it must occur once) in a temporary copy of the tree
+(src/, kernels/, tests/, scenes/, benchmarks/, pyproject.toml; the copy's kernels/ is linked into
+its src/splitcell/ so that `import splitcell.kernels` loads the mutated kernels, and PYTHONPATH
+puts the copy's src/ first), then runs only the tests mapped to it (files or test ids, `pytest -x`), so a full
+check costs minutes rather than the whole suite per mutation. A mutation is "caught" when pytest
+fails (exit status 1), "survived" when it passes (exit status 0), "error" otherwise (collection
+or usage errors: looked at by hand). The copy is imported, not the installed tree: each run
+first prints where splitcell and splitcell.kernels come from and the record checks it.
+
+    python benchmarks/mutations.py                  # all, JSON to benchmarks/results/mutations.json
+    python benchmarks/mutations.py --only e_in_sign tangential_damping
+    python benchmarks/mutations.py --list
+    python benchmarks/mutations.py --baseline       # the unmutated copy passes every mapped test
+
+Writes the record (mutation, file, the line before and after, mapped tests, outcome, the failing
+tests, seconds) as JSON and prints a Markdown table (docs/mutations.md holds the last one).
+Mutations of kernels/ recompile one Warp module (10-30 s on 2 CPU cores) into the user's kernel
+cache under a new hash; the unmutated modules stay cached.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# (id, file, old, new, test files, what it breaks)
+MUTATIONS = [
+    ("e_in_sign", "src/splitcell/measure.py", "    e_in = -np.column_stack(", "    e_in = np.column_stack(",
+     ["tests/test_frames.py::test_order_and_tracers_recover_theta_S_and_sign[10.0-2.0]"], "split-bottom frame: e_in points away from the axis (theta_av sign)"),
+    ("omega_sign_ignored", "src/splitcell/measure.py", "self.omega_sign = 1.0 if scene.drive.omega >= 0 else -1.0",
+     "self.omega_sign = 1.0", ["tests/test_frames.py::test_order_and_tracers_recover_theta_S_and_sign[10.0--2.0]"], "split-bottom frame: e_flow = e_phi even for Omega < 0"),
+    ("omega_of_grain_sign", "src/splitcell/measure.py", "(x[:, 0] * v[:, 1] - x[:, 1] * v[:, 0])",
+     "(x[:, 1] * v[:, 0] - x[:, 0] * v[:, 1])", ["tests/test_frames.py::test_rigid_rotation_omega_equals_Omega[1.5]"], "omega = v_phi / r with the wrong sign"),
+    ("inplane_angle_sign", "src/splitcell/measure.py", "th = np.degrees(np.arctan2(li * flip, lf * flip))",
+     "th = np.degrees(np.arctan2(-li * flip, lf * flip))", ["tests/test_frames.py::test_order_and_tracers_recover_theta_S_and_sign[10.0-2.0]"], "tracer in-plane angle sign"),
+    ("director_angle_sign", "src/splitcell/analysis.py", "theta = float(wrap_deg(math.degrees(math.atan2(n[1], n[0]))))",
+     "theta = float(wrap_deg(math.degrees(math.atan2(-n[1], n[0]))))", ["tests/test_analysis.py::test_order_tensor_recovers_S_D_and_signed_angle"],
+     "order tensor: theta_av of the director with the wrong sign"),
+    ("gamma_dot_max_formula", "src/splitcell/analysis.py", "lambda p: abs(om) * p[0] / (math.sqrt(math.pi) * p[1])",
+     "lambda p: abs(om) * p[0] / (math.pi * p[1])", ["tests/test_frames.py::test_sampler_fields_recover_the_erf_profile[2.0]"], "surface shear rate of the erf fit"),
+    ("couette_gradient_sign", "src/splitcell/couette.py", "ell = np.column_stack([axes[:, 0], axes[:, 2], axes[:, 1]])",
+     "ell = np.column_stack([axes[:, 0], -axes[:, 2], axes[:, 1]])", ["tests/test_couette_analysis.py"],
+     "Couette frame: the gradient axis flipped (theta_av sign)"),
+    ("couette_vx_sign", "src/splitcell/couette.py", '"vx_sum": binned(v[ok, 0])', '"vx_sum": binned(-v[ok, 0])',
+     ["tests/test_couette_analysis.py"], "Couette velocity profile sign (shear rate)"),
+    ("couette_inertial_number", "src/splitcell/couette_analysis.py", "b_c * d * math.sqrt(rho / s_m),",
+     "b_c * d * math.sqrt(rho / P),", ["tests/test_couette_analysis.py"],
+     "I from the target pressure instead of the measured normal stress"),
+    ("couette_mu", "src/splitcell/couette_analysis.py", 'out["mu_wall"] = _q(t_m / s_m,', 'out["mu_wall"] = _q(t_m / P,',
+     ["tests/test_couette_analysis.py"], "mu from the target pressure instead of the measured normal stress"),
+    ("couette_plate_direction", "kernels/integrate.py", "                sgn = float(-1.0)\n", "                sgn = float(1.0)\n",
+     ["tests/test_couette.py::test_tiny_couette_grains_tilt_toward_the_extensional_axis"], "bottom plate moves with the top plate (no shear)"),
+    ("spring_rotation_dropped", "kernels/contact_law.py", "    xi = rotate_spring(xi_old, n) + v_t * dt",
+     "    xi = xi_old + v_t * dt", ["tests/test_tangential.py::test_spring_turns_with_a_rolling_pair"], "tangential spring not rotated onto the new tangent plane"),
+    ("spring_rotation_shrinks", "kernels/contact_law.py", "        return t * (mag / tl)", "        return t",
+     ["tests/test_tangential.py::test_spring_turns_with_a_rolling_pair"], "spring projected without keeping its length"),
+    ("tangential_damping_factor", "kernels/contact_law.py", "eta_t = p.alpha * wp.sqrt(2.0 / 3.0 * s_t * m_eff)",
+     "eta_t = p.alpha * wp.sqrt(1.0 * s_t * m_eff)", ["tests/test_tangential.py::test_stuck_sphere_tangential_oscillation"], "tangential damping factor 2/3 -> 1"),
+    ("mindlin_stiffness", "kernels/contact_law.py", "    s_t = 8.0 * p.g_star * sd", "    s_t = 6.0 * p.g_star * sd",
+     ["tests/test_tangential.py::test_stuck_sphere_tangential_oscillation"], "Mindlin stiffness 8 G* sqrt(R* delta) -> 6 G* ..."),
+    ("coulomb_limit", "kernels/contact_law.py", "    ft_max = p.mu * fn", "    ft_max = 1.2 * p.mu * fn",
+     ["tests/test_contact_physics.py::test_tangential_spring_mindlin_and_coulomb"], "Coulomb limit 20% high"),
+    ("normal_dashpot_sign", "kernels/contact_law.py", "    fn = k_n * delta * wp.sqrt(delta) - eta_n * v_n",
+     "    fn = k_n * delta * wp.sqrt(delta) + eta_n * v_n", ["tests/test_contact_physics.py::test_pair_restitution"], "normal dashpot adds energy"),
+    ("hertz_stiffness", "kernels/contact_law.py", "    k_n = 4.0 / 3.0 * p.e_star * wp.sqrt(r_eff)\n    v_n = wp.dot(v_rel, n)",
+     "    k_n = 1.0 * p.e_star * wp.sqrt(r_eff)\n    v_n = wp.dot(v_rel, n)", ["tests/test_contact_physics.py::test_kernel_hertz_force_table"], "Hertz stiffness 4/3 E* sqrt(R*) -> E* sqrt(R*)"),
+    ("wall_velocity_dropped", "kernels/walls.py", "            v_rel = v[i] + wp.cross(w[i], ci) - v_wall",
+     "            v_rel = v[i] + wp.cross(w[i], ci)", ["tests/test_contact_physics.py::test_disc_torque_sliding_sphere"], "the turning disc's surface velocity ignored"),
+    ("wall_lever_arm_sign", "kernels/walls.py", "            ci = -(ri - delta) * n", "            ci = (ri - delta) * n",
+     ["tests/test_tangential.py::test_stuck_sphere_tangential_oscillation"], "wall contact point on the far side of the sphere"),
+    ("pair_lever_arm_sign", "kernels/spheres.py", "ci = -(ri - 0.5 * delta) * n  # lever arm", "ci = (ri - 0.5 * delta) * n  # lever arm",
+     ["tests/test_tangential.py"], "pair contact point on the far side of the sphere"),
+    ("pair_torque_sign", "kernels/spheres.py", "            t += wp.cross(ci, fc)", "            t -= wp.cross(ci, fc)",
+     ["tests/test_contact_physics.py::test_oblique_collision_conserves_momentum"], "contact torque with the wrong sign"),
+    ("gravity_sign", "kernels/integrate.py", "vn = v[i] + (force[i] * inv_mass[i] + gravity) * dt",
+     "vn = v[i] + (force[i] * inv_mass[i] - gravity) * dt", ["tests/test_contact_physics.py::test_static_overlap_under_gravity"], "gravity points up"),
+    ("glued_disc_velocity", "kernels/integrate.py", "v[i] = wp.vec3(-disc_omega * pn[1], disc_omega * pn[0], 0.0)",
+     "v[i] = wp.vec3(disc_omega * pn[1], -disc_omega * pn[0], 0.0)", ["tests/test_negative_omega.py"],
+     "glued disc grains carry the opposite surface velocity"),
+    ("disc_angle_sign", "src/splitcell/solver.py", "            a = self.omega * s\n", "            a = abs(self.omega) * s\n",
+     ["tests/test_negative_omega.py"], "the disc turns the same way for Omega < 0"),
+    ("disc_angle_ramp", "src/splitcell/solver.py", "                a = 0.5 * self.omega * self.ramp + self.omega * (s - self.ramp)",
+     "                a = abs(self.omega) * self.ramp + self.omega * (s - self.ramp)", ["tests/test_negative_omega.py"],
+     "the ramp's angle wrong (abs(Omega) ramp instead of Omega ramp / 2)"),
+    ("static_refusal_tail", "src/splitcell/stability.py", "FORCE_TAIL = 5.0", "FORCE_TAIL = 1.0",
+     ["tests/test_refusals.py::test_static_bed_weight_refused_and_the_named_modulus_is_enough"], "static check ignores the force tail (5 x the mean)"),
+    ("energy_fix_unchecked", "src/splitcell/stability.py", "        if u2 <= lift2:\n            return ok",
+     "        if True:\n            return ok", ["tests/test_refusals.py::test_initial_energy_refused_and_both_named_fixes_are_enough"], "the named overlap is not checked on the rebuilt layout"),
+    ("fix_rounded_to_nearest", "src/splitcell/stability.py", "    return _rounded(x, digits, math.ceil)",
+     "    return _rounded(x, digits, round)", ["tests/test_refusals.py::test_couette_pressure_refused_and_the_named_modulus_is_enough", "tests/test_refusals.py::test_cloud_above_the_container_refused_and_the_named_height_is_enough"], "an 'at least' fix rounded to the nearest"),
+]
+
+COPY = ["src", "kernels", "tests", "scenes", "benchmarks", "pyproject.toml"]
+IGNORE = shutil.ignore_patterns("__pycache__", "*.pyc", "results", "*.egg-info", ".pytest_cache")
+PROBE = "import splitcell, splitcell.kernels as k; print('PROBE', splitcell.__file__, k.__file__)"
+
+
+def make_copy(tmp: Path) -> Path:
+    dst = tmp / "tree"
+    dst.mkdir()
+    for name in COPY:
+        src = ROOT / name
+        if src.is_dir():
+            shutil.copytree(src, dst / name, ignore=IGNORE)
+        else:
+            shutil.copy2(src, dst / name)
+    (dst / "src" / "splitcell" / "kernels").symlink_to(dst / "kernels", target_is_directory=True)
+    return dst
+
+
+def baseline(python: str, timeout: float) -> dict:
+    """The unmutated copy must pass every mapped test (else a "caught" could be the copy's fault)."""
+    tests = []
+    for m in MUTATIONS:
+        for t in m[4]:
+            if t not in tests and t.split("::")[0] not in tests:
+                tests.append(t)
+    files = {t for t in tests if "::" not in t}
+    tests = [t for t in tests if "::" not in t or t.split("::")[0] not in files]
+    rec = run_one(("baseline", MUTATIONS[0][1], "", "", tests, "nothing (the unmutated copy)"), python, timeout)
+    rec["outcome"] = {"survived": "passed", "caught": "failed"}.get(rec["outcome"], rec["outcome"])
+    return rec
+
+
+def run_one(mut, python: str, timeout: float) -> dict:
+    mid, rel, old, new, tests, what = mut
+    rec = {"id": mid, "file": rel, "before": old.strip(), "after": new.strip(), "tests": tests, "breaks": what}
+    with tempfile.TemporaryDirectory(prefix=f"mut_{mid}_") as tmp:
+        tree = make_copy(Path(tmp))
+        path = tree / rel
+        text = path.read_text()
+        n = text.count(old) if old else 1
+        if n != 1:
+            rec.update(outcome="error", message=f"the string occurs {n} times in {rel}")
+            return rec
+        if old:
+            path.write_text(text.replace(old, new))
+        env = dict(os.environ, PYTHONPATH=str(tree / "src"), PYTHONDONTWRITEBYTECODE="1")
+        probe = subprocess.run([python, "-c", PROBE], cwd=tree, env=env, capture_output=True, text=True)
+        line = [ln for ln in probe.stdout.splitlines() if ln.startswith("PROBE")]
+        if not line or not all(p.startswith(str(tree)) for p in line[0].split()[1:]):
+            rec.update(outcome="error", message=f"the copy is not what gets imported: {probe.stdout[-300:]} {probe.stderr[-300:]}")
+            return rec
+        t0 = time.perf_counter()
+        try:
+            out = subprocess.run([python, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests], cwd=tree, env=env,
+                                 capture_output=True, text=True, timeout=timeout)
+            rc, log = out.returncode, out.stdout + out.stderr
+        except subprocess.TimeoutExpired as exc:
+            rc, log = -1, f"timeout after {timeout} s: {exc}"
+        rec["seconds"] = round(time.perf_counter() - t0, 1)
+        rec["returncode"] = rc
+        rec["outcome"] = {0: "survived", 1: "caught"}.get(rc, "error")
+        rec["failed"] = sorted(set(re.findall(r"^FAILED (\S+)", log, re.M) + re.findall(r"^ERROR (\S+)", log, re.M)))
+        if rec["outcome"] != "caught":
+            rec["log_tail"] = log[-1500:]
+    return rec
+
+
+def markdown(records: list[dict]) -> str:
+    rows = ["| mutation | file | breaks | outcome | caught by | s |", "| --- | --- | --- | --- | --- | --- |"]
+    for r in records:
+        by = ", ".join(f"`{f}`" for f in r.get("failed", [])) or "-"
+        rows.append(f"| `{r['id']}` | {r['file']} | {r['breaks']} | {r['outcome']} | {by} | {r.get('seconds', '-')} |")
+    return "\n".join(rows)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--only", nargs="*", help="mutation ids to run (default: all)")
+    ap.add_argument("--list", action="store_true", help="list the mutations and exit")
+    ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "mutations.json")
+    ap.add_argument("--timeout", type=float, default=900.0, help="seconds per mutation")
+    ap.add_argument("--baseline", action="store_true",
+                    help="only run the unmutated copy on every mapped test (all must pass); stored in the record")
+    args = ap.parse_args(argv)
+    if args.baseline:
+        rec = baseline(sys.executable, args.timeout)
+        print(f"baseline: {rec['outcome']} in {rec.get('seconds')} s ({len(rec['tests'])} test entries)")
+        data = json.loads(args.out.read_text()) if args.out.exists() else {}
+        data["baseline"] = rec
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(data, indent=1))
+        return 0 if rec["outcome"] == "passed" else 1
+    muts = [m for m in MUTATIONS if not args.only or m[0] in args.only]
+    if args.list:
+        for m in muts:
+            print(f"{m[0]:28s} {m[1]:34s} {', '.join(m[4])}: {m[5]}")
+        return 0
+    records = []
+    t0 = time.perf_counter()
+    for m in muts:
+        rec = run_one(m, sys.executable, args.timeout)
+        records.append(rec)
+        print(f"{rec['id']:28s} {rec['outcome']:9s} {rec.get('seconds', '-'):>6} s  {', '.join(rec.get('failed', []))[:120]}", flush=True)
+    out = {
+        "device": f"cpu ({platform.processor() or platform.machine()}, {os.cpu_count()} cores)",
+        "python": platform.python_version(), "total_s": round(time.perf_counter() - t0, 1),
+        "caught": sum(r["outcome"] == "caught" for r in records), "count": len(records), "mutations": records,
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    if args.only and args.out.exists():  # merge a partial rerun into the record
+        old = {r["id"]: r for r in json.loads(args.out.read_text()).get("mutations", [])}
+        old.update({r["id"]: r for r in records})
+        records = [old[m[0]] for m in MUTATIONS if m[0] in old]
+        out.update(mutations=records, caught=sum(r["outcome"] == "caught" for r in records), count=len(records),
+                   total_s=round(sum(r.get("seconds", 0) for r in records), 1))  # the sum of the (re)runs
+    if args.out.exists() and "baseline" in json.loads(args.out.read_text()):
+        out["baseline"] = json.loads(args.out.read_text())["baseline"]
+    args.out.write_text(json.dumps(out, indent=1))
+    print(markdown(records))
+    return 0 if all(r["outcome"] == "caught" for r in records) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
