@@ -164,7 +164,10 @@ def test_couette_results_have_errors_and_cost(couette_run):
         assert c[key]["value"] is not None and c[key]["error"] is not None and "unit" in c[key], key
     assert 0 < c["S"]["value"] < 1 and 0 < c["mu_wall"]["value"] < 1.5
     assert res["cost"]["wall_s"]["value"] > 0 and res["cost"]["sphere_steps"]["value"] > 0
-    assert (out / "plots" / "velocity_profile.png").is_file()
+    from plotcheck import assert_drawn
+
+    # the profile's points (C0 blue) and its linear fit (C1 orange) are drawn
+    assert_drawn(out / "plots" / "velocity_profile.png", (5.2, 4.2), 110, colours=("tab:blue", "tab:orange"))
 
 
 BASE = (DATA / "tiny_couette.yaml").read_text()
@@ -262,3 +265,19 @@ def test_plate_bumps_rest_on_the_layer():
         db -= per * np.round(db / per)
         sep = np.linalg.norm(db, axis=2) + np.eye(nb) * 1e9
         assert sep.min() >= c.plate_bumps * d * (1 - 1e-12)
+
+
+def test_tiny_couette_grains_tilt_toward_the_extensional_axis(couette_run):
+    """The tiny real Couette run (chains L/d 2.5, I ~ 0.05, nominal strain 4): in steady shear
+    elongated grains align at a small positive angle toward the extensional axis (the paper,
+    and every simulation of sheared rods), so theta_av > 0, by more than 2 block errors (a
+    flipped gradient or wall direction gives theta_av < 0); the measured shear rate has the
+    sign of the imposed one (top plate at +V along x: v_x rises with z)."""
+    import json
+
+    out, _ = couette_run
+    c = json.loads((out / "results.json").read_text())["couette"]
+    th = c["theta_av_deg"]
+    print(f"theta_av = {th['value']:.2f} +- {th['error']:.2f} deg, S = {c['S']['value']:.3f}")
+    assert th["value"] > 2 * th["error"] > 0
+    assert c["shear_rate_per_s"]["value"] > 0
