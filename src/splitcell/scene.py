@@ -20,7 +20,8 @@ NonNegFloat = Annotated[float, Field(ge=0)]
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_default=True, use_enum_values=False)
+    # allow_inf_nan=False: every number of a scene is finite (.inf and .nan are refused with the key path)
+    model_config = ConfigDict(extra="forbid", validate_default=True, use_enum_values=False, allow_inf_nan=False)
 
 
 class Roughness(str, enum.Enum):
@@ -36,6 +37,10 @@ class ExtraWall(_Strict):
     stl: str = Field(description="path to an STL file, relative to the scene file")
     scale: PositiveFloat = Field(1.0, description="factor applied to the STL coordinates to get metres")
     offset: tuple[float, float, float] = Field((0.0, 0.0, 0.0), description="translation after scaling, m")
+    closed: bool = Field(
+        True, description="true: a solid obstacle, the mesh must be watertight and manifold (the fill keeps its inside "
+        "clear); false: an open surface (a baffle)"
+    )
 
 
 class CouetteCell(_Strict):
@@ -137,6 +142,9 @@ class Geometry(_Strict):
 
     @model_validator(mode="after")
     def _check(self) -> Geometry:
+        bad = not_applicable(self)
+        if bad:
+            raise ValueError("; ".join(bad))
         if self.cell == "couette":
             if self.couette is None:
                 raise ValueError("cell: couette needs the geometry.couette section (length, width, gap, pressure, wall_speed or inertial_number)")
@@ -229,6 +237,9 @@ class Particles(_Strict):
 
     @model_validator(mode="after")
     def _check(self) -> Particles:
+        bad = not_applicable(self)
+        if bad:
+            raise ValueError("; ".join(bad))
         if self.distribution != SizeDistribution.mono and self.width == 0.0:
             raise ValueError(f"distribution '{self.distribution.value}' needs particles.width > 0")
         if self.shape in (Shape.rice, Shape.cylinder, Shape.peg, Shape.chain) and self.aspect_ratio is None:
@@ -495,6 +506,62 @@ class Scene(_Strict):
 
 
 # ---------------------------------------------------------------------------------------------
+# keys that do not apply: one policy, an error (like an unknown key), naming the key and the fix
+
+_CLUMP_LENGTH_SHAPES = (Shape.rice, Shape.cylinder, Shape.peg, Shape.chain)
+_SPLIT_BOTTOM_ONLY = ("container_height", "wall_segments", "disc_roughness", "ring_roughness", "glued_packing",
+                      "glued_fraction", "ring_glue_clearance", "extra_walls")
+
+
+def _given(model: BaseModel) -> set[str]:
+    """Keys written in the file with a value other than the default (a resolved scene, which
+    lists every key at its default, reads back unchanged)."""
+    fields = type(model).model_fields
+    return {k for k in model.model_fields_set if getattr(model, k) != fields[k].get_default(call_default_factory=True)}
+
+
+def not_applicable(p: Particles | Geometry) -> list[str]:
+    """Keys written in the scene that the chosen shape, distribution or cell would silently
+    ignore. Each is an error (the same policy as unknown keys): a key that has no effect is
+    most often a mistake about what the scene does. Only keys given in the file count; the
+    defaults never do, nor a key written at its default value."""
+    out = []
+    if isinstance(p, Geometry):
+        return _geometry_not_applicable(p)
+    given = _given(p)
+    if "aspect_ratio" in given and p.shape not in _CLUMP_LENGTH_SHAPES:
+        out.append(f"particles.aspect_ratio does not apply to shape: {p.shape.value} (only to rice, cylinder, peg, chain); "
+                   "remove it, or choose one of those shapes")
+    if "templates" in given and p.shape != Shape.chain:
+        out.append(f"particles.templates does not apply to shape: {p.shape.value} (only chain has random variants); remove it")
+    if "custom" in given and p.shape != Shape.custom:
+        out.append(f"particles.custom does not apply to shape: {p.shape.value}; set particles.shape: custom or remove it")
+    if "width" in given and p.distribution == SizeDistribution.mono and p.width > 0:
+        out.append(f"particles.width = {p.width} does not apply to distribution: mono; remove it, or choose "
+                   "distribution: uniform, normal or lognormal")
+    return out
+
+
+def _geometry_not_applicable(g: Geometry) -> list[str]:
+    out = []
+    gg = _given(g)
+    if g.cell == "couette":
+        for k in _SPLIT_BOTTOM_ONLY:
+            if k in gg:
+                out.append(f"geometry.{k} belongs to the split-bottom cell; with cell: couette remove it")
+    else:
+        glued = Roughness.glued in (g.disc_roughness, g.ring_roughness)
+        for k in ("glued_packing", "glued_fraction"):
+            if k in gg and not glued:
+                out.append(f"geometry.{k} does not apply: neither disc_roughness nor ring_roughness is glued; remove it")
+        if "glued_fraction" in gg and glued and g.glued_packing == "hexagonal":
+            out.append("geometry.glued_fraction applies to glued_packing: random only (the hexagonal layer is dense); remove it")
+        if "ring_glue_clearance" in gg and g.ring_roughness != Roughness.glued:
+            out.append("geometry.ring_glue_clearance applies to ring_roughness: glued only; remove it")
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
 # loading with line numbers and readable errors
 
 
@@ -603,6 +670,14 @@ def _unwrap_model(ann: Any) -> type[BaseModel] | None:
     return None
 
 
+def _looks_numeric(v: str) -> bool:
+    try:
+        float(v)
+    except ValueError:
+        return False
+    return True
+
+
 def _describe(err: dict, data: Any) -> str:
     loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and ("[" in p or p.startswith("function-"))))
     path = ".".join(str(p) for p in loc) or "(top level)"
@@ -623,6 +698,10 @@ def _describe(err: dict, data: Any) -> str:
     msg = err["msg"]
     if msg.startswith("Value error, "):
         msg = msg[len("Value error, "):]
+    if kind == "finite_number":
+        msg = "must be a finite number (.inf, -.inf and .nan are not allowed); give a finite value"
+    if found and isinstance(value, str) and _looks_numeric(value):
+        msg += (f"; YAML reads {value!r} as text: write the exponent with a sign (1.0e+12) or the number in full")
     shown = f"got {value!r}; " if found and not isinstance(value, dict) else ""
     model = _model_at(loc[:-1]) if loc else None
     desc = ""
@@ -640,8 +719,12 @@ def parse_scene(text: str, path: str | Path = "<scene>") -> Scene:
         where = f"line {mark.line + 1}: " if mark else ""
         problem = getattr(exc, "problem", None) or str(exc)
         raise SceneError(path, [f"{where}YAML syntax error: {problem}"]) from None
+    if data is None:
+        raise SceneError(path, ["the file holds no keys (empty or only comments); a scene needs at least name, geometry, "
+                                "material, particles, drive and run (see scenes/quick.yaml)"])
     if not isinstance(data, dict):
-        raise SceneError(path, ["the file must be a YAML mapping of keys (name, geometry, material, ...)"])
+        raise SceneError(path, [f"the file must be a YAML mapping of keys (name, geometry, material, ...), not a "
+                                f"{type(data).__name__}"])
     try:
         scene = Scene.model_validate(data)
     except ValidationError as exc:
@@ -653,15 +736,41 @@ def parse_scene(text: str, path: str | Path = "<scene>") -> Scene:
         if not stl.is_file():
             raise SceneError(path, [f"geometry.extra_walls.{i}.stl: file not found: {stl}"])
         wall.stl = str(stl)
+        from .geometry import MeshError, load_wall_mesh
+
+        try:  # every check before anything reaches wp.Mesh (a bad mesh there can crash the process)
+            load_wall_mesh(wall.stl, key=f"geometry.extra_walls.{i}.stl", scale=wall.scale, offset=wall.offset,
+                           closed=wall.closed, cell_size=scene.geometry.container_diameter,
+                           grain_diameter=scene.particles.diameter)
+        except MeshError as exc:
+            raise SceneError(path, [str(exc)]) from None
     return scene
 
 
 def load_scene(path: str | Path) -> Scene:
     """Read and validate a scene file."""
     p = Path(path)
-    if not p.is_file():
+    if p.is_dir():
+        raise SceneError(p, [f"{p} is a directory; give a scene file (.yaml), e.g. {p / 'scene.yaml'}"])
+    if not p.exists():
         raise SceneError(p, [f"scene file not found: {p}"])
-    return parse_scene(p.read_text(), p)
+    try:
+        raw = p.read_bytes()
+    except OSError as exc:  # unreadable: permissions, a FIFO gone, an I/O error
+        raise SceneError(p, [f"cannot read the scene file: {exc.strerror or exc}; check its permissions (chmod u+r)"]) from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise SceneError(p, [
+            f"not a UTF-8 text file (byte {exc.start}: 0x{raw[exc.start]:02x}); a scene is YAML text: "
+            "save it as UTF-8, or check that this is the scene and not a binary file"
+        ]) from None
+    if not text.strip():
+        raise SceneError(p, ["the file is empty; a scene needs at least name, geometry, material, particles, drive and run "
+                             "(see scenes/quick.yaml and docs/scenes.md)"])
+    if "\x00" in text:
+        raise SceneError(p, ["the file contains NUL bytes: not a YAML text file"])
+    return parse_scene(text, p)
 
 
 def scene_to_yaml(scene: Scene) -> str:

@@ -213,7 +213,7 @@ def walls_of(scene: Scene, container_height: float) -> list[Wall]:
         disc_diameter=g.disc_diameter,
         container_height=container_height,
         segments=g.wall_segments,
-        extra=[(w.stl, w.scale, tuple(w.offset)) for w in g.extra_walls],
+        extra=[(w.stl, w.scale, tuple(w.offset), w.closed) for w in g.extra_walls],
     )
 
 
