@@ -25,6 +25,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
     try:
         n = particle_count(scene)
+        if args.build:
+            _warp_messages(args.verbose)
         lay = layout(scene) if args.build else None
         ts = time_step(scene, lay.cloud_top if lay else scene.geometry.container_height or 0.1)
     except SetupError as exc:
@@ -58,6 +60,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     except SceneError as exc:
         print(str(exc), file=sys.stderr)
         return 2
+    _warp_messages(args.verbose)
     from .runner import RunError, Runner, format_summary
     from .simulation import SetupError
 
@@ -121,6 +124,7 @@ def cmd_converge(args: argparse.Namespace) -> int:
 
     try:
         scene = load_scene(args.scene)
+        _warp_messages(args.verbose)
         device = resolve_device(args.device or scene.device)
     except SceneError as exc:
         print(str(exc), file=sys.stderr)
@@ -218,12 +222,57 @@ def main(argv: list[str] | None = None) -> int:
     k = sub.add_parser("keys", help="print the reference of every scene key (Markdown)")
     k.set_defaults(func=cmd_keys)
 
+    for sp in sub.choices.values():
+        sp.add_argument("--verbose", action="store_true", help="Warp's messages (module loads, init) and tracebacks of internal errors")
     args = p.parse_args(argv)
+    verbose = getattr(args, "verbose", False)
+    if args.command not in ("keys", "validate", "run", "converge"):  # those import Warp once the scene is valid
+        _warp_messages(verbose)
     try:
         return args.func(args)
     except BrokenPipeError:  # output piped into `head` and the like: stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except KeyboardInterrupt:
+        return _err("interrupted; files written so far are kept (a run continues from its last checkpoint with --resume)") or 130
+    except MemoryError:
+        return _err("out of memory; reduce the scene (geometry.particle_count or fill_height) or run on a machine with more memory")
+    except OSError as exc:  # a file or folder that cannot be read or written (read-only, disk full, missing)
+        what = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        return _err(f"{what}{exc.strerror or exc}; check the path, its permissions and the free space")
+    except Exception as exc:  # noqa: BLE001 - a bug: one line, the traceback only with --verbose
+        if verbose:
+            raise
+        print(f"internal error ({type(exc).__name__}: {exc}); this is a bug in splitcell: rerun with --verbose for the "
+              "traceback and report it", file=sys.stderr)
+        return 3
+
+
+def _warp_messages(verbose: bool) -> None:
+    """Warp prints its init banner and a "Module ... load on device" line per module: only with --verbose."""
+    import warp as wp
+
+    wp.config.quiet = not verbose
+    wp.config.log_level = wp.LOG_INFO if verbose else wp.LOG_WARNING
+    if verbose:
+        return
+    # the native library prints "Warp CUDA warning: Could not find or load the NVIDIA CUDA driver" on
+    # every machine without a GPU; a missing device asked for is reported by resolve_device instead
+    import tempfile
+
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as cap:
+        os.dup2(cap.fileno(), 2)
+        try:
+            wp.init()
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        cap.seek(0)
+        kept = [ln for ln in cap.read().decode(errors="replace").splitlines() if "NVIDIA CUDA driver" not in ln]
+    if kept:
+        print("\n".join(kept), file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -7,6 +7,8 @@ def _fmt(q) -> str:
     if not isinstance(q, dict) or "value" not in q:
         return str(q)
     v, e, u = q.get("value"), q.get("error"), q.get("unit", "")
+    if u == "1":  # dimensionless: no unit printed ("2.693e+09 sphere-steps", not "2.693e+09 1 sphere-steps")
+        u = ""
     if v is None:
         return q.get("note", "not measured")
     if isinstance(v, (list, tuple)):
