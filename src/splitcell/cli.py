@@ -21,15 +21,17 @@ def cmd_validate(args: argparse.Namespace) -> int:
     except SceneError as exc:
         print(str(exc), file=sys.stderr)
         return 2
+    from .resources import ResourceError, check_memory
     from .simulation import SetupError, layout, particle_count, time_step
 
     try:
         n = particle_count(scene)
+        check_memory(scene, scene.device)  # before the fill allocates anything
         if args.build:
             _warp_messages(args.verbose)
         lay = layout(scene) if args.build else None
         ts = time_step(scene, lay.cloud_top if lay else scene.geometry.container_height or 0.1)
-    except SetupError as exc:
+    except (SetupError, ResourceError) as exc:
         return _err(f"{args.scene}: {exc}")
     print(f"{args.scene}: valid scene '{scene.name}': {n} free grains")
     print("  " + ts.describe())
@@ -66,6 +68,15 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     out = Path(args.out) if args.out else Path("runs") / scene.name
     device = args.device or scene.device
+    from .resources import ResourceError, check_disk, check_memory
+    from .runner import resolve_device
+
+    try:  # before anything is allocated or written (splitcell.resources)
+        est = check_memory(scene, resolve_device(device))
+        if not args.resume:
+            check_disk(scene, out, est)
+    except (ResourceError, RunError, SetupError) as exc:
+        return _err(f"{args.scene}: {exc}")
     try:
         runner = Runner(
             scene, out, device=device, resume=args.resume, progress=not args.quiet, graphs=False if args.no_graphs else None
