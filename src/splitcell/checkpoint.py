@@ -1,14 +1,39 @@
-"""Checkpoints: the whole dynamic state of a run in one .npz, written atomically."""
+"""Checkpoints: the whole dynamic state of a run in one .npz, written atomically.
+
+The file is written to a temporary name and renamed over the old one, so a process killed at
+any moment leaves either the previous checkpoint or the new one, never a mix; a write that fails
+(disk full, read-only folder) removes its temporary file and leaves the previous checkpoint.
+"""
 
 from __future__ import annotations
 
 import os
+import zipfile
 from pathlib import Path
 
 import numpy as np
-import warp as wp
 
+from . import chaos
 from .model import Contacts, State
+
+REQUIRED = ("scalar.step", "scalar.time", "scalar.capacity", "scalar.builds", "scalar.torque_steps", "scalar.scene_yaml",
+            "scalar.phase", "layout.x", "layout.radius", "layout.kind")
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that cannot be read back: truncated, corrupt, or not a splitcell checkpoint."""
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    """Write a small text file (summary.json, ...) so that a kill leaves the old or the new one."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def save(path: Path, *, state: State, contacts: Contacts, arrays: dict, extra: dict) -> None:
@@ -27,13 +52,31 @@ def save(path: Path, *, state: State, contacts: Contacts, arrays: dict, extra: d
     for k, v in scalars.items():
         data[f"scalar.{k}"] = np.asarray(v)
     tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez(tmp, **data)
-    os.replace(tmp, path)
+    try:
+        np.savez(tmp, **data)
+        chaos.point("checkpoint.written")
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def load(path: Path) -> dict:
-    with np.load(path, allow_pickle=False) as f:
-        return {k: f[k] for k in f.files}
+    """Every array of a checkpoint; CheckpointError (with what to do) if it cannot be read."""
+    fix = (f"it cannot be resumed from: start the run again without --resume (the other files in {Path(path).parent} "
+           "are rewritten), or put back a copy of the checkpoint")
+    try:
+        with np.load(path, allow_pickle=False) as f:
+            data = {k: f[k] for k in f.files}
+    except (zipfile.BadZipFile, EOFError, ValueError, OSError, KeyError) as exc:
+        if isinstance(exc, OSError) and exc.errno is not None:
+            raise CheckpointError(f"cannot read the checkpoint {path}: {exc.strerror}") from None
+        why = "not an .npz archive" if "pickled" in str(exc) else f"{type(exc).__name__}: {exc}"
+        raise CheckpointError(f"the checkpoint {path} is truncated or corrupt ({why}); {fix}") from None
+    missing = [k for k in REQUIRED if k not in data]
+    if missing:
+        raise CheckpointError(f"the checkpoint {path} lacks {', '.join(missing)}: not a complete splitcell checkpoint; {fix}")
+    return data
 
 
 def restore(data: dict, *, state: State, contacts: Contacts) -> None:
@@ -44,6 +87,13 @@ def restore(data: dict, *, state: State, contacts: Contacts) -> None:
             f"the checkpoint lacks {', '.join(missing)}: it was written by an older splitcell whose "
             "neighbour-list layout differs; rerun the scene from the start (delete the checkpoint)"
         )
+    import warp as wp
+
+    bad = [k for k in state.arrays if data[f"state.{k}"].shape[0] != getattr(state, k).shape[0]] if all(
+        f"state.{k}" in data for k in state.arrays) else list(state.arrays)
+    if bad:
+        raise ValueError(f"its state arrays ({', '.join(bad)}) do not match this scene's model (sphere counts differ); "
+                         "rerun the scene from the start without --resume")
     contacts.capacity = int(data["scalar.capacity"])
     dev = contacts.device
     for k in contacts.arrays:

@@ -77,13 +77,22 @@ def cmd_run(args: argparse.Namespace) -> int:
             check_disk(scene, out, est)
     except (ResourceError, RunError, SetupError) as exc:
         return _err(f"{args.scene}: {exc}")
+    from .lock import LockError, run_lock
+
     try:
-        runner = Runner(
-            scene, out, device=device, resume=args.resume, progress=not args.quiet, graphs=False if args.no_graphs else None
-        )
-        summary = runner.run(max_steps=args.max_steps)
-    except (RunError, SetupError) as exc:
+        with run_lock(out):  # a second run into the same --out refuses here (splitcell.lock)
+            runner = Runner(
+                scene, out, device=device, resume=args.resume, progress=not args.quiet, graphs=False if args.no_graphs else None
+            )
+            summary = runner.run(max_steps=args.max_steps)
+    except (RunError, SetupError, LockError) as exc:
         return _err(str(exc))
+    except OSError as exc:  # read-only or full output folder mid-run: the checkpoint and the files written are kept
+        what = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        return _err(
+            f"writing the outputs failed: {what}{exc.strerror or exc}. The last checkpoint and the files already written "
+            f"in {out} are kept; free space (or make the folder writable) and continue with --resume"
+        )
     if "stopped_at_step" in summary:
         print(f"stopped after --max-steps at step {summary['stopped_at_step']}; continue with --resume (checkpoint in {out})")
         return 0

@@ -179,7 +179,10 @@ class Runner:
         if resume:
             if not self.ckpt_path.is_file():
                 raise RunError(f"--resume: no checkpoint in {self.out} (expected {self.ckpt_path}); run without --resume")
-            self.resume_data = checkpoint.load(self.ckpt_path)
+            try:
+                self.resume_data = checkpoint.load(self.ckpt_path)
+            except checkpoint.CheckpointError as exc:
+                raise RunError(f"--resume: {exc}") from None
             saved = str(self.resume_data["scalar.scene_yaml"])
             if saved != scene_to_yaml(scene):
                 raise RunError(
@@ -355,6 +358,7 @@ class Runner:
             set_drive_end()
 
         def save_all():
+            h5.backup()  # run.h5.bak: what resuming falls back to if run.h5 is left unreadable
             checkpoint.save(
                 self.ckpt_path,
                 state=sim.state,
@@ -546,7 +550,7 @@ class Runner:
             except RuntimeError as exc:  # no pyvista or no OpenGL here: the data are all saved
                 summary["picture"] = f"not rendered: {exc}"
         summary["timings_s"] = self._timings(loop_s)
-        (self.out / "summary.json").write_text(json.dumps(summary, indent=2))
+        checkpoint.write_text_atomic(self.out / "summary.json", json.dumps(summary, indent=2))
         if sc.measurements.any:
             from .analysis import AnalysisError, analyze_run
             from .report import format_results
@@ -558,7 +562,7 @@ class Runner:
                 summary["results"] = f"analysis failed: {exc}; the data are in {self.h5_path}"
             summary["timings_s"] = self._timings(loop_s)
             saved = {k: v for k, v in summary.items() if k != "results"}
-            (self.out / "summary.json").write_text(json.dumps(saved, indent=2))
+            checkpoint.write_text_atomic(self.out / "summary.json", json.dumps(saved, indent=2))
         return summary
 
     def _timings(self, loop_s: float) -> dict:

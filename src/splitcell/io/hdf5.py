@@ -16,9 +16,14 @@ Units are given as strings (SI, e.g. "m", "s", "m/s", "J", "N m"); "1" means dim
 
 from __future__ import annotations
 
+import os
 import pathlib
+import shutil
+
 import h5py
 import numpy as np
+
+from .. import chaos
 
 STEP_SERIES = "step"
 """Name of the always-present int64 step series."""
@@ -96,18 +101,49 @@ class HDF5Writer:
                 self._file = None
                 raise
         else:
-            if not self.path.is_file():
+            bak = self.backup_path
+            if not self.path.is_file() and not bak.is_file():
                 raise FileNotFoundError(
                     f"cannot resume HDF5 output at step {resume_step}: {self.path} does not exist"
                 )
-            self._file = h5py.File(self.path, "a")
             try:
-                self._resume(int(resume_step))
-            except BaseException:
-                self._file.close()
-                self._file = None
-                raise
+                self._open_resume(int(resume_step))
+            except (OSError, KeyError, ValueError) as exc:
+                # a run killed while HDF5 wrote its metadata can leave the file unreadable: go back to
+                # the copy taken with the checkpoint (backup()), which holds every row up to it
+                if not bak.is_file():
+                    raise ValueError(f"{self.path} cannot be read ({exc}) and there is no backup {bak.name}; "
+                                     "rerun without --resume") from None
+                shutil.copyfile(bak, self.path)
+                self._open_resume(int(resume_step))
         self._file.flush()
+
+    @property
+    def backup_path(self) -> pathlib.Path:
+        return self.path.with_name(self.path.name + ".bak")
+
+    def backup(self) -> None:
+        """Flush and copy the file to ``<name>.bak`` (a temporary copy renamed over the old one),
+        taken with every checkpoint: resuming falls back to it if the file was left unreadable."""
+        if self._file is not None:
+            self._file.flush()
+        tmp = self.path.with_name(self.path.name + ".bak.tmp")
+        try:
+            chaos.point("hdf5.backup")
+            shutil.copyfile(self.path, tmp)
+            os.replace(tmp, self.backup_path)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
+
+    def _open_resume(self, resume_step: int) -> None:
+        self._file = h5py.File(self.path, "a")
+        try:
+            self._resume(resume_step)
+        except BaseException:
+            self._file.close()
+            self._file = None
+            raise
 
     # ------------------------------------------------------------------ setup
 
@@ -206,11 +242,13 @@ class HDF5Writer:
             ds.resize((n,))
             ds[n - 1] = row[name]
         # The step is written last: a row counts as complete once its step is stored.
+        chaos.point("hdf5.append")  # a row half written: the step is not stored yet
         ds = g_series[STEP_SERIES]
         ds.resize((n,))
         ds[n - 1] = step
         self._rows = n
         self._last_step = step
+        chaos.point("hdf5.flush")  # "hdf5.flush~": killed from a timer inside the flush
         f.flush()
 
     def set_attrs(self, group: str, attrs: dict) -> None:

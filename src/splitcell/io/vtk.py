@@ -230,6 +230,9 @@ class VTKWriter:
 
         self._frames.append(frame)
         self._next_frame = index + 1
+        from .. import chaos
+
+        chaos.point("vtk.frame")  # the frame's files written, cell.pvd not yet
         self._write_pvd()
 
     def close(self) -> None:
@@ -337,7 +340,18 @@ class VTKWriter:
         return f"{VTK_SUBDIR}/wall_{name}.vtp"
 
     def _save(self, mesh, rel_file: str) -> None:
-        mesh.save(self.out_dir / rel_file, binary=True)
+        """Write a .vtp under a temporary name, then rename it: a killed run leaves no half file."""
+        from .. import chaos
+
+        path = self.out_dir / rel_file
+        tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+        try:
+            mesh.save(tmp, binary=True)
+            chaos.point("vtk.part")
+            os.replace(tmp, path)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
 
     # ------------------------------------------------------------------ .pvd bookkeeping
 
