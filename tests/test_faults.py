@@ -1,0 +1,162 @@
+"""Faults around a run: corrupt checkpoints, unreadable run.h5, failed writes, memory and disk estimates.
+
+Cheap: no simulation steps; the HDF5 and checkpoint files are written directly."""
+
+from __future__ import annotations
+
+import errno
+import json
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from splitcell import checkpoint, resources
+from splitcell.cli import main
+from splitcell.io.hdf5 import HDF5Writer
+from splitcell.scene import load_scene
+
+TINY = Path(__file__).parent / "data" / "tiny.yaml"
+
+
+def _writer(path: Path, rows: int) -> HDF5Writer:
+    h5 = HDF5Writer(path, static={"r": (np.arange(3.0), "m")}, provenance={"a": "b"}, series={"x": "m"})
+    for s in range(1, rows + 1):
+        h5.append(s * 10, {"x": float(s)})
+    return h5
+
+
+def test_unreadable_h5_is_restored_from_the_checkpoint_backup(tmp_path):
+    """run.h5 left unreadable (its superblock overwritten, as a kill inside a metadata flush can
+    leave it): resuming falls back to run.h5.bak taken with the checkpoint and keeps every row up
+    to the resume step."""
+    p = tmp_path / "run.h5"
+    h5 = _writer(p, 5)
+    h5.backup()  # with the checkpoint at step 50
+    h5.append(60, {"x": 6.0})
+    h5.close()
+    with open(p, "r+b") as f:
+        f.write(b"\0" * 512)
+    with pytest.raises(OSError):
+        h5py.File(p, "r")
+    h5 = HDF5Writer(p, static={}, provenance={}, series={"x": "m"}, resume_step=50)
+    assert h5.n_rows == 5
+    h5.append(60, {"x": 6.0})
+    h5.close()
+    with h5py.File(p, "r") as f:
+        assert f["series/step"][...].tolist() == [10, 20, 30, 40, 50, 60]
+
+
+def test_unreadable_h5_without_backup_is_a_clear_error(tmp_path):
+    p = tmp_path / "run.h5"
+    p.write_bytes(b"not hdf5")
+    with pytest.raises(ValueError, match="cannot be read .* no backup run.h5.bak; rerun without --resume"):
+        HDF5Writer(p, static={}, provenance={}, series={"x": "m"}, resume_step=5)
+
+
+@pytest.mark.parametrize("damage", ["truncate", "garbage", "not-a-checkpoint"])
+def test_corrupt_checkpoint_is_a_clear_error(tmp_path, damage):
+    """A truncated, overwritten or foreign checkpoint: CheckpointError saying what to do."""
+    p = tmp_path / "checkpoint.npz"
+    np.savez(p, **{k: np.zeros(3) for k in checkpoint.REQUIRED})
+    good = p.read_bytes()
+    if damage == "truncate":
+        p.write_bytes(good[: len(good) // 2])
+    elif damage == "garbage":
+        p.write_bytes(bytes(range(256)))
+    else:
+        np.savez(p, other=np.zeros(2))
+    with pytest.raises(checkpoint.CheckpointError, match="without --resume"):
+        checkpoint.load(p)
+
+
+def test_resume_from_corrupt_checkpoint_via_cli(tmp_path, capsys):
+    """`splitcell run --resume` on a truncated checkpoint: exit status 2, the file named, the fix given."""
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "checkpoint.npz").write_bytes(b"PK\x03\x04" + b"\0" * 100)
+    assert main(["run", str(TINY), "--out", str(out), "--resume", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "checkpoint.npz is truncated or corrupt" in err and "without --resume" in err and "Traceback" not in err
+
+
+def test_failed_checkpoint_write_keeps_the_previous_one(tmp_path, monkeypatch):
+    """A write that fails midway (disk full) leaves the previous checkpoint byte for byte and no
+    temporary file."""
+    p = tmp_path / "checkpoint.npz"
+    p.write_bytes(b"previous checkpoint")
+
+    def full(path, **data):
+        Path(path).write_bytes(b"half")
+        raise OSError(errno.ENOSPC, "No space left on device", str(path))
+
+    monkeypatch.setattr(np, "savez", full)
+
+    class Empty:
+        arrays = ()
+        step, time, capacity, builds, torque_steps = 0, 0.0, 16, 0, 0
+
+    with pytest.raises(OSError):
+        checkpoint.save(p, state=Empty(), contacts=Empty(), arrays={}, extra={})
+    assert p.read_bytes() == b"previous checkpoint"
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["checkpoint.npz"]
+
+
+def test_atomic_text_write(tmp_path, monkeypatch):
+    p = tmp_path / "summary.json"
+    checkpoint.write_text_atomic(p, json.dumps({"a": 1}))
+    assert json.loads(p.read_text()) == {"a": 1}
+    assert [x.name for x in tmp_path.iterdir()] == ["summary.json"]
+
+
+def test_memory_estimate_scales_with_the_counts():
+    """The estimate is linear in the sphere count: per sphere 200 B of arrays plus 2 x 32 slots of
+    17 B (resources.py); glued grains add at most a dense layer on the disc (tiny: disc of 7 d
+    diameter: 0.907 x 49 = 44.4, so at most 45 spheres)."""
+    sc = load_scene(TINY)
+    est = resources.estimate(sc)
+    assert est.grains == 150 and 150 < est.spheres <= 150 + 45
+    per = resources.SPHERE_BYTES + 2 * resources.SLOTS * resources.SLOT_BYTES
+    assert est.device_bytes == est.spheres * per
+    big = sc.model_copy(update={"geometry": sc.geometry.model_copy(update={"particle_count": 10**12})})
+    with pytest.raises(resources.ResourceError, match="not enough memory: the run needs about .* GiB of host memory, .* is free"):
+        resources.check_memory(big, "cpu")
+
+
+def test_disk_estimate_refuses_when_the_outputs_do_not_fit(tmp_path, monkeypatch):
+    """Outputs against the free space of --out: refused with both figures and the keys to change."""
+    sc = load_scene(TINY)
+    need = resources.disk_estimate(sc)
+    assert need > 0
+    import shutil
+
+    monkeypatch.setattr(shutil, "disk_usage", lambda p: shutil._ntuple_diskusage(10 * need, 10 * need, need // 2))
+    with pytest.raises(resources.ResourceError, match="not enough disk space .*outputs.vtk.every"):
+        resources.check_disk(sc, tmp_path / "out")
+    monkeypatch.setattr(shutil, "disk_usage", lambda p: shutil._ntuple_diskusage(10 * need, 0, 2 * need))
+    assert resources.check_disk(sc, tmp_path / "out") == need
+
+
+def test_read_only_out_is_refused_before_writing(tmp_path, monkeypatch, capsys):
+    """An --out that cannot be written (here os.open raising EROFS, as on a read-only mount):
+    exit status 2 and a one-line message; the folder's files are untouched."""
+    import os
+
+    from splitcell import lock
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "run.h5").write_bytes(b"earlier results")
+    real = os.open
+
+    def ro(path, flags, *a):
+        if str(path).endswith(lock.LOCK_NAME):
+            raise OSError(errno.EROFS, "Read-only file system", str(path))
+        return real(path, flags, *a)
+
+    monkeypatch.setattr(lock.os, "open", ro)
+    with pytest.raises(lock.LockError, match="cannot write into the output folder .*Read-only file system"):
+        with lock.run_lock(out):
+            pass
+    assert (out / "run.h5").read_bytes() == b"earlier results"
