@@ -185,13 +185,23 @@ def main() -> None:
               "vtk.part": 2 * (steps // 324) + 4, "vtk.frame": steps // 324 + 1}
     print(f"reference: {steps} steps, {rows} series rows, drive from step {drive_step}, {ref_wall:.1f} s wall")
 
+    # control: the comparison must be able to fail: a run of another fill seed differs from the reference
+    ctrl_scene = base / "control.yaml"
+    doc = yaml.safe_load(scene.read_text())
+    doc["fill"]["seed"] += 1
+    ctrl_scene.write_text(yaml.safe_dump(doc, sort_keys=False))
+    rc, so, se = run_cli(ctrl_scene, base / "control")
+    assert rc == 0, se
+    control = compare(base / "ref", base / "control")
+    print(f"control (fill.seed + 1): {len(control)} differing arrays")
+
     records = []
     for i in range(a.runs):
         kind = POINTS[i % len(POINTS)] if i < len(POINTS) else rng.choice(POINTS)
         out = base / f"run_{i:02d}"
         rec: dict = {"run": i, "kill": kind}
         if kind == "time":
-            delay = rng.uniform(0.3, 0.95) * ref_wall
+            delay = rng.uniform(0.25, 0.85) * ref_wall
             rec["delay_s"] = round(delay, 3)
             rc, so, se = run_cli(scene, out, kill_after=delay)
         else:
@@ -203,7 +213,7 @@ def main() -> None:
         step, src = last_step(out)
         rec["last_row_step_at_kill"] = step
         rec["last_row_from"] = src
-        rec["phase_at_kill"] = None if step is None else ("settle" if step < drive_step else "drive")
+        rec["phase_at_kill"] = "setup" if step is None else ("settle" if step < drive_step else "drive")
         rec["files_after_kill"] = sorted(p.name for p in out.iterdir()) if out.exists() else []
         resumes = 0
         messages = []
@@ -213,6 +223,7 @@ def main() -> None:
             resumes += 1
             messages.append(("resume" if has_ckpt else "fresh start") + f": exit {rc}" + (f": {se.strip()[-300:]}" if rc else ""))
         rec["resumes"] = resumes
+        rec["resumed_from_checkpoint"] = bool(messages) and messages[0].startswith("resume")
         rec["resume_log"] = messages
         rec["finished"] = rc == 0
         rec["unreadable"] = readable(out) if rc == 0 else ["run did not finish"]
@@ -227,10 +238,11 @@ def main() -> None:
         "device": f"cpu ({platform.processor() or platform.machine()}, {os.cpu_count()} cores)",
         "scene": "tests/data/tiny.yaml, outputs every 0.005 s (checkpoint, VTK, HDF5 snapshot), series every 0.002 s",
         "reference": {"steps": steps, "series_rows": rows, "drive_start_step": drive_step, "wall_s": round(ref_wall, 2)},
+        "control_other_seed_differing_arrays": len(control),
         "runs": len(records),
         "kills": len(killed),
         "kills_by_point": {k: sum(1 for r in killed if r["kill"] == k) for k in POINTS},
-        "kills_by_phase": {ph: sum(1 for r in killed if r["phase_at_kill"] == ph) for ph in ("settle", "drive", None)},
+        "kills_by_phase": {ph: sum(1 for r in killed if r["phase_at_kill"] == ph) for ph in ("setup", "settle", "drive")},
         "resumes": sum(r["resumes"] for r in records),
         "finished": sum(1 for r in records if r["finished"]),
         "runs_with_mismatches": sum(1 for r in records if r["mismatches"]),

@@ -182,6 +182,16 @@ def cmd_keys(args: argparse.Namespace) -> int:
     return 0
 
 
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number of steps") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"{v}: give at least 1 step")
+    return v
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="splitcell", description="DEM of the split-bottom shear cell on NVIDIA Warp")
     sub = p.add_subparsers(dest="command", required=True)
@@ -196,7 +206,7 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--device", help="cpu, cuda or cuda:N (default: the scene's device; auto = CUDA if present)")
     r.add_argument("--out", help="output folder (default runs/<scene name>)")
     r.add_argument("--resume", action="store_true", help="continue a killed run from its last checkpoint")
-    r.add_argument("--max-steps", type=int, help="stop after this many steps, leaving a checkpoint")
+    r.add_argument("--max-steps", type=_positive_int, help="stop after this many steps, leaving a checkpoint")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument(
         "--no-graphs", action="store_true",
@@ -254,7 +264,7 @@ def main(argv: list[str] | None = None) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     except KeyboardInterrupt:
-        return _err("interrupted; files written so far are kept (a run continues from its last checkpoint with --resume)") or 130
+        return _err("interrupted; files written so far are kept (a run continues from its last checkpoint with --resume)")
     except MemoryError:
         return _err("out of memory; reduce the scene (geometry.particle_count or fill_height) or run on a machine with more memory")
     except OSError as exc:  # a file or folder that cannot be read or written (read-only, disk full, missing)

@@ -140,6 +140,8 @@ class VTKWriter:
 
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.vtk_dir.mkdir(parents=True, exist_ok=True)
+        for stale in [*self.out_dir.glob(f".{PVD_NAME}.*.tmp"), *self.vtk_dir.glob(".*.tmp.vtp")]:
+            stale.unlink(missing_ok=True)  # temporary files of a killed run: never listed in cell.pvd
         self._prune_files(dropped)
         self._next_frame = max((f.index for f in self._frames), default=-1) + 1
         for name in self._walls:
