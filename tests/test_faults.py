@@ -160,3 +160,18 @@ def test_read_only_out_is_refused_before_writing(tmp_path, monkeypatch, capsys):
         with lock.run_lock(out):
             pass
     assert (out / "run.h5").read_bytes() == b"earlier results"
+
+
+def test_unreadable_scene_file(tmp_path, monkeypatch, capsys):
+    """A scene file that cannot be read (permissions; simulated, as root reads everything): exit
+    status 2 naming the file and the fix."""
+    p = tmp_path / "scene.yaml"
+    p.write_text(TINY.read_text())
+
+    def denied(self):
+        raise PermissionError(errno.EACCES, "Permission denied", str(self))
+
+    monkeypatch.setattr(Path, "read_bytes", denied)
+    assert main(["validate", str(p)]) == 2
+    err = capsys.readouterr().err
+    assert "scene.yaml" in err and "cannot read the scene file: Permission denied" in err and "chmod" in err

@@ -255,9 +255,7 @@ def main(argv: list[str] | None = None) -> int:
     for sp in sub.choices.values():
         sp.add_argument("--verbose", action="store_true", help="Warp's messages (module loads, init) and tracebacks of internal errors")
     args = p.parse_args(argv)
-    verbose = getattr(args, "verbose", False)
-    if args.command not in ("keys", "validate", "run", "converge"):  # those import Warp once the scene is valid
-        _warp_messages(verbose)
+    verbose = getattr(args, "verbose", False)  # Warp is quieted where it is started (run, converge, validate --build)
     try:
         return args.func(args)
     except BrokenPipeError:  # output piped into `head` and the like: stop quietly
