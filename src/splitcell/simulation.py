@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -12,7 +13,7 @@ from .geometry import Wall, split_bottom_walls
 from .model import (
     KIND_DISC, KIND_FREE, KIND_PLATE_BOTTOM, KIND_PLATE_TOP, KIND_STATIC, Contacts, Material, Model, ModelBuilder, State,
 )
-from .scene import Roughness, Scene, Shape, couette_wall_speed
+from .scene import Particles, Roughness, Scene, Shape, couette_wall_speed
 from .solver import DriveSchedule, Stepper
 
 
@@ -63,9 +64,16 @@ def material_of(scene: Scene) -> Material:
 
 
 def clump_templates(scene: Scene) -> list[shapes.Template]:
-    """The scene's clump shapes, reproducible from fill.seed (a random stream of their own)."""
-    p = scene.particles
-    rng = np.random.default_rng([scene.fill.seed, 7])
+    """The scene's clump shapes, reproducible from fill.seed (a random stream of their own).
+    Cached by (particles, seed): the fill, the model, the stability and resource checks ask for
+    them, and a chain scene's 32 templates take seconds. The templates are not modified."""
+    return _templates(scene.particles.model_dump_json(), scene.fill.seed)
+
+
+@functools.lru_cache(maxsize=8)
+def _templates(particles_json: str, seed: int) -> list[shapes.Template]:
+    p = Particles.model_validate_json(particles_json)
+    rng = np.random.default_rng([seed, 7])
     if p.shape == Shape.custom:
         return [shapes.make_template(np.asarray(p.custom.offsets), np.asarray(p.custom.radii))]
     return shapes.generate(p.shape.value, p.aspect_ratio, p.diameter, rng, p.templates)
