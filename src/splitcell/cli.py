@@ -21,13 +21,17 @@ def cmd_validate(args: argparse.Namespace) -> int:
     except SceneError as exc:
         print(str(exc), file=sys.stderr)
         return 2
+    from .resources import ResourceError, check_memory
     from .simulation import SetupError, layout, particle_count, time_step
 
     try:
         n = particle_count(scene)
+        check_memory(scene, scene.device)  # before the fill allocates anything
+        if args.build:
+            _warp_messages(args.verbose)
         lay = layout(scene) if args.build else None
         ts = time_step(scene, lay.cloud_top if lay else scene.geometry.container_height or 0.1)
-    except SetupError as exc:
+    except (SetupError, ResourceError) as exc:
         return _err(f"{args.scene}: {exc}")
     print(f"{args.scene}: valid scene '{scene.name}': {n} free grains")
     print("  " + ts.describe())
@@ -58,18 +62,37 @@ def cmd_run(args: argparse.Namespace) -> int:
     except SceneError as exc:
         print(str(exc), file=sys.stderr)
         return 2
+    _warp_messages(args.verbose)
     from .runner import RunError, Runner, format_summary
     from .simulation import SetupError
 
     out = Path(args.out) if args.out else Path("runs") / scene.name
     device = args.device or scene.device
+    from .resources import ResourceError, check_disk, check_memory
+    from .runner import resolve_device
+
+    try:  # before anything is allocated or written (splitcell.resources)
+        est = check_memory(scene, resolve_device(device))
+        if not args.resume:
+            check_disk(scene, out, est)
+    except (ResourceError, RunError, SetupError) as exc:
+        return _err(f"{args.scene}: {exc}")
+    from .lock import LockError, run_lock
+
     try:
-        runner = Runner(
-            scene, out, device=device, resume=args.resume, progress=not args.quiet, graphs=False if args.no_graphs else None
-        )
-        summary = runner.run(max_steps=args.max_steps)
-    except (RunError, SetupError) as exc:
+        with run_lock(out):  # a second run into the same --out refuses here (splitcell.lock)
+            runner = Runner(
+                scene, out, device=device, resume=args.resume, progress=not args.quiet, graphs=False if args.no_graphs else None
+            )
+            summary = runner.run(max_steps=args.max_steps)
+    except (RunError, SetupError, LockError) as exc:
         return _err(str(exc))
+    except OSError as exc:  # read-only or full output folder mid-run: the checkpoint and the files written are kept
+        what = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        return _err(
+            f"writing the outputs failed: {what}{exc.strerror or exc}. The last checkpoint and the files already written "
+            f"in {out} are kept; free space (or make the folder writable) and continue with --resume"
+        )
     if "stopped_at_step" in summary:
         print(f"stopped after --max-steps at step {summary['stopped_at_step']}; continue with --resume (checkpoint in {out})")
         return 0
@@ -121,6 +144,7 @@ def cmd_converge(args: argparse.Namespace) -> int:
 
     try:
         scene = load_scene(args.scene)
+        _warp_messages(args.verbose)
         device = resolve_device(args.device or scene.device)
     except SceneError as exc:
         print(str(exc), file=sys.stderr)
@@ -173,6 +197,16 @@ def cmd_keys(args: argparse.Namespace) -> int:
     return 0
 
 
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number of steps") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"{v}: give at least 1 step")
+    return v
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="splitcell", description="DEM of the split-bottom shear cell on NVIDIA Warp")
     sub = p.add_subparsers(dest="command", required=True)
@@ -187,7 +221,7 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--device", help="cpu, cuda or cuda:N (default: the scene's device; auto = CUDA if present)")
     r.add_argument("--out", help="output folder (default runs/<scene name>)")
     r.add_argument("--resume", action="store_true", help="continue a killed run from its last checkpoint")
-    r.add_argument("--max-steps", type=int, help="stop after this many steps, leaving a checkpoint")
+    r.add_argument("--max-steps", type=_positive_int, help="stop after this many steps, leaving a checkpoint")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument(
         "--no-graphs", action="store_true",
@@ -246,12 +280,55 @@ def main(argv: list[str] | None = None) -> int:
     k = sub.add_parser("keys", help="print the reference of every scene key (Markdown)")
     k.set_defaults(func=cmd_keys)
 
+    for sp in sub.choices.values():
+        sp.add_argument("--verbose", action="store_true", help="Warp's messages (module loads, init) and tracebacks of internal errors")
     args = p.parse_args(argv)
+    verbose = getattr(args, "verbose", False)  # Warp is quieted where it is started (run, converge, validate --build)
     try:
         return args.func(args)
     except BrokenPipeError:  # output piped into `head` and the like: stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except KeyboardInterrupt:
+        return _err("interrupted; files written so far are kept (a run continues from its last checkpoint with --resume)")
+    except MemoryError:
+        return _err("out of memory; reduce the scene (geometry.particle_count or fill_height) or run on a machine with more memory")
+    except OSError as exc:  # a file or folder that cannot be read or written (read-only, disk full, missing)
+        what = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        return _err(f"{what}{exc.strerror or exc}; check the path, its permissions and the free space")
+    except Exception as exc:  # noqa: BLE001 - a bug: one line, the traceback only with --verbose
+        if verbose:
+            raise
+        print(f"internal error ({type(exc).__name__}: {exc}); this is a bug in splitcell: rerun with --verbose for the "
+              "traceback and report it", file=sys.stderr)
+        return 3
+
+
+def _warp_messages(verbose: bool) -> None:
+    """Warp prints its init banner and a "Module ... load on device" line per module: only with --verbose."""
+    import warp as wp
+
+    wp.config.quiet = not verbose
+    wp.config.log_level = wp.LOG_INFO if verbose else wp.LOG_WARNING
+    if verbose:
+        return
+    # the native library prints "Warp CUDA warning: Could not find or load the NVIDIA CUDA driver" on
+    # every machine without a GPU; a missing device asked for is reported by resolve_device instead
+    import tempfile
+
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as cap:
+        os.dup2(cap.fileno(), 2)
+        try:
+            wp.init()
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        cap.seek(0)
+        kept = [ln for ln in cap.read().decode(errors="replace").splitlines() if "NVIDIA CUDA driver" not in ln]
+    if kept:
+        print("\n".join(kept), file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -140,6 +140,8 @@ class VTKWriter:
 
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.vtk_dir.mkdir(parents=True, exist_ok=True)
+        for stale in [*self.out_dir.glob(f".{PVD_NAME}.*.tmp"), *self.vtk_dir.glob(".*.tmp.vtp")]:
+            stale.unlink(missing_ok=True)  # temporary files of a killed run: never listed in cell.pvd
         self._prune_files(dropped)
         self._next_frame = max((f.index for f in self._frames), default=-1) + 1
         for name in self._walls:
@@ -230,6 +232,9 @@ class VTKWriter:
 
         self._frames.append(frame)
         self._next_frame = index + 1
+        from .. import chaos
+
+        chaos.point("vtk.frame")  # the frame's files written, cell.pvd not yet
         self._write_pvd()
 
     def close(self) -> None:
@@ -337,7 +342,18 @@ class VTKWriter:
         return f"{VTK_SUBDIR}/wall_{name}.vtp"
 
     def _save(self, mesh, rel_file: str) -> None:
-        mesh.save(self.out_dir / rel_file, binary=True)
+        """Write a .vtp under a temporary name, then rename it: a killed run leaves no half file."""
+        from .. import chaos
+
+        path = self.out_dir / rel_file
+        tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+        try:
+            mesh.save(tmp, binary=True)
+            chaos.point("vtk.part")
+            os.replace(tmp, path)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
 
     # ------------------------------------------------------------------ .pvd bookkeeping
 
