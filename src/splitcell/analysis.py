@@ -42,6 +42,19 @@ import yaml
 from scipy.optimize import brentq, curve_fit
 from scipy.special import erf
 
+from .drive import effective_time
+from .order import moment_from_sums as _moment_from_sum  # noqa: F401 (the old private names)
+from .order import order_from_axes, order_parameters, order_tensor, wrap_deg  # noqa: F401
+from .quantities import clean as _clean  # noqa: F401
+from .quantities import finite as _f  # noqa: F401
+from .quantities import json_default as _json_default  # noqa: F401
+from .quantities import not_fitted as _not_fitted  # noqa: F401
+from .quantities import quantity as _q  # noqa: F401
+from .quantities import rounded_list as _list  # noqa: F401
+from .stats import jackknife as _jackknife  # noqa: F401
+from .stats import max_err as _max_err  # noqa: F401
+from .stats import se as _se  # noqa: F401
+
 N_BLOCKS = 10
 MIN_BLOCKS = 8
 THETA_EDGES = np.linspace(-90.0, 90.0, 37)
@@ -54,100 +67,6 @@ BOOTSTRAP = 100  # bootstrap resamples (tracer grains) for S against strain
 
 class AnalysisError(RuntimeError):
     """A run folder that cannot be analysed (missing run.h5, no scene)."""
-
-
-# --------------------------------------------------------------------------- small helpers
-
-
-def _f(x) -> float | None:
-    """Float, or None for None / non-finite values (JSON has no NaN)."""
-    if x is None:
-        return None
-    try:
-        v = float(x)
-    except (TypeError, ValueError):
-        return None
-    return v if math.isfinite(v) else None
-
-
-def _q(value, error=None, unit: str = "1", **extra) -> dict:
-    """A quantity {"value", "error", "unit", ...extra}."""
-    out = {"value": _f(value), "error": _f(error), "unit": unit}
-    out.update(extra)
-    return out
-
-
-def _not_fitted(unit: str, reason: str, **extra) -> dict:
-    """A quantity that could not be determined, with the reason."""
-    return _q(None, None, unit, note=f"not fitted: {reason}", **extra)
-
-
-def _list(a, digits: int = 7) -> list:
-    """Nested list of floats (None for non-finite), rounded to `digits` significant digits."""
-    a = np.asarray(a, dtype=float)
-    if a.ndim == 0:
-        v = _f(a)
-        return v if v is None else float(f"{v:.{digits}g}")
-    return [_list(x, digits) for x in a]
-
-
-def _se(values) -> float | None:
-    """Standard error of the mean of block values (finite ones; None with fewer than 2)."""
-    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], float)
-    if len(v) < 2:
-        return None
-    return float(np.std(v, ddof=1) / math.sqrt(len(v)))
-
-
-def _jackknife(values) -> float | None:
-    """Leave-one-block-out jackknife error sqrt((k-1)/k sum (v_i - mean)^2) of k estimates."""
-    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], float)
-    k = len(v)
-    if k < 2:
-        return None
-    return float(math.sqrt((k - 1) / k * np.sum((v - v.mean()) ** 2)))
-
-
-def _max_err(*errs) -> float | None:
-    """The largest of the given errors that are known."""
-    e = [x for x in errs if x is not None and np.isfinite(x)]
-    return max(e) if e else None
-
-
-def wrap_deg(x):
-    """Angles (deg) folded to (-90, 90] (headless axes)."""
-    w = (np.asarray(x, float) + 90.0) % 180.0 - 90.0
-    return np.where(w == -90.0, 90.0, w)
-
-
-def order_tensor(m: np.ndarray) -> np.ndarray:
-    """T = 3/2 (<l l> - I/3) from the second moment <l l> (3x3)."""
-    return 1.5 * (np.asarray(m, float) - np.eye(3) / 3.0)
-
-
-def order_parameters(t: np.ndarray) -> dict:
-    """S (largest eigenvalue), D (larger minus smaller of the other two) and theta_av (deg, the
-    in-plane angle of the principal eigenvector's (flow, in) projection to e_flow, folded)."""
-    w, v = np.linalg.eigh(0.5 * (t + t.T))
-    n = v[:, 2]
-    theta = float(wrap_deg(math.degrees(math.atan2(n[1], n[0]))))
-    return {"S": float(w[2]), "D": float(w[1] - w[0]), "theta": theta, "director": n}
-
-
-def _moment_from_sum(ll: np.ndarray, n: float) -> np.ndarray:
-    """<l l> (3x3) from the six sums ff, fi, fz, ii, iz, zz over n grains."""
-    ff, fi, fz, ii, iz, zz = ll / n
-    return np.array([[ff, fi, fz], [fi, ii, iz], [fz, iz, zz]])
-
-
-def order_from_axes(l_local: np.ndarray) -> dict:
-    """Order parameters (see order_parameters) and T of unit axes l (N x 3)."""
-    ell = np.asarray(l_local, float)
-    ell = ell / np.linalg.norm(ell, axis=1, keepdims=True)
-    t = order_tensor(ell.T @ ell / len(ell))
-    out = order_parameters(t)
-    out["T"] = t
-    return out
 
 
 # --------------------------------------------------------------------------- the run folder
@@ -223,10 +142,7 @@ class Run:
     # ---- time and strain
     def t_eff(self, t) -> np.ndarray:
         """Driven time equivalent of the disc rotation, s: angle / Omega (ramp accounted for)."""
-        s = np.clip(np.asarray(t, float) - self.t_drive, 0.0, None)
-        if self.ramp > 0:
-            return np.where(s < self.ramp, 0.5 * s * s / self.ramp, s - 0.5 * self.ramp)
-        return s
+        return effective_time(t, self.t_drive, self.ramp)
 
     def nominal_strain(self, t) -> np.ndarray:
         """|Omega| R_p t_eff / H (1)."""
@@ -1111,29 +1027,6 @@ def orientation_section(run: Run, sz: ShearZone | None, tr: Tracers) -> dict:
 
 
 # --------------------------------------------------------------------------- analyze_run
-
-
-def _json_default(o):
-    if isinstance(o, np.ndarray):
-        return _list(o)
-    if isinstance(o, (np.integer,)):
-        return int(o)
-    if isinstance(o, (np.floating,)):
-        return _f(o)
-    if isinstance(o, Path):
-        return str(o)
-    raise TypeError(f"not JSON serialisable: {type(o)}")
-
-
-def _clean(o):
-    """Replace non-finite floats by None, recursively."""
-    if isinstance(o, dict):
-        return {k: _clean(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_clean(v) for v in o]
-    if isinstance(o, float):
-        return o if math.isfinite(o) else None
-    return o
 
 
 def _resolve_reference(run: Run, reference) -> tuple[Path | None, str | None]:

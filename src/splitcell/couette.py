@@ -19,6 +19,7 @@ import math
 import numpy as np
 
 from .fill import insert_clumps
+from .frames import minimum_image
 from .model import KIND_FREE, KIND_PLATE_BOTTOM, KIND_PLATE_TOP, Plates
 from .scene import Scene
 
@@ -40,7 +41,7 @@ def random_layer(lx: float, ly: float, s: float, rng: np.random.Generator, grid:
         if not pts:
             return True
         dv = np.asarray(pts) - p
-        dv -= per * np.round(dv / per)
+        dv = minimum_image(dv, per)
         return bool(np.min(np.einsum("ij,ij->i", dv, dv)) >= s * s)
 
     misses = 0
@@ -56,7 +57,7 @@ def random_layer(lx: float, ly: float, s: float, rng: np.random.Generator, grid:
     d2 = np.full(len(g), np.inf)
     for p in pts:
         dv = g - p
-        dv -= per * np.round(dv / per)
+        dv = minimum_image(dv, per)
         np.minimum(d2, np.einsum("ij,ij->i", dv, dv), out=d2)
     while True:  # saturation: fill every hole that a grid point resolves
         ok = np.flatnonzero(d2 >= s * s)
@@ -65,7 +66,7 @@ def random_layer(lx: float, ly: float, s: float, rng: np.random.Generator, grid:
         p = g[rng.choice(ok)]
         pts.append(p)
         dv = g - p
-        dv -= per * np.round(dv / per)
+        dv = minimum_image(dv, per)
         np.minimum(d2, np.einsum("ij,ij->i", dv, dv), out=d2)
 
 
@@ -95,7 +96,7 @@ def add_bumps(scene: Scene, base: np.ndarray, sign: float, rng: np.random.Genera
     per = np.array([c.length, c.width])
     xy = random_layer(c.length, c.width, c.plate_bumps * d, rng, 0.05 * d)
     dv = xy[:, None, :] - base[None, :, :2]
-    dv -= per * np.round(dv / per)
+    dv = minimum_image(dv, per)
     r2 = np.einsum("ijk,ijk->ij", dv, dv)
     lift = np.where(r2 < d * d, np.sqrt(np.maximum(d * d - r2, 0.0)), -np.inf)
     z = np.max(sign * base[None, :, 2] + lift, axis=1) * sign
@@ -363,7 +364,7 @@ def summary(sim, series_rows: list[dict], steady_fraction: float) -> dict:
     }
     if not series_rows:
         return out
-    from .runner import block_error
+    from .stats import block_error
 
     rows = series_rows[len(series_rows) - max(1, int(round(steady_fraction * len(series_rows)))):]
     for key in ("gap", "normal_stress_top", "normal_stress_bottom", "shear_stress_top", "shear_stress_bottom"):

@@ -124,7 +124,7 @@ def render_png(run_dir: Path, path: Path | None = None, *, layer_depth: float = 
     import yaml
 
     from .render import render_cell_png, streamline_angle
-    from .runner import surface_height
+    from .frames import surface_height
 
     h5 = Path(run_dir) / "run.h5"
     frames = read_frames(h5)

@@ -27,27 +27,8 @@ import math
 
 import numpy as np
 
+from .frames import inplane_angle, local_axes  # noqa: F401 (the old place)
 from .scene import Scene
-
-
-def local_axes(x: np.ndarray, axes: np.ndarray, omega_sign: float) -> np.ndarray:
-    """Axis components in the local frame (e_flow, e_in, e_z) of each grain's position."""
-    r = np.hypot(x[:, 0], x[:, 1])
-    r = np.where(r > 0, r, 1.0)
-    e_phi = np.column_stack([-x[:, 1] / r, x[:, 0] / r])
-    e_in = -np.column_stack([x[:, 0] / r, x[:, 1] / r])
-    lf = omega_sign * np.sum(axes[:, :2] * e_phi, 1)
-    li = np.sum(axes[:, :2] * e_in, 1)
-    return np.column_stack([lf, li, axes[:, 2]])
-
-
-def inplane_angle(l_local: np.ndarray) -> np.ndarray:
-    """Angle of the horizontal projection to the streamline, deg, folded to (-90, 90] (headless);
-    positive when the axis, oriented along the flow, tilts toward the axis of rotation."""
-    lf, li = l_local[:, 0], l_local[:, 1]
-    flip = np.where(lf < 0, -1.0, 1.0)
-    th = np.degrees(np.arctan2(li * flip, lf * flip))
-    return np.where(th <= -90.0, th + 180.0, th)
 
 
 class Sampler:
@@ -87,7 +68,7 @@ class Sampler:
         }
 
     def sample(self, h5, step: int, time: float, strain: float, x: np.ndarray, v: np.ndarray, axes: np.ndarray | None, length: np.ndarray | None) -> None:
-        from .runner import surface_height
+        from .frames import surface_height
 
         x = x.astype(np.float64)
         v = v.astype(np.float64)

@@ -24,6 +24,8 @@ import pathlib
 
 import numpy as np
 
+from .frames import streamline_angle  # noqa: F401 (re-exported: the old place)
+
 __all__ = ["streamline_angle", "render_cell_png"]
 
 SCALAR_BAR_TITLE = "angle to streamline (deg)"
@@ -33,48 +35,6 @@ MEMBER_SPHERE_LIMIT = 60_000    # clump member spheres drawn as such up to this 
 # --------------------------------------------------------------------------------------------------
 # angle to the streamline
 # --------------------------------------------------------------------------------------------------
-
-
-def streamline_angle(centres: np.ndarray, axes: np.ndarray, omega_sign: float = 1.0) -> np.ndarray:
-    """In-plane angle (degrees, in (-90, 90]) between each grain's axis and the local streamline of the
-    split-bottom cell (azimuthal direction about the z axis, oriented with the disc's rotation sign).
-    Convention: theta > 0 when the axis, oriented along the flow, is tilted toward the axis of rotation
-    (toward the faster-moving inner layers: the flow-aligning direction of sheared nematics, rotated from
-    the streamline toward the extensional direction of the local shear, since omega(r) falls with r).
-    Axes are headless (l and -l are the same grain). The axis is projected on the horizontal plane first.
-
-    For a grain at (x, y): e_phi = (-y, x)/r, e_flow = sign(omega_sign) e_phi, e_in = -(x, y)/r, and
-    theta = atan2(a.e_in, a.e_flow) with a the horizontal projection of the axis, flipped so that
-    a.e_flow >= 0. Grains on the rotation axis (r = 0) or with a vertical axis (no horizontal
-    projection) get NaN. centres and axes are (N, 2) or (N, 3) (only x and y are used); a single grain
-    may be given as 1-D arrays, in which case the result is still an array of shape (1,).
-    """
-    c = np.atleast_2d(np.asarray(centres, dtype=float))
-    a = np.atleast_2d(np.asarray(axes, dtype=float))
-    if c.ndim != 2 or c.shape[1] < 2 or a.ndim != 2 or a.shape[1] < 2:
-        raise ValueError(f"centres and axes must be (N, 2) or (N, 3), got {c.shape} and {a.shape}")
-    if len(c) != len(a):
-        raise ValueError(f"centres ({len(c)}) and axes ({len(a)}) differ in length")
-    s = float(np.sign(omega_sign))
-    if s == 0.0 or not np.isfinite(s):
-        raise ValueError(f"omega_sign must be a nonzero number, got {omega_sign!r}")
-
-    x, y = c[:, 0], c[:, 1]
-    ax, ay = a[:, 0], a[:, 1]
-    r = np.hypot(x, y)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        u = s * (-y * ax + x * ay) / r          # a . e_flow
-        v = -(x * ax + y * ay) / r              # a . e_in
-    flip = u < 0.0
-    u = np.where(flip, -u, u) + 0.0             # + 0.0 turns -0.0 into 0.0 (atan2(0, -0.0) = 180)
-    v = np.where(flip, -v, v) + 0.0
-    theta = np.degrees(np.arctan2(v, u))        # in [-90, 90] since u >= 0
-    theta = np.where(theta <= -90.0, theta + 180.0, theta)
-
-    horiz = np.hypot(ax, ay)
-    scale = np.maximum(np.linalg.norm(a, axis=1), np.finfo(float).tiny)
-    bad = (r <= 0.0) | (horiz <= 1e-12 * scale) | ~np.isfinite(theta)
-    return np.where(bad, np.nan, theta)
 
 
 # --------------------------------------------------------------------------------------------------

@@ -32,6 +32,8 @@ from .scene import Scene, driven_time, nominal_strain_rate, scene_to_yaml
 from .shapes import order_tensor_from_moment
 from .simulation import Bodies, Layout, Simulation
 from .solver import energy_terms, potential_energy
+from .frames import surface_height  # noqa: F401 (re-exported: the old place)
+from .stats import block_error  # noqa: F401 (re-exported: the old place)
 
 SERIES = {
     "time": "s",
@@ -86,17 +88,6 @@ def resolve_device(requested: str) -> str:
     return requested
 
 
-def block_error(x: np.ndarray, blocks: int = 10) -> float:
-    """Standard error of the mean from `blocks` contiguous block means (correlated samples)."""
-    x = np.asarray(x, float)
-    if len(x) < 2 * blocks:
-        blocks = max(2, len(x) // 2)
-    if len(x) < 4:
-        return float("nan")
-    m = np.array([b.mean() for b in np.array_split(x, blocks)])
-    return float(m.std(ddof=1) / math.sqrt(len(m)))
-
-
 def _git_hash() -> str:
     try:
         out = subprocess.run(
@@ -148,17 +139,6 @@ class SurfaceProfile:
         c = 0.5 * (self.edges[1:] + self.edges[:-1])
         with np.errstate(invalid="ignore", divide="ignore"):
             return c, self.sum / self.count
-
-
-def surface_height(x: np.ndarray, d: float) -> float:
-    """Median over 2d x 2d columns of the highest grain centre: the free-surface height, m."""
-    key = np.floor(x[:, :2] / (2 * d)).astype(np.int64)
-    key -= key.min(0)
-    flat = key[:, 0] * (int(key[:, 1].max()) + 1) + key[:, 1]
-    order = np.argsort(flat, kind="stable")
-    fs = flat[order]
-    starts = np.flatnonzero(np.r_[True, fs[1:] != fs[:-1]])
-    return float(np.median(np.maximum.reduceat(x[order, 2], starts)))
 
 
 class Runner:

@@ -34,6 +34,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import trapezoid
 
+from .order import order_tensor_from_moment  # noqa: F401 (re-exported: the old place)
+from .order import order_tensor_of_axes as order_tensor  # noqa: F401
+
 
 @dataclass
 class Template:
@@ -196,19 +199,3 @@ def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     t = 2.0 * np.cross(u, v)
     return v + w * t + np.cross(u, t)
 
-
-def order_tensor_from_moment(ll: np.ndarray) -> tuple[np.ndarray, float, float, np.ndarray]:
-    """T = 3/2 <l l> - I/2 from the second moment <l l> (3x3, unit axes); returns (T, S, D,
-    director) with S the largest eigenvalue, D the difference of the other two (larger minus
-    smaller), director its eigenvector."""
-    t = 1.5 * np.asarray(ll, float) - 0.5 * np.eye(3)
-    w, v = np.linalg.eigh(t)
-    return t, float(w[2]), float(w[1] - w[0]), v[:, 2]
-
-
-def order_tensor(axes: np.ndarray) -> tuple[np.ndarray, float, float, np.ndarray]:
-    """T_ij = 3/(2N) sum(l_i l_j - delta_ij/3) of the axes (N,3, normalised here): see
-    order_tensor_from_moment."""
-    l = np.asarray(axes, float)
-    l = l / np.linalg.norm(l, axis=1, keepdims=True)
-    return order_tensor_from_moment(l.T @ l / len(l))

@@ -13,7 +13,8 @@ from .model import (
     KIND_DISC, KIND_FREE, KIND_PLATE_BOTTOM, KIND_PLATE_TOP, KIND_STATIC, Contacts, Material, Model, ModelBuilder, State,
 )
 from .scene import Roughness, Scene, Shape, couette_wall_speed
-from .solver import DriveSchedule, Stepper
+from .drive import DriveSchedule
+from .solver import Stepper
 
 
 class SetupError(ValueError):
@@ -338,7 +339,7 @@ class Simulation:
         """The disc's schedule, or (Couette) the plates': speed V, displacement wrapped into [0, L_x)."""
         if self.couette:
             return DriveSchedule(self.wall_speed, t_start=t_start, ramp=self.scene.drive.ramp,
-                                 period=self.scene.geometry.couette.length)
+                                 period=self.scene.geometry.couette.length, unit="m", rate_unit="m/s")
         return DriveSchedule(self.scene.drive.omega, t_start=t_start, ramp=self.scene.drive.ramp)
 
     def start_drive(self, t_start: float) -> None:

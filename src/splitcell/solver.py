@@ -24,7 +24,6 @@ from __future__ import annotations
 import math
 import os
 import warnings
-from dataclasses import dataclass
 
 import numpy as np
 import warp as wp
@@ -38,39 +37,8 @@ from splitcell.kernels.observe import KE, LL, PAIRS, SERIES_SLOTS, SERIES_THREAD
 from splitcell.kernels.spheres import make_sphere_contacts
 from splitcell.kernels.walls import make_wall_contacts
 
+from .drive import DriveSchedule  # noqa: F401 (re-exported: the old place)
 from .model import Contacts, Model, State
-
-
-@dataclass(frozen=True)
-class DriveSchedule:
-    """Disc angular velocity against time: 0 before t_start, a linear ramp over `ramp`, then omega."""
-
-    omega: float  # rad/s (Couette: the wall speed V, m/s)
-    t_start: float = math.inf  # s
-    ramp: float = 0.0  # s
-    period: float = 2 * math.pi  # the angle is wrapped into [0, period) (Couette: L_x, the plate shift)
-
-    def omega_at(self, t: float) -> float:
-        if t <= self.t_start:
-            return 0.0
-        if self.ramp > 0 and t < self.t_start + self.ramp:
-            return self.omega * (t - self.t_start) / self.ramp
-        return self.omega
-
-    def angle_at(self, t: float) -> float:
-        """Disc angle, rad, wrapped into [0, 2 pi) for float32 kernels (Couette: the top plate's
-        displacement along x, m, wrapped into [0, L_x))."""
-        if t <= self.t_start:
-            return 0.0
-        s = t - self.t_start
-        if self.ramp > 0:
-            if s < self.ramp:
-                a = 0.5 * self.omega * s * s / self.ramp
-            else:
-                a = 0.5 * self.omega * self.ramp + self.omega * (s - self.ramp)
-        else:
-            a = self.omega * s
-        return math.fmod(a, self.period) % self.period
 
 
 CHUNK = 64  # most steps in one CUDA-graph replay; shorter runs use 32, 16, ..., 1

@@ -1,0 +1,91 @@
+"""Frames and surfaces shared by cells, samplers, pictures and analyses (numpy only).
+
+- surface_height: the free-surface height of a heap of grains (median of column tops);
+- the split-bottom cell's local frame of a grain at (x, y): e_flow = sign(Omega) e_phi (the
+  streamline), e_in = -e_r (toward the axis), e_z; the angle of a grain axis to the streamline,
+  as local axis components (local_axes, inplane_angle: the sampler) and directly
+  (streamline_angle: the pictures; it also returns NaN for undefined angles);
+- minimum_image: periodic separations (the Couette box).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def surface_height(x: np.ndarray, d: float) -> float:
+    """Median over 2d x 2d columns of the highest grain centre: the free-surface height, m."""
+    key = np.floor(x[:, :2] / (2 * d)).astype(np.int64)
+    key -= key.min(0)
+    flat = key[:, 0] * (int(key[:, 1].max()) + 1) + key[:, 1]
+    order = np.argsort(flat, kind="stable")
+    fs = flat[order]
+    starts = np.flatnonzero(np.r_[True, fs[1:] != fs[:-1]])
+    return float(np.median(np.maximum.reduceat(x[order, 2], starts)))
+
+
+def local_axes(x: np.ndarray, axes: np.ndarray, omega_sign: float) -> np.ndarray:
+    """Axis components in the local frame (e_flow, e_in, e_z) of each grain's position."""
+    r = np.hypot(x[:, 0], x[:, 1])
+    r = np.where(r > 0, r, 1.0)
+    e_phi = np.column_stack([-x[:, 1] / r, x[:, 0] / r])
+    e_in = -np.column_stack([x[:, 0] / r, x[:, 1] / r])
+    lf = omega_sign * np.sum(axes[:, :2] * e_phi, 1)
+    li = np.sum(axes[:, :2] * e_in, 1)
+    return np.column_stack([lf, li, axes[:, 2]])
+
+
+def inplane_angle(l_local: np.ndarray) -> np.ndarray:
+    """Angle of the horizontal projection to the streamline, deg, folded to (-90, 90] (headless);
+    positive when the axis, oriented along the flow, tilts toward the axis of rotation."""
+    lf, li = l_local[:, 0], l_local[:, 1]
+    flip = np.where(lf < 0, -1.0, 1.0)
+    th = np.degrees(np.arctan2(li * flip, lf * flip))
+    return np.where(th <= -90.0, th + 180.0, th)
+
+
+def streamline_angle(centres: np.ndarray, axes: np.ndarray, omega_sign: float = 1.0) -> np.ndarray:
+    """In-plane angle (degrees, in (-90, 90]) between each grain's axis and the local streamline of the
+    split-bottom cell (azimuthal direction about the z axis, oriented with the disc's rotation sign).
+    Convention: theta > 0 when the axis, oriented along the flow, is tilted toward the axis of rotation
+    (toward the faster-moving inner layers: the flow-aligning direction of sheared nematics, rotated from
+    the streamline toward the extensional direction of the local shear, since omega(r) falls with r).
+    Axes are headless (l and -l are the same grain). The axis is projected on the horizontal plane first.
+
+    For a grain at (x, y): e_phi = (-y, x)/r, e_flow = sign(omega_sign) e_phi, e_in = -(x, y)/r, and
+    theta = atan2(a.e_in, a.e_flow) with a the horizontal projection of the axis, flipped so that
+    a.e_flow >= 0. Grains on the rotation axis (r = 0) or with a vertical axis (no horizontal
+    projection) get NaN. centres and axes are (N, 2) or (N, 3) (only x and y are used); a single grain
+    may be given as 1-D arrays, in which case the result is still an array of shape (1,).
+    """
+    c = np.atleast_2d(np.asarray(centres, dtype=float))
+    a = np.atleast_2d(np.asarray(axes, dtype=float))
+    if c.ndim != 2 or c.shape[1] < 2 or a.ndim != 2 or a.shape[1] < 2:
+        raise ValueError(f"centres and axes must be (N, 2) or (N, 3), got {c.shape} and {a.shape}")
+    if len(c) != len(a):
+        raise ValueError(f"centres ({len(c)}) and axes ({len(a)}) differ in length")
+    s = float(np.sign(omega_sign))
+    if s == 0.0 or not np.isfinite(s):
+        raise ValueError(f"omega_sign must be a nonzero number, got {omega_sign!r}")
+
+    x, y = c[:, 0], c[:, 1]
+    ax, ay = a[:, 0], a[:, 1]
+    r = np.hypot(x, y)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = s * (-y * ax + x * ay) / r          # a . e_flow
+        v = -(x * ax + y * ay) / r              # a . e_in
+    flip = u < 0.0
+    u = np.where(flip, -u, u) + 0.0             # + 0.0 turns -0.0 into 0.0 (atan2(0, -0.0) = 180)
+    v = np.where(flip, -v, v) + 0.0
+    theta = np.degrees(np.arctan2(v, u))        # in [-90, 90] since u >= 0
+    theta = np.where(theta <= -90.0, theta + 180.0, theta)
+
+    horiz = np.hypot(ax, ay)
+    scale = np.maximum(np.linalg.norm(a, axis=1), np.finfo(float).tiny)
+    bad = (r <= 0.0) | (horiz <= 1e-12 * scale) | ~np.isfinite(theta)
+    return np.where(bad, np.nan, theta)
+
+
+def minimum_image(dv: np.ndarray, period: np.ndarray) -> np.ndarray:
+    """Separations dv (..., k) folded into [-period/2, period/2] per axis (minimum image)."""
+    return dv - period * np.round(dv / period)
