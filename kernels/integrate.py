@@ -10,6 +10,8 @@ import functools
 
 import warp as wp
 
+from splitcell.kernels.kinds import KIND_DISC, KIND_FREE, KIND_PLATE_BOTTOM, KIND_PLATE_TOP
+
 from .periodic import min_image, wrap
 
 wp.set_module_options({"enable_backward": False})
@@ -33,7 +35,7 @@ def make_integrate(periodic: bool):
         x_glued: wp.array(dtype=wp.vec3),
         gravity: wp.vec3,
         dt: float,
-        disc_pose: wp.array(dtype=wp.vec2),
+        drive_pose: wp.array(dtype=wp.vec2),
         pose_index: int,
         torque_acc: wp.array(dtype=float),
         x_ref: wp.array(dtype=wp.vec3),
@@ -43,7 +45,7 @@ def make_integrate(periodic: bool):
         box: wp.vec3,
         plate: wp.array(dtype=wp.float64),
     ):
-        """Advance one step; disc_pose[pose_index] = (angle, omega) of the disc at the end of the
+        """Advance one step; drive_pose[pose_index] = (angle, omega) of the disc at the end of the
         step (Couette: (displacement of the top plate along x wrapped into [0, L_x), wall speed)).
         Counts the step in steps_done[0]. plate[0], plate[1]: the top plate's z offset from its
         reference position and its z velocity (kernels/couette.py, already advanced this step)."""
@@ -51,7 +53,7 @@ def make_integrate(periodic: bool):
         if i == 0:
             steps_done[0] = steps_done[0] + 1
         k = kind[i]
-        if k == 0:
+        if k == KIND_FREE:
             vn = v[i] + (force[i] * inv_mass[i] + gravity) * dt
             v[i] = vn
             if wp.static(periodic):
@@ -59,11 +61,11 @@ def make_integrate(periodic: bool):
             else:
                 x[i] = x[i] + vn * dt
             w[i] = w[i] + torque[i] * (inv_inertia[i] * dt)
-        elif k == 1:
+        elif k == KIND_DISC:
             p = x[i]
             f = force[i]
             torque_acc[i] = torque_acc[i] + p[0] * f[1] - p[1] * f[0] + torque[i][2]
-            pose = disc_pose[pose_index]
+            pose = drive_pose[pose_index]
             disc_omega = pose[1]
             c = wp.cos(pose[0])
             s = wp.sin(pose[0])
@@ -73,12 +75,12 @@ def make_integrate(periodic: bool):
             v[i] = wp.vec3(-disc_omega * pn[1], disc_omega * pn[0], 0.0)
             w[i] = wp.vec3(0.0, 0.0, disc_omega)
         if wp.static(periodic):
-            if k == 4 or k == 5:  # bottom plate (moves at -V) and top plate (+V, servo in z)
-                pose = disc_pose[pose_index]
+            if k == KIND_PLATE_BOTTOM or k == KIND_PLATE_TOP:  # bottom plate (moves at -V) and top plate (+V, servo in z)
+                pose = drive_pose[pose_index]
                 sgn = float(-1.0)
                 dz = float(0.0)
                 vz = float(0.0)
-                if k == 5:
+                if k == KIND_PLATE_TOP:
                     sgn = 1.0
                     dz = float(plate[0])
                     vz = float(plate[1])

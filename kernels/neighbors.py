@@ -21,6 +21,8 @@ import functools
 
 import warp as wp
 
+from splitcell.kernels.kinds import KIND_CLUMP, KIND_DISC, KIND_FREE, KIND_STATIC
+
 wp.set_module_options({"enable_backward": False})
 
 
@@ -42,7 +44,7 @@ def _scan(
         if j == i:
             continue
         kj = kind[j]
-        if ki != 0 and ki != 3 and kj != 0 and kj != 3:
+        if ki != KIND_FREE and ki != KIND_CLUMP and kj != KIND_FREE and kj != KIND_CLUMP:
             continue  # two glued grains never interact
         if body[j] == bi:
             continue  # members of one clump never interact
@@ -209,7 +211,7 @@ def wall_candidates(
     n_walls = meshes.shape[0]
     mask = int(0)
     k_i = kind[i]
-    if k_i != 1 and k_i != 2:  # glued grains ride on their wall
+    if k_i != KIND_DISC and k_i != KIND_STATIC:  # glued grains ride on their wall
         xi = x[i]
         reach = radius[i] + skin
         for k in range(n_walls):

@@ -9,6 +9,8 @@ last digits of a sum may too.
 
 import warp as wp
 
+from splitcell.kernels.kinds import KIND_FREE
+
 wp.set_module_options({"enable_backward": False})
 
 SERIES_THREADS = 32768
@@ -48,7 +50,7 @@ def sphere_series(
     i = t
     while i < n:
         tq += wp.float64(torque_acc[i])
-        if kind[i] == 0:
+        if kind[i] == KIND_FREE:
             m = 1.0 / inv_mass[i]
             r = radius[i]
             u = v[i]

@@ -9,6 +9,8 @@ import functools
 
 import warp as wp
 
+from splitcell.kernels.kinds import KIND_DISC, KIND_FREE
+
 from .contact_law import ContactParams, contact_energy, hertz_mindlin
 from .periodic import min_image
 
@@ -95,16 +97,16 @@ def make_sphere_contacts(audit: bool, periodic: bool = False):
                 # product with the force gives the kinetic-energy change of symplectic Euler
                 # (free spheres: v + a dt / 2 with the previous step's acceleration)
                 vb = v_rel
-                if kind[i] == 0:
+                if kind[i] == KIND_FREE:
                     wb = wi + 0.5 * dt * inv_inertia[i] * t_prev[i]
                     vb = vb + 0.5 * dt * (f_prev[i] * imi + gravity) + wp.cross(wb - wi, ci)
-                if kind[j] == 0:
+                if kind[j] == KIND_FREE:
                     wbj = 0.5 * dt * inv_inertia[j] * t_prev[j]
                     vb = vb - 0.5 * dt * (f_prev[j] * inv_mass[j] + gravity) - wp.cross(wbj, cj)
                 dis, st = contact_energy(params, n, delta, r_eff, v_rel, vb, xi_old, xi_new, fc, dt)
                 diss += 0.5 * dis
                 stored += 0.5 * st
-                if kind[i] == 1:  # a grain glued to the disc: the disc works on the free one
+                if kind[i] == KIND_DISC:  # a grain glued to the disc: the disc works on the free one
                     work -= wp.dot(fc, vi + wp.cross(wi, ci)) * dt
             f += fc
             t += wp.cross(ci, fc)

@@ -1,7 +1,7 @@
 """Sphere-triangle-mesh contacts with moving (rotating) walls.
 
 Each wall is a wp.Mesh in its own body frame. Rotating walls (wall_rotating[k] = 1) turn with the
-disc, at angle and angular velocity disc_pose[pose_index] = (angle, omega) about a vertical axis through
+disc, at angle and angular velocity drive_pose[pose_index] = (angle, omega) about a vertical axis through
 wall_centre[k]; the others are static. A sphere is queried in the wall's frame (so a
 rotating disc needs no refit), against the closest feature of the mesh (face, edge or vertex):
 one contact per sphere and wall, with its own tangential spring. Walls that must touch a sphere
@@ -14,6 +14,8 @@ Only the walls marked in wall_mask[i] at the last neighbour build are queried
 import functools
 
 import warp as wp
+
+from splitcell.kernels.kinds import KIND_FREE
 
 from .contact_law import ContactParams, contact_energy, hertz_mindlin
 
@@ -34,7 +36,7 @@ def make_wall_contacts(audit: bool):
         meshes: wp.array(dtype=wp.uint64),
         wall_rotating: wp.array(dtype=wp.int32),
         wall_centre: wp.array(dtype=wp.vec3),
-        disc_pose: wp.array(dtype=wp.vec2),
+        drive_pose: wp.array(dtype=wp.vec2),
         pose_index: int,
         torque_wall: int,
         x: wp.array(dtype=wp.vec3),
@@ -65,7 +67,7 @@ def make_wall_contacts(audit: bool):
         if mask == 0:
             return  # no wall within reach (glued grains ride on their wall: always 0)
         n_walls = meshes.shape[0]
-        pose = disc_pose[pose_index]
+        pose = drive_pose[pose_index]
         disc_angle = pose[0]
         disc_omega = pose[1]
         xi = x[i]
@@ -113,7 +115,7 @@ def make_wall_contacts(audit: bool):
             wall_hist[slot] = xi_new
             if wp.static(audit):
                 vb = v_rel  # mid-step velocity for the dissipation (see kernels/spheres.py)
-                if kind[i] == 0:
+                if kind[i] == KIND_FREE:
                     wb = 0.5 * dt * inv_inertia[i] * t_prev[i]
                     vb = vb + 0.5 * dt * (f_prev[i] * inv_mass[i] + gravity) + wp.cross(wb, ci)
                 dis, st = contact_energy(params, n, delta, ri, v_rel, vb, xi_old, xi_new, fc, dt)

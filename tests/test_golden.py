@@ -33,6 +33,11 @@ Warp, numpy and Python versions):
   summary.json and results.json (the keys the analysis promises); their values are skipped with
   a message naming both fingerprints.
 
+Measured (2026-12-15, warp 1.19, Xeon with AVX-512): recompiling every kernel for a generic
+x86-64 CPU (`wp.config.cpu_compiler_flags = "-target-cpu x86-64"`: no AVX, no FMA) left the state
+goldens and all 187 run datasets and documents bit for bit the same; the rule above stays
+conservative because numpy's run-time SIMD dispatch and libm can still differ on other CPUs.
+
 Regenerate (only in a commit that means to change results, saying why):
 
     python tests/test_golden.py --update

@@ -34,7 +34,7 @@ class Frame:
     grain_radius: np.ndarray  # (G,) largest member radius, m
 
 
-def _disc_pose(x0: np.ndarray, angle: float) -> np.ndarray:
+def _rotated_about_z(x0: np.ndarray, angle: float) -> np.ndarray:
     c, s = np.cos(angle), np.sin(angle)
     return np.column_stack([c * x0[:, 0] - s * x0[:, 1], s * x0[:, 0] + c * x0[:, 1], x0[:, 2]])
 
@@ -71,7 +71,7 @@ def read_frames(h5_path: Path) -> list[Frame]:
                 x = x0.copy()
                 x[:n_mem] = bx[owner] + rotate(bq[owner], offset)
                 glued = kind == KIND_DISC
-                x[glued] = _disc_pose(x0[glued], angle)
+                x[glued] = _rotated_about_z(x0[glued], angle)
                 axes = rotate(bq, np.tile([1.0, 0.0, 0.0], (len(bq), 1)))
                 grain = np.full(len(kind), -1, np.int64)  # -1: not part of a clump (glued spheres)
                 grain[:n_mem] = owner

@@ -12,15 +12,11 @@ import numpy as np
 import warp as wp
 
 from splitcell.kernels.contact_law import ContactParams
+from splitcell.kernels.kinds import (  # noqa: F401 (one definition for host and kernels)
+    KIND_CLUMP, KIND_DISC, KIND_FREE, KIND_PLATE_BOTTOM, KIND_PLATE_TOP, KIND_STATIC,
+)
 
 from .geometry import Wall
-
-KIND_FREE = 0
-KIND_DISC = 1  # glued to the rotating disc
-KIND_STATIC = 2  # glued to a static surface
-KIND_CLUMP = 3  # member of a rigid clump (moved by kernels/clumps.py)
-KIND_PLATE_BOTTOM = 4  # glued to the bottom plate of the plane Couette cell (moves at -V along x)
-KIND_PLATE_TOP = 5  # glued to the top plate (moves at +V along x; servo along z: kernels/couette.py)
 
 
 @dataclass
