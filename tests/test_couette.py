@@ -213,7 +213,7 @@ def test_random_plate_layer_is_saturated_and_closed():
     than the hexagonal 1.2 d layer's (largest hole radius beyond 1.2 d / sqrt 3)."""
     from scipy.spatial import cKDTree
 
-    from splitcell.couette import random_layer
+    from splitcell.cells.couette import random_layer
 
     d, lx, ly, s, grid = 2e-3, 0.012, 0.014, 0.9, 0.02
     p = random_layer(lx, ly, s * d, np.random.default_rng(3), grid * d)
@@ -238,7 +238,7 @@ def test_plate_bumps_rest_on_the_layer():
     """plate_bumps: the bumps are at least plate_bumps d apart, each touches the base layer
     (distance d to its nearest base sphere, to round-off) and overlaps none, and stands on the
     grains' side of it; the top plate is the mirror image of that rule."""
-    from splitcell.couette import plate_layer
+    from splitcell.cells.couette import plate_layer
 
     text = BASE.replace("    plate_pitch: 1.2\n", "    plate_packing: random\n    plate_pitch: 0.9\n    plate_bumps: 2.0\n")
     sc = parse_scene(text, "x.yaml")

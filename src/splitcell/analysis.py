@@ -42,6 +42,7 @@ import yaml
 from scipy.optimize import brentq, curve_fit
 from scipy.special import erf
 
+from .cells import cell_named
 from .drive import effective_time
 from .order import moment_from_sums as _moment_from_sum  # noqa: F401 (the old private names)
 from .order import order_from_axes, order_parameters, order_tensor, wrap_deg  # noqa: F401
@@ -54,9 +55,9 @@ from .quantities import rounded_list as _list  # noqa: F401
 from .stats import jackknife as _jackknife  # noqa: F401
 from .stats import max_err as _max_err  # noqa: F401
 from .stats import se as _se  # noqa: F401
+from .runfolder import AnalysisError, cell_of_run as _cell_of, scene_get as _scene_get  # noqa: F401
+from .steady import N_BLOCKS, MIN_BLOCKS, Window, steady_window  # noqa: F401
 
-N_BLOCKS = 10
-MIN_BLOCKS = 8
 THETA_EDGES = np.linspace(-90.0, 90.0, 37)
 MIN_BIN_COUNT = 3  # grain-samples a field bin needs to enter a profile
 MIN_TRACERS_FIT = 30  # tracers a theta histogram needs to be fitted
@@ -65,55 +66,7 @@ STRAIN_BINS = 20  # strain bins of the orientation evolution (at most)
 BOOTSTRAP = 100  # bootstrap resamples (tracer grains) for S against strain
 
 
-class AnalysisError(RuntimeError):
-    """A run folder that cannot be analysed (missing run.h5, no scene)."""
-
-
 # --------------------------------------------------------------------------- the run folder
-
-
-@dataclass
-class Window:
-    """Steady window over samples 0..n-1: samples i0..n-1 in consecutive blocks."""
-
-    n: int
-    i0: int
-    blocks: list
-    note: str | None = None
-
-    @property
-    def nb(self) -> int:
-        return len(self.blocks)
-
-    def block_of(self, sample_index: np.ndarray) -> np.ndarray:
-        """Block id of each sample index (-1 outside the steady window)."""
-        out = np.full(len(sample_index), -1, dtype=int)
-        for b, blk in enumerate(self.blocks):
-            out[(sample_index >= blk[0]) & (sample_index <= blk[-1])] = b
-        return out
-
-    def describe(self, times: np.ndarray | None = None) -> dict:
-        d = {"samples": self.n - self.i0, "blocks": self.nb, "first_sample": self.i0, "of_samples": self.n}
-        if times is not None and self.n > 0:
-            d["t_start_s"] = _f(times[self.i0])
-            d["t_end_s"] = _f(times[-1])
-        if self.note:
-            d["note"] = self.note
-        return d
-
-
-def steady_window(n: int, fraction: float) -> Window:
-    """The last `fraction` of n samples, split into min(10, samples) consecutive blocks."""
-    if n <= 0:
-        return Window(0, 0, [], "no samples")
-    n_st = min(n, max(1, int(round(fraction * n))))
-    i0 = n - n_st
-    nb = min(N_BLOCKS, n_st)
-    blocks = [b for b in np.array_split(np.arange(i0, n), nb) if len(b)]
-    note = None
-    if nb < MIN_BLOCKS:
-        note = f"only {nb} block(s) in the steady window (fewer than {MIN_BLOCKS}): block errors are rough or missing"
-    return Window(n, i0, blocks, note)
 
 
 @dataclass
@@ -155,15 +108,6 @@ class Run:
         rs = self.rows["step"]
         idx = np.clip(np.searchsorted(rs, steps), 0, max(len(rs) - 1, 0))
         return idx
-
-
-def _scene_get(d: dict, path: str, default=None):
-    cur = d
-    for k in path.split("."):
-        if not isinstance(cur, dict) or k not in cur:
-            return default
-        cur = cur[k]
-    return default if cur is None else cur
 
 
 def load_run(run_dir: str | Path) -> Run:
@@ -1041,19 +985,6 @@ def _resolve_reference(run: Run, reference) -> tuple[Path | None, str | None]:
     return p.resolve(), None
 
 
-def _cell_of(run_dir) -> str:
-    """geometry.cell of the scene a run was made with (split_bottom for older runs)."""
-    h5p = Path(run_dir) / "run.h5"
-    if not h5p.exists():
-        return "split_bottom"
-    with h5py.File(h5p, "r") as f:
-        sy = f["provenance"].attrs.get("scene_yaml") if "provenance" in f else None
-    if sy is None:
-        return "split_bottom"
-    scene = yaml.safe_load(sy.decode() if isinstance(sy, bytes) else str(sy))
-    return str(_scene_get(scene, "geometry.cell", "split_bottom") or "split_bottom")
-
-
 def analyze_run(
     run_dir: str | Path,
     *,
@@ -1073,10 +1004,9 @@ def analyze_run(
     steady_fraction: override measurements.steady_fraction (the last fraction of the samples).
     write: write results.json (off for re-analyses such as the convergence ladder).
     """
-    if _cell_of(run_dir) == "couette":  # the plane Couette cell has its own measurements
-        from .couette_analysis import analyze_couette
-
-        return analyze_couette(run_dir, plots=plots, steady_fraction=steady_fraction, write=write)
+    own = cell_named(_cell_of(run_dir)).analyze  # a cell with its own measurements (None: these)
+    if own is not None:
+        return own(run_dir, reference=reference, bands=bands, plots=plots, steady_fraction=steady_fraction, write=write)
     run = load_run(run_dir)
     m = run.meas
     n_samples = len(run.rows["step"])

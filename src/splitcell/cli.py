@@ -31,22 +31,14 @@ def cmd_validate(args: argparse.Namespace) -> int:
         return _err(f"{args.scene}: {exc}")
     print(f"{args.scene}: valid scene '{scene.name}': {n} free grains")
     print("  " + ts.describe())
-    if lay is not None and scene.geometry.cell == "couette":  # the Couette cell's own pre-run check
-        from .couette import preflight, pressure_overlap
+    if lay is not None:  # the cell's pre-run checks that `run` makes (docs/stability.md)
+        from .cells import cell_of
 
-        print(f"  {len(lay.x) - int(lay.free.sum())} plate spheres; a contact carrying P d^2 overlaps by {pressure_overlap(scene):.4f} d")
-        try:
-            preflight(scene)
-        except SetupError as exc:
-            return _err(f"{args.scene}: {exc}")
-    elif lay is not None:  # the pre-run stability checks that `run` makes (splitcell.stability, docs/stability.md)
-        from .stability import check_layout
-
-        rep = check_layout(scene, lay, ts)
-        for f in rep.findings:
-            print("  " + f.line())
-        if rep.refusals:
-            return _err(f"{args.scene}: " + rep.text(refusals_only=True))
+        lines, refusal = cell_of(scene).validate(scene, lay, ts)
+        for line in lines:
+            print("  " + line)
+        if refusal is not None:
+            return _err(f"{args.scene}: {refusal}")
     return 0
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from .cells import CELLS
+
 
 def _fmt(q) -> str:
     if not isinstance(q, dict) or "value" not in q:
@@ -29,17 +31,9 @@ ROWS = [
     ("torque", "M_inf_Nm", "stationary torque M_inf"),
     ("torque", "gamma_trans", "transient strain gamma_trans"),
     ("torque", "M_max_over_M_inf", "M_max / M_inf"),
-    ("couette", "theta_av_deg", "theta_av (central part of the gap)"),
-    ("couette", "S", "S (central part of the gap)"),
-    ("couette", "D", "D (central part of the gap)"),
-    ("couette", "shear_rate_per_s", "shear rate (central linear fit)"),
-    ("couette", "profile_R2_central", "velocity profile R^2 (central)"),
-    ("couette", "inertial_number", "inertial number I"),
-    ("couette", "normal_stress_Pa", "normal stress at the walls"),
-    ("couette", "pressure_deviation_top", "top plate stress / P - 1"),
-    ("couette", "mu_wall", "mu = shear / normal stress"),
     ("strain", "nominal_reached", "nominal strain reached"),
 ]
+ROWS[-1:-1] = [row for cell in CELLS.values() for row in cell.report_rows]  # each cell's own sections
 
 
 def format_results(res: dict) -> str:

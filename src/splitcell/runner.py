@@ -19,7 +19,7 @@ import json
 import math
 import subprocess
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import h5py
@@ -27,6 +27,7 @@ import numpy as np
 import warp as wp
 
 from . import __version__, checkpoint
+from .cells import CELLS
 from .io.hdf5 import HDF5Writer
 from .scene import Scene, driven_time, nominal_strain_rate, scene_to_yaml
 from .shapes import order_tensor_from_moment
@@ -113,6 +114,35 @@ class Schedule:
         return None if every is None else (step // every + 1) * every
 
 
+@dataclass
+class _Loop:
+    """The run loop's state between its operations (Runner.run)."""
+
+    sched: Schedule
+    steps_of: object  # seconds -> steps
+    guard_speed: float
+    sampler: object
+    prof: SurfaceProfile
+    ke_limit: float
+    settle_max: int
+    settle_min: int
+    budget: int | None
+    phase: int = PHASE_SETTLE
+    t_drive: float = math.inf
+    settle_time: float = math.nan
+    wall_before: float = 0.0
+    drive_steps: int = 0
+    drive_total: int = 0  # driven steps
+    t_end: int = 0  # last step of the run
+    target: int = 0  # last step of the current phase
+    torque_rows: list = field(default_factory=list)
+    h5: object = None
+    vtk: object = None
+    bar: object = None
+    t0: float = 0.0
+    first_call: bool = True
+
+
 class SurfaceProfile:
     """Time-averaged azimuthal angular velocity omega(r) of the free grains in the top layer
     (centres above the surface height minus 2 d), in radial bins of width d."""
@@ -187,16 +217,10 @@ class Runner:
         self.timings = PhaseTimers()
         self.timings.add("setup (fill, model, walls)", time.perf_counter() - t_setup)
         self.stability = None
-        self.couette = self.sim.couette  # the plane Couette cell (couette.py)
-        if self.resume_data is None and self.couette:
-            from . import couette
-
-            couette.preflight(scene)
-        elif self.resume_data is None:  # refuse an unstable scene before the first step (docs/stability.md)
-            from . import stability
-
+        self.cell = self.sim.cell  # what differs between cells (cells/)
+        if self.resume_data is None:  # refuse an unstable scene before the first step (docs/stability.md)
             with self.timings("preflight"):
-                self.stability = stability.preflight(self.sim)
+                self.stability = self.cell.preflight(self.sim)
         self.out.mkdir(parents=True, exist_ok=True)  # only once the scene is known to be runnable
         self._sampled = False
         self._members = len(self.sim.model.host_clumps["owner"]) if self.sim.model.clump_count else 0
@@ -205,11 +229,8 @@ class Runner:
             self.series["order_S"] = "1"  # largest eigenvalue of the order tensor of all grain axes
         if scene.measurements.energy_audit:
             self.series.update({"wall_work": "J", "dissipated": "J", "elastic_energy": "J", "potential_energy": "J"})
-        if self.couette:
-            from .couette import SERIES as COUETTE_SERIES
-
-            self.series.update(COUETTE_SERIES)
-        self._couette_rows: list[dict] = []
+        self.series.update(self.cell.series)
+        self._driven_rows: list[dict] = []
 
     # ------------------------------------------------------------------ setup
 
@@ -257,7 +278,59 @@ class Runner:
     # ------------------------------------------------------------------ the loop
 
     def run(self, *, max_steps: int | None = None) -> dict:
-        """Run to the end (or stop after `max_steps` more steps, leaving a checkpoint)."""
+        """Run to the end (or stop after `max_steps` more steps, leaving a checkpoint).
+
+        Each pass of the loop advances to the next step at which something is due (_advance),
+        then runs what is due there, always in this order:
+
+            guard          every run.guard.every steps and at the phase's last step
+            series row     every series_every steps and at the phase's last step (with the
+                           energy rows, the driven rows and, in the drive's second half, the
+                           top-layer profile)
+            VTK frame      every outputs.vtk.every steps
+            snapshot       every outputs.hdf5.snapshot_every steps
+            sample         every sample_every steps while driven
+            settle switch  settled (or settle_max reached): the drive starts, a checkpoint is
+                           written and the pass ends there
+            drive end      the driven time is reached: the run is done
+            checkpoint     every outputs.checkpoint_every steps
+            budget         max_steps used up: a checkpoint, and the run stops
+
+        Every exit (done, budget, interrupt, guard failure) closes the writers in _close.
+        """
+        lp = self._start(max_steps)
+        try:
+            while lp.phase != PHASE_DONE:
+                self._advance(lp)
+                step = self.sim.state.step
+                if step % lp.sched.guard_every == 0 or step == lp.target:
+                    self._guard(step, self.scene.run.guard.max_overlap, lp.guard_speed, lp)
+                row = self._op_series(lp, step)
+                self._op_outputs(lp, step)
+                self._op_sample(lp, step)
+                if self._op_settle_switch(lp, step, row):
+                    continue
+                if lp.phase == PHASE_DRIVE and step >= lp.t_end:
+                    lp.phase = PHASE_DONE
+                    self._close_bar(lp)
+                if lp.sched.ckpt_every and step % lp.sched.ckpt_every == 0:
+                    with self.timings("outputs (VTK, snapshots, checkpoints)"):
+                        self._save(lp)
+                if lp.budget is not None and lp.budget <= 0 and lp.phase != PHASE_DONE:
+                    self._save(lp)
+                    self._close(lp)
+                    return {"stopped_at_step": self.sim.state.step}
+        except KeyboardInterrupt:
+            self._close(lp)
+            raise RunError(
+                f"interrupted at step {self.sim.state.step}; continue with --resume from the last checkpoint in {self.out}"
+            ) from None
+        return self._finish(lp)
+
+    # ------------------------------------------------------------------ the loop's parts
+
+    def _start(self, max_steps: int | None) -> _Loop:
+        """The loop's state: schedule, settle rule, restored checkpoint, open writers."""
         sim, sc = self.sim, self.scene
         dt = sim.dt
         steps_of = lambda s: max(1, int(round(s / dt)))  # noqa: E731
@@ -269,260 +342,225 @@ class Runner:
             steps_of(sc.measurements.sample_every or sc.outputs.hdf5.series_every) if sc.measurements.any else None,
             sc.run.guard.every,
         )
-        guard_speed = sc.run.guard.max_speed or 20.0 * sim.timestep.v_char
-        sampler = None
-        if sc.measurements.any and self.couette:
-            from .couette import Sampler as CouetteSampler
-
-            sampler = CouetteSampler(sc, sim)
-        elif sc.measurements.any:
-            from .measure import Sampler
-
-            sampler = Sampler(
-                sc, grain_count=sim.grain_count, grain_volume=sim.grain_volumes(), fill_height=sim.fill_height,
-                container_height=sim.layout.container_height,
-            )
-        d = sc.particles.diameter
-        prof = SurfaceProfile(d if self.couette else 0.5 * sc.geometry.container_diameter, d)
-        torque_rows: list[float] = []
+        ke_limit, t_fall = self.cell.settle_rule(sim)
+        lp = _Loop(
+            sched=sched, steps_of=steps_of, guard_speed=sc.run.guard.max_speed or 20.0 * sim.timestep.v_char,
+            sampler=self.cell.sampler(sc, sim) if sc.measurements.any else None,
+            prof=SurfaceProfile(self.cell.profile_radius(sc), sc.particles.diameter),
+            ke_limit=ke_limit, settle_max=max(steps_of(sc.fill.settle_max_time), steps_of(t_fall)), settle_min=steps_of(t_fall),
+            budget=max_steps,
+        )
         self._energy_rows: list[tuple] = []  # (phase, work, dissipated, elastic, kinetic, potential)
-        phase = PHASE_SETTLE
-        t_drive = math.inf
-        settle_time = math.nan
-        wall_before = 0.0
-        drive_steps = 0
-        m_mean = sim.grain_mass_mean()
-        ke_limit = sc.fill.settle_energy * m_mean * abs(sc.run.gravity) * d * sim.grain_count
-        t_fall = math.sqrt(2 * sim.layout.cloud_top / max(abs(sc.run.gravity), 1e-9))
-        if self.couette:  # settled: grains and plate below settle_energy x P d^3 per grain, after the compression
-            from .couette import settle_energy_scale
-
-            ke_limit = sc.fill.settle_energy * settle_energy_scale(sc) * sim.grain_count
-            t_fall = (sim.layout.cloud_top - sim.fill_height) / sim.model.plates.max_speed
-        settle_max = max(steps_of(sc.fill.settle_max_time), steps_of(t_fall))
-        settle_min = steps_of(t_fall)
-
         if self.resume_data is not None:
             r = self.resume_data
             try:
                 checkpoint.restore(r, state=sim.state, contacts=sim.contacts)
             except ValueError as exc:
                 raise RunError(f"cannot resume from {self.ckpt_path}: {exc}") from None
-            phase = int(r["scalar.phase"])
-            t_drive = float(r["scalar.t_drive"])
-            settle_time = float(r["scalar.settle_time"])
-            wall_before = float(r["scalar.wall_s"])
-            drive_steps = int(r["scalar.drive_steps"])
-            prof.sum, prof.count = r["profile.sum"].copy(), r["profile.count"].copy()
-            torque_rows = list(r["profile.torque_rows"])
-            if phase >= PHASE_DRIVE:
-                sim.start_drive(t_drive)
-            h5 = HDF5Writer(self.h5_path, static=self._static(), provenance=self._provenance(), series=self.series, resume_step=sim.state.step)
-            vtk = self._vtk_writer(sim.state.time) if sched.vtk_every else None
+            lp.phase = int(r["scalar.phase"])
+            lp.t_drive = float(r["scalar.t_drive"])
+            lp.settle_time = float(r["scalar.settle_time"])
+            lp.wall_before = float(r["scalar.wall_s"])
+            lp.drive_steps = int(r["scalar.drive_steps"])
+            lp.prof.sum, lp.prof.count = r["profile.sum"].copy(), r["profile.count"].copy()
+            lp.torque_rows = list(r["profile.torque_rows"])
+            if lp.phase >= PHASE_DRIVE:
+                sim.start_drive(lp.t_drive)
+            lp.h5 = HDF5Writer(self.h5_path, static=self._static(), provenance=self._provenance(), series=self.series, resume_step=sim.state.step)
+            lp.vtk = self._vtk_writer(sim.state.time) if sched.vtk_every else None
         else:
-            h5 = HDF5Writer(self.h5_path, static=self._static(), provenance=self._provenance(), series=self.series)
-            vtk = self._vtk_writer(None) if sched.vtk_every else None
-
-        drive_total = 0  # driven steps
-        t_end = 0  # last step of the run
-
-        def set_drive_end():
-            nonlocal drive_total, t_end
-            drive_total = steps_of(driven_time(sc, sim.fill_height))
-            t_end = int(round(t_drive / dt)) + drive_total
-
-        if phase >= PHASE_DRIVE:
-            set_drive_end()
-
-        def save_all():
-            checkpoint.save(
-                self.ckpt_path,
-                state=sim.state,
-                contacts=sim.contacts,
-                arrays={
-                    **self._layout_arrays(),
-                    "profile.sum": prof.sum,
-                    "profile.count": prof.count,
-                    "profile.torque_rows": np.asarray(torque_rows, float),
-                },
-                extra={
-                    "phase": phase,
-                    "t_drive": t_drive,
-                    "settle_time": settle_time,
-                    "wall_s": wall_before + (time.perf_counter() - t0),
-                    "drive_steps": drive_steps,
-                    "cloud_top": sim.layout.cloud_top,
-                    "container_height": sim.layout.container_height,
-                    "scene_yaml": scene_to_yaml(sc),
-                },
-            )
-
+            lp.h5 = HDF5Writer(self.h5_path, static=self._static(), provenance=self._provenance(), series=self.series)
+            lp.vtk = self._vtk_writer(None) if sched.vtk_every else None
+        if lp.phase >= PHASE_DRIVE:
+            self._set_drive_end(lp)
         if self.resume_data is None:
             print(sim.timestep.describe())
             what = f"{sim.grain_count} free grains"
             if sim.model.clump_count:
                 what += f" ({sc.particles.shape.value}, {sim.model.sphere_count - sim.glued_count} member spheres)"
             print(f"{what}, {sim.glued_count} glued; fill height H = {sim.fill_height:.4g} m; device {self.device}")
-        bar = None
-        t0 = time.perf_counter()
-        first_call = True
-        budget = max_steps
-        try:
+        lp.t0 = time.perf_counter()
+        return lp
+
+    def _set_drive_end(self, lp: _Loop) -> None:
+        lp.drive_total = lp.steps_of(driven_time(self.scene, self.sim.fill_height))
+        lp.t_end = int(round(lp.t_drive / self.sim.dt)) + lp.drive_total
+
+    def _save(self, lp: _Loop) -> None:
+        sim = self.sim
+        checkpoint.save(
+            self.ckpt_path,
+            state=sim.state,
+            contacts=sim.contacts,
+            arrays={
+                **self._layout_arrays(),
+                "profile.sum": lp.prof.sum,
+                "profile.count": lp.prof.count,
+                "profile.torque_rows": np.asarray(lp.torque_rows, float),
+            },
+            extra={
+                "phase": lp.phase,
+                "t_drive": lp.t_drive,
+                "settle_time": lp.settle_time,
+                "wall_s": lp.wall_before + (time.perf_counter() - lp.t0),
+                "drive_steps": lp.drive_steps,
+                "cloud_top": sim.layout.cloud_top,
+                "container_height": sim.layout.container_height,
+                "scene_yaml": scene_to_yaml(self.scene),
+            },
+        )
+
+    def _advance(self, lp: _Loop) -> None:
+        """Step to the next due step (or as far as the budget allows)."""
+        sim, sc = self.sim, self.scene
+        sched = lp.sched
+        step = sim.state.step
+        lp.target = lp.settle_max if lp.phase == PHASE_SETTLE else lp.t_end
+        if lp.bar is None and self.progress:
             from tqdm import tqdm
 
-            while phase != PHASE_DONE:
-                step = sim.state.step
-                if phase == PHASE_SETTLE:
-                    target = settle_max
-                else:
-                    target = t_end
-                if bar is None and self.progress:
-                    label = "settle" if phase == PHASE_SETTLE else "drive"
-                    bar = tqdm(total=target, initial=step, desc=label, unit="step", dynamic_ncols=True, mininterval=1.0)
-                due = [target, sched.next_after(step, sched.series_every)]
-                for every in (sched.vtk_every, sched.ckpt_every, sched.snap_every, sched.sample_every, sched.guard_every):
-                    nxt = sched.next_after(step, every)
-                    if nxt is not None:
-                        due.append(nxt)
-                nxt = min(x for x in due if x is not None)
-                n = nxt - step
-                if budget is not None:
-                    n = min(n, budget)
-                if n > 0:
-                    if phase == PHASE_SETTLE:
-                        what = "settle"
-                    else:
-                        steady_from = t_end - int(sc.measurements.steady_fraction * drive_total)
-                        what = "drive, transient" if step < steady_from else "drive, steady window"
-                    k = n
-                    if first_call:  # kernel compile (or cache load) and graph capture
-                        with self.timings("first step (compile, capture)"):
-                            sim.stepper.step(sim.state, sim.contacts, 1)
-                            wp.synchronize_device(sim.device)
-                        k -= 1
-                        first_call = False
-                    if k:
-                        with self.timings(what):
-                            sim.stepper.step(sim.state, sim.contacts, k)
-                            wp.synchronize_device(sim.device)
-                    if budget is not None:
-                        budget -= n
-                    if phase == PHASE_DRIVE:
-                        drive_steps += n
-                    if bar is not None:
-                        bar.update(n)
-                        bar.set_postfix(t=f"{sim.state.time:.4f}s", refresh=False)
-                step = sim.state.step
-                if step % sched.guard_every == 0 or step == target:
-                    self._guard(step, sc.run.guard.max_overlap, guard_speed, h5, vtk)
-                row = None
-                if step % sched.series_every == 0 or step == target:
-                    row = self._series_row(phase)
-                    h5.append(step, row)
-                    if sc.measurements.energy_audit:
-                        self._energy_rows.append(
-                            (phase, row["wall_work"], row["dissipated"], row["elastic_energy"], row["kinetic_energy"], row["potential_energy"])
-                        )
-                    if phase == PHASE_DRIVE and sim.state.time >= t_drive:
-                        torque_rows.append(row["drive_torque"])
-                        if self.couette:
-                            self._couette_rows.append(row)
-                        elif step >= t_end - drive_total // 2:
-                            prof.observe(*sim.grains())
-                if sched.vtk_every and step % sched.vtk_every == 0:
-                    with self.timings("outputs (VTK, snapshots, checkpoints)"):
-                        self._vtk_frame(vtk)
-                if sched.snap_every and step % sched.snap_every == 0:
-                    with self.timings("outputs (VTK, snapshots, checkpoints)"):
-                        self._snapshot(h5, f"step_{step:09d}")
-                if sampler is not None and phase == PHASE_DRIVE and step % sched.sample_every == 0 and sim.state.time > t_drive:
-                    if not self._sampled:
-                        h5.set_attrs("measure", {**sampler.attrs(), "fill_height": sim.fill_height, "drive_start_s": t_drive})
-                        self._sampled = True
-                    x, v = sim.grains()
-                    strain = (sim.state.time - t_drive) * nominal_strain_rate(sc, sim.fill_height)
-                    lengths = sim.grain_lengths()
-                    with self.timings("sampling (measurements)"):
-                        sampler.sample(h5, step, sim.state.time, abs(strain), x, v, sim.grain_axes(), lengths)
-                if phase == PHASE_SETTLE and row is not None:
-                    ke = row["kinetic_energy"] + (0.5 * sim.model.plates.mass * float(sim.state.plate.numpy()[1]) ** 2 if self.couette else 0.0)
-                    settled = step >= settle_min and ke < ke_limit
-                    if settled or step >= settle_max:
-                        if not settled:
-                            print(
-                                f"warning: settling stopped at fill.settle_max_time = {sc.fill.settle_max_time} s "
-                                f"with kinetic energy {row['kinetic_energy']:.3e} J above the threshold {ke_limit:.3e} J"
-                            )
-                        settle_time = sim.state.time
-                        t_drive = settle_time + sc.drive.start
-                        sim.start_drive(t_drive)
-                        phase = PHASE_DRIVE
-                        set_drive_end()
-                        if bar is not None:
-                            bar.close()
-                            bar = None
-                        save_all()
-                        continue
-                if phase == PHASE_DRIVE and step >= t_end:
-                    phase = PHASE_DONE
-                    if bar is not None:
-                        bar.close()
-                        bar = None
-                if sched.ckpt_every and step % sched.ckpt_every == 0:
-                    with self.timings("outputs (VTK, snapshots, checkpoints)"):
-                        save_all()
-                if budget is not None and budget <= 0 and phase != PHASE_DONE:
-                    save_all()
-                    if bar is not None:
-                        bar.close()
-                    h5.close()
-                    if vtk is not None:
-                        vtk.close()
-                    return {"stopped_at_step": sim.state.step}
-        except KeyboardInterrupt:
-            if bar is not None:
-                bar.close()
-            h5.close()
-            if vtk is not None:
-                vtk.close()
-            raise RunError(
-                f"interrupted at step {sim.state.step}; continue with --resume from the last checkpoint in {self.out}"
-            ) from None
-        wall = wall_before + (time.perf_counter() - t0)
-        loop_s = time.perf_counter() - t0
-        t_end_wall = time.perf_counter()
-        self._snapshot(h5, "final")
-        h5.close()
-        if vtk is not None:
-            if sched.vtk_every and sim.state.step % sched.vtk_every != 0:
-                self._vtk_frame(vtk)
-            vtk.close()
-        save_all()
-        self.timings.add("final outputs", time.perf_counter() - t_end_wall)
-        summary = self._summary(wall, settle_time, t_drive, drive_steps, torque_rows, prof)
-        if self.couette:
-            from .couette import summary as couette_summary
+            label = "settle" if lp.phase == PHASE_SETTLE else "drive"
+            lp.bar = tqdm(total=lp.target, initial=step, desc=label, unit="step", dynamic_ncols=True, mininterval=1.0)
+        due = [lp.target, sched.next_after(step, sched.series_every)]
+        for every in (sched.vtk_every, sched.ckpt_every, sched.snap_every, sched.sample_every, sched.guard_every):
+            nxt = sched.next_after(step, every)
+            if nxt is not None:
+                due.append(nxt)
+        nxt = min(x for x in due if x is not None)
+        n = nxt - step
+        if lp.budget is not None:
+            n = min(n, lp.budget)
+        if n <= 0:
+            return
+        if lp.phase == PHASE_SETTLE:
+            what = "settle"
+        else:
+            steady_from = lp.t_end - int(sc.measurements.steady_fraction * lp.drive_total)
+            what = "drive, transient" if step < steady_from else "drive, steady window"
+        k = n
+        if lp.first_call:  # kernel compile (or cache load) and graph capture
+            with self.timings("first step (compile, capture)"):
+                sim.stepper.step(sim.state, sim.contacts, 1)
+                wp.synchronize_device(sim.device)
+            k -= 1
+            lp.first_call = False
+        if k:
+            with self.timings(what):
+                sim.stepper.step(sim.state, sim.contacts, k)
+                wp.synchronize_device(sim.device)
+        if lp.budget is not None:
+            lp.budget -= n
+        if lp.phase == PHASE_DRIVE:
+            lp.drive_steps += n
+        if lp.bar is not None:
+            lp.bar.update(n)
+            lp.bar.set_postfix(t=f"{sim.state.time:.4f}s", refresh=False)
 
-            rows = self._couette_rows
-            if self.resume_data is not None:  # the rows before the restart are in the HDF5 series
-                with h5py.File(self.h5_path, "r") as f:
-                    sr = f["series"]
-                    ph = sr["phase"][...]
-                    t = sr["time"][...]
-                    keep = (ph >= PHASE_DRIVE) & (t >= t_drive)
-                    rows = [dict(zip(self.series, vals)) for vals in zip(*(sr[k][...][keep] for k in self.series))]
-            summary["couette"] = couette_summary(sim, rows, sc.measurements.steady_fraction)
-            summary["couette"]["nominal_strain_reached"] = (sim.state.time - t_drive - 0.5 * sc.drive.ramp) * nominal_strain_rate(sc, sim.fill_height)
-            summary["drive_torque_Nm"] = {"value": None, "error": None, "unit": "N m", "window": "no disc (couette)"}
-            summary["surface_omega_over_Omega"] = {"inner": None, "outer": None, "note": "no disc (couette)"}
+    def _op_series(self, lp: _Loop, step: int) -> dict | None:
+        """The series row, when due; the energy rows, torque and driven rows, the top-layer profile."""
+        sim, sc = self.sim, self.scene
+        if not (step % lp.sched.series_every == 0 or step == lp.target):
+            return None
+        row = self._series_row(lp.phase)
+        lp.h5.append(step, row)
+        if sc.measurements.energy_audit:
+            self._energy_rows.append(
+                (lp.phase, row["wall_work"], row["dissipated"], row["elastic_energy"], row["kinetic_energy"], row["potential_energy"])
+            )
+        if lp.phase == PHASE_DRIVE and sim.state.time >= lp.t_drive:
+            lp.torque_rows.append(row["drive_torque"])
+            self._driven_rows.append(row)
+            if self.cell.surface_profile and step >= lp.t_end - lp.drive_total // 2:
+                lp.prof.observe(*sim.grains())
+        return row
+
+    def _op_outputs(self, lp: _Loop, step: int) -> None:
+        """VTK frame, then snapshot, when due."""
+        sched = lp.sched
+        if sched.vtk_every and step % sched.vtk_every == 0:
+            with self.timings("outputs (VTK, snapshots, checkpoints)"):
+                self._vtk_frame(lp.vtk)
+        if sched.snap_every and step % sched.snap_every == 0:
+            with self.timings("outputs (VTK, snapshots, checkpoints)"):
+                self._snapshot(lp.h5, f"step_{step:09d}")
+
+    def _op_sample(self, lp: _Loop, step: int) -> None:
+        sim, sc = self.sim, self.scene
+        if lp.sampler is None or lp.phase != PHASE_DRIVE or step % lp.sched.sample_every != 0 or not sim.state.time > lp.t_drive:
+            return
+        if not self._sampled:
+            lp.h5.set_attrs("measure", {**lp.sampler.attrs(), "fill_height": sim.fill_height, "drive_start_s": lp.t_drive})
+            self._sampled = True
+        x, v = sim.grains()
+        strain = (sim.state.time - lp.t_drive) * nominal_strain_rate(sc, sim.fill_height)
+        lengths = sim.grain_lengths()
+        with self.timings("sampling (measurements)"):
+            lp.sampler.sample(lp.h5, step, sim.state.time, abs(strain), x, v, sim.grain_axes(), lengths)
+
+    def _op_settle_switch(self, lp: _Loop, step: int, row: dict | None) -> bool:
+        """Settled (or out of settling time): start the drive and checkpoint; True ends the pass."""
+        sim, sc = self.sim, self.scene
+        if lp.phase != PHASE_SETTLE or row is None:
+            return False
+        settled = step >= lp.settle_min and self.cell.settle_energy(sim, row) < lp.ke_limit
+        if not (settled or step >= lp.settle_max):
+            return False
+        if not settled:
+            print(
+                f"warning: settling stopped at fill.settle_max_time = {sc.fill.settle_max_time} s "
+                f"with kinetic energy {row['kinetic_energy']:.3e} J above the threshold {lp.ke_limit:.3e} J"
+            )
+        lp.settle_time = sim.state.time
+        lp.t_drive = lp.settle_time + sc.drive.start
+        sim.start_drive(lp.t_drive)
+        lp.phase = PHASE_DRIVE
+        self._set_drive_end(lp)
+        self._close_bar(lp)
+        self._save(lp)
+        return True
+
+    def _close_bar(self, lp: _Loop) -> None:
+        if lp.bar is not None:
+            lp.bar.close()
+            lp.bar = None
+
+    def _close(self, lp: _Loop, final: bool = False) -> None:
+        """The one close-out of the writers; `final` adds the final snapshot and VTK frame."""
+        self._close_bar(lp)
+        if final:
+            self._snapshot(lp.h5, "final")
+        lp.h5.close()
+        if lp.vtk is not None:
+            if final and lp.sched.vtk_every and self.sim.state.step % lp.sched.vtk_every != 0:
+                self._vtk_frame(lp.vtk)
+            lp.vtk.close()
+
+    def _finish(self, lp: _Loop) -> dict:
+        """Final outputs, checkpoint, summary.json, picture and analysis."""
+        sim, sc = self.sim, self.scene
+        wall = lp.wall_before + (time.perf_counter() - lp.t0)
+        loop_s = time.perf_counter() - lp.t0
+        t_end_wall = time.perf_counter()
+        self._close(lp, final=True)
+        self._save(lp)
+        self.timings.add("final outputs", time.perf_counter() - t_end_wall)
+        summary = self._summary(wall, lp.settle_time, lp.t_drive, lp.drive_steps, lp.torque_rows, lp.prof)
+        t_drive = lp.t_drive
+        rows = self._driven_rows
+        if self.resume_data is not None:  # the rows before the restart are in the HDF5 series
+            with h5py.File(self.h5_path, "r") as f:
+                sr = f["series"]
+                ph = sr["phase"][...]
+                t = sr["time"][...]
+                keep = (ph >= PHASE_DRIVE) & (t >= t_drive)
+                rows = [dict(zip(self.series, vals)) for vals in zip(*(sr[k][...][keep] for k in self.series))]
+        self.cell.finish_summary(sim, summary, rows, t_drive)
         if sc.measurements.energy_audit:
             summary["energy_audit"] = self._energy_audit()
         if sim.model.clump_count and sc.outputs.png:
-            from .export import render_png
-
             try:
                 with self.timings("picture (PNG)"):
-                    summary["picture"] = str(render_png(self.out))
+                    summary["picture"] = str(self.cell.picture(self.out))
             except RuntimeError as exc:  # no pyvista or no OpenGL here: the data are all saved
                 summary["picture"] = f"not rendered: {exc}"
         summary["timings_s"] = self._timings(loop_s)
@@ -573,7 +611,7 @@ class Runner:
             "residual_over_work": resid / w if w else None,
         }
 
-    def _guard(self, step: int, overlap_limit: float, speed_limit: float, h5, vtk) -> None:
+    def _guard(self, step: int, overlap_limit: float, speed_limit: float, lp: _Loop) -> None:
         """Stop with the step and sphere ids when the state is not finite, an overlap runs away
         or a grain flies off; no checkpoint is written after that, so the last good one stays."""
         sim = self.sim
@@ -594,9 +632,7 @@ class Runner:
         if fast_id >= 0:
             sp = float(np.linalg.norm(sim.state.v.numpy()[fast_id]))
             what.append(f"sphere {fast_id} moves at {sp:.3g} m/s (limit {speed_limit:.3g} m/s, run.guard.max_speed)")
-        h5.close()
-        if vtk is not None:
-            vtk.close()
+        self._close(lp)
         kept = f"The last good checkpoint in {self.ckpt_path} is kept" if self.ckpt_path.is_file() else "No checkpoint was written before"
         raise RunError(
             f"unstable at step {step} (t = {sim.state.time:.6g} s): " + "; ".join(what) + f". {kept}; "
@@ -619,10 +655,7 @@ class Runner:
         sim = self.sim
         c = sim.contacts
         t = sim.state.time
-        if self.couette:
-            from .couette import series_row as couette_row
-
-            extra = couette_row(sim)
+        extra = self.cell.series_row(sim)  # before the reductions: it reads (and resets) the cell's own sums
         sums = sim.stepper.series(sim.state, c)  # device reductions: a few numbers cross to the host
         ov = sums["max_overlap"]
         row = {
@@ -641,8 +674,7 @@ class Runner:
         }
         if sim.model.clump_count:
             row["order_S"] = order_tensor_from_moment(sums["ll"] / sums["clumps"])[1]
-        if self.couette:
-            row.update(extra)
+        row.update(extra)
         if self.scene.measurements.energy_audit:
             w, dis, el = energy_terms(c)
             row.update({"wall_work": w, "dissipated": dis, "elastic_energy": el,
@@ -755,14 +787,8 @@ def format_summary(s: dict) -> str:
         lines.append(f"  drive torque {t['value']:.3e}{err} N m ({t['window']})")
     if so["inner"] is not None:
         lines.append(f"  surface omega/Omega: {so['inner']:.3f} over the disc centre, {so['outer']:.3f} over the outer ring")
-    cc = s.get("couette")
-    if cc and "normal_stress_top" in cc:
-        sig, tau, mu = cc["normal_stress_top"], cc["shear_stress_top"], cc["mu_wall"]
-        lines.append(
-            f"  couette: gap {cc['gap']['value']:.4g} m, normal stress (top) {sig['value']:.4g} +- {sig['error'] or 0:.2g} Pa "
-            f"(target {cc['pressure_Pa']:.4g}, {100 * cc['pressure_error_top']:+.2f}%), shear stress {tau['value']:.4g} Pa, "
-            f"mu_wall {mu['value'] or 0:.3f} +- {mu['error'] or 0:.3f}, nominal strain {cc['nominal_strain_reached']:.3g}"
-        )
+    for cell in CELLS.values():  # each cell's own part of the summary
+        lines += cell.summary_lines(s)
     lines.append(f"  max overlap / d = {s['max_overlap_ratio']:.2e}; neighbour builds {s['neighbour_builds']}")
     if "picture" in s:
         lines.append(f"  picture: {s['picture']}")

@@ -61,7 +61,7 @@ from scipy.integrate import solve_ivp
 
 from . import contact, fill
 from .scene import Roughness, Scene
-from .simulation import SetupError
+from .grains import SetupError
 
 REFUSE = "refuse"
 WARN = "warn"
@@ -168,7 +168,7 @@ def _free_grains(scene: Scene, templates=None) -> list[_Grain]:
     rho = scene.material.density
     if p.is_clump:
         if templates is None:
-            from .simulation import clump_templates
+            from .grains import clump_templates
 
             templates = clump_templates(scene)
         out = []
@@ -256,7 +256,7 @@ def collision_overlaps(scene: Scene, v: float, templates=None) -> dict:
     end-on landing on a tip is the worst). An upper bound: real impacts are rarely head-on on
     the worst pair at the full speed.
     """
-    from .simulation import material_of
+    from .grains import material_of
 
     mat = material_of(scene)
     damp = damped_overlap_factor(mat.alpha)
@@ -302,7 +302,7 @@ def initial_overlaps(scene: Scene, lay) -> dict:
     bottom and side wall): largest overlap / d, contacts, stored elastic energy (J)."""
     from scipy.spatial import cKDTree
 
-    from .simulation import material_of
+    from .grains import material_of
 
     out = {"max_ratio": 0.0, "pairs": 0, "energy": 0.0}
     if lay.bodies is not None or len(lay.x) == 0:
@@ -407,7 +407,7 @@ def check_scene(scene: Scene, *, timestep: contact.TimeStep, fill_height: float,
                     f"(now {asked}, fraction of d) or raise run.guard.max_speed (m/s)",
                 ))
             if v_rel > v_char:
-                from .simulation import material_of
+                from .grains import material_of
 
                 m_small = min(gr.mass for gr in grains)
                 r_small = min(min(gr.radii) for gr in grains)
@@ -472,7 +472,7 @@ def check_scene(scene: Scene, *, timestep: contact.TimeStep, fill_height: float,
             ))
 
     # 2. static overlap at the bottom of the bed
-    from .simulation import material_of
+    from .grains import material_of
 
     m = material_of(scene)
     e_star = min(m.e_star, m.e_star_wall)
@@ -546,11 +546,9 @@ def check_scene(scene: Scene, *, timestep: contact.TimeStep, fill_height: float,
 
 
 def check_layout(scene: Scene, lay, timestep: contact.TimeStep) -> Report:
-    """The checks for a scene and its built layout (simulation.layout), as `validate --build` makes them."""
-    from .simulation import nominal_fill_height
-
-    n = len(lay.bodies.x) if lay.bodies is not None else int(np.sum(lay.free))
-    return check_scene(scene, timestep=timestep, fill_height=nominal_fill_height(scene, n), layout=lay)
+    """The checks for a scene and its built layout (simulation.layout, which sets its nominal
+    fill height), as `validate --build` makes them."""
+    return check_scene(scene, timestep=timestep, fill_height=lay.fill_height, layout=lay)
 
 
 def check_simulation(sim) -> Report:

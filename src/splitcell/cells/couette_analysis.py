@@ -27,10 +27,16 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from .analysis import (
-    AnalysisError, _clean, _json_default, _list, _moment_from_sum, _q, _scene_get, _se, order_parameters, order_tensor,
-    steady_window, wrap_deg,
-)
+from ..order import moment_from_sums as _moment_from_sum
+from ..order import order_parameters, order_tensor, wrap_deg
+from ..quantities import clean as _clean
+from ..quantities import json_default as _json_default
+from ..quantities import quantity as _q
+from ..quantities import rounded_list as _list
+from ..runfolder import AnalysisError
+from ..runfolder import scene_get as _scene_get
+from ..stats import se as _se
+from ..steady import steady_window
 
 
 def _linfit(z, v, w):
@@ -257,7 +263,7 @@ def analyze_couette(run_dir: str | Path, *, plots: bool = True, steady_fraction:
 
 
 def plot_couette(res: dict, series: dict, out: Path) -> dict:
-    from .plots import _fig
+    from ..plots import _fig
 
     out.mkdir(parents=True, exist_ok=True)
     files = {}

@@ -18,10 +18,43 @@ import math
 
 import numpy as np
 
-from .fill import insert_clumps
-from .frames import minimum_image
-from .model import KIND_FREE, KIND_PLATE_BOTTOM, KIND_PLATE_TOP, Plates
-from .scene import Scene
+from ..fill import insert_clumps
+from ..frames import minimum_image
+from ..model import KIND_FREE, KIND_PLATE_BOTTOM, KIND_PLATE_TOP, Plates
+from ..scene import Scene
+
+
+NAME = "couette"
+REPORT_ROWS = [  # (section, key, label) of the printed results (report.py)
+    ("couette", "theta_av_deg", "theta_av (central part of the gap)"),
+    ("couette", "S", "S (central part of the gap)"),
+    ("couette", "D", "D (central part of the gap)"),
+    ("couette", "shear_rate_per_s", "shear rate (central linear fit)"),
+    ("couette", "profile_R2_central", "velocity profile R^2 (central)"),
+    ("couette", "inertial_number", "inertial number I"),
+    ("couette", "normal_stress_Pa", "normal stress at the walls"),
+    ("couette", "pressure_deviation_top", "top plate stress / P - 1"),
+    ("couette", "mu_wall", "mu = shear / normal stress"),
+]
+
+
+def particle_count(scene: Scene) -> int:
+    """Free grains: given, or L_x L_y h phi / <V>."""
+    from ..grains import grain_volume
+
+    g = scene.geometry
+    if g.particle_count is not None:
+        return g.particle_count
+    c = g.couette
+    return max(1, int(round(c.length * c.width * c.gap * scene.fill.packing_fraction / grain_volume(scene))))
+
+
+def nominal_fill_height(scene: Scene, count: int) -> float:
+    """The nominal gap h between the plates' surfaces, m: given, or what `count` grains fill."""
+    from ..grains import grain_volume
+
+    c = scene.geometry.couette
+    return c.gap if c.gap is not None else count * grain_volume(scene) / scene.fill.packing_fraction / (c.length * c.width)
 
 
 def box_of(scene: Scene) -> tuple[float, float, float]:
@@ -126,7 +159,7 @@ def fill_box(
     orientations; a candidate is accepted when no member overlaps a placed member (periodic
     minimum image along x and y). Returns (centres wrapped into the box (N,3), quaternions (N,4),
     top of the cloud, m)."""
-    from .shapes import random_quaternions
+    from ..shapes import random_quaternions
 
     lx, ly = box
     r_bound = max(t.bounding_radius for t in templates)
@@ -156,8 +189,8 @@ def layout(scene: Scene):
     """Seeded initial layout of the Couette cell: free grains (or clumps) between the plates, the
     bottom plate's and the top plate's glued spheres (kinds 4 and 5, in that order after the
     free grains). Layout.container_height is the top plate's reference surface height (m)."""
-    from . import fill, shapes
-    from .simulation import Bodies, Layout, SetupError, clump_templates, grain_volume, particle_count
+    from .. import fill, shapes
+    from ..grains import Bodies, Layout, SetupError, clump_templates, grain_volume
 
     c = scene.geometry.couette
     d = scene.particles.diameter
@@ -195,7 +228,7 @@ def layout(scene: Scene):
         np.full(len(bottom), KIND_PLATE_BOTTOM, np.int32),
         np.full(len(top_plate), KIND_PLATE_TOP, np.int32),
     ])
-    return Layout(x, r, kind, z_top_surface, z_top_surface, bodies)
+    return Layout(x, r, kind, z_top_surface, z_top_surface, bodies, nominal_fill_height(scene, n))
 
 
 def plates_of(scene: Scene, grain_mass_total: float) -> Plates:
@@ -211,7 +244,7 @@ def characteristic_speed(scene: Scene, gap: float) -> float:
     """Largest relative speed expected at a contact, m/s: 2 V (plate against the far side) or the
     plate's speed limit during the compression."""
     c = scene.geometry.couette
-    from .scene import couette_wall_speed
+    from ..scene import couette_wall_speed
 
     v_max = c.plate_max_speed or 0.15 * math.sqrt(c.pressure / scene.material.density)
     return max(2 * couette_wall_speed(scene, gap), v_max)
@@ -220,7 +253,7 @@ def characteristic_speed(scene: Scene, gap: float) -> float:
 def pressure_overlap(scene: Scene) -> float:
     """Hertz overlap / d of a contact carrying P d^2 (one grain's share of the plate load; grains
     of width d, R* = d/4): the static compression the pressure imposes."""
-    from .contact import effective_modulus
+    from ..contact import effective_modulus
 
     m = scene.material
     d = scene.particles.diameter
@@ -231,7 +264,7 @@ def pressure_overlap(scene: Scene) -> float:
 
 def preflight(scene: Scene) -> None:
     """Refuse a Couette scene whose pressure alone would overlap contacts beyond the guard's limit."""
-    from .simulation import SetupError
+    from ..grains import SetupError
 
     ov = pressure_overlap(scene)
     lim = scene.run.guard.max_overlap
@@ -267,7 +300,7 @@ def series_row(sim) -> dict[str, float]:
     """The Couette columns of a series row (means since the previous row; resets the sums)."""
     pm = sim.stepper.plate_means(sim.state)
     area = sim.model.plates.area
-    zb, _ = sim.plate_surfaces()
+    zb, _ = plate_surfaces(sim)
     d = sim.scene.particles.diameter
     kind = sim.model.host_kind
     zt_ref = float(np.mean(sim.model.host_x0[kind == KIND_PLATE_TOP, 2])) - 0.5 * d
@@ -315,7 +348,7 @@ class Sampler:
                 "box_length": self.scene.geometry.couette.length, "box_width": self.scene.geometry.couette.width}
 
     def sample(self, h5, step, time, strain, x, v, axes, length) -> None:
-        zb, zt = self.sim.plate_surfaces()
+        zb, zt = plate_surfaces(self.sim)
         gap = zt - zb
         x = x.astype(np.float64)
         v = v.astype(np.float64)
@@ -364,7 +397,7 @@ def summary(sim, series_rows: list[dict], steady_fraction: float) -> dict:
     }
     if not series_rows:
         return out
-    from .stats import block_error
+    from ..stats import block_error
 
     rows = series_rows[len(series_rows) - max(1, int(round(steady_fraction * len(series_rows)))):]
     for key in ("gap", "normal_stress_top", "normal_stress_bottom", "shear_stress_top", "shear_stress_bottom"):
@@ -378,3 +411,137 @@ def summary(sim, series_rows: list[dict], steady_fraction: float) -> dict:
     out["pressure_error_top"] = float(np.mean([r["normal_stress_top"] for r in rows]) / c.pressure - 1)
     out["plate_capped_steps"] = float(series_rows[-1]["plate_capped_steps"])
     return out
+
+
+def plate_surfaces(sim) -> tuple[float, float]:
+    """Couette: z of the bottom and the top plate's surfaces (m): the mean height of the glued
+    spheres' centres plus (bottom) or minus (top) d / 2."""
+    d = sim.scene.particles.diameter
+    kind = sim.model.host_kind
+    z0 = sim.model.host_x0[:, 2]
+    zb = float(np.mean(z0[kind == KIND_PLATE_BOTTOM])) + 0.5 * d
+    zt = float(np.mean(z0[kind == KIND_PLATE_TOP])) - 0.5 * d + float(sim.state.plate.numpy()[0])
+    return zb, zt
+
+
+class Couette:
+    """The plane Couette cell as a splitcell.cells.Cell (see cells/__init__.py)."""
+
+    name = NAME
+    series = SERIES
+    report_rows = REPORT_ROWS
+    surface_profile = False  # no free surface: the driven rows go to the summary instead
+
+    particle_count = staticmethod(particle_count)
+    nominal_fill_height = staticmethod(nominal_fill_height)
+    layout = staticmethod(layout)
+
+    @staticmethod
+    def walls(scene: Scene, container_height: float) -> list:
+        return []  # the plates are glued spheres
+
+    @staticmethod
+    def characteristic_speed(scene: Scene, cloud_top: float) -> float:
+        return max(characteristic_speed(scene, nominal_fill_height(scene, particle_count(scene))),
+                   math.sqrt(2 * abs(scene.run.gravity) * cloud_top), 1e-3)
+
+    @staticmethod
+    def configure(sim, b) -> float:
+        """The periodic box and the plates on the ModelBuilder; returns the wall speed V, m/s."""
+        from ..scene import couette_wall_speed
+
+        scene = sim.scene
+        b.box = box_of(scene)
+        n_free = len(sim.layout.bodies.x) if sim.layout.bodies is not None else int(np.sum(sim.layout.free))
+        wall_speed = couette_wall_speed(scene, nominal_fill_height(scene, n_free))
+        if sim.layout.bodies is not None:
+            mass = scene.material.density * sum(sim.templates[t].volume for t in sim.layout.bodies.template_id)
+        else:
+            mass = scene.material.density * float(np.sum(4.0 / 3.0 * np.pi * sim.layout.radius[sim.layout.free] ** 3))
+        b.plates = plates_of(scene, mass)
+        return wall_speed
+
+    @staticmethod
+    def drive(sim, t_start: float):
+        """The plates' schedule: speed V, displacement wrapped into [0, L_x)."""
+        from ..drive import DriveSchedule
+
+        return DriveSchedule(sim.wall_speed, t_start=t_start, ramp=sim.scene.drive.ramp,
+                             period=sim.scene.geometry.couette.length, unit="m", rate_unit="m/s")
+
+    @staticmethod
+    def settle_rule(sim) -> tuple[float, float]:
+        """Settled: grains and plate below settle_energy x P d^3 per grain, after the compression
+        (kinetic-energy limit J, shortest settling time s)."""
+        sc = sim.scene
+        ke_limit = sc.fill.settle_energy * settle_energy_scale(sc) * sim.grain_count
+        t_fall = (sim.layout.cloud_top - sim.fill_height) / sim.model.plates.max_speed
+        return ke_limit, t_fall
+
+    @staticmethod
+    def settle_energy(sim, row: dict) -> float:
+        return row["kinetic_energy"] + 0.5 * sim.model.plates.mass * float(sim.state.plate.numpy()[1]) ** 2
+
+    @staticmethod
+    def preflight(sim):
+        preflight(sim.scene)
+        return None
+
+    @staticmethod
+    def validate(scene: Scene, lay, timestep) -> tuple[list[str], str | None]:
+        """`splitcell validate --build`: lines to print and the refusal (None: runnable)."""
+        from ..grains import SetupError
+
+        lines = [f"{len(lay.x) - int(lay.free.sum())} plate spheres; a contact carrying P d^2 overlaps by {pressure_overlap(scene):.4f} d"]
+        try:
+            preflight(scene)
+        except SetupError as exc:
+            return lines, str(exc)
+        return lines, None
+
+    series_row = staticmethod(series_row)
+
+    @staticmethod
+    def sampler(scene: Scene, sim):
+        return Sampler(scene, sim)
+
+    @staticmethod
+    def profile_radius(scene: Scene) -> float:
+        return scene.particles.diameter
+
+    @staticmethod
+    def finish_summary(sim, out: dict, rows: list[dict], t_drive: float) -> None:
+        """summary["couette"] from the driven series rows; no disc torque, no surface."""
+        from ..scene import nominal_strain_rate
+
+        sc = sim.scene
+        out["couette"] = summary(sim, rows, sc.measurements.steady_fraction)
+        out["couette"]["nominal_strain_reached"] = (sim.state.time - t_drive - 0.5 * sc.drive.ramp) * nominal_strain_rate(sc, sim.fill_height)
+        out["drive_torque_Nm"] = {"value": None, "error": None, "unit": "N m", "window": "no disc (couette)"}
+        out["surface_omega_over_Omega"] = {"inner": None, "outer": None, "note": "no disc (couette)"}
+
+    @staticmethod
+    def summary_lines(s: dict) -> list[str]:
+        """The Couette line of the printed summary (runner.format_summary)."""
+        cc = s.get("couette")
+        if not (cc and "normal_stress_top" in cc):
+            return []
+        sig, tau, mu = cc["normal_stress_top"], cc["shear_stress_top"], cc["mu_wall"]
+        return [
+            f"  couette: gap {cc['gap']['value']:.4g} m, normal stress (top) {sig['value']:.4g} +- {sig['error'] or 0:.2g} Pa "
+            f"(target {cc['pressure_Pa']:.4g}, {100 * cc['pressure_error_top']:+.2f}%), shear stress {tau['value']:.4g} Pa, "
+            f"mu_wall {mu['value'] or 0:.3f} +- {mu['error'] or 0:.3f}, nominal strain {cc['nominal_strain_reached']:.3g}"
+        ]
+
+    @staticmethod
+    def picture(run_dir):
+        raise RuntimeError("the top-view picture is drawn for the split-bottom cell only")
+
+    @staticmethod
+    def analyze(run_dir, *, plots: bool = True, steady_fraction: float | None = None, write: bool = True, **_ignored) -> dict:
+        from .couette_analysis import analyze_couette
+
+        return analyze_couette(run_dir, plots=plots, steady_fraction=steady_fraction, write=write)
+
+
+CELL = Couette()

@@ -1,0 +1,53 @@
+"""The cells: one implementation per file, chosen by geometry.cell.
+
+A Cell owns what differs between cells (ARCHITECTURE.md, "Cells"); runner.py, simulation.py,
+cli.py and analysis.py ask it and hold no cell branches. A new cell (an annular shear cell, an
+inclined chute) is one new file with a class of these members, registered in CELLS below.
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Protocol
+
+from . import couette, split_bottom
+
+
+class Cell(Protocol):
+    name: str
+    series: dict[str, str]  # extra series columns and their units
+    surface_profile: bool  # whether the runner's top-layer omega(r) profile applies
+    report_rows: list  # (section, key, label) of its results in the printed table (report.py)
+
+    def particle_count(self, scene) -> int: ...
+    def nominal_fill_height(self, scene, count: int) -> float: ...
+    def layout(self, scene): ...  # grains.Layout
+    def walls(self, scene, container_height: float) -> list: ...  # geometry.Wall
+    def characteristic_speed(self, scene, cloud_top: float) -> float: ...  # m/s, for dt
+    def configure(self, sim, builder) -> float: ...  # box, plates; returns the wall speed (m/s, 0: none)
+    def drive(self, sim, t_start: float): ...  # drive.DriveSchedule with its units
+    def settle_rule(self, sim) -> tuple[float, float]: ...  # (kinetic-energy limit J, shortest settle s)
+    def settle_energy(self, sim, row: dict) -> float: ...  # J, compared with the limit
+    def preflight(self, sim): ...  # stability.Report or None; raises SetupError to refuse
+    def validate(self, scene, lay, timestep) -> tuple[list[str], str | None]: ...  # lines, refusal
+    def series_row(self, sim) -> dict[str, float]: ...
+    def sampler(self, scene, sim): ...  # writes /measure
+    def profile_radius(self, scene) -> float: ...
+    def finish_summary(self, sim, out: dict, rows: list[dict], t_drive: float) -> None: ...
+    def summary_lines(self, s: dict) -> list[str]: ...  # its lines of the printed summary
+    def picture(self, run_dir): ...  # path of the PNG; RuntimeError when it cannot be drawn
+    analyze: Callable | None  # the cell's own results.json (None: analysis.py's)
+
+
+CELLS: dict[str, Cell] = {split_bottom.NAME: split_bottom.CELL, couette.NAME: couette.CELL}
+
+
+def cell_named(name: str) -> Cell:
+    try:
+        return CELLS[name]
+    except KeyError:
+        raise ValueError(f"geometry.cell = {name!r}: known cells are {', '.join(CELLS)}") from None
+
+
+def cell_of(scene) -> Cell:
+    """The Cell of a scene (geometry.cell)."""
+    return cell_named(scene.geometry.cell)

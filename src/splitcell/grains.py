@@ -1,0 +1,76 @@
+"""What a scene's grains are before any cell places them: the Layout a cell's fill produces
+(single spheres and clumps), the clump templates, grain volumes, the contact material, and the
+error for a scene that validates but cannot be built."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import contact, fill, shapes
+from .model import KIND_FREE, Material
+from .scene import Scene, Shape
+
+
+class SetupError(ValueError):
+    """A scene that validates but cannot be built (e.g. the cloud does not fit the container)."""
+
+
+@dataclass
+class Bodies:
+    """Initial clumps: centres (B,3) m, quaternions (B,4) x y z w, template index (B,)."""
+
+    x: np.ndarray
+    q: np.ndarray
+    template_id: np.ndarray
+
+
+@dataclass
+class Layout:
+    """Host arrays before the run: the single spheres (free or glued: positions m, radii m,
+    kinds) and, for elongated grains, the clumps."""
+
+    x: np.ndarray
+    radius: np.ndarray
+    kind: np.ndarray
+    cloud_top: float  # m, top of the inserted cloud
+    container_height: float  # m
+    bodies: Bodies | None = None
+    fill_height: float | None = None  # m, the nominal H (Couette: gap h) of its free grains, set by the cell
+
+    @property
+    def free(self) -> np.ndarray:
+        return self.kind == KIND_FREE
+
+
+def material_of(scene: Scene) -> Material:
+    m = scene.material
+    e_w = m.wall_youngs_modulus or m.youngs_modulus
+    nu_w = m.wall_poisson_ratio if m.wall_poisson_ratio is not None else m.poisson_ratio
+    return Material(
+        density=m.density,
+        e_star=contact.effective_modulus(m.youngs_modulus, m.poisson_ratio, m.youngs_modulus, m.poisson_ratio),
+        g_star=contact.effective_shear_modulus(m.youngs_modulus, m.poisson_ratio, m.youngs_modulus, m.poisson_ratio),
+        e_star_wall=contact.effective_modulus(m.youngs_modulus, m.poisson_ratio, e_w, nu_w),
+        g_star_wall=contact.effective_shear_modulus(m.youngs_modulus, m.poisson_ratio, e_w, nu_w),
+        alpha=contact.alpha_for_restitution(m.restitution),
+        friction=m.friction,
+        wall_friction=m.wall_friction,
+    )
+
+
+def clump_templates(scene: Scene) -> list[shapes.Template]:
+    """The scene's clump shapes, reproducible from fill.seed (a random stream of their own)."""
+    p = scene.particles
+    rng = np.random.default_rng([scene.fill.seed, 7])
+    if p.shape == Shape.custom:
+        return [shapes.make_template(np.asarray(p.custom.offsets), np.asarray(p.custom.radii))]
+    return shapes.generate(p.shape.value, p.aspect_ratio, p.diameter, rng, p.templates)
+
+
+def grain_volume(scene: Scene) -> float:
+    """Mean volume of one free grain, m^3 (a sphere or the union of a clump's spheres)."""
+    if scene.particles.is_clump:
+        return float(np.mean([t.volume for t in clump_templates(scene)]))
+    return fill.mean_volume(scene.particles)
