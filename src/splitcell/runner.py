@@ -39,8 +39,8 @@ from .stats import block_error  # noqa: F401 (re-exported: the old place)
 SERIES = {
     "time": "s",
     "phase": "1",  # 0 settling, 1 driven
-    "disc_angle": "rad",
-    "disc_omega": "rad/s",
+    "disc_angle": "rad",  # the drive's displacement (unit from the cell's DriveSchedule: Couette m)
+    "disc_omega": "rad/s",  # the drive's rate (Couette: m/s)
     "drive_torque": "N m",  # mean axial torque the motor applies to keep the disc at Omega, since the previous row
     "kinetic_energy": "J",
     "contacts": "1",
@@ -225,6 +225,8 @@ class Runner:
         self._sampled = False
         self._members = len(self.sim.model.host_clumps["owner"]) if self.sim.model.clump_count else 0
         self.series = dict(SERIES)
+        drive = self.sim.stepper.drive  # the cell's schedule names its units (Couette: the plates' shift m, speed m/s)
+        self.series.update({"disc_angle": drive.unit, "disc_omega": drive.rate_unit})
         if self.sim.model.clump_count:
             self.series["order_S"] = "1"  # largest eigenvalue of the order tensor of all grain axes
         if scene.measurements.energy_audit:
