@@ -9,7 +9,7 @@ e_in = -e_r (toward the axis: the faster-moving side, since omega(r) falls with 
 Depth is measured down from the free-surface height z_s (median of the column tops).
 
 Tables (docs/measurements.md):
-- rows:    time, strain (nominal Omega R_p t / H since the drive started), surface height
+- rows:    time, strain (nominal Omega R_p t_eff / H, t_eff = disc angle / Omega: drive.effective_time), surface height
 - fields:  per sample, on r bins of width d/2 and z bins of width d (up to H + 4 d): grain
            count, sum of the angular velocity omega = v_phi / r, sum of omega^2, sum of grain volume
            (float32)

@@ -28,6 +28,7 @@ import warp as wp
 
 from . import __version__, checkpoint
 from .cells import CELLS
+from .drive import effective_time
 from .io.hdf5 import HDF5Writer
 from .scene import Scene, driven_time, nominal_strain_rate, scene_to_yaml
 from .shapes import order_tensor_from_moment
@@ -494,7 +495,7 @@ class Runner:
             lp.h5.set_attrs("measure", {**lp.sampler.attrs(), "fill_height": sim.fill_height, "drive_start_s": lp.t_drive})
             self._sampled = True
         x, v = sim.grains()
-        strain = (sim.state.time - lp.t_drive) * nominal_strain_rate(sc, sim.fill_height)
+        strain = float(effective_time(sim.state.time, lp.t_drive, sc.drive.ramp)) * nominal_strain_rate(sc, sim.fill_height)
         lengths = sim.grain_lengths()
         with self.timings("sampling (measurements)"):
             lp.sampler.sample(lp.h5, step, sim.state.time, abs(strain), x, v, sim.grain_axes(), lengths)

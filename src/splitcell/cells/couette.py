@@ -512,11 +512,13 @@ class Couette:
     @staticmethod
     def finish_summary(sim, out: dict, rows: list[dict], t_drive: float) -> None:
         """summary["couette"] from the driven series rows; no disc torque, no surface."""
+        from ..drive import effective_time
         from ..scene import nominal_strain_rate
 
         sc = sim.scene
         out["couette"] = summary(sim, rows, sc.measurements.steady_fraction)
-        out["couette"]["nominal_strain_reached"] = (sim.state.time - t_drive - 0.5 * sc.drive.ramp) * nominal_strain_rate(sc, sim.fill_height)
+        t_eff = float(effective_time(sim.state.time, t_drive, sc.drive.ramp))
+        out["couette"]["nominal_strain_reached"] = t_eff * nominal_strain_rate(sc, sim.fill_height)
         out["drive_torque_Nm"] = {"value": None, "error": None, "unit": "N m", "window": "no disc (couette)"}
         out["surface_omega_over_Omega"] = {"inner": None, "outer": None, "note": "no disc (couette)"}
 
