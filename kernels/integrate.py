@@ -19,6 +19,8 @@ import functools
 
 import warp as wp
 
+from splitcell.kernels.kinds import KIND_DISC, KIND_FREE, KIND_PLATE_BOTTOM, KIND_PLATE_TOP
+
 from .periodic import min_image, wrap
 from .twofloat import advance, wrap_pair
 
@@ -44,7 +46,7 @@ def make_integrate(periodic: bool):
         x_glued: wp.array(dtype=wp.vec3),
         gravity: wp.vec3,
         dt: float,
-        disc_pose: wp.array(dtype=wp.vec4),
+        drive_pose: wp.array(dtype=wp.vec4),
         pose_index: int,
         torque_acc: wp.array(dtype=float),
         x_ref: wp.array(dtype=wp.vec3),
@@ -54,14 +56,14 @@ def make_integrate(periodic: bool):
         box: wp.vec3,
         plate: wp.array(dtype=wp.float64),
     ):
-        """Advance one step; disc_pose[pose_index]: the pose at the end of the step (module docstring).
+        """Advance one step; drive_pose[pose_index]: the pose at the end of the step (module docstring).
         Counts the step in steps_done[0]. plate[0], plate[1]: the top plate's z offset from its
         reference position and its z velocity (kernels/couette.py, already advanced this step)."""
         i = wp.tid()
         if i == 0:
             steps_done[0] = steps_done[0] + 1
         k = kind[i]
-        if k == 0:
+        if k == KIND_FREE:
             vn = v[i] + (force[i] * inv_mass[i] + gravity) * dt
             v[i] = vn
             hi, lo = advance(x[i], x_lo[i], vn * dt)
@@ -70,11 +72,11 @@ def make_integrate(periodic: bool):
             x[i] = hi
             x_lo[i] = lo
             w[i] = w[i] + torque[i] * (inv_inertia[i] * dt)
-        elif k == 1:
+        elif k == KIND_DISC:
             p = x[i]
             f = force[i]
             torque_acc[i] = torque_acc[i] + p[0] * f[1] - p[1] * f[0] + torque[i][2]
-            pose = disc_pose[pose_index]
+            pose = drive_pose[pose_index]
             disc_omega = pose[2]
             c = pose[0]
             s = pose[1]
@@ -84,12 +86,12 @@ def make_integrate(periodic: bool):
             v[i] = wp.vec3(-disc_omega * pn[1], disc_omega * pn[0], 0.0)
             w[i] = wp.vec3(0.0, 0.0, disc_omega)
         if wp.static(periodic):
-            if k == 4 or k == 5:  # bottom plate (moves at -V) and top plate (+V, servo in z)
-                pose = disc_pose[pose_index]
+            if k == KIND_PLATE_BOTTOM or k == KIND_PLATE_TOP:  # bottom plate (moves at -V) and top plate (+V, servo in z)
+                pose = drive_pose[pose_index]
                 sgn = float(-1.0)
                 dz = float(0.0)
                 vz = float(0.0)
-                if k == 5:
+                if k == KIND_PLATE_TOP:
                     sgn = 1.0
                     dz = float(plate[0])
                     vz = float(plate[1])

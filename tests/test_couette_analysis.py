@@ -24,8 +24,8 @@ import numpy as np
 import pytest
 
 from splitcell.analysis import order_parameters, order_tensor
-from splitcell.couette import Sampler
-from splitcell.couette_analysis import analyze_couette
+from splitcell.cells.couette import Sampler
+from splitcell.cells.couette_analysis import analyze_couette
 from splitcell.io.hdf5 import HDF5Writer
 from splitcell.scene import parse_scene, scene_to_yaml
 

@@ -22,7 +22,7 @@ from pathlib import Path
 import pytest
 
 from splitcell import stability
-from splitcell.couette import pressure_overlap, preflight as couette_preflight
+from splitcell.cells.couette import pressure_overlap, preflight as couette_preflight
 from splitcell.scene import parse_scene
 from splitcell.simulation import SetupError, layout, nominal_fill_height, time_step
 

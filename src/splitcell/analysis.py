@@ -42,8 +42,22 @@ import yaml
 from scipy.optimize import brentq, curve_fit
 from scipy.special import erf
 
-N_BLOCKS = 10
-MIN_BLOCKS = 8
+from .cells import cell_named
+from .drive import effective_time
+from .order import moment_from_sums as _moment_from_sum  # noqa: F401 (the old private names)
+from .order import order_from_axes, order_parameters, order_tensor, wrap_deg  # noqa: F401
+from .quantities import clean as _clean  # noqa: F401
+from .quantities import finite as _f  # noqa: F401
+from .quantities import json_default as _json_default  # noqa: F401
+from .quantities import not_fitted as _not_fitted  # noqa: F401
+from .quantities import quantity as _q  # noqa: F401
+from .quantities import rounded_list as _list  # noqa: F401
+from .stats import jackknife as _jackknife  # noqa: F401
+from .stats import max_err as _max_err  # noqa: F401
+from .stats import se as _se  # noqa: F401
+from .runfolder import AnalysisError, cell_of_run as _cell_of, scene_get as _scene_get  # noqa: F401
+from .steady import N_BLOCKS, MIN_BLOCKS, Window, steady_window  # noqa: F401
+
 THETA_EDGES = np.linspace(-90.0, 90.0, 37)
 MIN_BIN_COUNT = 3  # grain-samples a field bin needs to enter a profile
 MIN_TRACERS_FIT = 30  # tracers a theta histogram needs to be fitted
@@ -52,149 +66,7 @@ STRAIN_BINS = 20  # strain bins of the orientation evolution (at most)
 BOOTSTRAP = 100  # bootstrap resamples (tracer grains) for S against strain
 
 
-class AnalysisError(RuntimeError):
-    """A run folder that cannot be analysed (missing run.h5, no scene)."""
-
-
-# --------------------------------------------------------------------------- small helpers
-
-
-def _f(x) -> float | None:
-    """Float, or None for None / non-finite values (JSON has no NaN)."""
-    if x is None:
-        return None
-    try:
-        v = float(x)
-    except (TypeError, ValueError):
-        return None
-    return v if math.isfinite(v) else None
-
-
-def _q(value, error=None, unit: str = "1", **extra) -> dict:
-    """A quantity {"value", "error", "unit", ...extra}."""
-    out = {"value": _f(value), "error": _f(error), "unit": unit}
-    out.update(extra)
-    return out
-
-
-def _not_fitted(unit: str, reason: str, **extra) -> dict:
-    """A quantity that could not be determined, with the reason."""
-    return _q(None, None, unit, note=f"not fitted: {reason}", **extra)
-
-
-def _list(a, digits: int = 7) -> list:
-    """Nested list of floats (None for non-finite), rounded to `digits` significant digits."""
-    a = np.asarray(a, dtype=float)
-    if a.ndim == 0:
-        v = _f(a)
-        return v if v is None else float(f"{v:.{digits}g}")
-    return [_list(x, digits) for x in a]
-
-
-def _se(values) -> float | None:
-    """Standard error of the mean of block values (finite ones; None with fewer than 2)."""
-    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], float)
-    if len(v) < 2:
-        return None
-    return float(np.std(v, ddof=1) / math.sqrt(len(v)))
-
-
-def _jackknife(values) -> float | None:
-    """Leave-one-block-out jackknife error sqrt((k-1)/k sum (v_i - mean)^2) of k estimates."""
-    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], float)
-    k = len(v)
-    if k < 2:
-        return None
-    return float(math.sqrt((k - 1) / k * np.sum((v - v.mean()) ** 2)))
-
-
-def _max_err(*errs) -> float | None:
-    """The largest of the given errors that are known."""
-    e = [x for x in errs if x is not None and np.isfinite(x)]
-    return max(e) if e else None
-
-
-def wrap_deg(x):
-    """Angles (deg) folded to (-90, 90] (headless axes)."""
-    w = (np.asarray(x, float) + 90.0) % 180.0 - 90.0
-    return np.where(w == -90.0, 90.0, w)
-
-
-def order_tensor(m: np.ndarray) -> np.ndarray:
-    """T = 3/2 (<l l> - I/3) from the second moment <l l> (3x3)."""
-    return 1.5 * (np.asarray(m, float) - np.eye(3) / 3.0)
-
-
-def order_parameters(t: np.ndarray) -> dict:
-    """S (largest eigenvalue), D (larger minus smaller of the other two) and theta_av (deg, the
-    in-plane angle of the principal eigenvector's (flow, in) projection to e_flow, folded)."""
-    w, v = np.linalg.eigh(0.5 * (t + t.T))
-    n = v[:, 2]
-    theta = float(wrap_deg(math.degrees(math.atan2(n[1], n[0]))))
-    return {"S": float(w[2]), "D": float(w[1] - w[0]), "theta": theta, "director": n}
-
-
-def _moment_from_sum(ll: np.ndarray, n: float) -> np.ndarray:
-    """<l l> (3x3) from the six sums ff, fi, fz, ii, iz, zz over n grains."""
-    ff, fi, fz, ii, iz, zz = ll / n
-    return np.array([[ff, fi, fz], [fi, ii, iz], [fz, iz, zz]])
-
-
-def order_from_axes(l_local: np.ndarray) -> dict:
-    """Order parameters (see order_parameters) and T of unit axes l (N x 3)."""
-    ell = np.asarray(l_local, float)
-    ell = ell / np.linalg.norm(ell, axis=1, keepdims=True)
-    t = order_tensor(ell.T @ ell / len(ell))
-    out = order_parameters(t)
-    out["T"] = t
-    return out
-
-
 # --------------------------------------------------------------------------- the run folder
-
-
-@dataclass
-class Window:
-    """Steady window over samples 0..n-1: samples i0..n-1 in consecutive blocks."""
-
-    n: int
-    i0: int
-    blocks: list
-    note: str | None = None
-
-    @property
-    def nb(self) -> int:
-        return len(self.blocks)
-
-    def block_of(self, sample_index: np.ndarray) -> np.ndarray:
-        """Block id of each sample index (-1 outside the steady window)."""
-        out = np.full(len(sample_index), -1, dtype=int)
-        for b, blk in enumerate(self.blocks):
-            out[(sample_index >= blk[0]) & (sample_index <= blk[-1])] = b
-        return out
-
-    def describe(self, times: np.ndarray | None = None) -> dict:
-        d = {"samples": self.n - self.i0, "blocks": self.nb, "first_sample": self.i0, "of_samples": self.n}
-        if times is not None and self.n > 0:
-            d["t_start_s"] = _f(times[self.i0])
-            d["t_end_s"] = _f(times[-1])
-        if self.note:
-            d["note"] = self.note
-        return d
-
-
-def steady_window(n: int, fraction: float) -> Window:
-    """The last `fraction` of n samples, split into min(10, samples) consecutive blocks."""
-    if n <= 0:
-        return Window(0, 0, [], "no samples")
-    n_st = min(n, max(1, int(round(fraction * n))))
-    i0 = n - n_st
-    nb = min(N_BLOCKS, n_st)
-    blocks = [b for b in np.array_split(np.arange(i0, n), nb) if len(b)]
-    note = None
-    if nb < MIN_BLOCKS:
-        note = f"only {nb} block(s) in the steady window (fewer than {MIN_BLOCKS}): block errors are rough or missing"
-    return Window(n, i0, blocks, note)
 
 
 @dataclass
@@ -223,10 +95,7 @@ class Run:
     # ---- time and strain
     def t_eff(self, t) -> np.ndarray:
         """Driven time equivalent of the disc rotation, s: angle / Omega (ramp accounted for)."""
-        s = np.clip(np.asarray(t, float) - self.t_drive, 0.0, None)
-        if self.ramp > 0:
-            return np.where(s < self.ramp, 0.5 * s * s / self.ramp, s - 0.5 * self.ramp)
-        return s
+        return effective_time(t, self.t_drive, self.ramp)
 
     def nominal_strain(self, t) -> np.ndarray:
         """|Omega| R_p t_eff / H (1)."""
@@ -239,15 +108,6 @@ class Run:
         rs = self.rows["step"]
         idx = np.clip(np.searchsorted(rs, steps), 0, max(len(rs) - 1, 0))
         return idx
-
-
-def _scene_get(d: dict, path: str, default=None):
-    cur = d
-    for k in path.split("."):
-        if not isinstance(cur, dict) or k not in cur:
-            return default
-        cur = cur[k]
-    return default if cur is None else cur
 
 
 def load_run(run_dir: str | Path) -> Run:
@@ -1113,29 +973,6 @@ def orientation_section(run: Run, sz: ShearZone | None, tr: Tracers) -> dict:
 # --------------------------------------------------------------------------- analyze_run
 
 
-def _json_default(o):
-    if isinstance(o, np.ndarray):
-        return _list(o)
-    if isinstance(o, (np.integer,)):
-        return int(o)
-    if isinstance(o, (np.floating,)):
-        return _f(o)
-    if isinstance(o, Path):
-        return str(o)
-    raise TypeError(f"not JSON serialisable: {type(o)}")
-
-
-def _clean(o):
-    """Replace non-finite floats by None, recursively."""
-    if isinstance(o, dict):
-        return {k: _clean(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_clean(v) for v in o]
-    if isinstance(o, float):
-        return o if math.isfinite(o) else None
-    return o
-
-
 def _resolve_reference(run: Run, reference) -> tuple[Path | None, str | None]:
     ref = reference if reference is not None else run.meas.get("torque_reference")
     if ref is None:
@@ -1146,19 +983,6 @@ def _resolve_reference(run: Run, reference) -> tuple[Path | None, str | None]:
     if not (p / "run.h5").exists():
         return None, f"reference run folder {p} has no run.h5: fitted without subtraction"
     return p.resolve(), None
-
-
-def _cell_of(run_dir) -> str:
-    """geometry.cell of the scene a run was made with (split_bottom for older runs)."""
-    h5p = Path(run_dir) / "run.h5"
-    if not h5p.exists():
-        return "split_bottom"
-    with h5py.File(h5p, "r") as f:
-        sy = f["provenance"].attrs.get("scene_yaml") if "provenance" in f else None
-    if sy is None:
-        return "split_bottom"
-    scene = yaml.safe_load(sy.decode() if isinstance(sy, bytes) else str(sy))
-    return str(_scene_get(scene, "geometry.cell", "split_bottom") or "split_bottom")
 
 
 def analyze_run(
@@ -1180,10 +1004,9 @@ def analyze_run(
     steady_fraction: override measurements.steady_fraction (the last fraction of the samples).
     write: write results.json (off for re-analyses such as the convergence ladder).
     """
-    if _cell_of(run_dir) == "couette":  # the plane Couette cell has its own measurements
-        from .couette_analysis import analyze_couette
-
-        return analyze_couette(run_dir, plots=plots, steady_fraction=steady_fraction, write=write)
+    own = cell_named(_cell_of(run_dir)).analyze  # a cell with its own measurements (None: these)
+    if own is not None:
+        return own(run_dir, reference=reference, bands=bands, plots=plots, steady_fraction=steady_fraction, write=write)
     run = load_run(run_dir)
     m = run.meas
     n_samples = len(run.rows["step"])

@@ -620,7 +620,7 @@ def run_row(run_dir: Path) -> dict:
     """One row of the table from a run folder: campaign_run.json, results.json (analysed here if
     missing and the run finished), summary.json. Reuses the rows of `splitcell compare` and sweep."""
     from .analysis import AnalysisError, _compare_row, analyze_run
-    from .sweep import row_of
+    from .cells.couette_analysis import row_of
 
     d = Path(run_dir)
     info = json.loads((d / RUN_INFO).read_text()) if (d / RUN_INFO).is_file() else {"id": d.name, "overrides": {}}

@@ -65,7 +65,8 @@ from scipy.integrate import solve_ivp
 
 from . import contact, fill
 from .scene import Roughness, Scene
-from .simulation import SetupError
+from .grains import SetupError
+from .quantities import down, up  # noqa: F401 (stability.up / down: the old place)
 
 REFUSE = "refuse"
 WARN = "warn"
@@ -152,23 +153,6 @@ def ulp32(x: float) -> float:
     return float(np.spacing(np.float32(abs(x))))
 
 
-def up(x: float, digits: int = 3) -> str:
-    """x rounded up to `digits` significant digits, as text: a named "at least" fix that is enough."""
-    return _rounded(x, digits, math.ceil)
-
-
-def down(x: float, digits: int = 3) -> str:
-    """x rounded down to `digits` significant digits, as text: a named "at most" fix that is enough."""
-    return _rounded(x, digits, math.floor)
-
-
-def _rounded(x: float, digits: int, fn) -> str:
-    if x == 0 or not math.isfinite(x):
-        return f"{x:.{digits}g}"
-    e = math.floor(math.log10(abs(x))) - digits + 1
-    return f"{fn(x / 10.0**e) * 10.0**e:.{digits}g}"
-
-
 def guard_speed(scene: Scene, v_char: float) -> float:
     """The run-time guard's speed limit, m/s (as Runner uses it)."""
     return scene.run.guard.max_speed or 20.0 * v_char
@@ -190,7 +174,7 @@ def _free_grains(scene: Scene, templates=None) -> list[_Grain]:
     rho = scene.material.density
     if p.is_clump:
         if templates is None:
-            from .simulation import clump_templates
+            from .grains import clump_templates
 
             templates = clump_templates(scene)
         out = []
@@ -278,7 +262,7 @@ def collision_overlaps(scene: Scene, v: float, templates=None) -> dict:
     end-on landing on a tip is the worst). An upper bound: real impacts are rarely head-on on
     the worst pair at the full speed.
     """
-    from .simulation import material_of
+    from .grains import material_of
 
     mat = material_of(scene)
     damp = damped_overlap_factor(mat.alpha)
@@ -324,7 +308,7 @@ def initial_overlaps(scene: Scene, lay) -> dict:
     bottom and side wall): largest overlap / d, contacts, stored elastic energy (J)."""
     from scipy.spatial import cKDTree
 
-    from .simulation import material_of
+    from .grains import material_of
 
     out = {"max_ratio": 0.0, "pairs": 0, "energy": 0.0}
     if lay.bodies is not None or len(lay.x) == 0:
@@ -428,7 +412,7 @@ def check_scene(scene: Scene, *, timestep: contact.TimeStep, fill_height: float,
                     f"(now {asked}, fraction of d) or raise run.guard.max_speed (m/s)",
                 ))
             if v_rel > v_char:
-                from .simulation import material_of
+                from .grains import material_of
 
                 m_small = min(gr.mass for gr in grains)
                 r_small = min(min(gr.radii) for gr in grains)
@@ -493,7 +477,7 @@ def check_scene(scene: Scene, *, timestep: contact.TimeStep, fill_height: float,
             ))
 
     # 2. static overlap at the bottom of the bed
-    from .simulation import material_of
+    from .grains import material_of
 
     m = material_of(scene)
     e_star = min(m.e_star, m.e_star_wall)
@@ -568,8 +552,6 @@ def _overlap_at_lift(scene: Scene, lay, asked: float, energy: float, weight: flo
     so each guess is checked on its rebuilt layout and lowered until it holds."""
     from scipy.optimize import brentq
 
-    from .simulation import layout as build_layout
-
     z_lo = float(np.min(lay.x[lay.free, 2])) if np.any(lay.free) else 0.0
     span = lay.cloud_top - z_lo
 
@@ -580,6 +562,9 @@ def _overlap_at_lift(scene: Scene, lay, asked: float, energy: float, weight: flo
     if not excess(0.0) < 0 < excess(asked):
         return 0.0
     ok = float(down(brentq(excess, 0.0, asked)))
+    build_layout = lay.rebuild
+    if build_layout is None:  # a layout restored from a checkpoint: the scaling guess only
+        return ok
     for _ in range(8):
         sc = scene.model_copy(deep=True)
         sc.fill.initial_overlap = ok
@@ -593,11 +578,9 @@ def _overlap_at_lift(scene: Scene, lay, asked: float, energy: float, weight: flo
 
 
 def check_layout(scene: Scene, lay, timestep: contact.TimeStep) -> Report:
-    """The checks for a scene and its built layout (simulation.layout), as `validate --build` makes them."""
-    from .simulation import nominal_fill_height
-
-    n = len(lay.bodies.x) if lay.bodies is not None else int(np.sum(lay.free))
-    return check_scene(scene, timestep=timestep, fill_height=nominal_fill_height(scene, n), layout=lay)
+    """The checks for a scene and its built layout (simulation.layout, which sets its nominal
+    fill height), as `validate --build` makes them."""
+    return check_scene(scene, timestep=timestep, fill_height=lay.fill_height, layout=lay)
 
 
 def check_simulation(sim) -> Report:

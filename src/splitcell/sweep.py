@@ -18,6 +18,8 @@ import sys
 import time
 from pathlib import Path
 
+from .cells.couette_analysis import row_of
+
 COLUMNS = [
     "scene", "aspect_ratio", "grains", "theta_av_deg", "theta_av_err", "S", "S_err", "D", "D_err",
     "inertial_number", "inertial_number_err", "inertial_number_nominal", "mu_wall", "mu_wall_err",
@@ -36,35 +38,6 @@ def cpu_model() -> str:
     except OSError:
         pass
     return platform.processor() or "unknown"
-
-
-def _v(q, key="value"):
-    return q.get(key) if isinstance(q, dict) else None
-
-
-def row_of(res: dict) -> dict:
-    c = res.get("couette", {})
-    sw = res.get("steady_window", {})
-    st = res.get("strain", {})
-    return {
-        "scene": res.get("scene"), "aspect_ratio": res["run"].get("aspect_ratio"), "grains": res["run"].get("grains"),
-        "theta_av_deg": _v(c.get("theta_av_deg")), "theta_av_err": _v(c.get("theta_av_deg"), "error"),
-        "S": _v(c.get("S")), "S_err": _v(c.get("S"), "error"), "D": _v(c.get("D")), "D_err": _v(c.get("D"), "error"),
-        "inertial_number": _v(c.get("inertial_number")), "inertial_number_err": _v(c.get("inertial_number"), "error"),
-        "inertial_number_nominal": _v(c.get("inertial_number_nominal")),
-        "mu_wall": _v(c.get("mu_wall")), "mu_wall_err": _v(c.get("mu_wall"), "error"),
-        "shear_rate_per_s": _v(c.get("shear_rate_per_s")), "shear_rate_over_nominal": _v(c.get("shear_rate_over_nominal")),
-        "profile_R2_central": _v(c.get("profile_R2_central")), "pressure_deviation_top": _v(c.get("pressure_deviation_top")),
-        "strain_nominal_reached": _v(st.get("nominal_reached")), "strain_measured_reached": _v(st.get("measured_reached")),
-        "window_strain_span": sw.get("strain_span_nominal"), "window_strain_span_measured": _v(st.get("window_span_measured")),
-        "steady_drift_test": (sw.get("drift") or {}).get("steady"),
-        "drift_theta_deg": _v((sw.get("drift") or {}).get("theta_second_minus_first_deg")),
-        "drift_theta_err": _v((sw.get("drift") or {}).get("theta_second_minus_first_deg"), "error"),
-        "drift_S": _v((sw.get("drift") or {}).get("S_second_minus_first")),
-        "drift_S_err": _v((sw.get("drift") or {}).get("S_second_minus_first"), "error"),
-        "wall_s": _v(res.get("cost", {}).get("wall_s")), "sphere_steps": _v(res.get("cost", {}).get("sphere_steps")),
-        "device": res.get("device"),
-    }
 
 
 def run_scenes(scenes: list[Path], runs: Path, *, device: str | None, jobs: int, rerun: bool) -> dict[str, float]:

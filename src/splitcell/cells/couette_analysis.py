@@ -27,10 +27,16 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from .analysis import (
-    AnalysisError, _clean, _json_default, _list, _moment_from_sum, _q, _scene_get, _se, order_parameters, order_tensor,
-    steady_window, wrap_deg,
-)
+from ..order import moment_from_sums as _moment_from_sum
+from ..order import order_parameters, order_tensor, wrap_deg
+from ..quantities import clean as _clean
+from ..quantities import json_default as _json_default
+from ..quantities import quantity as _q
+from ..quantities import rounded_list as _list
+from ..runfolder import AnalysisError
+from ..runfolder import scene_get as _scene_get
+from ..stats import se as _se
+from ..steady import steady_window
 
 
 def _linfit(z, v, w):
@@ -257,7 +263,7 @@ def analyze_couette(run_dir: str | Path, *, plots: bool = True, steady_fraction:
 
 
 def plot_couette(res: dict, series: dict, out: Path) -> dict:
-    from .plots import _fig
+    from ..plots import _fig
 
     out.mkdir(parents=True, exist_ok=True)
     files = {}
@@ -317,3 +323,33 @@ def plot_couette(res: dict, series: dict, out: Path) -> dict:
         fig.savefig(p, dpi=110)
         files["walls"] = str(p)
     return files
+
+
+def _v(q, key="value"):
+    return q.get(key) if isinstance(q, dict) else None
+
+
+def row_of(res: dict) -> dict:
+    """One table row (sweep and campaign reports) from a Couette run's results.json."""
+    c = res.get("couette", {})
+    sw = res.get("steady_window", {})
+    st = res.get("strain", {})
+    return {
+        "scene": res.get("scene"), "aspect_ratio": res["run"].get("aspect_ratio"), "grains": res["run"].get("grains"),
+        "theta_av_deg": _v(c.get("theta_av_deg")), "theta_av_err": _v(c.get("theta_av_deg"), "error"),
+        "S": _v(c.get("S")), "S_err": _v(c.get("S"), "error"), "D": _v(c.get("D")), "D_err": _v(c.get("D"), "error"),
+        "inertial_number": _v(c.get("inertial_number")), "inertial_number_err": _v(c.get("inertial_number"), "error"),
+        "inertial_number_nominal": _v(c.get("inertial_number_nominal")),
+        "mu_wall": _v(c.get("mu_wall")), "mu_wall_err": _v(c.get("mu_wall"), "error"),
+        "shear_rate_per_s": _v(c.get("shear_rate_per_s")), "shear_rate_over_nominal": _v(c.get("shear_rate_over_nominal")),
+        "profile_R2_central": _v(c.get("profile_R2_central")), "pressure_deviation_top": _v(c.get("pressure_deviation_top")),
+        "strain_nominal_reached": _v(st.get("nominal_reached")), "strain_measured_reached": _v(st.get("measured_reached")),
+        "window_strain_span": sw.get("strain_span_nominal"), "window_strain_span_measured": _v(st.get("window_span_measured")),
+        "steady_drift_test": (sw.get("drift") or {}).get("steady"),
+        "drift_theta_deg": _v((sw.get("drift") or {}).get("theta_second_minus_first_deg")),
+        "drift_theta_err": _v((sw.get("drift") or {}).get("theta_second_minus_first_deg"), "error"),
+        "drift_S": _v((sw.get("drift") or {}).get("S_second_minus_first")),
+        "drift_S_err": _v((sw.get("drift") or {}).get("S_second_minus_first"), "error"),
+        "wall_s": _v(res.get("cost", {}).get("wall_s")), "sphere_steps": _v(res.get("cost", {}).get("sphere_steps")),
+        "device": res.get("device"),
+    }
