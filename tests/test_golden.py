@@ -160,9 +160,10 @@ def state_arrays(name: str) -> dict[str, np.ndarray]:
     sim.start_drive(0.0)
     sim.stepper.step(sim.state, sim.contacts, N_STEPS)
     st = sim.state
-    out = {"x": st.x.numpy(), "v": st.v.numpy(), "w": st.w.numpy(), "contacts": sim.contacts.pair_count.numpy()}
+    out = {"x": st.x.numpy(), "x_lo": st.x_lo.numpy(), "v": st.v.numpy(), "w": st.w.numpy(),
+           "contacts": sim.contacts.pair_count.numpy()}
     if sim.model.clump_count:
-        out.update({f"body_{k}": getattr(st, f"body_{k}").numpy() for k in ("x", "q", "v", "w")})
+        out.update({f"body_{k}": getattr(st, f"body_{k}").numpy() for k in ("x", "x_lo", "q", "q_lo", "v", "w")})
     if getattr(st, "plate", None) is not None:
         out["plate"] = st.plate.numpy()
     return out
@@ -241,7 +242,10 @@ def _compare_arrays(part: str, got: dict, want: dict, exact: bool, tol) -> None:
         if k in ("kind", "body_template", "contacts"):
             np.testing.assert_array_equal(a, ref, err_msg=f"{part}.{k}")
         else:
-            bound = tol * (np.max(np.abs(ref)) if ref.size else 0.0)
+            # a low part (two-float positions) is bounded on the scale of its high part: a rounding
+            # of x by one spacing moves x_lo by that much
+            scale = np.asarray(want["ref"][k[:-3]], float) if k.endswith("_lo") else ref
+            bound = tol * (np.max(np.abs(scale)) if scale.size else 0.0)
             np.testing.assert_allclose(a, ref, rtol=0, atol=bound, err_msg=f"{part}.{k} (other machine: rounding bound)")
 
 
