@@ -39,15 +39,15 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # (id, file, old, new, test files, what it breaks)
 MUTATIONS = [
-    ("e_in_sign", "src/splitcell/measure.py", "    e_in = -np.column_stack(", "    e_in = np.column_stack(",
+    ("e_in_sign", "src/splitcell/frames.py", "    e_in = -np.column_stack(", "    e_in = np.column_stack(",
      ["tests/test_frames.py::test_order_and_tracers_recover_theta_S_and_sign[10.0-2.0]"], "split-bottom frame: e_in points away from the axis (theta_av sign)"),
     ("omega_sign_ignored", "src/splitcell/measure.py", "self.omega_sign = 1.0 if scene.drive.omega >= 0 else -1.0",
      "self.omega_sign = 1.0", ["tests/test_frames.py::test_order_and_tracers_recover_theta_S_and_sign[10.0--2.0]"], "split-bottom frame: e_flow = e_phi even for Omega < 0"),
     ("omega_of_grain_sign", "src/splitcell/measure.py", "(x[:, 0] * v[:, 1] - x[:, 1] * v[:, 0])",
      "(x[:, 1] * v[:, 0] - x[:, 0] * v[:, 1])", ["tests/test_frames.py::test_rigid_rotation_omega_equals_Omega[1.5]"], "omega = v_phi / r with the wrong sign"),
-    ("inplane_angle_sign", "src/splitcell/measure.py", "th = np.degrees(np.arctan2(li * flip, lf * flip))",
+    ("inplane_angle_sign", "src/splitcell/frames.py", "th = np.degrees(np.arctan2(li * flip, lf * flip))",
      "th = np.degrees(np.arctan2(-li * flip, lf * flip))", ["tests/test_frames.py::test_order_and_tracers_recover_theta_S_and_sign[10.0-2.0]"], "tracer in-plane angle sign"),
-    ("director_angle_sign", "src/splitcell/analysis.py", "theta = float(wrap_deg(math.degrees(math.atan2(n[1], n[0]))))",
+    ("director_angle_sign", "src/splitcell/order.py", "theta = float(wrap_deg(math.degrees(math.atan2(n[1], n[0]))))",
      "theta = float(wrap_deg(math.degrees(math.atan2(-n[1], n[0]))))", ["tests/test_analysis.py::test_order_tensor_recovers_S_D_and_signed_angle"],
      "order tensor: theta_av of the director with the wrong sign"),
     ("gamma_dot_max_formula", "src/splitcell/analysis.py", "lambda p: abs(om) * p[0] / (math.sqrt(math.pi) * p[1])",
@@ -91,16 +91,16 @@ MUTATIONS = [
     ("glued_disc_velocity", "kernels/integrate.py", "v[i] = wp.vec3(-disc_omega * pn[1], disc_omega * pn[0], 0.0)",
      "v[i] = wp.vec3(disc_omega * pn[1], -disc_omega * pn[0], 0.0)", ["tests/test_negative_omega.py"],
      "glued disc grains carry the opposite surface velocity"),
-    ("disc_angle_sign", "src/splitcell/solver.py", "            a = self.omega * s\n", "            a = abs(self.omega) * s\n",
+    ("disc_angle_sign", "src/splitcell/drive.py", "            a = self.omega * s\n", "            a = abs(self.omega) * s\n",
      ["tests/test_negative_omega.py"], "the disc turns the same way for Omega < 0"),
-    ("disc_angle_ramp", "src/splitcell/solver.py", "                a = 0.5 * self.omega * self.ramp + self.omega * (s - self.ramp)",
+    ("disc_angle_ramp", "src/splitcell/drive.py", "                a = 0.5 * self.omega * self.ramp + self.omega * (s - self.ramp)",
      "                a = abs(self.omega) * self.ramp + self.omega * (s - self.ramp)", ["tests/test_negative_omega.py"],
      "the ramp's angle wrong (abs(Omega) ramp instead of Omega ramp / 2)"),
     ("static_refusal_tail", "src/splitcell/stability.py", "FORCE_TAIL = 5.0", "FORCE_TAIL = 1.0",
      ["tests/test_refusals.py::test_static_bed_weight_refused_and_the_named_modulus_is_enough"], "static check ignores the force tail (5 x the mean)"),
     ("energy_fix_unchecked", "src/splitcell/stability.py", "        if u2 <= lift2:\n            return ok",
      "        if True:\n            return ok", ["tests/test_refusals.py::test_initial_energy_refused_and_both_named_fixes_are_enough"], "the named overlap is not checked on the rebuilt layout"),
-    ("fix_rounded_to_nearest", "src/splitcell/stability.py", "    return _rounded(x, digits, math.ceil)",
+    ("fix_rounded_to_nearest", "src/splitcell/quantities.py", "    return _rounded(x, digits, math.ceil)",
      "    return _rounded(x, digits, round)", ["tests/test_refusals.py::test_couette_pressure_refused_and_the_named_modulus_is_enough", "tests/test_refusals.py::test_cloud_above_the_container_refused_and_the_named_height_is_enough"], "an 'at least' fix rounded to the nearest"),
 ]
 

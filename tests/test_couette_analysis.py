@@ -25,6 +25,7 @@ import pytest
 
 from splitcell.analysis import order_parameters, order_tensor
 from splitcell.cells.couette import Sampler
+from splitcell.model import KIND_PLATE_BOTTOM, KIND_PLATE_TOP
 from splitcell.cells.couette_analysis import analyze_couette
 from splitcell.io.hdf5 import HDF5Writer
 from splitcell.scene import parse_scene, scene_to_yaml
@@ -75,7 +76,12 @@ def true_S(theta, s_phi, s_psi):
 
 def write_run(path: Path, theta: float, seed: int) -> Path:
     rng = np.random.default_rng(seed)
-    sim = SimpleNamespace(fill_height=H_GAP, wall_speed=V, plate_surfaces=lambda: (0.0, H_GAP))
+    # the least of a Simulation that the Sampler reads: one plate sphere each, centred d/2 outside
+    # the gap, so that cells.couette.plate_surfaces puts the plate surfaces at z = 0 and H_GAP
+    model = SimpleNamespace(host_kind=np.array([KIND_PLATE_BOTTOM, KIND_PLATE_TOP]),
+                            host_x0=np.array([[0.0, 0.0, -0.5 * D], [0.0, 0.0, H_GAP + 0.5 * D]]))
+    state = SimpleNamespace(plate=SimpleNamespace(numpy=lambda: np.zeros(4)))
+    sim = SimpleNamespace(scene=SCENE, model=model, state=state, fill_height=H_GAP, wall_speed=V)
     smp = Sampler(SCENE, sim)
     series = {"time": "s", "phase": "1", "gap": "m", "plate_vz_rms": "m/s", "normal_stress_top": "Pa", "normal_stress_bottom": "Pa",
               "shear_stress_top": "Pa", "shear_stress_bottom": "Pa"}
