@@ -19,6 +19,7 @@ from scipy.special import erf
 
 from plotcheck import assert_drawn, count_colour
 from splitcell.analysis import analyze_run, compare_runs, fitted_borders, order_parameters, order_tensor
+from physics_setup import true_order
 
 D = 0.004  # grain diameter, m
 RHO = 1450.0  # kg/m^3
@@ -54,18 +55,6 @@ def draw_axes(rng, n, theta_deg, s_phi_deg, s_psi_deg):
     psi = np.radians(s_psi_deg * rng.standard_normal(n))
     ell = np.column_stack([np.cos(psi) * np.cos(phi), np.cos(psi) * np.sin(phi), np.sin(psi)])
     return ell * rng.choice([-1.0, 1.0], size=(n, 1))
-
-
-def true_order(theta_deg, s_phi_deg, s_psi_deg) -> dict:
-    """S, D, theta of the generating distribution, from its exact second moments
-    (<cos^2 phi> = (1 + a cos 2 theta)/2 with a = exp(-2 s_phi^2), and likewise for psi)."""
-    a = math.exp(-2 * math.radians(s_phi_deg) ** 2)
-    c2 = 0.5 * (1 + math.exp(-2 * math.radians(s_psi_deg) ** 2))
-    t2 = math.radians(2 * theta_deg)
-    m = np.array([[c2 * (1 + a * math.cos(t2)) / 2, c2 * a * math.sin(t2) / 2, 0.0],
-                  [c2 * a * math.sin(t2) / 2, c2 * (1 - a * math.cos(t2)) / 2, 0.0],
-                  [0.0, 0.0, 1 - c2]])
-    return order_parameters(order_tensor(m))
 
 
 def fold(l_local):

@@ -23,12 +23,12 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from splitcell.analysis import order_parameters, order_tensor
 from splitcell.cells.couette import Sampler
 from splitcell.model import KIND_PLATE_BOTTOM, KIND_PLATE_TOP
 from splitcell.cells.couette_analysis import analyze_couette
 from splitcell.io.hdf5 import HDF5Writer
 from splitcell.scene import parse_scene, scene_to_yaml
+from physics_setup import true_order
 
 DATA = Path(__file__).parent / "data"
 SCENE = parse_scene((DATA / "tiny_couette.yaml").read_text(), DATA / "tiny_couette.yaml")
@@ -61,17 +61,6 @@ def frames(z):
     ext *= np.sign(np.sum(ext * t, 1))[:, None]
     n = ext - np.sum(ext * t, 1)[:, None] * t
     return t, n / np.linalg.norm(n, axis=1, keepdims=True)
-
-
-def true_S(theta, s_phi, s_psi):
-    """S of the generating distribution from its exact second moments (tests/test_analysis.py)."""
-    a = math.exp(-2 * math.radians(s_phi) ** 2)
-    c2 = 0.5 * (1 + math.exp(-2 * math.radians(s_psi) ** 2))
-    t2 = math.radians(2 * theta)
-    m = np.array([[c2 * (1 + a * math.cos(t2)) / 2, c2 * a * math.sin(t2) / 2, 0.0],
-                  [c2 * a * math.sin(t2) / 2, c2 * (1 - a * math.cos(t2)) / 2, 0.0],
-                  [0.0, 0.0, 1 - c2]])
-    return order_parameters(order_tensor(m))["S"]
 
 
 def write_run(path: Path, theta: float, seed: int) -> Path:
@@ -151,4 +140,4 @@ def test_couette_analysis_recovers_the_synthetic_run(couette_results, theta):
     within(c["theta_av_deg"], theta)
     assert c["theta_av_deg"]["error"] < abs(theta) / 5
     assert np.sign(c["theta_av_deg"]["value"]) == np.sign(theta)
-    within(c["S"], true_S(theta, S_PHI, S_PSI))
+    within(c["S"], true_order(theta, S_PHI, S_PSI)["S"])

@@ -24,10 +24,11 @@ import pytest
 import yaml
 from scipy.special import erf
 
-from splitcell.analysis import analyze_run, order_parameters, order_tensor
+from splitcell.analysis import analyze_run
 from splitcell.io.hdf5 import HDF5Writer
 from splitcell.measure import Sampler
 from splitcell.scene import parse_scene, scene_to_yaml
+from physics_setup import true_order
 
 DATA = Path(__file__).parent / "data"
 D = 0.004  # grain diameter, m
@@ -87,18 +88,6 @@ def local_draw(rng, n, theta, s_phi, s_psi):
     psi = np.radians(s_psi * rng.standard_normal(n))
     ell = np.column_stack([np.cos(psi) * np.cos(phi), np.cos(psi) * np.sin(phi), np.sin(psi)])
     return ell * rng.choice([-1.0, 1.0], size=(n, 1))
-
-
-def true_order(theta, s_phi, s_psi) -> dict:
-    """S and theta of the generating distribution from its exact second moments
-    (<cos^2 phi> = (1 + a cos 2 theta)/2, a = exp(-2 s_phi^2); likewise for psi)."""
-    a = math.exp(-2 * math.radians(s_phi) ** 2)
-    c2 = 0.5 * (1 + math.exp(-2 * math.radians(s_psi) ** 2))
-    t2 = math.radians(2 * theta)
-    m = np.array([[c2 * (1 + a * math.cos(t2)) / 2, c2 * a * math.sin(t2) / 2, 0.0],
-                  [c2 * a * math.sin(t2) / 2, c2 * (1 - a * math.cos(t2)) / 2, 0.0],
-                  [0.0, 0.0, 1 - c2]])
-    return order_parameters(order_tensor(m))
 
 
 def grain_positions(rng):
