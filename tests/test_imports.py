@@ -78,3 +78,15 @@ def test_no_import_cycle():
     assert "splitcell.runner" in graph and graph["splitcell.runner"], "the graph is empty: the parser is broken"
     found = cycles(graph)
     assert not found, "import cycles: " + "; ".join(" <-> ".join(c) for c in found)
+
+
+def test_every_subpackage_is_installed():
+    """pyproject.toml lists its packages by hand (the kernels live outside src/): every folder of
+    src/splitcell with an __init__.py must be among them, or a plain `pip install .` (the README's
+    first command, and the GPU machines' install) lacks it."""
+    import tomllib
+
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    src = ROOT / "src"
+    found = {".".join(p.parent.relative_to(src).parts) for p in (src / "splitcell").rglob("__init__.py")}
+    assert "splitcell" in found and found <= listed, f"not installed: {sorted(found - listed)} (add them to pyproject.toml)"
