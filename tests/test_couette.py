@@ -278,6 +278,10 @@ def test_tiny_couette_grains_tilt_toward_the_extensional_axis(couette_run):
     out, _ = couette_run
     c = json.loads((out / "results.json").read_text())["couette"]
     th = c["theta_av_deg"]
-    print(f"theta_av = {th['value']:.2f} +- {th['error']:.2f} deg, S = {c['S']['value']:.3f}")
+    print(f"theta_av = {th['value']:.2f} +- {th['error']:.2f} deg, S = {c['S']['value']:.3f}, shear rate / nominal {c['shear_rate_over_nominal']}")
     assert th["value"] > 2 * th["error"] > 0
     assert c["shear_rate_per_s"]["value"] > 0
+    # the bulk is sheared at the imposed rate less the plates' slip: plates of glued spheres carried
+    # at least 0.29 of 2 V / h in the Couette sweep's plate trials (docs/couette, the smoothest
+    # plate); plates that do not move against each other leave no steady shear at all
+    assert c["shear_rate_over_nominal"]["value"] > 0.25
