@@ -67,6 +67,21 @@ def displacement_bound(v_dt: np.ndarray, x: np.ndarray) -> np.ndarray:
     return U * (3.0 + ulp32(x).max(axis=1) / (2.0 * v_dt))
 
 
+def assert_advanced(pos: np.ndarray, x0: np.ndarray, v_now: np.ndarray, vel: np.ndarray) -> np.ndarray:
+    """Grains given velocities `vel` and no force moved STEPS v dt from x0 (positions `pos`, float64)
+    within the round-off bound displacement_bound and within the issue's 0.1%; their velocities
+    are untouched. Returns the float32 velocities as float64."""
+    v32 = v_now.astype(np.float64)
+    np.testing.assert_array_equal(v32, vel.astype(np.float32))  # nothing touched them
+    dt32 = float(np.float32(DT))
+    want = STEPS * dt32 * v32
+    rel = np.linalg.norm((pos - x0) - want, axis=1) / np.linalg.norm(want, axis=1)
+    bound = displacement_bound(np.abs(v32 * dt32).max(axis=1), x0)
+    assert np.all(rel <= bound), (rel, bound)
+    assert np.all(rel <= 1e-3)
+    return v32
+
+
 def test_free_spheres_advance_at_their_speed(device):
     """Free spheres at |x_k| ~ 0.14 m moving at 1e-5 .. 1e-2 m/s (no contacts, no gravity) travel
     N v dt within the two-float bound (module docstring) and within 0.1%; the old float32
@@ -80,20 +95,14 @@ def test_free_spheres_advance_at_their_speed(device):
     s, c = State(m), Contacts(m)
     s.v.assign(vel.astype(np.float32))
     Stepper(m, dt=DT, skin=0.2 * R).step(s, c, STEPS)
-    v32 = s.v.numpy().astype(np.float64)
-    np.testing.assert_array_equal(v32, vel.astype(np.float32))  # nothing touched them
-    dt32 = float(np.float32(DT))
-    want = STEPS * dt32 * v32
-    got = s.positions() - x0
-    rel = np.linalg.norm(got - want, axis=1) / np.linalg.norm(want, axis=1)
-    bound = displacement_bound(np.abs(v32 * dt32).max(axis=1), x0)
-    assert np.all(rel <= bound), (rel, bound)
-    assert np.all(rel <= 1e-3)
+    v32 = assert_advanced(s.positions(), x0, s.v.numpy(), vel)
     # the kernels' float32 x is the rounded true position
     x = s.x.numpy().astype(np.float64)
     assert np.all(np.abs(x - s.positions()) <= 0.5 * ulp32(x))
 
     # control: x += v dt in float32 (the old update) misses by more than 0.1% below ~1 mm/s
+    dt32 = float(np.float32(DT))
+    want = STEPS * dt32 * v32
     x_old = x0.astype(np.float32)
     step = (v32 * dt32).astype(np.float32)
     for _ in range(STEPS):
@@ -150,15 +159,7 @@ def test_clump_centres_advance_at_their_speed(device):
     vel = SPEEDS[:, None] * directions(n)
     s.body_v.assign(vel.astype(np.float32))
     Stepper(m, dt=DT, skin=0.2e-3).step(s, c, STEPS)
-    v32 = s.body_v.numpy().astype(np.float64)
-    np.testing.assert_array_equal(v32, vel.astype(np.float32))
-    dt32 = float(np.float32(DT))
-    want = STEPS * dt32 * v32
-    got = s.body_positions() - x0
-    rel = np.linalg.norm(got - want, axis=1) / np.linalg.norm(want, axis=1)
-    bound = displacement_bound(np.abs(v32 * dt32).max(axis=1), x0)
-    assert np.all(rel <= bound), (rel, bound)
-    assert np.all(rel <= 1e-3)
+    assert_advanced(s.body_positions(), x0, s.body_v.numpy(), vel)
     owner = m.host_clumps["owner"]
     offs = m.host_clumps["offset"]
     np.testing.assert_array_equal(s.body_q.numpy(), q.astype(np.float32))  # no rotation: R = 1

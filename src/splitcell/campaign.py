@@ -547,6 +547,7 @@ def _dashboard(client) -> str:
 
 
 def _wait(client, futures: dict, results: dict, *, progress: bool, poll_s: float) -> None:
+    from distributed import wait
     from tqdm import tqdm
 
     keys = {f.key: rid for rid, f in futures.items()}
@@ -587,8 +588,9 @@ def _wait(client, futures: dict, results: dict, *, progress: bool, poll_s: float
             eta = (sum(walls) / len(walls)) * len(pending) / busy if walls and pending else None
             bar.set_postfix_str(f"running {running if running >= 0 else '?'}, failed {failed}"
                                 + (f", ETA {eta:.0f} s" if eta is not None else ""), refresh=True)
-            if pending:
-                time.sleep(poll_s)
+            if pending:  # until one more finishes, or poll_s for the progress line
+                with contextlib.suppress(TimeoutError):
+                    wait(list(pending.values()), timeout=poll_s, return_when="FIRST_COMPLETED")
     finally:
         bar.close()
     if quiet_bar:

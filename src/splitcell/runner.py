@@ -34,6 +34,7 @@ from .scene import Scene, driven_time, nominal_strain_rate, scene_to_yaml
 from .shapes import order_tensor_from_moment
 from .simulation import Bodies, Layout, Simulation
 from .solver import energy_terms, potential_energy
+from .stability import guard_speed
 from .frames import surface_height  # noqa: F401 (re-exported: the old place)
 from .stats import block_error  # noqa: F401 (re-exported: the old place)
 
@@ -350,7 +351,7 @@ class Runner:
         )
         ke_limit, t_fall = self.cell.settle_rule(sim)
         lp = _Loop(
-            sched=sched, steps_of=steps_of, guard_speed=sc.run.guard.max_speed or 20.0 * sim.timestep.v_char,
+            sched=sched, steps_of=steps_of, guard_speed=guard_speed(sc, sim.timestep.v_char),
             sampler=self.cell.sampler(sc, sim) if sc.measurements.any else None,
             prof=SurfaceProfile(self.cell.profile_radius(sc), sc.particles.diameter),
             ke_limit=ke_limit, settle_max=max(steps_of(sc.fill.settle_max_time), steps_of(t_fall)), settle_min=steps_of(t_fall),
