@@ -101,15 +101,19 @@ class AutocorrTime:
         return self.tau_int * spacing, self.tau_err * spacing
 
 
-def autocorr_time(x, c: float = SOKAL_C) -> AutocorrTime:
+def autocorr_time(x, c: float = SOKAL_C, trend_terms: int = 1) -> AutocorrTime:
     """Integrated autocorrelation time of `x` (samples) by Sokal's automatic windowing with an
-    FFT autocorrelation; see AutocorrTime. Needs at least 8 finite samples."""
+    FFT autocorrelation; see AutocorrTime. Needs at least 8 finite samples. trend_terms: how many
+    slowly varying terms were fitted out of x before (1: its mean, done here; 2: the residuals
+    of a straight-line fit): each lowers the autocovariances by about S / N, undone the same way."""
     x = np.asarray(x, float)
     n = len(x)
     if n < 8:
         raise ValueError(f"autocorr_time needs at least 8 samples, got {n}")
     if not (math.isfinite(c) and c > 0):
         raise ValueError(f"autocorr_time: the window constant c must be > 0 (Sokal: 4 to 10), got {c!r}")
+    if trend_terms not in (1, 2, 3):
+        raise ValueError(f"autocorr_time: trend_terms must be 1 (the mean), 2 (a line) or 3 (a parabola), got {trend_terms!r}")
     rho = autocorrelation(x)
     var = float(np.var(x))
     taus = 0.5 + np.cumsum(rho[1:])  # taus[W - 1] = tau_int(W)
@@ -130,11 +134,11 @@ def autocorr_time(x, c: float = SOKAL_C) -> AutocorrTime:
         notes.append(f"tau_int = {tau:.3g} < 1/2: anticorrelated samples")
     if n < 50 * max(tau, 0.5) and np.any(ok):
         notes.append(f"N = {n} is fewer than 50 tau_int = {50 * tau:.0f} samples: tau_int and the error are rough")
-    dof = n - 2 * w - 1
+    dof = n - trend_terms * (2 * w + 1)
     if dof > 0:  # about the sample mean each C(k) is low by var(mean) = S / N: S_hat = S (1 - (2W + 1) / N)
         S = max(var * 2.0 * tau, 0.0) * n / dof
         se = math.sqrt(S / n)
-        tau = S / (2.0 * (var + S / n)) if var > 0 else tau  # and C(0) low by S / N
+        tau = S / (2.0 * (var + trend_terms * S / n)) if var > 0 else tau  # and C(0) low by S / N
     else:
         se = math.nan
     tau_err = math.sqrt(2.0 * (2 * w + 1) / n) * abs(tau)

@@ -1,0 +1,520 @@
+"""The torque transient of issue 15 as pure functions (docs/statistics.md): the drift test of a
+plateau and the plateau itself, the paper's exponential fit of the excess torque over a
+reference, the inertial correction M - dL_z/dt, and seed ensembles of curves and of numbers.
+
+Strain is whatever the caller passes (the paper: the local strain in the middle of the shear
+zone); every strain-like input and output here is on that axis. Leaf module: numpy, scipy and
+splitcell.stats only.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import curve_fit
+from scipy.signal import savgol_filter
+
+from .stats import autocorr_time
+
+
+def _arr(name: str, v, n: int | None = None) -> np.ndarray:
+    a = np.asarray(v, float)
+    if a.ndim != 1:
+        raise ValueError(f"{name}: expected a 1-D series, got shape {a.shape}")
+    if n is not None and len(a) != n:
+        raise ValueError(f"{name}: {len(a)} values, expected {n} (one per sample of the strain axis)")
+    return a
+
+
+def _grid_spacing(x: np.ndarray, name: str) -> float:
+    d = np.diff(x)
+    if len(d) == 0 or not np.all(d > 0):
+        raise ValueError(f"{name}: the axis must increase strictly (sort the samples, drop repeated rows)")
+    return float(np.median(d))
+
+
+# --------------------------------------------------------------------------- drift and plateau
+
+DRIFT_SIGMAS = 3.0  # a drift counts when |slope L| exceeds this many of its errors (and the tolerance)
+
+
+@dataclass(frozen=True)
+class Drift:
+    """Linear trend of y against strain over one window.
+
+    change = slope * length: the drift across the window, with change_err from the ordinary
+    least-squares slope error inflated by sqrt(2 tau_int) of the residuals (tau_int in samples,
+    the correlated-noise correction; valid for tau_int much shorter than the window).
+    mean, mean_err: the window's mean and its standard error (autocorr_time of the residuals).
+    tolerance: the drift allowed regardless of its significance, rel_tol |mean| when given, else
+    the mean's error (a drift smaller than the mean's error does not matter to the mean).
+    passes: not (|change| > sigmas * change_err and |change| > tolerance)."""
+
+    start: float
+    end: float
+    samples: int
+    slope: float
+    slope_err: float
+    change: float
+    change_err: float
+    mean: float
+    mean_err: float
+    tau_int: float
+    tolerance: float
+    passes: bool
+    reason: str
+
+
+def drift_test(strain, y, *, rel_tol: float | None = None, sigmas: float = DRIFT_SIGMAS,
+               tau_int: float | None = None) -> Drift:
+    """Is there a significant linear trend of y over this window of strain? See Drift. Needs
+    at least 8 samples. tau_int (samples): the noise's autocorrelation time when known from a
+    longer stretch (a window of fewer than ~50 tau_int underestimates its own); by default
+    autocorr_time of the window's residuals."""
+    g = _arr("strain", strain)
+    v = _arr("y", y, len(g))
+    if len(g) < 8:
+        raise ValueError(f"drift_test: {len(g)} samples in the window, at least 8 are needed (a longer window)")
+    if not (np.all(np.isfinite(g)) and np.all(np.isfinite(v))):
+        raise ValueError("drift_test: non-finite strain or y in the window (drop NaN rows first)")
+    if rel_tol is not None and not (math.isfinite(rel_tol) and rel_tol >= 0):
+        raise ValueError(f"drift_test: rel_tol must be a number >= 0 (a fraction of the mean), got {rel_tol!r}")
+    n = len(g)
+    gc = g - g.mean()
+    sxx = float(np.sum(gc**2))
+    if sxx <= 0:
+        raise ValueError("drift_test: all samples at the same strain")
+    slope = float(np.sum(gc * (v - v.mean())) / sxx)
+    res = v - v.mean() - slope * gc
+    tau_used = autocorr_time(res, trend_terms=2).tau_int if tau_int is None else float(tau_int)
+    tau = max(tau_used, 0.5)
+    s2 = float(np.sum(res**2)) / (n - 2)
+    slope_err = math.sqrt(s2 / sxx * 2.0 * tau)
+    length = float(g[-1] - g[0])
+    mean = float(v.mean())
+    mean_err = math.sqrt(s2 * 2.0 * tau / n)
+    change, change_err = slope * length, slope_err * length
+    tol = rel_tol * abs(mean) if rel_tol is not None else mean_err
+    significant = abs(change) > sigmas * change_err
+    large = abs(change) > tol
+    passes = not (significant and large)
+    tol_txt = f"{rel_tol:g} |mean|" if rel_tol is not None else "the mean's error"
+    if passes:
+        why = ("no significant drift" if not significant else "a significant drift, but within the tolerance")
+    else:
+        why = "a significant drift larger than the tolerance"
+    reason = (f"{why}: drift across the window {change:.3g} +- {change_err:.3g} ({sigmas:g} sigma), "
+              f"tolerance {tol:.3g} ({tol_txt}), tau_int {tau_used:.3g} samples" + ("" if tau_int is None else " (given)"))
+    return Drift(float(g[0]), float(g[-1]), n, slope, slope_err, change, change_err, mean, mean_err,
+                 tau_used, tol, passes, reason)
+
+
+@dataclass(frozen=True)
+class Plateau:
+    """The plateau [start, end] of a curve (find_plateau), or found False with the reason.
+    tested: the drift tests from the latest start back to the first failure (or the first sample)."""
+
+    found: bool
+    start: float | None
+    end: float | None
+    reason: str
+    drift: Drift | None = None
+    tested: list = field(default_factory=list)
+
+
+def find_plateau(strain, y, min_length: float, *, step: float | None = None, rel_tol: float | None = None,
+                 sigmas: float = DRIFT_SIGMAS, tau_int: float | None = None) -> Plateau:
+    """The plateau of y(strain), ending at the last sample.
+
+    Windows [s, s + min_length] are drift-tested (drift_test) with s going back from
+    end - min_length in steps of `step` (default min_length / 4, strain); the scan stops at the
+    first window that fails (a transient shows as a trend within a window of fixed length, where
+    a longer window would hide it in its residuals). The plateau is [s, end] for the earliest s
+    reached, then tested as a whole and shortened by `step` from its start until it passes too
+    (a slow drift that no single window resolves). When the latest-starting window, the last
+    min_length of strain, fails, or the data are shorter than min_length, there is no plateau:
+    found False and the reason say so. Plateau.drift is the whole plateau's test. Every window is
+    tested with one tau_int (samples): the one given, else that of the latest window's residuals
+    (the noise assumed stationary; a stretch of the transient would inflate it). When that
+    estimate is not converged (autocorr_time: fewer than 50 tau_int samples or Sokal's window
+    beyond N/4) nothing is tested (found False, the reason says so). Short windows give noisy
+    tau_int and so more false drifts: min_length of ~100 tau_int (strain) or more, or tau_int
+    from a longer steady stretch (docs/statistics.md has the measured rates)."""
+    g = _arr("strain", strain)
+    v = _arr("y", y, len(g))
+    if not (math.isfinite(min_length) and min_length > 0):
+        raise ValueError(f"find_plateau: min_length (strain) must be a number > 0, got {min_length!r}")
+    step = min_length / 4.0 if step is None else step
+    if not (math.isfinite(step) and step > 0):
+        raise ValueError(f"find_plateau: step (strain) must be a number > 0, got {step!r}")
+    ok = np.isfinite(g) & np.isfinite(v)
+    g, v = g[ok], v[ok]
+    if len(g) < 8:
+        return Plateau(False, None, None, f"{len(g)} finite samples: too few for a drift test (at least 8)")
+    _grid_spacing(g, "strain")
+    end = float(g[-1])
+    eps = 1e-9 * max(1.0, abs(end), min_length)
+    if end - g[0] < min_length - eps:
+        return Plateau(False, None, None, f"the curve spans {end - g[0]:.3g} in strain, shorter than the "
+                                          f"plateau's minimum length {min_length:g}")
+
+    def window(lo, hi):
+        sel = (g >= lo - eps) & (g <= hi + eps)
+        return g[sel], v[sel]
+
+    if tau_int is None:
+        wg, wv = window(end - min_length, end)
+        if len(wg) >= 8:
+            a = autocorr_time(wv - np.polyval(np.polyfit(wg, wv, 1), wg), trend_terms=2)
+            tau_int = a.tau_int
+            if not a.converged:
+                return Plateau(False, None, None, f"not tested: the last {min_length:g} of strain ({len(wg)} samples) are "
+                                                  f"too short to measure the noise's tau_int ({a.note}); pass tau_int "
+                                                  f"(samples) from a longer steady stretch or a longer min_length")
+    tested: list[Drift] = []
+    s = end - min_length
+    first = None
+    while True:
+        if s < g[0] - eps:
+            if first is not None and first > g[0] + eps:
+                s = float(g[0])  # the first sample as the last candidate start
+            else:
+                break
+        wg, wv = window(s, s + min_length)
+        if len(wg) < 8:
+            return Plateau(False, None, None, f"{len(wg)} samples in a window of {min_length:g} strain: too few "
+                                              f"for a drift test (at least 8; a longer min_length)", None, tested)
+        d = drift_test(wg, wv, rel_tol=rel_tol, sigmas=sigmas, tau_int=tau_int)
+        tested.append(d)
+        if not d.passes:
+            break
+        first = s
+        s -= step
+    if first is None:
+        return Plateau(False, None, None, f"no plateau: the last {min_length:g} of strain drift ({tested[0].reason})"
+                       , tested[0], tested)
+    stop = (f"the window from {tested[-1].start:.4g} fails ({tested[-1].reason})" if not tested[-1].passes
+            else "back to the first sample")
+    while True:
+        wg, wv = window(first, end)
+        whole = drift_test(wg, wv, rel_tol=rel_tol, sigmas=sigmas, tau_int=tau_int)
+        if whole.passes or first + step > end - min_length + eps:
+            break
+        stop += f"; the whole from {first:.4g} drifts ({whole.reason}): start moved by {step:g}"
+        first += step
+    if not whole.passes:
+        return Plateau(False, None, None, f"no plateau: the last {min_length:g} of strain drift as a whole "
+                                          f"({whole.reason})", whole, tested)
+    why = f"windows of {min_length:g} pass from {whole.start:.4g} to {end:.4g}; {stop}"
+    return Plateau(True, whole.start, end, why, whole, tested)
+
+
+# --------------------------------------------------------------------------- the paper's fit
+
+
+def _exp(g, a, gt):
+    return a * np.exp(-g / gt)
+
+
+@dataclass(frozen=True)
+class Noise:
+    """Point noise of a normalised curve on its plateau: sd sigma, tau_int (samples), sample
+    spacing (strain) and S = sigma^2 2 tau_int spacing, the noise power at zero frequency in
+    strain units (what carries over between grids of different spacing)."""
+
+    sigma: float
+    tau_int: float
+    spacing: float
+
+    @property
+    def S(self) -> float:
+        return self.sigma**2 * 2.0 * max(self.tau_int, 0.5) * self.spacing
+
+
+def plateau_noise(strain, y, start: float) -> Noise:
+    """The Noise of y over strain >= start (its linear trend removed)."""
+    g = _arr("strain", strain)
+    v = _arr("y", y, len(g))
+    sel = (g >= start) & np.isfinite(g) & np.isfinite(v)
+    if sel.sum() < 8:
+        raise ValueError(f"plateau_noise: {int(sel.sum())} finite samples at strain >= {start:g}, at least 8 are needed")
+    gs, vs = g[sel], v[sel]
+    res = vs - np.polyval(np.polyfit(gs, vs, 1), gs)
+    a = autocorr_time(res, trend_terms=2)
+    return Noise(float(np.std(res, ddof=2)), a.tau_int, _grid_spacing(gs, "strain"))
+
+
+def running_mean(strain, y, width: float) -> np.ndarray:
+    """Centred running mean of y over a strain window of `width` (fewer points at the ends)."""
+    g = _arr("strain", strain)
+    v = _arr("y", y, len(g))
+    lo = np.searchsorted(g, g - 0.5 * width, side="left")
+    hi = np.searchsorted(g, g + 0.5 * width, side="right")
+    c = np.concatenate([[0.0], np.cumsum(v)])
+    return (c[hi] - c[lo]) / np.maximum(hi - lo, 1)
+
+
+@dataclass(frozen=True)
+class TransientFit:
+    """M~ - M~_ref = (M~_max - 1) exp(-gamma / gamma_trans) fitted for gamma >= fit_from.
+
+    M~ = M / M_inf. M_max_fit = 1 + amplitude (the fit at gamma = 0); M_max_measured: 1 + the
+    largest running mean (width `smoothing`, strain) of the excess over gamma <= fit_from +
+    gamma_trans (the ramp and the first decay length), at M_max_measured_at, with the running
+    mean's noise as error (biased up by the noise: a maximum). point_sigma: the per-point error
+    used in the fit, sqrt(S / spacing) = sigma sqrt(2 tau_int), S the noise power (Noise.S) of the
+    excess itself on the plateau (from max(plateau_from, ref_plateau_from): both curves' noise,
+    the reference's as interpolated), so that correlated points count as 1 / (2 tau_int)
+    independent ones; noise: that Noise (assumed the same during the transient). chi2_red: chi2
+    with those errors over dof = (points - 2) / (2 tau_int), about 1 for a right model (a chi2 of
+    dof degrees of freedom). Errors: curve_fit's covariance with absolute point errors, not
+    scaled by chi2_red; they carry the noise estimate's own uncertainty (noise.tau_int's)."""
+
+    ok: bool
+    reason: str
+    amplitude: float | None = None
+    amplitude_err: float | None = None
+    gamma_trans: float | None = None
+    gamma_trans_err: float | None = None
+    M_max_fit: float | None = None
+    M_max_fit_err: float | None = None
+    M_max_measured: float | None = None
+    M_max_measured_err: float | None = None
+    M_max_measured_at: float | None = None
+    smoothing: float | None = None
+    chi2_red: float | None = None
+    dof: float | None = None
+    points: int = 0
+    fit_from: float | None = None
+    fit_to: float | None = None
+    point_sigma: float | None = None
+    covariance: np.ndarray | None = None
+    noise: Noise | None = None
+    excess: np.ndarray | None = None  # M~ - M~_ref on the sample's strain grid (NaN outside the reference)
+    notes: tuple = ()
+
+
+def fit_transient(strain, M, *, M_inf: float, plateau_from: float, fit_from: float,
+                  ref_strain=None, ref_M=None, ref_M_inf: float | None = None, ref_plateau_from: float | None = None,
+                  smoothing: float | None = None, min_points: int = 8) -> TransientFit:
+    """The paper's fit of the excess torque (see TransientFit). strain: the sample's strain axis
+    (the caller's: local strain in the middle of the shear zone); M (N m) and M_inf (its plateau
+    value, N m); plateau_from: where its plateau starts (find_plateau), for the point noise;
+    fit_from: the first strain fitted (the end of the drive ramp). The reference (the mustard
+    seeds: ref_strain, ref_M, ref_M_inf, optional ref_plateau_from) is interpolated onto the sample's
+    strain grid; without one the model is M~ - 1. smoothing (strain): width of the running mean
+    for the measured M~_max, default a quarter of the fitted gamma_trans."""
+    g = _arr("strain", strain)
+    Mv = _arr("M", M, len(g))
+    _grid_spacing(g, "strain")
+    for name, val in (("M_inf", M_inf), ("plateau_from", plateau_from), ("fit_from", fit_from)):
+        if val is None or not math.isfinite(val):
+            raise ValueError(f"fit_transient: {name} must be a finite number, got {val!r}")
+    if M_inf == 0:
+        raise ValueError("fit_transient: M_inf is 0 N m: no plateau torque to normalise by")
+    Mt = Mv / M_inf
+    notes = []
+    have_ref = ref_strain is not None or ref_M is not None
+    if have_ref:
+        if ref_strain is None or ref_M is None or ref_M_inf is None:
+            raise ValueError("fit_transient: the reference needs ref_strain, ref_M and ref_M_inf "
+                             "(or none of them: fit M~ - 1)")
+        rg = _arr("ref_strain", ref_strain)
+        rM = _arr("ref_M", ref_M, len(rg))
+        _grid_spacing(rg, "ref_strain")
+        if ref_M_inf == 0 or not math.isfinite(ref_M_inf):
+            raise ValueError(f"fit_transient: ref_M_inf must be a finite non-zero torque (N m), got {ref_M_inf!r}")
+        base = np.interp(g, rg, rM / ref_M_inf, left=np.nan, right=np.nan)
+        if np.any(np.isnan(base) & (g >= fit_from)):
+            notes.append(f"the reference covers strain {rg[0]:.3g} to {rg[-1]:.3g}: the sample's points outside are not fitted")
+        p_from = max(plateau_from, ref_plateau_from if ref_plateau_from is not None else plateau_from)
+    else:
+        base = np.ones_like(g)
+        notes.append("no reference: the model is M~ - 1 = (M~_max - 1) exp(-gamma / gamma_trans)")
+        p_from = plateau_from
+    y = Mt - base
+    noise = plateau_noise(g, y, p_from)  # the excess itself on the (common) plateau: both curves' noise
+    S = noise.S
+    sig = math.sqrt(S / noise.spacing)
+    sel = np.isfinite(y) & (g >= fit_from)
+    gf, yf = g[sel], y[sel]
+    common = dict(point_sigma=sig, excess=y, notes=tuple(notes), fit_from=float(fit_from), noise=noise)
+    if len(gf) < min_points:
+        return TransientFit(False, f"{len(gf)} points at strain >= {fit_from:g} (fewer than {min_points})", **common)
+    span = float(gf[-1] - gf[0])
+    # starting values: log-linear fit over the points above three point errors
+    a0, gt0 = float(yf[0]) if yf[0] != 0 else sig, 0.2 * span
+    big = yf > 3 * sig if yf[0] > 0 else yf < -3 * sig
+    if big.sum() >= 3:
+        c = np.polyfit(gf[big], np.log(np.abs(yf[big])), 1)
+        if c[0] < 0:
+            gt0 = min(-1.0 / c[0], 10 * span)
+            a0 = math.copysign(math.exp(c[1]), yf[0])
+    try:
+        p, cov = curve_fit(_exp, gf, yf, p0=(a0, gt0), sigma=np.full(len(gf), sig), absolute_sigma=True,
+                           bounds=([-np.inf, 1e-6 * span], [np.inf, 1e3 * span]), maxfev=20000)
+    except (RuntimeError, ValueError) as exc:
+        return TransientFit(False, f"curve_fit failed ({exc})", **common)
+    e = np.sqrt(np.abs(np.diag(cov)))
+    if not np.all(np.isfinite(e)):
+        return TransientFit(False, "singular covariance: the excess does not decay within the fitted range", **common)
+    if p[1] >= 0.99e3 * span or p[1] <= 2e-6 * span:
+        return TransientFit(False, f"gamma_trans {p[1]:.3g} at the bound of the fit: the transient is not resolved", **common)
+    tau_eff = max(noise.tau_int, 0.5)
+    dof = (len(gf) - 2) / (2.0 * tau_eff)  # independent points: correlated ones count 1 / (2 tau_int)
+    chi2 = float(np.sum(((yf - _exp(gf, *p)) / sig) ** 2))
+    chi2_red = chi2 / dof
+    if p[0] < 0:
+        notes.append("the fitted excess is negative (M~_max < 1): a deficit, not the paper's excess")
+    w = 0.25 * p[1] if smoothing is None else smoothing
+    if not (math.isfinite(w) and w > 0):
+        raise ValueError(f"fit_transient: smoothing must be a strain width > 0, got {smoothing!r}")
+    ys = running_mean(g[np.isfinite(y)], y[np.isfinite(y)], w)
+    gs = g[np.isfinite(y)]
+    near = gs <= fit_from + p[1]
+    if near.any():
+        k = int(np.argmax(np.where(near, ys * np.sign(p[0] or 1.0), -np.inf)))
+        meas, at = 1.0 + float(ys[k]), float(gs[k])
+        meas_err = math.sqrt(S / max(w, noise.spacing))
+    else:
+        meas = at = meas_err = None
+    common["notes"] = tuple(notes)
+    return TransientFit(True, "fitted", float(p[0]), float(e[0]), float(p[1]), float(e[1]), 1.0 + float(p[0]), float(e[0]),
+                        meas, meas_err, at, float(w), chi2_red, dof, len(gf), fit_to=float(gf[-1]), covariance=cov,
+                        **common)
+
+
+# --------------------------------------------------------------------------- inertial correction
+
+
+@dataclass(frozen=True)
+class InertialCorrection:
+    """M_walls = M - dL_z/dt (N m) per row, with dLdt and how it was taken (method)."""
+
+    corrected: np.ndarray
+    dLdt: np.ndarray
+    method: str
+
+
+def inertial_correction(t, M, L_z, *, interval_mean: bool = True, window: int | None = None,
+                        polyorder: int = 2) -> InertialCorrection:
+    """The torque the grains pass on to the static walls, M - dL_z/dt.
+
+    Sign convention (the series column drive_torque, runner.SERIES): M is the axial torque the
+    motor applies to keep the disc at Omega, i.e. the torque the disc exerts ON THE GRAINS,
+    along +z (runner._series_row writes -drive_torque_z, the torque BY THE GRAINS on the disc that
+    the kernels accumulate in torque_acc). L_z: the grains' total angular momentum about the
+    axis (kg m^2/s). Newton for the grains: dL_z/dt = M + M_static walls, so M - dL_z/dt is
+    the torque by the grains on the ring and side walls, the friction part; in a steady state it
+    equals M. Pass -drive_torque_z (or -M_on_disc) as M for a series in the other sign.
+
+    interval_mean (the series' drive_torque is the mean over the steps since the previous row):
+    dL_z/dt over (t[i-1], t[i]] is (L[i] - L[i-1]) / (t[i] - t[i-1]) exactly, so the first row is
+    NaN; `window` (odd, samples) then smooths the difference by a Savitzky-Golay filter of
+    `polyorder` (exact for polynomials of that order). Otherwise (M sampled at t[i]): dL_z/dt is
+    the Savitzky-Golay derivative of L_z over `window` samples (required, uniform t)."""
+    tv = _arr("t", t)
+    Mv = _arr("M", M, len(tv))
+    L = _arr("L_z", L_z, len(tv))
+    dt = np.diff(tv)
+    if len(tv) < 3 or not np.all(dt > 0):
+        raise ValueError("inertial_correction: t must increase strictly over at least 3 rows (seconds)")
+    if window is not None and (window < polyorder + 2 or window % 2 == 0):
+        raise ValueError(f"inertial_correction: window must be an odd number of samples >= polyorder + 2 "
+                         f"(polyorder {polyorder}), got {window}")
+    uniform = bool(np.allclose(dt, dt.mean(), rtol=1e-6, atol=0.0))
+    if interval_mean:
+        d = np.full(len(tv), np.nan)
+        d[1:] = np.diff(L) / dt
+        method = "backward difference (L[i] - L[i-1]) / (t[i] - t[i-1]), the mean of dL_z/dt over the row's interval"
+        if window is not None:
+            if not uniform:
+                raise ValueError("inertial_correction: smoothing (window) needs uniformly spaced rows")
+            if window > len(tv) - 1:
+                raise ValueError(f"inertial_correction: window {window} is longer than the {len(tv) - 1} differences")
+            d[1:] = savgol_filter(d[1:], window, polyorder)
+            method += f", smoothed by Savitzky-Golay (window {window} rows, polyorder {polyorder})"
+    else:
+        if window is None:
+            raise ValueError("inertial_correction: M sampled at the rows (interval_mean False) needs a window "
+                             "(odd, samples) for the Savitzky-Golay derivative")
+        if not uniform:
+            raise ValueError("inertial_correction: the Savitzky-Golay derivative needs uniformly spaced rows")
+        if window > len(tv):
+            raise ValueError(f"inertial_correction: window {window} is longer than the {len(tv)} rows")
+        d = savgol_filter(L, window, polyorder, deriv=1, delta=float(dt.mean()))
+        method = f"Savitzky-Golay derivative of L_z (window {window} rows, polyorder {polyorder})"
+    return InertialCorrection(Mv - d, d, method)
+
+
+# --------------------------------------------------------------------------- ensembles
+
+
+@dataclass(frozen=True)
+class EnsembleCurve:
+    """Mean and standard error over seeds of curves on a common strain grid; n per point."""
+
+    strain: np.ndarray
+    mean: np.ndarray
+    se: np.ndarray  # NaN where fewer than 2 curves cover the point
+    spread: np.ndarray  # sample standard deviation over the curves
+    n: np.ndarray
+
+
+def ensemble_curve(curves, grid=None) -> EnsembleCurve:
+    """Combine curves [(strain, y), ...] (each strictly increasing in strain) by interpolating
+    onto `grid` (default: the first curve's strain within the range all curves cover)."""
+    cs = [(_arr("strain", c[0]), _arr("y", c[1])) for c in curves]
+    if not cs:
+        raise ValueError("ensemble_curve: no curves")
+    for i, (x, y) in enumerate(cs):
+        if len(x) != len(y):
+            raise ValueError(f"ensemble_curve: curve {i} has {len(x)} strains and {len(y)} values")
+        _grid_spacing(x, f"curve {i} strain")
+    if grid is None:
+        lo = max(x[0] for x, _ in cs)
+        hi = min(x[-1] for x, _ in cs)
+        if lo > hi:
+            raise ValueError("ensemble_curve: the curves share no strain range; pass a grid")
+        x0 = cs[0][0]
+        grid = x0[(x0 >= lo) & (x0 <= hi)]
+    grid = _arr("grid", grid)
+    Y = np.array([np.interp(grid, x, y, left=np.nan, right=np.nan) for x, y in cs])
+    ok = np.isfinite(Y)
+    n = ok.sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.where(n > 0, np.nansum(Y, axis=0) / np.maximum(n, 1), np.nan)
+        dev = np.where(ok, Y - mean, 0.0)
+        var = np.where(n > 1, np.sum(dev**2, axis=0) / np.maximum(n - 1, 1), np.nan)
+    spread = np.sqrt(var)
+    return EnsembleCurve(grid, mean, spread / np.sqrt(np.maximum(n, 1)), spread, n)
+
+
+@dataclass(frozen=True)
+class EnsembleValue:
+    """mean +- se (standard error over the N values, None with fewer than 2), spread = sd."""
+
+    mean: float | None
+    se: float | None
+    spread: float | None
+    n: int
+
+    def describe(self, unit: str = "1") -> str:
+        if self.mean is None:
+            return f"no value (N = {self.n})"
+        if self.se is None:
+            return f"{self.mean:.4g} {unit} (N = 1: no error)"
+        return f"{self.mean:.4g} +- {self.se:.2g} {unit} (standard error over N = {self.n} seeds)"
+
+
+def ensemble_value(values) -> EnsembleValue:
+    """Mean +- standard error over seeds of the finite values (None and NaN dropped; N stated)."""
+    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], float)
+    if len(v) == 0:
+        return EnsembleValue(None, None, None, 0)
+    if len(v) == 1:
+        return EnsembleValue(float(v[0]), None, None, 1)
+    sd = float(np.std(v, ddof=1))
+    return EnsembleValue(float(v.mean()), sd / math.sqrt(len(v)), sd, len(v))
