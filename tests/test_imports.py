@@ -90,3 +90,13 @@ def test_every_subpackage_is_installed():
     src = ROOT / "src"
     found = {".".join(p.parent.relative_to(src).parts) for p in (src / "splitcell").rglob("__init__.py")}
     assert "splitcell" in found and found <= listed, f"not installed: {sorted(found - listed)} (add them to pyproject.toml)"
+
+
+def test_statistics_modules_are_leaves():
+    """stats.py imports nothing from the package, transient.py only stats (leaf modules: the
+    analysis and the measurement objects import them, never the reverse)."""
+    mods = modules()
+    known = set(mods)
+    assert edges("splitcell.stats", mods["splitcell.stats"], known) == set()
+    assert edges("splitcell.transient", mods["splitcell.transient"], known) <= {"splitcell.stats"}
+    assert "splitcell.stats" in edges("splitcell.transient", mods["splitcell.transient"], known), "the parser is broken"

@@ -1,0 +1,309 @@
+"""The torque-transient mathematics (splitcell.transient) on synthetic curves with known answers:
+the drift test and the plateau (flat, decaying, drifting curves with AR(1) noise), the paper's
+exponential fit of the excess over a reference (amplitude and gamma_trans recovered within the
+reported errors, 68% coverage over seeds, chi2_red), the inertial correction on a rigid body
+with a known torque, and seed ensembles. Seeded; numpy and scipy only."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.signal import lfilter
+from scipy.stats import t as student_t
+
+from splitcell.transient import (drift_test, ensemble_curve, ensemble_value, find_plateau, fit_transient,
+                                 inertial_correction, running_mean)
+
+P1 = math.erf(1 / math.sqrt(2))
+
+
+def ar1(rng, phi: float, n: int, sd: float) -> np.ndarray:
+    """A stationary AR(1) series of standard deviation sd (tau_int = (1 + phi) / (2 (1 - phi)))."""
+    e = rng.standard_normal(n) * sd * math.sqrt(1 - phi**2)
+    e[0] /= math.sqrt(1 - phi**2)
+    return lfilter([1.0], [1.0, -phi], e)
+
+
+def band(p: float, m: int) -> tuple[float, float]:
+    s = math.sqrt(p * (1 - p) / m)
+    return p - 3 * s, p + 3 * s
+
+
+# --------------------------------------------------------------------------- drift and plateau
+
+def test_drift_test_error_covers_zero_drift():
+    """Flat AR(1) windows (phi 0.8, 2000 samples): the fitted drift is within +-change_err of 0
+    in 68% of 300 seeds (binomial 3-sigma band), and the 3-sigma test passes nearly all."""
+    g = np.arange(2000) * 0.01
+    rng = np.random.default_rng(21)
+    d = [drift_test(g, 1.0 + ar1(rng, 0.8, len(g), 0.03)) for _ in range(300)]
+    cov = np.mean([abs(x.change) < x.change_err for x in d])
+    lo, hi = band(P1, 300)
+    assert lo < cov < hi, cov
+    assert np.mean([x.passes for x in d]) > 0.95
+
+
+def test_drift_test_finds_a_known_slope():
+    """y = 1 + 0.02 gamma + noise over 20 strain: slope within 3 errors of 0.02, and the test
+    fails (drift 0.4 across the window); with a tolerance of 10% of the mean (1.2: 0.12 allowed)
+    it still fails, with 50% (0.6 allowed) it passes as within the tolerance."""
+    g = np.arange(2000) * 0.01
+    y = 1.0 + 0.02 * g + ar1(np.random.default_rng(22), 0.8, len(g), 0.03)
+    d = drift_test(g, y)
+    assert abs(d.slope - 0.02) < 3 * d.slope_err
+    assert not d.passes and "larger than the tolerance" in d.reason
+    assert not drift_test(g, y, rel_tol=0.1).passes
+    ok = drift_test(g, y, rel_tol=0.5)
+    assert ok.passes and "within the tolerance" in ok.reason
+
+
+def test_plateau_of_a_flat_curve_reaches_the_start():
+    """Flat curves (phi 0.8, 20 strain at 0.01, min_length 5 = 110 tau_int): the plateau reaches
+    back to the first sample in at least 80% of 40 seeds (every window at 3 sigma with a noisy
+    tau_int: measured 91% over 100 seeds, docs/statistics.md) and is found in all but 2."""
+    g = np.arange(0, 20, 0.01)
+    rng = np.random.default_rng(23)
+    p = [find_plateau(g, 1.0 + ar1(rng, 0.8, len(g), 0.03), 5.0) for _ in range(40)]
+    assert np.mean([x.found and x.start == g[0] for x in p]) >= 0.8
+    assert sum(not x.found for x in p) <= 2
+
+
+def test_plateau_after_an_exponential_transient():
+    """y = 1 + 0.5 exp(-gamma / 0.8) + noise: the plateau starts after gamma_trans in every seed
+    (there the excess, 0.18, is 60 mean errors), and in at least 90% of the seeds the excess left
+    in the plateau biases its mean by less than 3 of the plateau's mean errors."""
+    g = np.arange(0, 20, 0.01)
+    rng = np.random.default_rng(24)
+    ok = []
+    for _ in range(40):
+        y = 1.0 + 0.5 * np.exp(-g / 0.8) + ar1(rng, 0.8, len(g), 0.03)
+        p = find_plateau(g, y, 5.0)
+        if not p.found:
+            ok.append(False)
+            continue
+        assert p.start > 0.8, p.reason
+        sel = g >= p.start
+        bias = float(np.mean(0.5 * np.exp(-g[sel] / 0.8)))
+        ok.append(bias < 3 * p.drift.mean_err)
+    assert np.mean(ok) >= 0.9, np.mean(ok)
+
+
+def test_no_plateau_for_a_drifting_curve():
+    """y = 1 + 0.03 gamma: the last 5 of strain drift by 0.15, 20 of their errors: no plateau in
+    any seed, and the reason says so."""
+    g = np.arange(0, 20, 0.01)
+    rng = np.random.default_rng(25)
+    for _ in range(10):
+        p = find_plateau(g, 1.0 + 0.03 * g + ar1(rng, 0.8, len(g), 0.03), 5.0)
+        assert not p.found and "no plateau" in p.reason and "drift" in p.reason
+
+
+def test_plateau_refusals():
+    g = np.arange(0, 3, 0.01)
+    y = np.ones_like(g)
+    p = find_plateau(g, y, 5.0)
+    assert not p.found and "shorter than" in p.reason
+    # phi 0.97 in 5 strain of 0.01: 500 samples, 15 tau_int: tau_int cannot be measured there
+    g = np.arange(0, 20, 0.01)
+    p = find_plateau(g, ar1(np.random.default_rng(26), 0.97, len(g), 0.03), 5.0)
+    assert not p.found and "pass tau_int" in p.reason
+    with pytest.raises(ValueError, match="min_length"):
+        find_plateau(g, y[:1] * np.ones_like(g), 0.0)
+
+
+# --------------------------------------------------------------------------- the paper's fit
+
+A_TRUE, GT_TRUE, M_INF, REF_M_INF = 0.5, 0.8, 2.0, 3.0
+
+
+def synthetic(rng, gmax=36.0):
+    """A sample and a reference (its own fast startup transient 0.2 exp(-gamma/0.1), on another
+    strain grid), the sample's excess A exp(-gamma/GT) over it, AR(1) noise on both."""
+    g = np.arange(0, gmax, 0.01)
+    gr = np.arange(0, gmax + 0.5, 0.0137)
+    ref = REF_M_INF * (1 + 0.2 * np.exp(-gr / 0.1) + ar1(rng, 0.8, len(gr), 0.03))
+    M = M_INF * (1 + 0.2 * np.exp(-g / 0.1) + A_TRUE * np.exp(-g / GT_TRUE) + ar1(rng, 0.9, len(g), 0.03))
+    return g, M, gr, ref
+
+
+def fit(g, M, gr, ref, **kw):
+    return fit_transient(g, M, M_inf=M_INF, plateau_from=6.0, fit_from=0.3, ref_strain=gr, ref_M=ref,
+                         ref_M_inf=REF_M_INF, ref_plateau_from=6.0, **kw)
+
+
+def test_fit_recovers_a_known_transient_over_seeds():
+    """200 seeds: amplitude and gamma_trans within +-1 reported error of the truth in 68% of
+    them (binomial 3-sigma band), chi2_red about 1 (mean within 10%: dof = (points - 2) / 2 tau_int
+    is an approximation) and M~_max = 1 + amplitude."""
+    rng = np.random.default_rng(31)
+    fits = [fit(*synthetic(rng)) for _ in range(200)]
+    assert all(f.ok for f in fits), [f.reason for f in fits if not f.ok]
+    cg = np.mean([abs(f.gamma_trans - GT_TRUE) < f.gamma_trans_err for f in fits])
+    ca = np.mean([abs(f.amplitude - A_TRUE) < f.amplitude_err for f in fits])
+    lo, hi = band(P1, 200)
+    assert lo < cg < hi, cg
+    assert lo < ca < hi, ca
+    assert abs(np.mean([f.chi2_red for f in fits]) - 1) < 0.1
+    f = fits[0]
+    assert f.M_max_fit == pytest.approx(1 + f.amplitude) and f.M_max_fit_err == f.amplitude_err
+
+
+def test_fit_chi2_flags_a_wrong_model():
+    """A stretched-exponential excess 0.5 exp(-sqrt(gamma / 0.3)) is not the paper's model: with
+    a point noise of 0.003 the misfit shows, chi2_red > 2."""
+    rng = np.random.default_rng(32)
+    g = np.arange(0, 36, 0.01)
+    M = M_INF * (1 + 0.5 * np.exp(-np.sqrt(g / 0.3)) + ar1(rng, 0.9, len(g), 0.003))
+    f = fit_transient(g, M, M_inf=M_INF, plateau_from=10.0, fit_from=0.0)
+    assert f.ok and f.chi2_red > 2, f.chi2_red
+    assert any("no reference" in n for n in f.notes)
+
+
+def test_measured_maximum_is_the_running_mean_at_the_start():
+    """Without noise the excess decays from gamma = 0: the largest running mean (width w) is the
+    half window at the start, mean of A exp(-g/GT) over [0, w/2] = A (2 GT / w)(1 - exp(-w / 2 GT));
+    the fit gives M~_max = 1 + A to rounding."""
+    g = np.arange(0, 36, 0.01)
+    M = M_INF * (1 + A_TRUE * np.exp(-g / GT_TRUE))
+    M[g > 10] += M_INF * 1e-6 * np.sin(g[g > 10] * 50)  # a tiny plateau noise, so a point error exists
+    w = 0.2
+    f = fit_transient(g, M, M_inf=M_INF, plateau_from=10.0, fit_from=0.0, smoothing=w)
+    assert f.ok
+    assert f.M_max_fit == pytest.approx(1 + A_TRUE, abs=1e-4)
+    assert f.gamma_trans == pytest.approx(GT_TRUE, rel=1e-4)
+    # the running mean at g = 0 uses the grid points in [0, w/2]
+    pts = g[g <= w / 2 + 1e-12]
+    expect = 1 + float(np.mean(A_TRUE * np.exp(-pts / GT_TRUE)))
+    assert f.M_max_measured == pytest.approx(expect, rel=1e-9) and f.M_max_measured_at == 0.0
+    assert f.M_max_measured == pytest.approx(1 + A_TRUE * (2 * GT_TRUE / w) * (1 - math.exp(-w / (2 * GT_TRUE))), abs=2e-3)
+
+
+def test_reference_interpolated_onto_the_sample_grid():
+    """The reference on another grid, shorter than the sample: the excess is sample - reference
+    where both exist, NaN beyond, and a note says the points outside are not fitted."""
+    g = np.arange(0, 20, 0.01)
+    gr = np.arange(0, 15, 0.0137)
+    ref = REF_M_INF * (1 + 0.3 * gr / 15)  # linear: interpolation exact
+    M = M_INF * (1 + 0.3 * g / 15 + A_TRUE * np.exp(-g / GT_TRUE))
+    M[g > 8] += M_INF * 1e-6 * np.cos(g[g > 8] * 40)
+    f = fit_transient(g, M, M_inf=M_INF, plateau_from=8.0, fit_from=0.0, ref_strain=gr, ref_M=ref,
+                      ref_M_inf=REF_M_INF)
+    inside = g <= gr[-1]
+    assert np.allclose(f.excess[inside], A_TRUE * np.exp(-g[inside] / GT_TRUE), atol=3e-6)
+    assert np.all(np.isnan(f.excess[~inside]))
+    assert any("reference covers" in n for n in f.notes)
+    assert f.gamma_trans == pytest.approx(GT_TRUE, rel=1e-4)
+
+
+def test_fit_refusals():
+    g = np.arange(0, 20, 0.01)
+    M = np.ones_like(g) + 1e-3 * np.sin(g * 30)
+    with pytest.raises(ValueError, match="M_inf"):
+        fit_transient(g, M, M_inf=0.0, plateau_from=5.0, fit_from=0.0)
+    with pytest.raises(ValueError, match="ref_M_inf"):
+        fit_transient(g, M, M_inf=1.0, plateau_from=5.0, fit_from=0.0, ref_strain=g, ref_M=M)
+    f = fit_transient(g, M, M_inf=1.0, plateau_from=5.0, fit_from=19.97)
+    assert not f.ok and "fewer than" in f.reason
+
+
+# --------------------------------------------------------------------------- inertial correction
+
+I_GRAINS = 0.02  # kg m^2
+
+
+def test_inertial_correction_interval_means_exact():
+    """A rigid body spun up by a ramp then kept at Omega: L_z = I Omega(t). The motor's torque on
+    the grains, as the series records it (the mean over each row's interval), is the walls' torque
+    0.5 + 0.1 sin t plus I dOmega/dt; the correction returns the walls' interval mean exactly."""
+    t = np.linspace(0, 4, 401)
+    omega = 3.0 * np.minimum(t / 1.5, 1.0)  # rad/s, ramp over 1.5 s
+    L = I_GRAINS * omega
+    dt = np.diff(t)
+    walls = np.full(len(t), np.nan)
+    walls[1:] = 0.5 + 0.1 * (np.cos(t[:-1]) - np.cos(t[1:])) / dt  # interval mean of 0.5 + 0.1 sin t
+    M = walls.copy()
+    M[1:] += I_GRAINS * np.diff(omega) / dt
+    M[0] = 0.5
+    c = inertial_correction(t, M, L)
+    assert np.isnan(c.corrected[0])
+    assert np.allclose(c.corrected[1:], walls[1:], rtol=0, atol=1e-12)
+    assert "backward difference" in c.method
+    # during the ramp the grains take I alpha = 0.04 N m of the motor's torque
+    assert np.allclose(c.dLdt[1:150], I_GRAINS * 3.0 / 1.5, atol=1e-12)
+
+
+def test_inertial_correction_spin_up_without_walls_is_zero():
+    """Sign: a frictionless spin-up (constant angular acceleration) takes all the motor's torque
+    into L_z; the corrected torque is 0 with the Savitzky-Golay smoothing too (exact for a line)."""
+    t = np.linspace(0, 1, 101)
+    alpha = 5.0
+    L = I_GRAINS * alpha * t**2 / 2 + I_GRAINS * 1.0 * t
+    M = np.full(len(t), np.nan)
+    M[1:] = np.diff(L) / np.diff(t)  # the interval mean of I dOmega/dt
+    c = inertial_correction(t, M, L, window=11)
+    assert np.all(M[1:] > 0)
+    assert np.allclose(c.corrected[1:], 0.0, atol=1e-12)
+    assert "window 11" in c.method
+
+
+def test_inertial_correction_instantaneous_savgol():
+    """M sampled at the rows: the Savitzky-Golay derivative (polyorder 2) is exact for a
+    quadratic L_z; for L_z = 0.01 sin(3 t) it is the least-squares slope over the window, which
+    is f'(t) sum_k k sin(3 k h) / (3 h sum_k k^2) exactly (k = -4..4): the residual matches."""
+    t = np.linspace(0, 2, 201)
+    L = 0.3 * t**2 - 0.1 * t
+    M = 0.7 + (0.6 * t - 0.1)
+    c = inertial_correction(t, M, L, interval_mean=False, window=9)
+    assert np.allclose(c.corrected, 0.7, atol=1e-12)
+    L2 = 0.01 * np.sin(3 * t)
+    c2 = inertial_correction(t, 0.03 * np.cos(3 * t), L2, interval_mean=False, window=9)
+    h, k = t[1] - t[0], np.arange(-4, 5)
+    factor = np.sum(k * np.sin(3 * k * h)) / (3 * h * np.sum(k**2))
+    assert 1e-3 < 1 - factor < 3e-3  # the smoothing's bias: a per mille here
+    assert np.allclose(c2.corrected[4:-4], 0.03 * np.cos(3 * t[4:-4]) * (1 - factor), rtol=0, atol=1e-12)
+
+
+def test_inertial_correction_refusals():
+    t = np.linspace(0, 1, 20)
+    with pytest.raises(ValueError, match="window"):
+        inertial_correction(t, t, t, interval_mean=False)
+    with pytest.raises(ValueError, match="odd"):
+        inertial_correction(t, t, t, window=4)
+    with pytest.raises(ValueError, match="increase"):
+        inertial_correction(t[::-1], t, t)
+
+
+# --------------------------------------------------------------------------- ensembles
+
+def test_ensemble_curve_of_offset_lines_on_different_grids():
+    """y_k = 2 gamma + c_k on grids of their own: mean 2 gamma + mean(c), se = sd(c) / sqrt(N)
+    on the common range, n = N."""
+    c = np.array([0.1, -0.2, 0.4, 0.0])
+    curves = [(np.arange(0.0 + 0.01 * k, 5.0 - 0.02 * k, 0.013 + 0.001 * k), None) for k in range(4)]
+    curves = [(x, 2 * x + ck) for (x, _), ck in zip(curves, c)]
+    e = ensemble_curve(curves)
+    assert e.strain[0] >= 0.03 and e.strain[-1] <= 5.0 - 0.06
+    assert np.allclose(e.mean, 2 * e.strain + c.mean(), atol=1e-12)
+    assert np.allclose(e.se, c.std(ddof=1) / 2, atol=1e-12)
+    assert np.all(e.n == 4)
+
+
+def test_ensemble_value_mean_se_n_and_student_coverage():
+    """[1, 2, 3]: 2 +- 1/sqrt(3), N = 3; None and NaN dropped. Coverage: of 3000 ensembles of 5
+    normal values, mean +- se covers the truth with the Student-t probability P(|t_4| < 1)
+    (binomial 3-sigma band): the +-se of few seeds is not a 68% interval."""
+    v = ensemble_value([1.0, None, 2.0, float("nan"), 3.0])
+    assert (v.mean, v.n) == (2.0, 3) and v.se == pytest.approx(1 / math.sqrt(3))
+    assert "N = 3" in v.describe("1")
+    assert ensemble_value([4.0]).se is None and ensemble_value([]).mean is None
+    rng = np.random.default_rng(41)
+    hits = [abs(e.mean) < e.se for e in (ensemble_value(rng.standard_normal(5)) for _ in range(3000))]
+    p = 2 * student_t.cdf(1.0, 4) - 1
+    lo, hi = band(p, 3000)
+    assert lo < np.mean(hits) < hi, (np.mean(hits), p)
+
+
+def test_running_mean():
+    g = np.arange(10.0)
+    assert np.allclose(running_mean(g, g, 2.0)[1:-1], g[1:-1])
+    assert running_mean(g, g, 2.0)[0] == pytest.approx(0.5)
