@@ -204,6 +204,11 @@ def test_fit_refusals():
         fit_transient(g, M, M_inf=1.0, plateau_from=5.0, fit_from=0.0, ref_strain=g, ref_M=M)
     f = fit_transient(g, M, M_inf=1.0, plateau_from=5.0, fit_from=19.97)
     assert not f.ok and "fewer than" in f.reason
+    # a reference that ends before the plateau: no point error, said, not a traceback
+    f = fit_transient(g, M, M_inf=1.0, plateau_from=5.0, fit_from=0.0, ref_strain=g[:300], ref_M=M[:300], ref_M_inf=1.0)
+    assert not f.ok and "no point error" in f.reason
+    with pytest.raises(ValueError, match="smoothing"):
+        fit_transient(g, M, M_inf=1.0, plateau_from=5.0, fit_from=0.0, smoothing=-1.0)
 
 
 # --------------------------------------------------------------------------- inertial correction

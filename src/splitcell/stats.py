@@ -125,6 +125,14 @@ def autocorr_time(x, c: float = SOKAL_C, trend_terms: int = 1) -> AutocorrTime:
     else:
         w = n - 1
     tau = float(taus[w - 1])
+    dof = n - trend_terms * (2 * w + 1)
+    if dof > 0:  # about the sample mean each C(k) is low by var(mean) = S / N: S_hat = S (1 - (2W + 1) / N)
+        S = max(var * 2.0 * tau, 0.0) * n / dof
+        se = math.sqrt(S / n)
+        tau = S / (2.0 * (var + trend_terms * S / n)) if var > 0 else tau  # and C(0) low by S / N
+    else:
+        se = math.nan
+    tau_err = math.sqrt(2.0 * (2 * w + 1) / n) * abs(tau)
     converged = bool(np.any(ok)) and w < n / 4 and n >= 50 * tau
     if not np.any(ok):
         notes.append(f"no window W >= {c:g} tau_int(W) below N = {n}: the series is shorter than its correlation")
@@ -134,14 +142,6 @@ def autocorr_time(x, c: float = SOKAL_C, trend_terms: int = 1) -> AutocorrTime:
         notes.append(f"tau_int = {tau:.3g} < 1/2: anticorrelated samples")
     if n < 50 * max(tau, 0.5) and np.any(ok):
         notes.append(f"N = {n} is fewer than 50 tau_int = {50 * tau:.0f} samples: tau_int and the error are rough")
-    dof = n - trend_terms * (2 * w + 1)
-    if dof > 0:  # about the sample mean each C(k) is low by var(mean) = S / N: S_hat = S (1 - (2W + 1) / N)
-        S = max(var * 2.0 * tau, 0.0) * n / dof
-        se = math.sqrt(S / n)
-        tau = S / (2.0 * (var + trend_terms * S / n)) if var > 0 else tau  # and C(0) low by S / N
-    else:
-        se = math.nan
-    tau_err = math.sqrt(2.0 * (2 * w + 1) / n) * abs(tau)
     se_err = 0.5 * se * tau_err / abs(tau) if tau != 0 else math.nan
     return AutocorrTime(tau, tau_err, w, n, var, se, se_err, converged, "; ".join(notes) or None)
 

@@ -314,6 +314,8 @@ def fit_transient(strain, M, *, M_inf: float, plateau_from: float, fit_from: flo
             raise ValueError(f"fit_transient: {name} must be a finite number, got {val!r}")
     if M_inf == 0:
         raise ValueError("fit_transient: M_inf is 0 N m: no plateau torque to normalise by")
+    if smoothing is not None and not (math.isfinite(smoothing) and smoothing > 0):
+        raise ValueError(f"fit_transient: smoothing must be a strain width > 0 (or None: gamma_trans / 4), got {smoothing!r}")
     Mt = Mv / M_inf
     notes = []
     have_ref = ref_strain is not None or ref_M is not None
@@ -335,7 +337,11 @@ def fit_transient(strain, M, *, M_inf: float, plateau_from: float, fit_from: flo
         notes.append("no reference: the model is M~ - 1 = (M~_max - 1) exp(-gamma / gamma_trans)")
         p_from = plateau_from
     y = Mt - base
-    noise = plateau_noise(g, y, p_from)  # the excess itself on the (common) plateau: both curves' noise
+    try:  # the excess itself on the (common) plateau: both curves' noise
+        noise = plateau_noise(g, y, p_from)
+    except ValueError as exc:
+        return TransientFit(False, f"no point error: {exc} (the plateau of the excess, both curves present)",
+                            excess=y, notes=tuple(notes), fit_from=float(fit_from))
     S = noise.S
     sig = math.sqrt(S / noise.spacing)
     sel = np.isfinite(y) & (g >= fit_from)
@@ -369,8 +375,6 @@ def fit_transient(strain, M, *, M_inf: float, plateau_from: float, fit_from: flo
     if p[0] < 0:
         notes.append("the fitted excess is negative (M~_max < 1): a deficit, not the paper's excess")
     w = 0.25 * p[1] if smoothing is None else smoothing
-    if not (math.isfinite(w) and w > 0):
-        raise ValueError(f"fit_transient: smoothing must be a strain width > 0, got {smoothing!r}")
     ys = running_mean(g[np.isfinite(y)], y[np.isfinite(y)], w)
     gs = g[np.isfinite(y)]
     near = gs <= fit_from + p[1]
