@@ -60,7 +60,7 @@ def test_drift_test_finds_a_known_slope():
 def test_plateau_of_a_flat_curve_reaches_the_start():
     """Flat curves (phi 0.8, 20 strain at 0.01, min_length 5 = 110 tau_int): the plateau reaches
     back to the first sample in at least 80% of 40 seeds (every window at 3 sigma with a noisy
-    tau_int: measured 91% over 100 seeds, docs/statistics.md) and is found in all but 2."""
+    tau_int: measured 89% over 100 seeds, docs/statistics.md) and is found in all but 2."""
     g = np.arange(0, 20, 0.01)
     rng = np.random.default_rng(23)
     p = [find_plateau(g, 1.0 + ar1(rng, 0.8, len(g), 0.03), 5.0) for _ in range(40)]
