@@ -111,3 +111,60 @@ def clump_series(
     wp.atomic_add(out, LL + 3, s3)
     wp.atomic_add(out, LL + 4, s4)
     wp.atomic_add(out, LL + 5, s5)
+
+
+# angular momentum about the z axis (the split-bottom cell's axis): out[0], kg m^2/s
+
+
+@wp.kernel
+def sphere_angular_momentum_z(
+    n: int,
+    threads: int,
+    x: wp.array(dtype=wp.vec3),
+    x_lo: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    w: wp.array(dtype=wp.vec3),
+    inv_mass: wp.array(dtype=float),
+    radius: wp.array(dtype=float),
+    kind: wp.array(dtype=wp.int32),
+    out: wp.array(dtype=wp.float64),
+):
+    """Sum over the free spheres of m (x v_y - y v_x) + I w_z with I = 2/5 m r^2 (position hi + lo)."""
+    t = wp.tid()
+    lz = wp.float64(0.0)
+    i = t
+    while i < n:
+        if kind[i] == KIND_FREE:
+            m = wp.float64(1.0 / inv_mass[i])
+            px = wp.float64(x[i][0]) + wp.float64(x_lo[i][0])
+            py = wp.float64(x[i][1]) + wp.float64(x_lo[i][1])
+            r = wp.float64(radius[i])
+            lz += m * (px * wp.float64(v[i][1]) - py * wp.float64(v[i][0])) + wp.float64(0.4) * m * r * r * wp.float64(w[i][2])
+        i += threads
+    wp.atomic_add(out, 0, lz)
+
+
+@wp.kernel
+def clump_angular_momentum_z(
+    n: int,
+    threads: int,
+    body_x: wp.array(dtype=wp.vec3),
+    body_x_lo: wp.array(dtype=wp.vec3),
+    body_v: wp.array(dtype=wp.vec3),
+    body_l: wp.array(dtype=wp.vec3),
+    body_inv_mass: wp.array(dtype=float),
+    out: wp.array(dtype=wp.float64),
+):
+    """Sum over the clumps of m (x v_y - y v_x) of the centre of mass plus the z component of
+    the spin angular momentum about it (body_l, world frame)."""
+    t = wp.tid()
+    lz = wp.float64(0.0)
+    i = t
+    while i < n:
+        m = wp.float64(1.0 / body_inv_mass[i])
+        px = wp.float64(body_x[i][0]) + wp.float64(body_x_lo[i][0])
+        py = wp.float64(body_x[i][1]) + wp.float64(body_x_lo[i][1])
+        u = body_v[i]
+        lz += m * (px * wp.float64(u[1]) - py * wp.float64(u[0])) + wp.float64(body_l[i][2])
+        i += threads
+    wp.atomic_add(out, 0, lz)

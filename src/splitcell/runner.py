@@ -226,6 +226,9 @@ class Runner:
         if self.resume_data is None:  # refuse an unstable scene before the first step (docs/stability.md)
             with self.timings("preflight"):
                 self.stability = self.cell.preflight(self.sim)
+            if scene.fill.orientation == "isotropic":  # the frictionless, rotation-frozen compaction (t restarts at 0)
+                with self.timings("compaction (fill.orientation: isotropic)"):
+                    self.sim.prepare()
         self.out.mkdir(parents=True, exist_ok=True)  # only once the scene is known to be runnable
         self._sampled = False
         self._members = len(self.sim.model.host_clumps["owner"]) if self.sim.model.clump_count else 0
@@ -238,6 +241,13 @@ class Runner:
             self.series.update({"wall_work": "J", "dissipated": "J", "elastic_energy": "J", "potential_energy": "J"})
         self.series.update(self.cell.series)
         self._driven_rows: list[dict] = []
+        # the preparation's records: the compaction (isotropic) and the state at the start of the drive
+        self.compaction = self.sim.compaction
+        self.drive_start: dict | None = None
+        if self.resume_data is not None:
+            for key in ("compaction", "drive_start"):
+                if f"scalar.{key}_json" in self.resume_data:
+                    setattr(self, key, json.loads(str(self.resume_data[f"scalar.{key}_json"])) or None)
 
     # ------------------------------------------------------------------ setup
 
@@ -415,6 +425,8 @@ class Runner:
                 "cloud_top": sim.layout.cloud_top,
                 "container_height": sim.layout.container_height,
                 "scene_yaml": scene_to_yaml(self.scene),
+                "compaction_json": json.dumps(self.compaction),
+                "drive_start_json": json.dumps(self.drive_start),
             },
         )
 
@@ -476,11 +488,26 @@ class Runner:
                 (lp.phase, row["wall_work"], row["dissipated"], row["elastic_energy"], row["kinetic_energy"], row["potential_energy"])
             )
         if lp.phase == PHASE_DRIVE and sim.state.time >= lp.t_drive:
+            if self.drive_start is None:
+                self.drive_start = self._drive_start_record(row)
             lp.torque_rows.append(row["drive_torque"])
             self._driven_rows.append(row)
             if self.cell.surface_profile and step >= lp.t_end - lp.drive_total // 2:
                 lp.prof.observe(*sim.grains())
         return row
+
+    def _drive_start_record(self, row: dict) -> dict:
+        """The state the drive starts from (the first series row at or after the disc's start):
+        time, the free grains' L_z and, for clumps, their order (Simulation.orientation: T, S, D,
+        <l_z^2>)."""
+        sim = self.sim
+        out = {"time_s": sim.state.time, "kinetic_energy_J": row["kinetic_energy"]}
+        if "angular_momentum_z" in row:
+            out["angular_momentum_z"] = row["angular_momentum_z"]
+        order = sim.orientation()
+        if order is not None:
+            out["order"] = order
+        return out
 
     def _op_outputs(self, lp: _Loop, step: int) -> None:
         """VTK frame, then snapshot, when due."""
@@ -756,6 +783,16 @@ class Runner:
             "rayleigh_time_s": sim.timestep.rayleigh_time,
             "settle_time_s": settle_time,
             "drive_start_s": t_drive,
+            "preparation": {
+                "orientation": sc.fill.orientation,
+                "insert_packing_fraction": sc.fill.insert_packing_fraction,
+                "settle_energy": sc.fill.settle_energy,
+                "rest_s": sc.drive.start,
+                "ramp_s": sc.drive.ramp,
+                **({"ramp_angle_rad": 0.5 * abs(sc.drive.omega) * sc.drive.ramp} if sc.drive.omega is not None else {}),
+                **({"compaction": self.compaction} if self.compaction else {}),
+            },
+            "drive_start": self.drive_start,
             "end_time_s": sim.state.time,
             "steps": steps,
             "drive_steps": drive_steps,

@@ -282,6 +282,13 @@ class Fill(_Strict):
         description="spheres only, with method lattice: lattice pitch d_max (1 - initial_overlap), so neighbours "
         "start overlapping by this fraction of d (a stress test; 0: no overlap)",
     )
+    orientation: Literal["poured", "isotropic"] = Field(
+        "poured",
+        description="initial orientations of elongated grains: poured (inserted at random orientations and let fall "
+        "with friction: rods come to lie flat, <l_z^2> well below 1/3) or isotropic (a frictionless compaction under "
+        "gravity with the clumps' rotation frozen keeps the inserted, uniform orientations; then friction and "
+        "rotation are switched on and the bed settles again; docs/physics.md)",
+    )
 
     @model_validator(mode="after")
     def _check(self) -> Fill:
@@ -289,6 +296,48 @@ class Fill(_Strict):
             raise ValueError(
                 f"fill.initial_overlap = {self.initial_overlap} needs fill.method: lattice (the random fill never overlaps)"
             )
+        return self
+
+
+DEFAULT_RAMP_ANGLE = 0.05  # rad: the disc angle covered during the ramp when preparation gives neither ramp key
+
+
+class Preparation(_Strict):
+    """One preparation protocol, the same for every sample: insertion as a loose random cloud,
+    settling under gravity until a kinetic-energy criterion, a rest, then a linear ramp of the
+    disc's rate expressed as the disc angle (or the nominal strain) it covers, so that every rate
+    and every sample reaches Omega after the same displacement. Given, it sets fill.orientation,
+    fill.insert_packing_fraction, fill.settle_energy, fill.settle_max_time, drive.start and
+    drive.ramp (those keys may then be left out; given, they must agree). Split-bottom cell only."""
+
+    orientation: Literal["poured", "isotropic"] = Field(
+        "poured", description="initial orientations of elongated grains, poured or isotropic (fill.orientation)"
+    )
+    insert_packing_fraction: Annotated[float, Field(gt=0.01, le=0.35)] = Field(
+        0.15, description="packing fraction of the loose inserted cloud (the same for spheres and clumps)"
+    )
+    settle_energy: PositiveFloat = Field(
+        1e-4, description="settled when the mean kinetic energy per grain falls below this fraction of m g d (after "
+        "the free-fall time of the cloud)"
+    )
+    settle_max_time: PositiveFloat = Field(1.0, description="longest settling time, s (a warning if reached)")
+    rest: NonNegFloat = Field(
+        0.1, description="rest after the settle criterion is met, before the disc starts, s (drive.start)"
+    )
+    ramp_angle: NonNegFloat | None = Field(
+        None, description=f"disc angle covered during the linear ramp from 0 to Omega, rad (ramp time 2 angle / "
+        f"|Omega|); default {DEFAULT_RAMP_ANGLE} rad when ramp_strain is not given either"
+    )
+    ramp_strain: NonNegFloat | None = Field(
+        None, description="nominal strain Omega R_p t / H covered during the ramp (instead of ramp_angle; needs "
+        "geometry.fill_height): the ramp's disc angle is ramp_strain H / R_p"
+    )
+
+    @model_validator(mode="after")
+    def _check(self) -> Preparation:
+        if self.ramp_angle is not None and self.ramp_strain is not None:
+            raise ValueError("give at most one of preparation.ramp_angle (rad) or preparation.ramp_strain (nominal "
+                             "strain); remove the other")
         return self
 
 
@@ -437,6 +486,10 @@ class Scene(_Strict):
     material: Material
     particles: Particles
     fill: Fill = Field(default_factory=Fill)
+    preparation: Preparation | None = Field(
+        None, description="the preparation protocol in one place (split_bottom): insertion, settle criterion, rest, "
+        "ramp as a disc angle or strain, initial orientation; sets the matching fill and drive keys"
+    )
     drive: Drive = Field(default_factory=Drive, description="the disc's rotation (split_bottom: required, with drive.omega)")
     run: Run
     outputs: Outputs = Field(default_factory=Outputs)
@@ -472,7 +525,46 @@ class Scene(_Strict):
             raise ValueError("fill.initial_overlap is for spheres (particles.shape: sphere); clumps are filled without overlap")
         if self.drive.omega == 0 and self.run.duration.time is None:
             raise ValueError("drive.omega is 0: give run.duration.time, since turns and strain never elapse")
+        if self.fill.orientation == "isotropic" and not self.particles.is_clump:
+            raise ValueError("fill.orientation: isotropic is for elongated grains (spheres have no axis); remove it "
+                             "or set it to poured")
+        if self.preparation is not None:
+            self._apply_preparation()
         return self
+
+    def _apply_preparation(self) -> None:
+        """Resolve the preparation block into the fill and drive keys the run reads; a key given
+        there as well must agree with it (a resolved scene, which lists both, reads back)."""
+        p = self.preparation
+        g = self.geometry
+        omega = abs(self.drive.omega)
+        if p.ramp_strain is not None:
+            if g.fill_height is None:
+                raise ValueError("preparation.ramp_strain needs geometry.fill_height (strain = Omega R_p t / H); give "
+                                 "geometry.fill_height or the ramp as preparation.ramp_angle (rad)")
+            angle = p.ramp_strain * g.fill_height / (0.5 * g.disc_diameter)
+        else:
+            angle = DEFAULT_RAMP_ANGLE if p.ramp_angle is None else p.ramp_angle
+        ramp = 2.0 * angle / omega if omega > 0 else 0.0
+        if p.orientation == "isotropic" and not self.particles.is_clump:
+            raise ValueError("preparation.orientation: isotropic is for elongated grains (spheres have no axis); "
+                             "set it to poured (the default)")
+        wanted = [
+            (self.fill, "fill", "orientation", p.orientation, "orientation"),
+            (self.fill, "fill", "insert_packing_fraction", p.insert_packing_fraction, "insert_packing_fraction"),
+            (self.fill, "fill", "settle_energy", p.settle_energy, "settle_energy"),
+            (self.fill, "fill", "settle_max_time", p.settle_max_time, "settle_max_time"),
+            (self.drive, "drive", "start", p.rest, "rest"),
+            (self.drive, "drive", "ramp", ramp, "ramp_angle / ramp_strain"),
+        ]
+        for model, sec, key, value, src in wanted:
+            if key in model.model_fields_set and getattr(model, key) != value:
+                raise ValueError(
+                    f"{sec}.{key} = {getattr(model, key)!r} disagrees with preparation.{src} (which gives {value!r}): "
+                    f"the preparation block defines the protocol; remove {sec}.{key}"
+                )
+        for model, _, key, value, _ in wanted:
+            setattr(model, key, value)
 
     def _check_couette(self) -> Scene:
         c = self.geometry.couette
@@ -489,6 +581,11 @@ class Scene(_Strict):
             raise ValueError(f"measurements.{other[0]} is a split-bottom measurement; the Couette cell has measurements.couette")
         if m.energy_audit:
             raise ValueError("measurements.energy_audit is not implemented for the Couette cell (the plates' work is not booked)")
+        if self.preparation is not None:
+            raise ValueError("preparation is for the split-bottom cell (its ramp is a disc angle); the Couette cell is "
+                             "prepared by the fill and drive keys: remove preparation")
+        if self.fill.orientation != "poured":
+            raise ValueError("fill.orientation: isotropic is implemented for the split-bottom cell only; remove it")
         if self.fill.initial_overlap > 0 or self.fill.method != FillMethod.random:
             raise ValueError("the Couette cell is filled by random insertion: use fill.method: random, fill.initial_overlap: 0")
         length = grain_length(self.particles)

@@ -63,6 +63,9 @@ class Simulation:
     def __init__(self, scene: Scene, device: str, lay: Layout | None = None, *, graphs: bool | None = None):
         self.scene = scene
         self.device = device
+        self._graphs = graphs
+        self._lz_out = None
+        self.compaction: dict | None = None  # what prepare() did (fill.orientation: isotropic)
         self.layout = lay if lay is not None else layout(scene)
         self.timestep = time_step(scene, self.layout.cloud_top)
         self.walls = walls_of(scene, self.layout.container_height)
@@ -139,9 +142,113 @@ class Simulation:
         q = self.state.body_q.numpy().astype(np.float64)
         return shapes.rotate(q, np.tile([1.0, 0.0, 0.0], (len(q), 1)))
 
+    def angular_momentum_z(self) -> float:
+        """L_z of the free grains about the cell's axis (the z axis), kg m^2/s: sum of m (x v_y -
+        y v_x) over the free spheres and clumps' centres of mass, plus their spin about z (I w_z
+        for a sphere, I = 2/5 m r^2; the z component of body_l for a clump). A device reduction
+        (kernels/observe.py): one number crosses to the host."""
+        import warp as wp
+
+        from .kernels.observe import SERIES_THREADS, clump_angular_momentum_z, sphere_angular_momentum_z
+
+        m, st = self.model, self.state
+        if getattr(self, "_lz_out", None) is None:
+            self._lz_out = wp.zeros(1, dtype=wp.float64, device=m.device)
+        out = self._lz_out
+        out.zero_()
+        if m.free_count:
+            n = m.sphere_count
+            threads = max(1, min(n, SERIES_THREADS))
+            wp.launch(sphere_angular_momentum_z, dim=threads,
+                      inputs=[n, threads, st.x, st.x_lo, st.v, st.w, m.inv_mass, m.radius, m.kind, out], device=m.device)
+        if m.clump_count:
+            threads = min(m.clump_count, SERIES_THREADS)
+            wp.launch(clump_angular_momentum_z, dim=threads,
+                      inputs=[m.clump_count, threads, st.body_x, st.body_x_lo, st.body_v, st.body_l, m.body_inv_mass, out],
+                      device=m.device)
+        return float(out.numpy()[0])
+
+    def orientation(self) -> dict | None:
+        """Order of the free clumps' axes now (None for spheres): the order tensor T = 3/2 (<l l> -
+        I/3) (order.order_tensor_of_axes), its largest eigenvalue S, the biaxiality D (the
+        difference of the other two eigenvalues), <l_z^2> (1/3 when isotropic, 0 when every axis
+        lies flat) and its standard error over the N clumps."""
+        axes = self.grain_axes()
+        if axes is None:
+            return None
+        from .order import order_tensor_of_axes
+
+        t, s, d, _ = order_tensor_of_axes(axes)
+        lz2 = (axes[:, 2] / np.linalg.norm(axes, axis=1)) ** 2
+        return {"T": [[float(v) for v in row] for row in t], "S": s, "D": d, "lz2": float(np.mean(lz2)),
+                "lz2_error": float(np.std(lz2, ddof=1) / math.sqrt(len(lz2))) if len(lz2) > 1 else None,
+                "clumps": int(len(lz2))}
+
+    def prepare(self) -> dict | None:
+        """The preparation before settling (fill.orientation): isotropic compacts the inserted
+        cloud without friction and with the clumps' rotation frozen (compact_isotropic), then
+        rebuilds this Simulation from the compacted layout (friction and rotation on, t = 0);
+        poured does nothing. Returns the compaction's record (also in self.compaction)."""
+        if self.scene.fill.orientation != "isotropic" or not self.model.clump_count or self.compaction is not None:
+            return None
+        before = self.orientation()
+        lay, rec = compact_isotropic(self.scene, self.layout, self.device, graphs=self._graphs)
+        self.__init__(self.scene, self.device, lay, graphs=self._graphs)
+        rec = {"method": "frictionless compaction under gravity, clump rotation frozen", **rec,
+               "inserted": before, "compacted": self.orientation()}
+        self.compaction = rec
+        return rec
+
     def _schedule(self, t_start: float = math.inf) -> DriveSchedule:
         """The cell's drive (the disc's angular velocity, or the Couette plates' speed)."""
         return self.cell.drive(self, t_start)
 
     def start_drive(self, t_start: float) -> None:
         self.stepper.drive = self._schedule(t_start)
+
+
+FREEZE = 1e20  # factor on the clumps' principal inertia while compacting: their rotation stays below float32's resolution
+
+
+def compact_isotropic(scene: Scene, lay: Layout, device: str, *, graphs: bool | None = None) -> tuple[Layout, dict]:
+    """fill.orientation: isotropic. The inserted cloud (isotropic, uniform random orientations)
+    falls under gravity with friction off (material.friction and .wall_friction 0) and every
+    clump's inertia multiplied by FREEZE, so contacts push the clumps but cannot turn them: the
+    orientations stay the inserted ones while the bed compacts. It ends by the settle rule
+    (kinetic energy below fill.settle_energy x m g d per grain, after the cloud's free-fall time;
+    at most fill.settle_max_time). Returns the layout of the compacted clumps (the inserted
+    cloud's top and the container are kept, so dt and the settle rule are those of the poured
+    fill) and a record (simulated time, steps, final kinetic energy, whether it settled)."""
+    sc = scene.model_copy(deep=True)
+    sc.material.friction = 0.0
+    sc.material.wall_friction = 0.0
+    sc.fill.orientation = "poured"
+    sim = Simulation(sc, device, lay, graphs=graphs)
+    m = sim.model
+    m.body_inertia.assign((m.host_clumps["inertia"] * FREEZE).astype(np.float32))
+    ke_limit, t_fall = sim.cell.settle_rule(sim)
+    dt = sim.dt
+    every = max(1, int(round(scene.outputs.hdf5.series_every / dt)))
+    n_min = int(math.ceil(t_fall / dt))
+    n_max = max(n_min, int(round(scene.fill.settle_max_time / dt)))
+    ke = math.inf
+    settled = False
+    while sim.state.step < n_max:
+        sim.stepper.step(sim.state, sim.contacts, min(every, n_max - sim.state.step))
+        ke = sim.stepper.series(sim.state, sim.contacts)["kinetic_energy"]
+        if not math.isfinite(ke):
+            raise SetupError(f"the isotropic compaction went unstable at t = {sim.state.time:.4g} s (kinetic energy "
+                             f"{ke}); try a smaller run.dt_fraction or fill.orientation: poured")
+        if sim.state.step >= n_min and ke < ke_limit:
+            settled = True
+            break
+    if not settled:
+        print(f"warning: the isotropic compaction stopped at fill.settle_max_time = {scene.fill.settle_max_time} s "
+              f"with kinetic energy {ke:.3e} J above the threshold {ke_limit:.3e} J")
+    bq = sim.state.body_orientations()
+    bq /= np.linalg.norm(bq, axis=1, keepdims=True)
+    bodies = Bodies(sim.state.body_positions(), bq, lay.bodies.template_id)
+    out = Layout(lay.x, lay.radius, lay.kind, lay.cloud_top, lay.container_height, bodies, lay.fill_height,
+                 rebuild=lay.rebuild)
+    return out, {"time_s": sim.state.time, "steps": sim.state.step, "kinetic_energy_J": ke,
+                 "settle_limit_J": ke_limit, "settled": settled}

@@ -20,7 +20,9 @@ from ..model import KIND_DISC, KIND_FREE, KIND_STATIC
 from ..scene import Roughness, Scene
 
 NAME = "split_bottom"
-SERIES: dict[str, str] = {}  # the common columns (runner.SERIES) say all: disc angle, rate, torque
+# besides the common columns (runner.SERIES: disc angle, rate, torque): the free grains' angular
+# momentum about the cell's axis, so that the torque's inertial part dL_z/dt can be taken out
+SERIES: dict[str, str] = {"angular_momentum_z": "kg m^2/s"}
 
 
 def particle_count(scene: Scene) -> int:
@@ -210,7 +212,8 @@ class SplitBottom:
 
     @staticmethod
     def series_row(sim) -> dict[str, float]:
-        return {}
+        """L_z of the free grains about the z axis, kg m^2/s (Simulation.angular_momentum_z)."""
+        return {"angular_momentum_z": sim.angular_momentum_z()}
 
     @staticmethod
     def sampler(scene: Scene, sim):
