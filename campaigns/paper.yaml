@@ -6,6 +6,10 @@
 #   splitcell campaign campaigns/paper.yaml --scheduler tcp://HOST:8786
 #   python campaigns/slurm.py campaigns/paper.yaml              # SLURM through dask-jobqueue
 # 7 scenes x 3 rates x 3 seeds = 63 runs; at 0.26 rad/s the strain of 15 takes 16x the time of 4.2 rad/s.
+# Every scene has the same preparation block (scenes/paper, docs/physics.md): its ramp is a disc angle
+# (0.05 rad), so the rate override keeps the protocol (the ramp takes 2 x 0.05 rad / Omega). The output
+# intervals are not scaled by the rate here (0.26 rad/s writes 16x the rows per unit of strain); the
+# single-rate scenes scenes/paper/*_052.yaml and *_026.yaml scale them.
 name: paper
 description: theta_av and S of the paper's samples against L/d and against the rate, with the torque transients
 scenes:

@@ -13,6 +13,7 @@ assumptions:
   - D_p = 0.16 m and D_c = 0.28 m (80 d and 140 d)
   - the disc is made rough by a random layer of glued spheres of diameter d covering 55% of its area; the ring is smooth
   - Omega = 4.2 rad/s, the paper's fastest rate (theta_av does not depend on the rate in the paper), so a given strain takes the fewest steps
+  - "preparation (all paper scenes alike): a loose random cloud at packing 0.15, compacted without friction and with the clumps' rotation frozen (isotropic orientations), then friction on and settled to 1e-4 m g d per grain, 0.1 s at rest, the disc ramped over 0.05 rad"
 device: auto
 geometry:
   container_diameter: 0.28     # D_c = 140 d, m
@@ -35,11 +36,15 @@ fill:
   method: random
   seed: 1
   packing_fraction: 0.58
+preparation:                   # the one protocol of every paper scene (docs/physics.md, Preparation)
+  orientation: isotropic       # the paper starts "from an initially random orientation"; spheres get the same compaction
   insert_packing_fraction: 0.15
+  settle_energy: 1.0e-4        # settled: mean kinetic energy per grain below 1e-4 m g d
   settle_max_time: 1.0         # s
+  rest: 0.1                    # s at rest after the criterion, before the disc starts
+  ramp_angle: 0.05             # rad of disc angle: 0.024 s at 4.2 rad/s, 0.19 s at 0.52, 0.38 s at 0.26
 drive:
   omega: 4.2                   # rad/s
-  ramp: 0.02                   # s
 run:
   duration:
     strain: 15.0               # nominal strain Omega R_p t / H (at 5 theta_av was still falling: docs/examples/rice34_h200)

@@ -21,6 +21,7 @@ assumptions:
   - output intervals 8.08 x those at 4.2 rad/s (4.2 / 0.52), so that samples and rows per unit of strain match
   - the torque transient is referred to the mustard run at the same rate (scenes/paper/mustard_052.yaml)
   - positions and clump orientations resolve the slow grains (two-float state, issue 16)
+  - "preparation (all paper scenes alike): a loose random cloud at packing 0.15, compacted without friction and with the clumps' rotation frozen (isotropic orientations), then friction on and settled to 1e-4 m g d per grain, 0.1 s at rest, the disc ramped over 0.05 rad"
 device: auto
 geometry:
   container_diameter: 0.28     # D_c = 140 d, m
@@ -43,11 +44,15 @@ fill:
   method: random
   seed: 1
   packing_fraction: 0.58
+preparation:                   # the one protocol of every paper scene (docs/physics.md, Preparation)
+  orientation: isotropic       # the paper starts "from an initially random orientation"; spheres get the same compaction
   insert_packing_fraction: 0.15
+  settle_energy: 1.0e-4        # settled: mean kinetic energy per grain below 1e-4 m g d
   settle_max_time: 1.0         # s
+  rest: 0.1                    # s at rest after the criterion, before the disc starts
+  ramp_angle: 0.05             # rad of disc angle: 0.024 s at 4.2 rad/s, 0.19 s at 0.52, 0.38 s at 0.26
 drive:
   omega: 0.52                  # rad/s
-  ramp: 0.02                   # s
 run:
   duration:
     strain: 15.0               # nominal strain Omega R_p t / H, as at 4.2 rad/s: 7.93 s of driving

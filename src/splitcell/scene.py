@@ -287,11 +287,20 @@ class Fill(_Strict):
         description="initial orientations of elongated grains: poured (inserted at random orientations and let fall "
         "with friction: rods come to lie flat, <l_z^2> well below 1/3) or isotropic (a frictionless compaction under "
         "gravity with the clumps' rotation frozen keeps the inserted, uniform orientations; then friction and "
-        "rotation are switched on and the bed settles again; docs/physics.md)",
+        "rotation are switched on and the bed settles again; docs/physics.md). Spheres have no axis: isotropic gives "
+        "them the same frictionless compaction, so a sphere reference is prepared as its elongated samples",
+    )
+    compaction_time: PositiveFloat | None = Field(
+        None, description="orientation: isotropic: length of the frictionless compaction, s (default 2 x the free-fall "
+        "time of the inserted cloud: the fall, then as long again for the frictionless bed to pack); it ends earlier "
+        "when the kinetic energy meets the settle criterion"
     )
 
     @model_validator(mode="after")
     def _check(self) -> Fill:
+        if self.compaction_time is not None and self.orientation != "isotropic":
+            raise ValueError(f"fill.compaction_time = {self.compaction_time} s applies to fill.orientation: isotropic only "
+                             "(a poured fill is not compacted); remove it or set the orientation to isotropic")
         if self.initial_overlap > 0 and self.method != FillMethod.lattice:
             raise ValueError(
                 f"fill.initial_overlap = {self.initial_overlap} needs fill.method: lattice (the random fill never overlaps)"
@@ -307,11 +316,15 @@ class Preparation(_Strict):
     settling under gravity until a kinetic-energy criterion, a rest, then a linear ramp of the
     disc's rate expressed as the disc angle (or the nominal strain) it covers, so that every rate
     and every sample reaches Omega after the same displacement. Given, it sets fill.orientation,
-    fill.insert_packing_fraction, fill.settle_energy, fill.settle_max_time, drive.start and
+    fill.compaction_time, fill.insert_packing_fraction, fill.settle_energy, fill.settle_max_time, drive.start and
     drive.ramp (those keys may then be left out; given, they must agree). Split-bottom cell only."""
 
     orientation: Literal["poured", "isotropic"] = Field(
         "poured", description="initial orientations of elongated grains, poured or isotropic (fill.orientation)"
+    )
+    compaction_time: PositiveFloat | None = Field(
+        None, description="orientation: isotropic: length of the frictionless compaction, s (default 2 x the cloud's "
+        "free-fall time; fill.compaction_time)"
     )
     insert_packing_fraction: Annotated[float, Field(gt=0.01, le=0.35)] = Field(
         0.15, description="packing fraction of the loose inserted cloud (the same for spheres and clumps)"
@@ -335,6 +348,9 @@ class Preparation(_Strict):
 
     @model_validator(mode="after")
     def _check(self) -> Preparation:
+        if self.compaction_time is not None and self.orientation != "isotropic":
+            raise ValueError(f"preparation.compaction_time = {self.compaction_time} s applies to orientation: isotropic "
+                             "only; remove it or set preparation.orientation: isotropic")
         if self.ramp_angle is not None and self.ramp_strain is not None:
             raise ValueError("give at most one of preparation.ramp_angle (rad) or preparation.ramp_strain (nominal "
                              "strain); remove the other")
@@ -525,9 +541,6 @@ class Scene(_Strict):
             raise ValueError("fill.initial_overlap is for spheres (particles.shape: sphere); clumps are filled without overlap")
         if self.drive.omega == 0 and self.run.duration.time is None:
             raise ValueError("drive.omega is 0: give run.duration.time, since turns and strain never elapse")
-        if self.fill.orientation == "isotropic" and not self.particles.is_clump:
-            raise ValueError("fill.orientation: isotropic is for elongated grains (spheres have no axis); remove it "
-                             "or set it to poured")
         if self.preparation is not None:
             self._apply_preparation()
         return self
@@ -546,11 +559,9 @@ class Scene(_Strict):
         else:
             angle = DEFAULT_RAMP_ANGLE if p.ramp_angle is None else p.ramp_angle
         ramp = 2.0 * angle / omega if omega > 0 else 0.0
-        if p.orientation == "isotropic" and not self.particles.is_clump:
-            raise ValueError("preparation.orientation: isotropic is for elongated grains (spheres have no axis); "
-                             "set it to poured (the default)")
         wanted = [
             (self.fill, "fill", "orientation", p.orientation, "orientation"),
+            (self.fill, "fill", "compaction_time", p.compaction_time, "compaction_time"),
             (self.fill, "fill", "insert_packing_fraction", p.insert_packing_fraction, "insert_packing_fraction"),
             (self.fill, "fill", "settle_energy", p.settle_energy, "settle_energy"),
             (self.fill, "fill", "settle_max_time", p.settle_max_time, "settle_max_time"),

@@ -189,13 +189,15 @@ class Simulation:
         cloud without friction and with the clumps' rotation frozen (compact_isotropic), then
         rebuilds this Simulation from the compacted layout (friction and rotation on, t = 0);
         poured does nothing. Returns the compaction's record (also in self.compaction)."""
-        if self.scene.fill.orientation != "isotropic" or not self.model.clump_count or self.compaction is not None:
+        if self.scene.fill.orientation != "isotropic" or self.compaction is not None:
             return None
         before = self.orientation()
         lay, rec = compact_isotropic(self.scene, self.layout, self.device, graphs=self._graphs)
         self.__init__(self.scene, self.device, lay, graphs=self._graphs)
-        rec = {"method": "frictionless compaction under gravity, clump rotation frozen", **rec,
-               "inserted": before, "compacted": self.orientation()}
+        how = "clump rotation frozen" if self.model.clump_count else "spheres"
+        rec = {"method": f"frictionless compaction under gravity ({how})", **rec}
+        if before is not None:
+            rec.update({"inserted": before, "compacted": self.orientation()})
         self.compaction = rec
         return rec
 
@@ -215,8 +217,11 @@ def compact_isotropic(scene: Scene, lay: Layout, device: str, *, graphs: bool | 
     falls under gravity with friction off (material.friction and .wall_friction 0) and every
     clump's inertia multiplied by FREEZE, so contacts push the clumps but cannot turn them: the
     orientations stay the inserted ones while the bed compacts. It ends by the settle rule
-    (kinetic energy below fill.settle_energy x m g d per grain, after the cloud's free-fall time;
-    at most fill.settle_max_time). Returns the layout of the compacted clumps (the inserted
+    (kinetic energy below fill.settle_energy x m g d per grain, after the cloud's free-fall time
+    t_fall) or after fill.compaction_time (default 2 t_fall): a frictionless bed creeps on, denser,
+    long after it has landed (tiny rice cell, 150 clumps: its mean height fell 12% between 1 and 3
+    t_fall with the kinetic energy still 100 x the settle limit), so the criterion alone would run
+    to settle_max_time. Returns the layout of the compacted clumps (the inserted
     cloud's top and the container are kept, so dt and the settle rule are those of the poured
     fill) and a record (simulated time, steps, final kinetic energy, whether it settled)."""
     sc = scene.model_copy(deep=True)
@@ -225,12 +230,14 @@ def compact_isotropic(scene: Scene, lay: Layout, device: str, *, graphs: bool | 
     sc.fill.orientation = "poured"
     sim = Simulation(sc, device, lay, graphs=graphs)
     m = sim.model
-    m.body_inertia.assign((m.host_clumps["inertia"] * FREEZE).astype(np.float32))
+    if m.clump_count:
+        m.body_inertia.assign((m.host_clumps["inertia"] * FREEZE).astype(np.float32))
     ke_limit, t_fall = sim.cell.settle_rule(sim)
     dt = sim.dt
     every = max(1, int(round(scene.outputs.hdf5.series_every / dt)))
     n_min = int(math.ceil(t_fall / dt))
-    n_max = max(n_min, int(round(scene.fill.settle_max_time / dt)))
+    t_max = scene.fill.compaction_time if scene.fill.compaction_time is not None else 2.0 * t_fall
+    n_max = max(1, int(round(t_max / dt)))
     ke = math.inf
     settled = False
     while sim.state.step < n_max:
@@ -239,16 +246,22 @@ def compact_isotropic(scene: Scene, lay: Layout, device: str, *, graphs: bool | 
         if not math.isfinite(ke):
             raise SetupError(f"the isotropic compaction went unstable at t = {sim.state.time:.4g} s (kinetic energy "
                              f"{ke}); try a smaller run.dt_fraction or fill.orientation: poured")
-        if sim.state.step >= n_min and ke < ke_limit:
+        if sim.state.step >= min(n_min, n_max) and ke < ke_limit:
             settled = True
             break
-    if not settled:
-        print(f"warning: the isotropic compaction stopped at fill.settle_max_time = {scene.fill.settle_max_time} s "
-              f"with kinetic energy {ke:.3e} J above the threshold {ke_limit:.3e} J")
-    bq = sim.state.body_orientations()
-    bq /= np.linalg.norm(bq, axis=1, keepdims=True)
-    bodies = Bodies(sim.state.body_positions(), bq, lay.bodies.template_id)
-    out = Layout(lay.x, lay.radius, lay.kind, lay.cloud_top, lay.container_height, bodies, lay.fill_height,
+    x = lay.x
+    if m.clump_count:
+        bq = sim.state.body_orientations()
+        bq /= np.linalg.norm(bq, axis=1, keepdims=True)
+        bodies = Bodies(sim.state.body_positions(), bq, lay.bodies.template_id)
+        z0, z1 = lay.bodies.x[:, 2], bodies.x[:, 2]
+    else:  # spheres (no axis): the same frictionless compaction; the free spheres come first in the Model
+        bodies = None
+        x = lay.x.copy()
+        x[lay.free] = sim.state.positions()[: m.free_count]
+        z0, z1 = lay.x[lay.free, 2], x[lay.free, 2]
+    out = Layout(x, lay.radius, lay.kind, lay.cloud_top, lay.container_height, bodies, lay.fill_height,
                  rebuild=lay.rebuild)
     return out, {"time_s": sim.state.time, "steps": sim.state.step, "kinetic_energy_J": ke,
-                 "settle_limit_J": ke_limit, "settled": settled}
+                 "settle_limit_J": ke_limit, "settled": settled, "free_fall_time_s": t_fall,
+                 "mean_height_m": {"inserted": float(np.mean(z0)), "compacted": float(np.mean(z1))}}

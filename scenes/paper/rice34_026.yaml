@@ -1,0 +1,74 @@
+# The paper's split-bottom cell (Borzsonyi et al.) with rice grains (medium), L/d = 3.4. Meant for a GPU.
+# scenes/paper/rice34.yaml driven at the paper's slowest rate Omega = 0.26 rad/s (issue 15; as the 0.52 rad/s scene of issue 16): the same
+# cell, grains, seed and preparation; only the drive, the output intervals (per unit of strain, as
+# at 4.2 rad/s) and the torque reference (mustard_026) differ. Meant for a GPU.
+name: rice34_026
+description: >
+  rice grains (medium), L/d = 3.4 in the paper's cell: D_p = 80 d, D_c = 140 d, H = 11 d, random initial orientations,
+  the disc rough (glued grains), driven at Omega = 0.26 rad/s to nominal strain 15 like the 4.2 rad/s
+  scene (15.9 s of driving, about 1,700,000 steps at dt = 9.32 us: about 16x the 4.2 rad/s run's drive steps).
+assumptions:
+  - grain diameter d = 2 mm, L = 3.4 d; density 1450 kg/m^3 (single grain)
+  - rice grains are rows of spheres inscribed in a prolate spheroid (ends truncated at sphere radius d/4)
+  - grains are rigid clumps of overlapping spheres; mass and inertia of the union of the spheres
+  - Young's modulus softened to 5 MPa (real grains ~1-60 GPa) for a larger dt; overlaps stay near 1% of d
+  - Poisson ratio 0.3, restitution 0.5, sliding friction 0.5 grain-grain and grain-wall (not measured in the paper)
+  - the settled packing fraction is 0.58, used to turn H into a grain count
+  - D_p = 0.16 m and D_c = 0.28 m (80 d and 140 d)
+  - the disc is made rough by a random layer of glued spheres of diameter d covering 55% of its area; the ring is smooth
+  - "Omega = 0.26 rad/s, the paper's slowest rate (rim speed 0.021 m/s); the paper finds theta_av and the zone shape independent of the rate: this scene tests that against scenes/paper/rice34.yaml"
+  - "nominal strain 15 (Omega R_p t / H), the same as the 4.2 rad/s scene, so the steady windows (the second half: strain 7.5-15) match"
+  - output intervals 16.15 x those at 4.2 rad/s (4.2 / 0.26; twice those at 0.52 rad/s), so that samples and rows per unit of strain match
+  - the torque transient is referred to the mustard run at the same rate (scenes/paper/mustard_026.yaml)
+  - positions and clump orientations resolve the slow grains (two-float state, issue 16)
+  - "preparation (all paper scenes alike): a loose random cloud at packing 0.15, compacted without friction and with the clumps' rotation frozen (isotropic orientations), then friction on and settled to 1e-4 m g d per grain, 0.1 s at rest, the disc ramped over 0.05 rad"
+device: auto
+geometry:
+  container_diameter: 0.28     # D_c = 140 d, m
+  disc_diameter: 0.16          # D_p = 80 d, m
+  fill_height: 0.022             # H = 11 d, m
+  wall_segments: 256
+  disc_roughness: glued
+material:
+  density: 1450               # kg/m^3
+  youngs_modulus: 5.0e6        # Pa
+  poisson_ratio: 0.3
+  restitution: 0.5
+  friction: 0.5
+  wall_friction: 0.5
+particles:
+  shape: rice
+  diameter: 0.002              # m
+  aspect_ratio: 3.4
+fill:
+  method: random
+  seed: 1
+  packing_fraction: 0.58
+preparation:                   # the one protocol of every paper scene (docs/physics.md, Preparation)
+  orientation: isotropic       # the paper starts "from an initially random orientation"; spheres get the same compaction
+  insert_packing_fraction: 0.15
+  settle_energy: 1.0e-4        # settled: mean kinetic energy per grain below 1e-4 m g d
+  settle_max_time: 1.0         # s
+  rest: 0.1                    # s at rest after the criterion, before the disc starts
+  ramp_angle: 0.05             # rad of disc angle: 0.024 s at 4.2 rad/s, 0.19 s at 0.52, 0.38 s at 0.26
+drive:
+  omega: 0.26                  # rad/s
+run:
+  duration:
+    strain: 15.0               # nominal strain Omega R_p t / H, as at 4.2 rad/s: 15.9 s of driving
+  dt_fraction: 0.1
+  skin: 0.2
+outputs:
+  vtk:
+    every: 0.8                 # s
+  hdf5:
+    series_every: 0.032        # s
+  checkpoint_every: 1.6        # s (about 10 checkpoints: runs longer than one GPU call resume)
+measurements:
+  shear_zone: true             # omega(r, z), erf fits of the zone, 10% borders
+  bands: {count: 15}           # surface bands of width d across the zone
+  tracers: 0.06                # 6% of the grains are surface tracers, as in the paper
+  order: true                  # 3D order tensor of a surface (2 d) and a bulk (4 d) layer
+  torque_transient: true
+  torque_reference: ../mustard_026 # the mustard run at 0.26 rad/s, relative to this run's folder
+  sample_every: 0.064          # s (0.004 s at 4.2 rad/s)
