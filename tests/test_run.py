@@ -194,3 +194,95 @@ def test_guard_stops_unstable_run_with_ids_and_keeps_checkpoint(tmp_path, capsys
     assert int(np.load(out / "checkpoint.npz")["scalar.step"]) == int(good)
     with h5py.File(out / "run.h5") as f:  # the series written before the stop are readable
         assert len(f["series/time"]) > 0
+
+
+# ------------------------------------------------------------ L_z of the free grains (issue 15)
+
+EPS32 = float(np.finfo(np.float32).eps)
+
+
+def _set(arr, values):
+    arr.assign(np.asarray(values, np.float32))
+
+
+def test_angular_momentum_of_a_rigidly_turning_ring_of_spheres():
+    """Free spheres on a ring of radius R turning rigidly at Omega about z and spinning at Omega:
+    L_z = Omega sum(m R^2 + 2/5 m r^2) = I_total Omega. Radial and vertical velocities and spin
+    about x and y carry no L_z and are added to show it. Each term is a product of float32
+    numbers (v, m from 1/m, r^2): a relative error of at most 4 eps32."""
+    sim = Simulation(load_scene(TINY), "cpu")
+    m = sim.model
+    n = m.free_count
+    rng = np.random.default_rng(0)
+    omega, big_r = 3.7, 0.015
+    phi = 2 * np.pi * np.arange(n) / n
+    x = np.column_stack([big_r * np.cos(phi), big_r * np.sin(phi), rng.uniform(0.002, 0.02, n)])
+    radial = np.column_stack([np.cos(phi), np.sin(phi), np.zeros(n)])
+    v = omega * np.column_stack([-x[:, 1], x[:, 0], np.zeros(n)]) + rng.normal(0, 0.05, (n, 1)) * radial
+    v[:, 2] = rng.normal(0, 0.05, n)
+    w = np.column_stack([rng.normal(0, 5, n), rng.normal(0, 5, n), np.full(n, omega)])
+    for name, val in (("x", x), ("v", v), ("w", w)):
+        full = getattr(sim.state, name).numpy()
+        full[:n] = val
+        _set(getattr(sim.state, name), full)
+    lo = sim.state.x_lo.numpy()
+    lo[:n] = x - sim.state.x.numpy()[:n].astype(np.float64)
+    _set(sim.state.x_lo, lo)
+    mass, r = m.host_mass[:n], m.host_radius[:n]
+    want = omega * float(np.sum(mass * big_r**2 + 0.4 * mass * r**2))
+    assert sim.angular_momentum_z() == pytest.approx(want, rel=4 * EPS32)
+
+
+def test_angular_momentum_of_a_rigidly_turning_ring_of_clumps():
+    """Clumps on a ring turning rigidly at Omega: L_z = Omega sum(m R^2 + I_zz) with I_zz the
+    world zz component of each clump's inertia tensor at its orientation (body_l = I Omega z)."""
+    from splitcell.shapes import rotate
+
+    sim = Simulation(load_scene(ROOT / "tests" / "data" / "tiny_rice.yaml"), "cpu")
+    c = sim.model.host_clumps
+    b = sim.model.clump_count
+    omega, big_r = -2.3, 0.012
+    phi = 2 * np.pi * np.arange(b) / b
+    x = np.column_stack([big_r * np.cos(phi), big_r * np.sin(phi), np.full(b, 0.01)])
+    v = omega * np.column_stack([-x[:, 1], x[:, 0], np.zeros(b)])
+    q = sim.state.body_q.numpy().astype(np.float64)
+    axes = [rotate(q, np.tile(e, (b, 1))) for e in np.eye(3)]  # body axes in the world frame
+    inertia = c["inertia"]  # principal, body frame
+    i_world = sum(inertia[:, k, None, None] * axes[k][:, :, None] * axes[k][:, None, :] for k in range(3))
+    ell = omega * i_world[:, :, 2]
+    _set(sim.state.body_x, x)
+    _set(sim.state.body_x_lo, x - sim.state.body_x.numpy().astype(np.float64))
+    _set(sim.state.body_v, v)
+    _set(sim.state.body_l, ell)
+    want = omega * float(np.sum(c["mass"] * big_r**2 + i_world[:, 2, 2]))
+    assert sim.angular_momentum_z() == pytest.approx(want, rel=4 * EPS32)
+
+
+def test_angular_momentum_follows_the_drive_torque(tmp_path):
+    """With frictionless walls the only axial torque on the free grains is the disc's (through its
+    glued grains; gravity and the flat bottom's normal forces have none), so the series' L_z is
+    the time integral of drive_torque, row by row, through the settling and the spin-up. The one
+    other term: a frictionless contact on a facet of the side wall (N segments) at s from the
+    facet's middle has a lever s <= R_c sin(pi / N) about the axis. The disc's torque per unit
+    normal force is at least mu R_p / 2 (friction mu on glued grains, lever at least R_p / 2 on
+    average), and the side wall carries no more normal load than the bottom (the grains fall and
+    rest on it), so |L_z - int tau dt| <= sin(pi / N) R_c / (mu R_p / 2) int |tau| dt."""
+    segments = 256
+    text = TINY.read_text().replace("wall_friction: 0.5", "wall_friction: 0.0")
+    text = text.replace("wall_segments: 32", f"wall_segments: {segments}").replace("    every: 0.01\n", "    every: null\n")
+    p = tmp_path / "lz.yaml"
+    p.write_text(text)
+    sc = load_scene(p)
+    Runner(sc, tmp_path / "run", device="cpu", progress=False).run()
+    with h5py.File(tmp_path / "run" / "run.h5", "r") as f:
+        s = f["series"]
+        t, lz, tau = s["time"][...], s["angular_momentum_z"][...], s["drive_torque"][...]
+        assert s["angular_momentum_z"].attrs["unit"] == "kg m^2/s"
+    dt = np.diff(np.concatenate([[0.0], t]))  # drive_torque: the mean since the previous row (the first: since t = 0)
+    integral = np.cumsum(tau * dt)
+    g = sc.geometry
+    r_c, r_p = 0.5 * g.container_diameter, 0.5 * g.disc_diameter
+    bound = math.sin(math.pi / segments) * r_c / (sc.material.friction * 0.5 * r_p)
+    bound *= float(np.sum(np.abs(tau) * dt))
+    assert np.max(np.abs(lz - integral)) <= bound
+    assert lz[-1] > 0.5 * np.max(np.abs(lz))  # the disc (Omega > 0) has spun the bed up counterclockwise

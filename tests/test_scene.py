@@ -111,3 +111,75 @@ def test_hand_dt_above_bound_is_refused(tmp_path, capsys):
     assert main(["validate", str(bad), "--build"]) == 2
     err = capsys.readouterr().err
     assert "run.dt = 1.000e-03 s exceeds the stable bound" in err and "remove run.dt" in err
+
+
+# ---------------------------------------------------------------- the preparation block (issue 15)
+
+PREP = "preparation:\n  rest: 0.02\n  ramp_angle: 0.03\n"
+
+
+def _tiny_prep(block: str = PREP) -> str:
+    """tiny.yaml with its preparation keys moved into a preparation block."""
+    text = tiny_text().replace("  settle_max_time: 0.06\n", "").replace("  ramp: 0.005\n", "")
+    return text.replace("drive:\n", block + "drive:\n")
+
+
+def test_preparation_sets_fill_and_drive_and_round_trips():
+    sc = parse_scene(_tiny_prep(), "x.yaml")
+    p = sc.preparation
+    assert (sc.fill.insert_packing_fraction, sc.fill.settle_energy, sc.fill.settle_max_time, sc.fill.orientation) == (
+        p.insert_packing_fraction, p.settle_energy, p.settle_max_time, p.orientation) == (0.15, 1e-4, 1.0, "poured")
+    assert sc.drive.start == 0.02
+    assert sc.drive.ramp == pytest.approx(2 * 0.03 / 5.0, rel=1e-15)  # a linear ramp covers Omega T / 2 of angle
+    again = parse_scene(scene_to_yaml(sc))  # the resolved scene lists both the block and the keys it set
+    assert again == sc
+    # the same angle at another rate: the ramp time scales as 1 / Omega
+    slow = parse_scene(_tiny_prep().replace("omega: 5.0", "omega: -0.5"), "x.yaml")
+    assert slow.drive.ramp == pytest.approx(10 * sc.drive.ramp, rel=1e-14)
+    # the default ramp, and a ramp given as a strain Omega R_p t / H: angle = strain H / R_p
+    from splitcell.scene import DEFAULT_RAMP_ANGLE
+
+    dflt = parse_scene(_tiny_prep("preparation: {}\n"), "x.yaml")
+    assert dflt.drive.ramp == pytest.approx(2 * DEFAULT_RAMP_ANGLE / 5.0, rel=1e-15) and dflt.drive.start == 0.1
+    strain = _tiny_prep("preparation:\n  ramp_strain: 0.2\n").replace("  particle_count: 150", "  fill_height: 0.01")
+    assert parse_scene(strain, "x.yaml").drive.ramp == pytest.approx(2 * 0.2 * 0.01 / 0.014 / 5.0, rel=1e-14)
+
+
+def test_preparation_refusals_name_the_key_and_the_fix():
+    (msg,) = _problems(_tiny_prep().replace("drive:\n", "drive:\n  ramp: 0.3\n"))
+    assert "drive.ramp = 0.3 disagrees with preparation.ramp_angle" in msg and "remove drive.ramp" in msg
+    (msg,) = _problems(_tiny_prep().replace("fill:\n", "fill:\n  insert_packing_fraction: 0.2\n"))
+    assert "fill.insert_packing_fraction = 0.2 disagrees with preparation.insert_packing_fraction" in msg
+    (msg,) = _problems(_tiny_prep(PREP + "  ramp_strain: 0.1\n"))
+    assert "at most one of preparation.ramp_angle (rad) or preparation.ramp_strain" in msg
+    (msg,) = _problems(_tiny_prep("preparation:\n  ramp_strain: 0.1\n"))
+    assert "preparation.ramp_strain needs geometry.fill_height" in msg
+    (msg,) = _problems(_tiny_prep("preparation:\n  rest: -0.1\n"))
+    assert "preparation.rest" in msg and "greater than or equal to 0" in msg and "s (drive.start)" in msg
+    (msg,) = _problems(_tiny_prep("preparation:\n  orientation: random\n"))
+    assert "preparation.orientation" in msg and "'poured'" in msg and "'isotropic'" in msg
+    (msg,) = _problems(_tiny_prep("preparation:\n  compaction_time: 0.1\n"))
+    assert "compaction_time = 0.1 s applies to orientation: isotropic only" in msg
+    couette = (ROOT / "tests" / "data" / "tiny_couette.yaml").read_text() + "preparation: {}\n"
+    assert any("preparation is for the split-bottom cell" in p for p in _problems(couette))
+
+
+def test_paper_scenes_share_one_preparation():
+    """Every scenes/paper scene, mustard included, has the same preparation block and leaves the
+    keys it sets out, so the protocol is stated once per file and is the same everywhere; the
+    ramp covers the same disc angle at every rate."""
+    import yaml
+
+    blocks, angles = {}, set()
+    for path in sorted((ROOT / "scenes" / "paper").glob("*.yaml")):
+        raw = yaml.safe_load(path.read_text())
+        blocks[path.stem] = raw.get("preparation")
+        for sec, key in (("fill", "insert_packing_fraction"), ("fill", "settle_energy"), ("fill", "settle_max_time"),
+                         ("drive", "start"), ("drive", "ramp")):
+            assert key not in raw.get(sec, {}), f"{path.name}: {sec}.{key} belongs in the preparation block"
+        sc = load_scene(path)
+        angles.add(round(0.5 * abs(sc.drive.omega) * sc.drive.ramp, 15))
+    first = next(iter(blocks.values()))
+    assert first is not None and all(b == first for b in blocks.values()), blocks
+    assert first["orientation"] == "isotropic" and len(angles) == 1
+    assert {"mustard", "mustard_052", "mustard_026", "rice34_052", "rice34_026"} <= set(blocks)

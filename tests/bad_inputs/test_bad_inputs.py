@@ -82,6 +82,37 @@ INAPPLICABLE = [  # a key that the chosen shape, distribution or cell would igno
 ]
 
 
+def _prep(doc: dict) -> dict:
+    """A scene whose preparation keys (fill.settle_*, insert_packing_fraction, drive.start, .ramp) are
+    moved out for a preparation block (issue 15): the base of the PREPARATION cases."""
+    doc = copy.deepcopy(doc)
+    for k in ("insert_packing_fraction", "settle_energy", "settle_max_time"):
+        doc.get("fill", {}).pop(k, None)
+    for k in ("start", "ramp"):
+        doc.get("drive", {}).pop(k, None)
+    doc["preparation"] = {"rest": 0.02, "ramp_angle": 0.03}
+    return doc
+
+
+PREPARATION = [  # (id, scene document, text the message must hold): the preparation block's refusals
+    ("both-ramps", setkey(_prep(base(TINY)), "preparation.ramp_strain", 0.1), "at most one of preparation.ramp_angle"),
+    ("ramp-strain-without-height", setkey(setkey(_prep(base(TINY)), "preparation.ramp_angle", None),
+                                          "preparation.ramp_strain", 0.1), "preparation.ramp_strain needs geometry.fill_height"),
+    ("negative-rest", setkey(_prep(base(TINY)), "preparation.rest", -0.05), "preparation.rest"),
+    ("negative-ramp-angle", setkey(_prep(base(TINY)), "preparation.ramp_angle", -0.01), "preparation.ramp_angle"),
+    ("cloud-too-dense", setkey(_prep(base(RICE)), "preparation.insert_packing_fraction", 0.5),
+     "preparation.insert_packing_fraction"),
+    ("orientation-typo", setkey(_prep(base(RICE)), "preparation.orientation", "random"), "preparation.orientation"),
+    ("conflicting-ramp", setkey(_prep(base(TINY)), "drive.ramp", 0.3), "remove drive.ramp"),
+    ("conflicting-settle", setkey(_prep(base(RICE)), "fill.settle_energy", 1e-3), "remove fill.settle_energy"),
+    ("compaction-time-poured", setkey(_prep(base(RICE)), "preparation.compaction_time", 0.1),
+     "applies to orientation: isotropic only"),
+    ("fill-compaction-time-poured", setkey(base(RICE), "fill.compaction_time", 0.1),
+     "applies to fill.orientation: isotropic only"),
+    ("couette", setkey(base(COUETTE), "preparation", {"rest": 0.1}), "preparation is for the split-bottom cell"),
+]
+
+
 def _write(tmp: Path, doc: dict, name: str = "scene.yaml") -> Path:
     p = tmp / name
     p.write_text(yaml.safe_dump(doc, sort_keys=False))
@@ -100,6 +131,9 @@ def _cases():
         if key == "geometry.glued_fraction":
             doc0 = setkey(doc0, "geometry.disc_roughness", "smooth")
         cases.append((f"inapplicable-{key}", lambda t, d=doc0, k=key, v=value: _write(t, setkey(d, k, v)), key))
+
+    for name, doc, expect in PREPARATION:
+        cases.append((f"preparation-{name}", lambda t, d=doc: _write(t, d), expect))
 
     def raw(data: bytes):
         def build(t: Path) -> Path:
