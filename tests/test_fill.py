@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+import pytest
 from scipy.spatial import cKDTree
 
 from splitcell.fill import glued_hex_layer, glued_layer
@@ -70,3 +71,51 @@ def test_hexagonal_fill_is_dense_clear_and_spatially_ordered():
     o = spatial_order(p, 2 * 0.002)
     step = np.linalg.norm(np.diff(p[o], axis=0), axis=1)
     assert np.median(step) < 0.25 * np.median(np.linalg.norm(np.diff(p, axis=0), axis=1))
+
+
+def _prepared(tmp_path, orientation: str, n: int) -> dict:
+    """summary.json of a tiny rice cell of n clumps prepared with the given orientation and driven
+    for a moment (the order at the drive's start is what is compared)."""
+    import json
+    from pathlib import Path
+
+    from splitcell.runner import Runner
+    from splitcell.scene import parse_scene
+
+    rice = Path(__file__).resolve().parent / "data" / "tiny_rice.yaml"
+    text = rice.read_text().replace("particle_count: 40", f"particle_count: {n}")
+    text = text.replace("  insert_packing_fraction: 0.15\n  settle_max_time: 0.05\n", "")
+    text = text.replace("drive:\n", f"preparation:\n  orientation: {orientation}\n  settle_max_time: 0.2\n  rest: 0.0\n"
+                        "  ramp_angle: 0.0\ndrive:\n")
+    text = text.replace("    time: 0.02", "    time: 0.002").replace("    every: 0.01\n", "    every: null\n")
+    out = tmp_path / orientation
+    Runner(parse_scene(text, rice), out, device="cpu", progress=False).run()
+    return json.loads((out / "summary.json").read_text())
+
+
+def test_isotropic_preparation_keeps_axes_isotropic_and_poured_lies_flat(tmp_path):
+    """fill.orientation, measured at the start of the drive (summary.json drive_start.order) in a
+    tiny rice cell of N = 150 clumps. For axes uniform on the sphere <l_z^2> = 1/3 with variance
+    <l_z^4> - <l_z^2>^2 = 1/5 - 1/9 = 4/45 per clump, so a sample of N has a standard error
+    se = sqrt(4 / (45 N)) = 0.024: isotropic must lie within 3 se of 1/3 (the inserted cloud
+    and the bed at the drive's start), poured below 1/3 - 3 se. While compacting, the frozen
+    clumps do not turn: their <l_z^2> stays the inserted one to float32 rounding of the
+    quaternions (1e-6), and the bed gets denser (its mean height falls)."""
+    n = 150
+    se = math.sqrt(4.0 / 45.0 / n)
+    iso = _prepared(tmp_path, "isotropic", n)
+    pour = _prepared(tmp_path, "poured", n)
+    comp = iso["preparation"]["compaction"]
+    assert comp["compacted"]["lz2"] == pytest.approx(comp["inserted"]["lz2"], abs=1e-6)
+    assert comp["mean_height_m"]["compacted"] < comp["mean_height_m"]["inserted"]
+    assert abs(comp["inserted"]["lz2"] - 1.0 / 3.0) <= 3 * se
+    start_iso, start_pour = iso["drive_start"]["order"], pour["drive_start"]["order"]
+    assert start_iso["clumps"] == start_pour["clumps"] == n
+    assert abs(start_iso["lz2"] - 1.0 / 3.0) <= 3 * se, start_iso
+    assert start_pour["lz2"] < 1.0 / 3.0 - 3 * se, start_pour
+    assert "compaction" not in pour["preparation"] and pour["preparation"]["orientation"] == "poured"
+    # the record is the order of the axes: T traceless, S its largest eigenvalue, <l_z^2> = (2 T_zz + 1) / 3
+    for rec in (start_iso, start_pour):
+        t = np.asarray(rec["T"])
+        assert abs(np.trace(t)) < 1e-12 and rec["S"] == pytest.approx(np.linalg.eigvalsh(t)[-1], abs=1e-12)
+        assert rec["lz2"] == pytest.approx((2 * t[2, 2] + 1) / 3, abs=1e-12)
