@@ -320,7 +320,9 @@ class Preparation(_Strict):
     drive.ramp (those keys may then be left out; given, they must agree). Split-bottom cell only."""
 
     orientation: Literal["poured", "isotropic"] = Field(
-        "poured", description="initial orientations of elongated grains, poured or isotropic (fill.orientation)"
+        "poured", description="poured (grains fall with friction: rods lie flat) or isotropic (a frictionless compaction "
+        "with the clumps' rotation frozen keeps the inserted uniform orientations; spheres get the same compaction); "
+        "fill.orientation"
     )
     compaction_time: PositiveFloat | None = Field(
         None, description="orientation: isotropic: length of the frictionless compaction, s (default 2 x the cloud's "
@@ -339,7 +341,7 @@ class Preparation(_Strict):
     )
     ramp_angle: NonNegFloat | None = Field(
         None, description=f"disc angle covered during the linear ramp from 0 to Omega, rad (ramp time 2 angle / "
-        f"|Omega|); default {DEFAULT_RAMP_ANGLE} rad when ramp_strain is not given either"
+        f"abs(Omega)); default {DEFAULT_RAMP_ANGLE} rad when ramp_strain is not given either"
     )
     ramp_strain: NonNegFloat | None = Field(
         None, description="nominal strain Omega R_p t / H covered during the ramp (instead of ramp_angle; needs "
