@@ -286,3 +286,27 @@ def test_angular_momentum_follows_the_drive_torque(tmp_path):
     bound *= float(np.sum(np.abs(tau) * dt))
     assert np.max(np.abs(lz - integral)) <= bound
     assert lz[-1] > 0.5 * np.max(np.abs(lz))  # the disc (Omega > 0) has spun the bed up counterclockwise
+
+
+def test_isotropic_preparation_resumes_like_uninterrupted(tmp_path):
+    """fill.orientation: isotropic (the compaction before the settling): a run stopped in its
+    settling and resumed from the checkpoint (which holds the compacted layout and the
+    compaction's record) ends bit for bit as the uninterrupted run, with the same summary
+    records of the preparation and of the drive's start."""
+    text = TINY.read_text().replace("fill:\n  seed: 3\n", "fill:\n  seed: 3\n  orientation: isotropic\n")
+    text = text.replace("    every: 0.01\n", "    every: null\n")
+    p = tmp_path / "iso.yaml"
+    p.write_text(text)
+    scene = load_scene(p)
+    full = Runner(scene, tmp_path / "full", device="cpu", progress=False).run()
+    out = tmp_path / "resumed"
+    cut = int(0.5 * (full["settle_time_s"] / full["dt_s"])) + 7  # in the settling, after the compaction
+    assert Runner(scene, out, device="cpu", progress=False).run(max_steps=cut) == {"stopped_at_step": cut}
+    again = Runner(scene, out, device="cpu", resume=True, progress=False).run()
+    for key in ("preparation", "drive_start", "settle_time_s", "steps"):
+        assert again[key] == full[key], key
+    assert full["preparation"]["compaction"]["steps"] > 0
+    with h5py.File(tmp_path / "full" / "run.h5", "r") as a, h5py.File(out / "run.h5", "r") as b:
+        for key in ("position", "velocity", "angular_velocity"):
+            np.testing.assert_array_equal(a[f"snapshots/final/{key}"][...], b[f"snapshots/final/{key}"][...])
+        np.testing.assert_array_equal(a["series/angular_momentum_z"][...], b["series/angular_momentum_z"][...])
