@@ -88,6 +88,7 @@ def _prepared(tmp_path, orientation: str, n: int) -> dict:
     text = text.replace("drive:\n", f"preparation:\n  orientation: {orientation}\n  settle_max_time: 0.2\n  rest: 0.0\n"
                         "  ramp_angle: 0.0\ndrive:\n")
     text = text.replace("    time: 0.02", "    time: 0.002").replace("    every: 0.01\n", "    every: null\n")
+    text = text.replace("  checkpoint_every: 0.02\n", "  checkpoint_every: 0.02\n  png: false\n")
     out = tmp_path / orientation
     Runner(parse_scene(text, rice), out, device="cpu", progress=False).run()
     return json.loads((out / "summary.json").read_text())
