@@ -219,8 +219,8 @@ def compact_isotropic(scene: Scene, lay: Layout, device: str, *, graphs: bool | 
     orientations stay the inserted ones while the bed compacts. It ends by the settle rule
     (kinetic energy below fill.settle_energy x m g d per grain, after the cloud's free-fall time
     t_fall) or after fill.compaction_time (default 2 t_fall): a frictionless bed creeps on, denser,
-    long after it has landed (tiny rice cell, 150 clumps: its mean height fell 12% between 1 and 3
-    t_fall with the kinetic energy still 100 x the settle limit), so the criterion alone would run
+    long after it has landed (tiny rice cell, 150 clumps: its mean height fell 11% between 1 and 3
+    t_fall with the kinetic energy still 30 to 130 x the settle limit), so the criterion alone would run
     to settle_max_time. Returns the layout of the compacted clumps (the inserted
     cloud's top and the container are kept, so dt and the settle rule are those of the poured
     fill) and a record (simulated time, steps, final kinetic energy, whether it settled)."""
