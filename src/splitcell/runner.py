@@ -228,7 +228,10 @@ class Runner:
                 self.stability = self.cell.preflight(self.sim)
             if scene.fill.orientation == "isotropic":  # the frictionless, rotation-frozen compaction (t restarts at 0)
                 with self.timings("compaction (fill.orientation: isotropic)"):
-                    self.sim.prepare()
+                    rec = self.sim.prepare()
+                if rec is not None and progress:
+                    lz = f", <l_z^2> {rec['compacted']['lz2']:.4f} (inserted {rec['inserted']['lz2']:.4f})" if "compacted" in rec else ""
+                    print(f"isotropic compaction (frictionless, rotation frozen): {rec['time_s']:.4g} s, {rec['steps']} steps{lz}")
         self.out.mkdir(parents=True, exist_ok=True)  # only once the scene is known to be runnable
         self._sampled = False
         self._members = len(self.sim.model.host_clumps["owner"]) if self.sim.model.clump_count else 0
@@ -834,6 +837,11 @@ def format_summary(s: dict) -> str:
         lines.append(f"  drive torque {t['value']:.3e}{err} N m ({t['window']})")
     if so["inner"] is not None:
         lines.append(f"  surface omega/Omega: {so['inner']:.3f} over the disc centre, {so['outer']:.3f} over the outer ring")
+    ds = s.get("drive_start") or {}
+    if "order" in ds:
+        o = ds["order"]
+        lines.append(f"  order at the drive's start ({s.get('preparation', {}).get('orientation', '?')} fill): "
+                     f"<l_z^2> = {o['lz2']:.3f} +- {o['lz2_error'] or 0:.3f} (isotropic 1/3), S = {o['S']:.3f}, D = {o['D']:.3f}")
     for cell in CELLS.values():  # each cell's own part of the summary
         lines += cell.summary_lines(s)
     lines.append(f"  max overlap / d = {s['max_overlap_ratio']:.2e}; neighbour builds {s['neighbour_builds']}")
