@@ -7,7 +7,7 @@ inclined chute) is one new file with a class of these members, registered in CEL
 
 from __future__ import annotations
 
-from typing import Callable, Protocol
+from typing import Protocol
 
 from . import couette, split_bottom
 
@@ -35,7 +35,8 @@ class Cell(Protocol):
     def finish_summary(self, sim, out: dict, rows: list[dict], t_drive: float) -> None: ...
     def summary_lines(self, s: dict) -> list[str]: ...  # its lines of the printed summary
     def picture(self, run_dir): ...  # path of the PNG; RuntimeError when it cannot be drawn
-    analyze: Callable | None  # the cell's own results.json (None: analysis.py's)
+    def analyze(self, run_dir, *, reference=None, bands=None, plots: bool = True, steady_fraction=None,
+                write: bool = True) -> dict: ...  # results.json (and plots) of a run folder of this cell
 
 
 CELLS: dict[str, Cell] = {split_bottom.NAME: split_bottom.CELL, couette.NAME: couette.CELL}

@@ -239,7 +239,13 @@ class SplitBottom:
 
         return render_png(run_dir)
 
-    analyze = None  # analysis.py is the split-bottom analysis
+    @staticmethod
+    def analyze(run_dir, *, reference=None, bands=None, plots: bool = True, steady_fraction: float | None = None,
+                write: bool = True) -> dict:
+        """results.json of a split-bottom run (cells/split_bottom_analysis.py)."""
+        from .split_bottom_analysis import analyze
+
+        return analyze(run_dir, reference=reference, bands=bands, plots=plots, steady_fraction=steady_fraction, write=write)
 
 
 CELL = SplitBottom()

@@ -1,0 +1,1268 @@
+"""The split-bottom cell's analysis: results.json from the binned samples in run.h5/measure.
+
+`analyze(run_dir)` reads RUN_DIR/run.h5 (written by the runner and measure.Sampler) and
+RUN_DIR/summary.json, computes what the scene's `measurements` section asks for and nothing
+else, writes RUN_DIR/results.json and PNG plots in RUN_DIR/plots/, and returns the results.
+splitcell.analysis.analyze_run reaches it through the cell (cells/split_bottom.py).
+
+Measurement objects, one per results.json section; each is built from the run (and what it
+depends on), `compute()` fills its properties and returns itself, `to_json()` gives its section:
+
+    ShearZone(run, win)                       -> "shear_zone"   (R_c, W, gamma_dot_max, phi_bulk, ...)
+    Bands(run, win, zone, count, width, tr)   -> "bands"
+    Order(run, win, zone)                     -> "surface", "bulk", "order_samples"
+    Torque(run, zone, reference, note)        -> "torque"       (M_inf, the curve, the transient fit)
+    Orientation(run, zone, tr)                -> "orientation_evolution"
+
+Every quantity is a dict {"value", "error", "unit"} (SI units; angles in degrees), with
+"method" where the error method is not the default. docs/measurements.md lists every key.
+
+Conventions
+- Local frame of a grain: e_flow = sign(Omega) e_phi, e_in = -e_r (toward the rotation axis),
+  e_z. Angles theta are in-plane angles of the grain axis to e_flow, folded to (-90, 90] deg,
+  positive when the axis oriented along the flow tilts toward the axis (the flow-aligning,
+  extensional side of the local shear, since omega(r) falls with r).
+- Shear-zone profile: omega(r)/Omega = 1/2 + 1/2 erf((R_c - r)/W), R_c the centre (m), W > 0
+  the width (m); the profile falls with r (the issue text's erf((r - R_c)/W) is the same curve
+  mirrored for a profile rising with r).
+- Shear rate gamma_dot(r) = |r d omega/dr| (1/s); from the fit
+  gamma_dot(r) = |Omega| r / (sqrt(pi) W) exp(-((r - R_c)/W)^2).
+- Driven time t_eff (s): the disc's rotation angle over Omega. With a linear start ramp of
+  length tau, t_eff = s^2 / (2 tau) for s < tau and s - tau/2 after, s = t - t_drive.
+- Nominal strain gamma_nom = |Omega| R_p t_eff / H; local strain gamma_loc = gamma_dot_max t_eff
+  with gamma_dot_max = |Omega| R_c / (sqrt(pi) W), the fitted surface shear rate at r = R_c.
+- Steady window: the last `steady_fraction` of the samples, cut into up to 10 blocks of
+  consecutive samples (at least 8 when the window has 8 samples or more). Means: standard
+  error of the block means. Fits and eigen-decompositions: the larger of the fit covariance
+  and the leave-one-block-out jackknife over the same blocks, as each entry says.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import h5py
+import numpy as np
+import yaml
+from scipy.optimize import brentq, curve_fit
+from scipy.special import erf
+
+from ..drive import effective_time
+from ..order import moment_from_sums as _moment_from_sum
+from ..order import order_from_axes, order_parameters, order_tensor, wrap_deg
+from ..quantities import clean as _clean
+from ..quantities import finite as _f
+from ..quantities import json_default as _json_default
+from ..quantities import not_fitted as _not_fitted
+from ..quantities import quantity as _q
+from ..quantities import rounded_list as _list
+from ..runfolder import AnalysisError
+from ..runfolder import scene_get as _scene_get
+from ..stats import jackknife as _jackknife
+from ..stats import max_err as _max_err
+from ..stats import se as _se
+from ..steady import Window, steady_window
+
+THETA_EDGES = np.linspace(-90.0, 90.0, 37)
+MIN_BIN_COUNT = 3  # grain-samples a field bin needs to enter a profile
+MIN_TRACERS_FIT = 30  # tracers a theta histogram needs to be fitted
+SIGMA_FLOOR = 1e-3  # smallest per-bin error of omega/Omega, for bins without scatter
+STRAIN_BINS = 20  # strain bins of the orientation evolution (at most)
+BOOTSTRAP = 100  # bootstrap resamples (tracer grains) for S against strain
+
+
+# --------------------------------------------------------------------------- the run folder
+
+
+@dataclass
+class Run:
+    """What analyze_run needs from a run folder (SI units)."""
+
+    path: Path
+    scene: dict
+    meas: dict
+    summary: dict
+    attrs: dict
+    series: dict
+    rows: dict
+    d: float
+    rho: float
+    g: float
+    omega: float
+    R_p: float
+    R_cont: float
+    H: float | None
+    H_source: str
+    t_drive: float
+    ramp: float
+    tables: set = field(default_factory=set)
+
+    # ---- time and strain
+    def t_eff(self, t) -> np.ndarray:
+        """Driven time equivalent of the disc rotation, s: angle / Omega (ramp accounted for)."""
+        return effective_time(t, self.t_drive, self.ramp)
+
+    def nominal_strain(self, t) -> np.ndarray:
+        """|Omega| R_p t_eff / H (1)."""
+        if not self.H:
+            return np.full(np.shape(t), np.nan)
+        return abs(self.omega) * self.R_p * self.t_eff(t) / self.H
+
+    def sample_index(self, steps: np.ndarray) -> np.ndarray:
+        """Index into /measure/rows of each table row, by step."""
+        rs = self.rows["step"]
+        idx = np.clip(np.searchsorted(rs, steps), 0, max(len(rs) - 1, 0))
+        return idx
+
+
+def load_run(run_dir: str | Path) -> Run:
+    """Read the scene, summary, series, rows and the table names of a run folder."""
+    path = Path(run_dir)
+    h5p = path / "run.h5"
+    if not h5p.exists():
+        raise AnalysisError(f"{h5p} does not exist")
+    summary = {}
+    if (path / "summary.json").exists():
+        summary = json.loads((path / "summary.json").read_text())
+    with h5py.File(h5p, "r") as f:
+        if "provenance" not in f or "scene_yaml" not in f["provenance"].attrs:
+            raise AnalysisError(f"{h5p}: /provenance has no scene_yaml attribute")
+        sy = f["provenance"].attrs["scene_yaml"]
+        scene = yaml.safe_load(sy.decode() if isinstance(sy, bytes) else str(sy))
+        if "device" in f["provenance"].attrs and "device" not in summary:
+            dv = f["provenance"].attrs["device"]
+            summary = dict(summary, device=dv.decode() if isinstance(dv, bytes) else str(dv))
+        series = {k: f["series"][k][()] for k in f["series"]} if "series" in f else {}
+        attrs, rows, tables = {}, {"step": np.zeros(0, int), "time": np.zeros(0), "strain": np.zeros(0), "surface_height": np.zeros(0)}, set()
+        if "measure" in f:
+            g = f["measure"]
+            attrs = {k: (v.item() if hasattr(v, "item") else v) for k, v in g.attrs.items()}
+            tables = {k for k in g if isinstance(g[k], h5py.Group)}
+            if "rows" in g:
+                rows = {k: g["rows"][k][()] for k in g["rows"]}
+    meas = scene.get("measurements") or {}
+    d = float(_scene_get(scene, "particles.diameter"))
+    omega = float(_scene_get(scene, "drive.omega"))
+    t_drive = attrs.get("drive_start_s", summary.get("drive_start_s"))
+    if t_drive is None:
+        ph = series.get("phase")
+        t_drive = float(series["time"][np.argmax(ph >= 1)] + _scene_get(scene, "drive.start", 0.0)) if ph is not None and np.any(ph >= 1) else 0.0
+    H = _scene_get(scene, "geometry.fill_height")
+    H_source = "geometry.fill_height"
+    if H is None and "fill_height" in attrs:
+        H = float(attrs["fill_height"])
+        H_source = "/measure attribute fill_height (the runner's H from particle_count and fill.packing_fraction)"
+    if H is None:
+        zs = rows.get("surface_height")
+        if zs is not None and len(zs):
+            H = float(np.mean(zs))
+            H_source = "mean of /measure/rows/surface_height (geometry.fill_height is null)"
+        else:
+            H_source = "unknown (no fill_height and no surface height samples)"
+    return Run(
+        path=path, scene=scene, meas=meas, summary=summary, attrs=attrs, series=series, rows=rows, d=d,
+        rho=float(_scene_get(scene, "material.density")), g=abs(float(_scene_get(scene, "run.gravity", 9.81))),
+        omega=omega, R_p=0.5 * float(_scene_get(scene, "geometry.disc_diameter")),
+        R_cont=0.5 * float(_scene_get(scene, "geometry.container_diameter")), H=None if H is None else float(H),
+        H_source=H_source, t_drive=float(t_drive), ramp=float(_scene_get(scene, "drive.ramp", 0.0)), tables=tables,
+    )
+
+
+def _block_sums(run: Run, win: Window, table: str, keys: list[str]) -> dict:
+    """Per-block sums over the samples of /measure/<table>/<key>: arrays (nb, ...)."""
+    out = {}
+    with h5py.File(run.path / "run.h5", "r") as f:
+        g = f["measure"][table]
+        sidx = run.sample_index(g["step"][()])
+        bl = win.block_of(sidx)
+        for key in keys:
+            ds = g[key]
+            arr = np.zeros((win.nb,) + ds.shape[1:], dtype=float)
+            for b in range(win.nb):
+                rows = np.nonzero(bl == b)[0]
+                if len(rows):
+                    arr[b] = ds[rows[0] : rows[-1] + 1].sum(axis=0)
+            out[key] = arr
+    return out
+
+
+def _read_table(run: Run, table: str) -> dict:
+    with h5py.File(run.path / "run.h5", "r") as f:
+        return {k: f["measure"][table][k][()] for k in f["measure"][table]}
+
+
+# --------------------------------------------------------------------------- 1. shear zone
+
+
+def erf_profile(r, R_c, W):
+    """omega/Omega = 1/2 + 1/2 erf((R_c - r)/W): 1 inside, 0 outside (r, R_c, W in m)."""
+    return 0.5 + 0.5 * erf((R_c - np.asarray(r, float)) / W)
+
+
+def fitted_shear_rate(r, R_c, W, omega_abs: float = 1.0):
+    """|r d omega/dr| of the erf profile, 1/s (times |Omega|; in units of Omega for omega_abs=1)."""
+    r = np.asarray(r, float)
+    return omega_abs * r / (math.sqrt(math.pi) * W) * np.exp(-(((r - R_c) / W) ** 2))
+
+
+def fitted_borders(R_c: float, W: float, level: float = 0.1) -> tuple[float, float, float]:
+    """Inner and outer radii (m) where the fitted r|d omega/dr| is `level` x its maximum, and the
+    radius of the maximum (m): r* = (R_c + sqrt(R_c^2 + 2 W^2))/2."""
+    r_star = 0.5 * (R_c + math.sqrt(R_c * R_c + 2 * W * W))
+    gmax = float(fitted_shear_rate(r_star, R_c, W))
+    f = lambda r: float(fitted_shear_rate(r, R_c, W)) - level * gmax  # noqa: E731
+    inner = brentq(f, 0.0, r_star)
+    hi = r_star + W
+    while f(hi) > 0:
+        hi += W
+    outer = brentq(f, r_star, hi)
+    return inner, outer, r_star
+
+
+def fit_erf(r, y, sigma, *, d: float, r_max: float) -> dict:
+    """Weighted least-squares fit of erf_profile to y(r) +- sigma.
+
+    Returns {"ok", "R_c", "W", "cov" (covariance scaled by max(1, chi2_red)), "chi2_red", "n"} or
+    {"ok": False, "reason"}. Bounds: 0 <= R_c <= r_max, 0.05 d <= W <= r_max; a fit at a bound,
+    or a profile that never crosses 1/2, is refused."""
+    r, y, sigma = (np.asarray(a, float) for a in (r, y, sigma))
+    if len(r) < 4:
+        return {"ok": False, "reason": f"{len(r)} radial bins with data (fewer than 4)"}
+    if y.max() < 0.5 or y.min() > 0.5:
+        return {"ok": False, "reason": f"the profile does not cross omega/Omega = 1/2 (range {y.min():.3g} to {y.max():.3g}): no developed shear zone"}
+    below = np.nonzero(y < 0.5)[0]
+    above = np.nonzero(y >= 0.5)[0]
+    rc0 = 0.5 * (r[above[-1]] + r[below[below > above[0]][0]]) if np.any(below > above[0]) else r[np.argmin(abs(y - 0.5))]
+    rc0 = float(np.clip(rc0, 0.0, r_max))
+    lo, hi = [0.0, 0.05 * d], [r_max, r_max]
+    best = None
+    for w0 in (d, 3 * d, 10 * d):
+        try:
+            p, cov = curve_fit(erf_profile, r, y, p0=(rc0, min(w0, 0.5 * r_max)), sigma=sigma, absolute_sigma=True, bounds=(lo, hi), maxfev=10000)
+        except (RuntimeError, ValueError) as exc:
+            last = str(exc)
+            continue
+        chi2 = float(np.sum(((y - erf_profile(r, *p)) / sigma) ** 2))
+        if best is None or chi2 < best[2]:
+            best = (p, cov, chi2)
+    if best is None:
+        return {"ok": False, "reason": f"curve_fit failed ({last})"}
+    p, cov, chi2 = best
+    dof = len(r) - 2
+    chi2_red = chi2 / dof if dof > 0 else math.inf
+    rc, w = float(p[0]), float(p[1])
+    tol = 1e-6 * r_max
+    if rc <= lo[0] + tol or rc >= hi[0] - tol:
+        return {"ok": False, "reason": f"R_c at the bound of the fit range ({rc:.4g} m)", "chi2_red": chi2_red}
+    if w <= lo[1] * (1 + 1e-4) or w >= hi[1] * (1 - 1e-6):
+        return {"ok": False, "reason": f"W at the bound of the fit range ({w:.4g} m)", "chi2_red": chi2_red}
+    cov = cov * max(1.0, chi2_red if math.isfinite(chi2_red) else 1.0)
+    if not np.all(np.isfinite(cov)):
+        return {"ok": False, "reason": "singular covariance", "chi2_red": chi2_red}
+    return {"ok": True, "R_c": rc, "W": w, "cov": cov, "chi2_red": chi2_red, "n": len(r)}
+
+
+@dataclass
+class Profile:
+    """Count-weighted omega/Omega on the field r bins for one set of z bins."""
+
+    r: np.ndarray  # bin centres, m
+    y: np.ndarray  # omega/Omega (nan where no data)
+    sigma: np.ndarray  # error of y
+    ok: np.ndarray  # bins with >= MIN_BIN_COUNT grain-samples
+    count: np.ndarray  # grain-samples per bin
+    y_blocks: np.ndarray  # (nb, nr) per-block omega/Omega (nan where empty)
+    y_jack: np.ndarray  # (nb, nr) leave-one-block-out omega/Omega
+
+
+def _profile(r, c_b, o_b, o2_b, omega: float) -> Profile:
+    """Profile from per-block sums (nb, nr) of counts, omega and omega^2."""
+    C, O, O2 = c_b.sum(0), o_b.sum(0), o2_b.sum(0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        y = np.where(C > 0, O / np.where(C > 0, C, 1) / omega, np.nan)
+        var = np.where(C > 0, np.clip(O2 / np.where(C > 0, C, 1) - (O / np.where(C > 0, C, 1)) ** 2, 0, None), 0.0) / omega**2
+        sig_grain = np.sqrt(var / np.where(C > 0, C, 1))
+        yb = np.where(c_b > 0, o_b / np.where(c_b > 0, c_b, 1) / omega, np.nan)
+        cj = C[None, :] - c_b
+        yj = np.where(cj > 0, (O[None, :] - o_b) / np.where(cj > 0, cj, 1) / omega, np.nan)
+    nb = c_b.shape[0]
+    se_b = np.full(len(r), np.nan)
+    if nb >= 2:
+        k = np.sum(np.isfinite(yb), 0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            sd = np.nanstd(np.where(k[None, :] >= 2, yb, 0.0), axis=0, ddof=1)
+        se_b = np.where(k >= 2, sd / np.sqrt(np.maximum(k, 1)), np.nan)
+    sigma = np.fmax(np.fmax(sig_grain, np.nan_to_num(se_b, nan=0.0)), SIGMA_FLOOR)
+    ok = C >= MIN_BIN_COUNT
+    return Profile(np.asarray(r), y, sigma, ok, C, yb, yj)
+
+
+def _fd_rate(r, y, ok):
+    """Finite differences of the measured profile: midpoints r_m (m) and r d(omega/Omega)/dr
+    there (1, signed: negative where omega falls with r), between consecutive bins with data."""
+    rr, yy = r[ok & np.isfinite(y)], y[ok & np.isfinite(y)]
+    if len(rr) < 2:
+        return np.zeros(0), np.zeros(0)
+    rm = 0.5 * (rr[1:] + rr[:-1])
+    return rm, rm * np.diff(yy) / np.diff(rr)
+
+
+def _fd_borders(rm, gd, level=0.1):
+    """Radii where the finite-difference shear rate -gd falls to `level` of its maximum, walking
+    inward and outward from the peak; None where it does not fall that far inside the data."""
+    if len(rm) < 3:
+        return None, None, None
+    g = -gd
+    k = int(np.argmax(g))
+    thr = level * g[k]
+    if thr <= 0:
+        return None, None, None
+    i = k
+    while i > 0 and g[i - 1] >= thr:
+        i -= 1
+    inner = None if i == 0 else float(rm[i - 1] + (thr - g[i - 1]) * (rm[i] - rm[i - 1]) / (g[i] - g[i - 1]))
+    j = k
+    while j < len(g) - 1 and g[j + 1] >= thr:
+        j += 1
+    outer = None if j == len(g) - 1 else float(rm[j] + (g[j] - thr) * (rm[j + 1] - rm[j]) / (g[j] - g[j + 1]))
+    return inner, outer, float(rm[k])
+
+
+def _propagate(fun, p, cov):
+    """Linear error propagation of fun(p) (scalar) with covariance cov (numerical Jacobian)."""
+    p = np.asarray(p, float)
+    f0 = fun(p)
+    jac = np.zeros(len(p))
+    for i in range(len(p)):
+        h = 1e-5 * max(abs(p[i]), 1e-12)
+        dp = np.zeros(len(p))
+        dp[i] = h
+        jac[i] = (fun(p + dp) - fun(p - dp)) / (2 * h)
+    return float(f0), float(math.sqrt(max(jac @ cov @ jac, 0.0)))
+
+
+class Measurement:
+    """One section of results.json: built from the run and what it depends on; compute() fills
+    its properties and returns it; to_json() is its section (quantities {value, error, unit})."""
+
+    key = ""  # the results.json key of its section
+
+    def compute(self) -> "Measurement":
+        raise NotImplementedError
+
+    def to_json(self) -> dict:
+        if self._json is None:
+            raise RuntimeError(f"{type(self).__name__}.to_json() before compute()")
+        return self._json
+
+
+class ShearZone(Measurement):
+    """Section 1: omega(r, z)/Omega, the erf fits at the surface and every d below, the 10% borders,
+    the packing fraction and the local shear rate.
+
+    Properties after compute() (SI units), used by the other measurements:
+    ok (the surface erf fit succeeded), R_c, W (m), cov_used (covariance of (R_c, W) with the
+    chosen, larger errors), gamma_dot_max = |Omega| R_c / (sqrt(pi) W) and its error (1/s),
+    surface (the surface Profile), phi_bulk and its error, z_s (surface height, m), reason (why
+    the fit failed)."""
+
+    key = "shear_zone"
+
+    def __init__(self, run: Run, win: Window):
+        self.run, self.win = run, win
+        self.ok: bool = False
+        self.R_c: float | None = None
+        self.W: float | None = None
+        self.cov_used: np.ndarray | None = None
+        self.gamma_dot_max: float | None = None
+        self.gamma_dot_max_err: float | None = None
+        self.surface: Profile | None = None
+        self.phi_bulk: float | None = None
+        self.phi_bulk_err: float | None = None
+        self.z_s: float = math.nan
+        self.reason: str | None = None
+        self._json: dict | None = None
+
+    def compute(self) -> "ShearZone":
+        run, win = self.run, self.win
+        a = run.attrs
+        dr, dz = float(a.get("field_dr", 0.5 * run.d)), float(a.get("field_dz", run.d))
+        sums = _block_sums(run, win, "fields", ["count", "omega_sum", "omega2_sum", "volume_sum"])
+        c_b, o_b, o2_b, v_b = sums["count"], sums["omega_sum"], sums["omega2_sum"], sums["volume_sum"]
+        nb, nr, nz = c_b.shape
+        r = (np.arange(nr) + 0.5) * dr
+        z = (np.arange(nz) + 0.5) * dz
+        zs_all = np.asarray(run.rows["surface_height"], float)
+        z_s = float(np.mean(zs_all[win.i0 :]))
+        n_st = win.n - win.i0
+        om = run.omega
+        res: dict = {"convention": "omega/Omega = 1/2 + 1/2 erf((R_c - r)/W): omega falls with r; R_c the centre, W > 0 the width"}
+
+        # surface bins: z-bin centres less than 1 d below z_s, and every bin above
+        surf_j = np.nonzero(z > z_s - run.d)[0]
+        surf = _profile(r, c_b[:, :, surf_j].sum(-1), o_b[:, :, surf_j].sum(-1), o2_b[:, :, surf_j].sum(-1), om)
+        fit = fit_erf(surf.r[surf.ok], surf.y[surf.ok], surf.sigma[surf.ok], d=run.d, r_max=run.R_cont)
+        res["surface_height_m"] = _q(z_s, _se([np.mean(zs_all[b]) for b in win.blocks]), "m")
+        res["surface_bins_z_m"] = _list(z[surf_j[c_b[:, :, surf_j].sum((0, 1)) > 0]])
+        res["surface_profile"] = {
+            "r_m": _list(surf.r[surf.ok]), "omega_over_Omega": _list(surf.y[surf.ok]), "error": _list(surf.sigma[surf.ok]),
+            "grain_samples": _list(surf.count[surf.ok]),
+            "error_method": "per bin: larger of the standard error of the block means and the grain scatter / sqrt(grain-samples)",
+        }
+        sz = self
+        sz.surface, sz.z_s = surf, z_s
+        jk_method = f"larger of the fit covariance (scaled by max(1, chi2_red)) and the leave-one-block-out jackknife over {nb} blocks"
+        if fit["ok"]:
+            jk = []
+            for b in range(nb):
+                yj = surf.y_jack[b]
+                okj = surf.ok & np.isfinite(yj)
+                fj = fit_erf(r[okj], yj[okj], surf.sigma[okj], d=run.d, r_max=run.R_cont) if nb >= 2 else {"ok": False}
+                jk.append((fj["R_c"], fj["W"]) if fj["ok"] else (np.nan, np.nan))
+            jk = np.asarray(jk) if jk else np.zeros((0, 2))
+            e_fit = np.sqrt(np.diag(fit["cov"]))
+            e_jk = [_jackknife(jk[:, 0]) if len(jk) else None, _jackknife(jk[:, 1]) if len(jk) else None]
+            n_jk = int(np.sum(np.isfinite(jk[:, 0]))) if len(jk) else 0
+            e_use = np.array([_max_err(e_fit[i], e_jk[i]) for i in range(2)])
+            corr = fit["cov"] / np.outer(e_fit, e_fit)
+            cov_used = corr * np.outer(e_use, e_use)
+            rc, w = fit["R_c"], fit["W"]
+            res["R_c_m"] = _q(rc, e_use[0], "m", error_fit=_f(e_fit[0]), error_blocks=_f(e_jk[0]), method=jk_method)
+            res["W_m"] = _q(w, e_use[1], "m", error_fit=_f(e_fit[1]), error_blocks=_f(e_jk[1]), method=jk_method)
+            res["fit"] = {"chi2_red": _f(fit["chi2_red"]), "bins": fit["n"], "jackknife_fits": n_jk, "covariance_m2": _list(cov_used)}
+            gmax, gmax_e = _propagate(lambda p: abs(om) * p[0] / (math.sqrt(math.pi) * p[1]), [rc, w], cov_used)
+            res["gamma_dot_max_surface_per_s"] = _q(gmax, gmax_e, "1/s", definition="|Omega| R_c / (sqrt(pi) W): the fitted surface shear rate r|d omega/dr| at r = R_c")
+            bi, be = _propagate(lambda p: fitted_borders(p[0], p[1])[0], [rc, w], cov_used)
+            bo, boe = _propagate(lambda p: fitted_borders(p[0], p[1])[1], [rc, w], cov_used)
+            rs, _ = _propagate(lambda p: fitted_borders(p[0], p[1])[2], [rc, w], cov_used)
+            res["borders_fit"] = {
+                "inner_m": _q(bi, be, "m"), "outer_m": _q(bo, boe, "m"),
+                "r_of_max_m": _q(rs, None, "m"),
+                "max_shear_rate_per_s": _q(float(fitted_shear_rate(rs, rc, w, abs(om))), None, "1/s"),
+                "definition": "radii where the fitted r|d omega/dr| is 10% of its maximum; errors propagated from the (R_c, W) covariance",
+            }
+            sz.ok, sz.R_c, sz.W, sz.cov_used, sz.gamma_dot_max, sz.gamma_dot_max_err = True, rc, w, cov_used, gmax, gmax_e
+        else:
+            res["R_c_m"] = _not_fitted("m", fit["reason"])
+            res["W_m"] = _not_fitted("m", fit["reason"])
+            res["gamma_dot_max_surface_per_s"] = _not_fitted("1/s", "no surface erf fit")
+            sz.reason = fit["reason"]
+            if "chi2_red" in fit:
+                res["fit"] = {"chi2_red": _f(fit["chi2_red"])}
+
+        # finite-difference borders from the measured surface profile
+        rm, gd = _fd_rate(surf.r, surf.y, surf.ok)
+        inner, outer, rpk = _fd_borders(rm, gd)
+        jin, jout = [], []
+        for b in range(nb):
+            okj = surf.ok & np.isfinite(surf.y_jack[b])
+            rmj, gdj = _fd_rate(r, surf.y_jack[b], okj)
+            ij, oj, _ = _fd_borders(rmj, gdj)
+            jin.append(np.nan if ij is None else ij)
+            jout.append(np.nan if oj is None else oj)
+        res_err = dr / 2
+        fd_method = f"linear interpolation between bin midpoints; error: larger of the jackknife over {nb} blocks and dr/2"
+        res["borders_fd"] = {
+            "inner_m": _q(inner, _max_err(_jackknife(jin), res_err) if inner is not None else None, "m", method=fd_method)
+            if inner is not None else _not_fitted("m", "the finite-difference shear rate does not fall to 10% inside the measured radii"),
+            "outer_m": _q(outer, _max_err(_jackknife(jout), res_err) if outer is not None else None, "m", method=fd_method)
+            if outer is not None else _not_fitted("m", "the finite-difference shear rate does not fall to 10% inside the measured radii"),
+            "r_of_max_m": _q(rpk, dr / 2, "m"),
+            "max_shear_rate_per_s": _q(float(np.max(-gd)) * abs(om) if len(gd) else None, None, "1/s"),
+            "definition": "radii where |r d omega/dr| from finite differences of the measured surface profile is 10% of its maximum",
+        }
+        res["shear_rate_fd"] = {"r_m": _list(rm), "gamma_dot_per_s": _list(-gd * abs(om))}
+
+        # every d below the surface: each field z bin under the surface bins
+        depths = []
+        for j in range(int(surf_j.min()) - 1 if len(surf_j) else nz - 1, -1, -1):
+            pj = _profile(r, c_b[:, :, j], o_b[:, :, j], o2_b[:, :, j], om)
+            if not np.any(pj.ok):
+                continue
+            fj = fit_erf(pj.r[pj.ok], pj.y[pj.ok], pj.sigma[pj.ok], d=run.d, r_max=run.R_cont)
+            entry = {"z_m": _f(z[j]), "depth_m": _f(z_s - z[j]), "grain_samples": int(pj.count.sum()),
+                     "r_m": _list(pj.r[pj.ok]), "omega_over_Omega": _list(pj.y[pj.ok]), "error": _list(pj.sigma[pj.ok])}
+            if fj["ok"]:
+                e = np.sqrt(np.diag(fj["cov"]))
+                entry["R_c_m"] = _q(fj["R_c"], e[0], "m", method="fit covariance (scaled by max(1, chi2_red))")
+                entry["W_m"] = _q(fj["W"], e[1], "m", method="fit covariance (scaled by max(1, chi2_red))")
+                entry["chi2_red"] = _f(fj["chi2_red"])
+            else:
+                entry["R_c_m"] = _not_fitted("m", fj["reason"])
+                entry["W_m"] = _not_fitted("m", fj["reason"])
+            depths.append(entry)
+        res["depths"] = depths
+
+        # packing fraction field and its bulk value
+        ring = np.pi * ((np.arange(nr) + 1) ** 2 - np.arange(nr) ** 2) * dr * dr * dz  # bin volume, m^3
+        with np.errstate(invalid="ignore", divide="ignore"):
+            phi = v_b.sum(0) / (ring[:, None] * max(n_st, 1))
+        kr = np.arange(nr)
+        jz = np.arange(nz)
+        sel_r = (kr * dr >= 2 * run.d) & ((kr + 1) * dr <= run.R_cont - run.d)
+        sel_z = (jz >= 1) & ((jz + 1) * dz <= z_s - 0.5 * run.d)
+        if not np.any(sel_z):
+            sel_z = (jz + 1) * dz <= z_s
+        sel = sel_r[:, None] & sel_z[None, :]
+        if np.any(sel):
+            vol = float(np.sum(ring[:, None] * np.ones(nz)[None, :] * sel))
+            phi_b = [float(np.sum(v_b[b][sel]) / (vol * len(win.blocks[b]))) for b in range(nb)]
+            phi_bulk = float(np.sum(v_b.sum(0)[sel]) / (vol * n_st))
+            phi_err = _se(phi_b)
+            sz.phi_bulk, sz.phi_bulk_err = phi_bulk, phi_err
+            res["packing_fraction_bulk"] = _q(phi_bulk, phi_err, "1", region=f"r from 2 d to R_container - d, z from dz to 0.5 d below the surface ({int(sel.sum())} bins)")
+        else:
+            res["packing_fraction_bulk"] = _not_fitted("1", "no field bins in the bulk (layer too shallow)")
+        top = int(np.max(np.nonzero(c_b.sum((0, 1)) > 0)[0])) + 1 if np.any(c_b > 0) else 0
+        with np.errstate(invalid="ignore", divide="ignore"):
+            om_field = np.where(c_b.sum(0) > 0, o_b.sum(0) / np.where(c_b.sum(0) > 0, c_b.sum(0), 1) / om, np.nan)
+        res["field"] = {
+            "r_m": _list(r), "z_m": _list(z[:top]), "omega_over_Omega": _list(om_field[:, :top], 5),
+            "packing_fraction": _list(phi[:, :top], 5), "grain_samples": _list(c_b.sum(0)[:, :top], 6),
+            "layout": "[r bin][z bin]; r bins [k dr, (k+1) dr), z bins [j dz, (j+1) dz), grain centres",
+        }
+        res["local_strain"] = {
+            "definition": "gamma_local(t) = gamma_dot_max_surface x t_eff, t_eff the disc rotation angle / Omega",
+            "available": sz.ok,
+        }
+        res["samples"] = {"rows": n_st, "grain_samples": int(c_b.sum()), "blocks": nb}
+        self._json = res
+        return self
+
+
+def shear_zone(run: Run, win: Window) -> tuple[dict, ShearZone]:
+    """Section 1 as (its results.json dict, the computed ShearZone) (the old spelling)."""
+    sz = ShearZone(run, win).compute()
+    return sz.to_json(), sz
+
+
+# --------------------------------------------------------------------------- theta fits
+
+
+def _gauss(x, a, mu, s, b):
+    return a * np.exp(-0.5 * ((x - mu) / s) ** 2) + b
+
+
+def _gauss_jac(x, a, mu, s, b):
+    e = np.exp(-0.5 * ((x - mu) / s) ** 2)
+    return np.column_stack([e, a * e * (x - mu) / s**2, a * e * (x - mu) ** 2 / s**3, np.ones_like(x)])
+
+
+MIN_WIDTH_DEG = 2.5  # half a histogram bin: narrower peaks are not resolved
+
+
+def fit_theta(theta_deg, grains=None) -> dict:
+    """Gaussian plus a constant background fitted to the 36-bin histogram of theta on (-90, 90],
+    recentred on the axial mean so that the peak does not straddle +-90 deg.
+
+    Returns {"ok", "theta", "theta_err", "width", "width_err", "chi2_red", "n"} (deg) or
+    {"ok": False, "reason"}; errors from the covariance scaled by max(1, chi2_red). `grains`
+    (ids of the rows) lets it refuse sets of fewer than 10 distinct grains."""
+    th = np.asarray(theta_deg, float)
+    n = len(th)
+    if n < MIN_TRACERS_FIT:
+        return {"ok": False, "reason": f"{n} tracer samples (fewer than {MIN_TRACERS_FIT})", "n": n}
+    if grains is not None:
+        ng = len(np.unique(grains))
+        if ng < 10:
+            return {"ok": False, "reason": f"{ng} distinct tracer grains (fewer than 10)", "n": n}
+    c2, s2 = np.sum(np.cos(np.radians(2 * th))), np.sum(np.sin(np.radians(2 * th)))
+    mu0 = 0.5 * math.degrees(math.atan2(s2, c2))
+    rbar = min(math.hypot(c2, s2) / n, 0.999)
+    x = wrap_deg(th - mu0)
+    h, _ = np.histogram(x, THETA_EDGES)
+    c = 0.5 * (THETA_EDGES[1:] + THETA_EDGES[:-1])
+    s = np.sqrt(np.maximum(h, 1.0))
+    w0 = float(np.clip(0.5 * math.degrees(math.sqrt(-2 * math.log(max(rbar, 1e-6)))), 5.0, 90.0))
+    p0 = (max(h.max() - h.min(), 1.0), 0.0, w0, float(h.min()))
+    try:
+        p, cov = curve_fit(_gauss, c, h, p0=p0, sigma=s, absolute_sigma=True, jac=_gauss_jac,
+                           bounds=([0.0, -90.0, MIN_WIDTH_DEG, 0.0], [2.0 * n, 90.0, 180.0, 2.0 * n]), maxfev=2000)
+    except (RuntimeError, ValueError) as exc:
+        return {"ok": False, "reason": f"Gaussian fit failed ({exc})", "n": n}
+    chi2 = float(np.sum(((h - _gauss(c, *p)) / s) ** 2))
+    dof = len(c) - 4
+    chi2_red = chi2 / dof
+    cov = cov * max(1.0, chi2_red)
+    e = np.sqrt(np.abs(np.diag(cov)))
+    if p[2] >= 179.0 or not np.all(np.isfinite(e)):
+        return {"ok": False, "reason": "no peak: the theta distribution is flat within the window", "n": n}
+    if p[2] <= MIN_WIDTH_DEG * 1.001:
+        return {"ok": False, "reason": "the peak is narrower than the 5-deg bins (too few independent tracers)", "n": n}
+    return {"ok": True, "theta": float(wrap_deg(p[1] + mu0)), "theta_err": float(e[1]), "width": float(p[2]),
+            "width_err": float(e[2]), "chi2_red": chi2_red, "n": n}
+
+
+@dataclass
+class Tracers:
+    """Tracer rows with their sample index and block id."""
+
+    r: np.ndarray
+    theta: np.ndarray
+    inplane: np.ndarray
+    l: np.ndarray
+    grain: np.ndarray
+    sample: np.ndarray
+    block: np.ndarray
+
+
+def _tracers(run: Run, win: Window) -> Tracers:
+    t = _read_table(run, "tracers")
+    sidx = run.sample_index(t["step"])
+    return Tracers(np.asarray(t["r"], float), np.asarray(t["theta_deg"], float), np.asarray(t["inplane_length"], float),
+                   np.asarray(t["l_local"], float).reshape(-1, 3), np.asarray(t["grain"]), sidx, win.block_of(sidx))
+
+
+def _tracer_stats(tr: Tracers, sel: np.ndarray, nb: int) -> dict:
+    """theta_av, width, S and mean in-plane length of the selected tracer rows, errors from the
+    fit and from the leave-one-block-out jackknife (the larger is the error)."""
+    out: dict = {}
+    n = int(sel.sum())
+    out["samples"] = n
+    if n == 0:
+        out["theta_av_deg"] = _not_fitted("deg", "no tracers")
+        return out
+    full = fit_theta(tr.theta[sel], tr.grain[sel])
+    jk_t, jk_w, jk_s, jk_l = [], [], [], []
+    for b in range(nb):
+        sb = sel & (tr.block != b)
+        if nb < 2 or sb.sum() == 0:
+            continue
+        fb = fit_theta(tr.theta[sb], tr.grain[sb])
+        jk_t.append(fb["theta"] if fb["ok"] and full["ok"] else np.nan)
+        jk_w.append(fb["width"] if fb["ok"] else np.nan)
+        jk_s.append(order_from_axes(tr.l[sb])["S"])
+        jk_l.append(float(np.mean(tr.inplane[sb])))
+    method = f"larger of the Gaussian-fit covariance and the leave-one-block-out jackknife over {nb} blocks"
+    if full["ok"]:
+        jt = [full["theta"] + float(wrap_deg(v - full["theta"])) for v in jk_t if np.isfinite(v)]
+        et = _jackknife(jt)
+        ew = _jackknife(jk_w)
+        out["theta_av_deg"] = _q(full["theta"], _max_err(full["theta_err"], et), "deg", error_fit=_f(full["theta_err"]), error_blocks=_f(et), method=method, chi2_red=_f(full["chi2_red"]))
+        out["width_deg"] = _q(full["width"], _max_err(full["width_err"], ew), "deg", error_fit=_f(full["width_err"]), error_blocks=_f(ew), method=method + " (Gaussian sigma)")
+    else:
+        out["theta_av_deg"] = _not_fitted("deg", full["reason"])
+        out["width_deg"] = _not_fitted("deg", full["reason"])
+    o = order_from_axes(tr.l[sel])
+    out["S"] = _q(o["S"], _jackknife(jk_s), "1", method=f"largest eigenvalue of T of the tracers' l_local; leave-one-block-out jackknife over {nb} blocks")
+    out["inplane_length"] = _q(float(np.mean(tr.inplane[sel])), _jackknife(jk_l), "1 (projected length / L)", method="mean; jackknife over blocks")
+    return out
+
+
+# --------------------------------------------------------------------------- 2. bands
+
+
+def _band_mean(rm, gd, a, b) -> float:
+    """Average over [a, b] of the linear interpolant of gd(rm); nan if less than half of the band
+    lies inside the data."""
+    if len(rm) < 2:
+        return math.nan
+    lo, hi = max(a, rm[0]), min(b, rm[-1])
+    if hi - lo < 0.5 * (b - a):
+        return math.nan
+    x = np.linspace(lo, hi, 65)
+    return float(np.mean(np.interp(x, rm, gd)))
+
+
+def _band_propagated(surf: Profile, a: float, b: float, v: float) -> float | None:
+    """Error of the band mean of r d(omega/Omega)/dr propagated from the per-bin errors of the
+    surface profile (the band mean is linear in the bin values)."""
+    if not np.isfinite(v):
+        return None
+    ok = surf.ok & np.isfinite(surf.y)
+    var = 0.0
+    for i in np.nonzero(ok & (surf.r > a - 3 * (surf.r[1] - surf.r[0])) & (surf.r < b + 3 * (surf.r[1] - surf.r[0])))[0]:
+        y = surf.y.copy()
+        y[i] += surf.sigma[i]
+        rm, gd = _fd_rate(surf.r, y, ok)
+        var += (_band_mean(rm, gd, a, b) - v) ** 2
+    return math.sqrt(var)
+
+
+class Bands(Measurement):
+    """Section 2: surface bands of width `width` (m) centred on the fitted R_c.
+
+    Needs the computed ShearZone (its centre R_c, surface profile and bulk packing fraction) and,
+    for the tracer statistics per band, the Tracers (or None).
+    """
+
+    key = "bands"
+
+    def __init__(self, run: Run, win: Window, sz: ShearZone, count: int, width: float, tr: Tracers | None):
+        self.run, self.win, self.sz, self.count, self.width, self.tr = run, win, sz, count, width, tr
+        self._json: dict | None = None
+
+    def compute(self) -> "Bands":
+        run, win, sz, count, width, tr = self.run, self.win, self.sz, self.count, self.width, self.tr
+        om = abs(run.omega)
+        if sz.ok:
+            centre, centre_note = sz.R_c, "R_c of the surface erf fit"
+        else:
+            centre, centre_note = run.R_p, f"R_p (disc radius): the surface erf fit failed ({sz.reason})"
+        sd = float(run.attrs.get("surface_depth", 2 * run.d))
+        if sz.phi_bulk is not None:
+            phi, phi_e, phi_src = sz.phi_bulk, sz.phi_bulk_err or 0.0, "bulk packing fraction of the run"
+        else:
+            phi, phi_e, phi_src = float(_scene_get(run.scene, "fill.packing_fraction", 0.6)), 0.0, "fill.packing_fraction (no bulk value measured)"
+        P = phi * run.rho * run.g * 0.5 * sd
+        surf = sz.surface
+        rm, gd = _fd_rate(surf.r, surf.y, surf.ok)
+        blocks_fd = []
+        for b in range(win.nb):
+            okb = np.isfinite(surf.y_blocks[b]) & (surf.count > 0)
+            blocks_fd.append(_fd_rate(surf.r, surf.y_blocks[b], okb))
+        out = {
+            "centre_m": _q(centre, None, "m", source=centre_note),
+            "width_m": _q(width, None, "m"),
+            "count": count,
+            "pressure_Pa": _q(P, P * phi_e / phi if phi else None, "Pa", definition=f"P = phi rho g (surface_depth/2), phi from {phi_src}, surface_depth = {sd:.4g} m"),
+            "gamma_dot_method": "|band average of r d omega/dr|, from finite differences of the measured surface profile (linear interpolant between bin midpoints); error: the larger of the standard error of the block values and the propagation of the per-bin errors",
+            "bands": [],
+        }
+        for k in range(count):
+            rc = centre + (k - 0.5 * (count - 1)) * width
+            a, b = rc - 0.5 * width, rc + 0.5 * width
+            v = _band_mean(rm, gd, a, b)
+            vb = [_band_mean(x, y, a, b) for x, y in blocks_fd]
+            e = _max_err(_se(vb), _band_propagated(surf, a, b, v))
+            band = {"r_m": _q(rc, None, "m"), "r_range_m": [_f(a), _f(b)]}
+            if np.isfinite(v):
+                g_val = abs(v) * om
+                g_err = None if e is None else e * om
+                band["gamma_dot_per_s"] = _q(g_val, g_err, "1/s")
+                scale = run.d * math.sqrt(run.rho / P)  # s: I = gamma_dot x scale
+                i_val = g_val * scale
+                i_err = None
+                if g_err is not None:
+                    i_err = math.sqrt((g_err * scale) ** 2 + (i_val * 0.5 * phi_e / phi) ** 2)
+                band["I"] = _q(i_val, i_err, "1", definition="gamma_dot d sqrt(rho / P)")
+            else:
+                band["gamma_dot_per_s"] = _not_fitted("1/s", "band outside the measured surface profile")
+                band["I"] = _not_fitted("1", "no shear rate")
+            inb = (surf.r >= a) & (surf.r < b)
+            band["samples"] = int(surf.count[inb].sum())
+            if tr is not None:
+                sel = (tr.block >= 0) & (tr.r >= a) & (tr.r < b)
+                band["tracers"] = _tracer_stats(tr, sel, win.nb)
+            out["bands"].append(band)
+        out["samples"] = {"rows": win.n - win.i0, "blocks": win.nb, "grain_samples": int(sum(bd["samples"] for bd in out["bands"]))}
+        self._json = out
+        return self
+
+
+def bands_section(run: Run, win: Window, sz: ShearZone, count: int, width: float, tr: Tracers | None) -> dict:
+    """Bands(...).compute().to_json() (the old spelling)."""
+    return Bands(run, win, sz, count, width, tr).compute().to_json()
+
+
+# --------------------------------------------------------------------------- 3. order tensor
+
+
+class Order(Measurement):
+    """Section 3: T, S, D, theta_av of the surface and bulk layers over the shear zone R_c +- W.
+
+    to_json(): {"zone", "surface", "bulk", "samples"}; analyze() files surface and bulk
+    under their own results.json keys with the zone, and samples as order_samples.
+    """
+
+    key = "order"
+
+    def __init__(self, run: Run, win: Window, sz: ShearZone | None):
+        self.run, self.win, self.sz = run, win, sz
+        self._json: dict | None = None
+
+    def compute(self) -> "Order":
+        run, win, sz = self.run, self.win, self.sz
+        dr = float(run.attrs.get("order_dr", run.d))
+        if sz is not None and sz.ok:
+            lo, hi, zone = sz.R_c - sz.W, sz.R_c + sz.W, "R_c - W to R_c + W of the surface erf fit"
+        else:
+            why = "shear_zone not measured" if sz is None else f"erf fit failed: {sz.reason}"
+            lo, hi, zone = run.R_p - 2 * run.d, run.R_p + 2 * run.d, f"R_p - 2 d to R_p + 2 d ({why})"
+        sums = _block_sums(run, win, "order", ["count", "ll_sum"])
+        cnt, ll = sums["count"], sums["ll_sum"]
+        nr = cnt.shape[1]
+        rcent = (np.arange(nr) + 0.5) * dr
+        ks = np.nonzero((rcent >= lo) & (rcent <= hi))[0]
+        if len(ks) == 0:
+            ks = np.array([int(np.clip(np.argmin(abs(rcent - 0.5 * (lo + hi))), 0, nr - 1))])
+        out = {"zone": {"r_min_m": _f(lo), "r_max_m": _f(hi), "definition": zone, "bins_r_m": _list(rcent[ks])}}
+        depth_sd = float(run.attrs.get("surface_depth", 2 * run.d))
+        depth_bd = float(run.attrs.get("bulk_depth", 4 * run.d))
+        layers = {"surface": (0, f"depth below z_s < {depth_sd:.4g} m"), "bulk": (1, f"depth {depth_sd:.4g} to {depth_sd + depth_bd:.4g} m")}
+        method = f"standard error of the {win.nb} block values (T per block)"
+        for name, (layer, desc) in layers.items():
+            c_b = cnt[:, ks, layer].sum(1)
+            l_b = ll[:, ks, layer, :].sum(1)
+            n = float(c_b.sum())
+            if n <= 0:
+                out[name] = {"layer": desc, "samples": 0, "S": _not_fitted("1", "no grains in the layer and zone")}
+                continue
+            t = order_tensor(_moment_from_sum(l_b.sum(0), n))
+            o = order_parameters(t)
+            bl = []
+            for b in range(win.nb):
+                if c_b[b] > 0:
+                    tb = order_tensor(_moment_from_sum(l_b[b], c_b[b]))
+                    ob = order_parameters(tb)
+                    bl.append((tb, ob["S"], ob["D"], o["theta"] + float(wrap_deg(ob["theta"] - o["theta"]))))
+            t_err = None
+            if len(bl) >= 2:
+                tt = np.array([x[0] for x in bl])
+                t_err = np.std(tt, axis=0, ddof=1) / math.sqrt(len(bl))
+            out[name] = {
+                "layer": desc,
+                "T": {"value": _list(t), "error": None if t_err is None else _list(t_err), "unit": "1", "components": "rows/cols: flow, in (toward the axis), z"},
+                "S": _q(o["S"], _se([x[1] for x in bl]), "1", method=method),
+                "D": _q(o["D"], _se([x[2] for x in bl]), "1", method=method),
+                "theta_av_deg": _q(o["theta"], _se([x[3] for x in bl]), "deg", method=method, definition="angle of the principal eigenvector's (flow, in) projection to e_flow, folded to (-90, 90]"),
+                "director": _list(o["director"]),
+                "samples": int(n),
+            }
+        out["samples"] = {"rows": win.n - win.i0, "blocks": win.nb}
+        self._json = out
+        return self
+
+
+def order_section(run: Run, win: Window, sz: ShearZone | None) -> dict:
+    """Order(...).compute().to_json() (the old spelling)."""
+    return Order(run, win, sz).compute().to_json()
+
+
+# --------------------------------------------------------------------------- 4. torque
+
+
+def _exp_model_ref(g, a, gt):
+    return a * np.exp(-g / gt)
+
+
+def _exp_model(g, a, gt):
+    return 1.0 + a * np.exp(-g / gt)
+
+
+@dataclass
+class TorqueCurve:
+    t: np.ndarray
+    gamma: np.ndarray
+    M: np.ndarray
+    Mt: np.ndarray
+    M_inf: float
+    M_inf_err: float | None
+    sigma: float  # scatter of M~ in the steady window
+    win: Window
+
+
+def _torque_curve(run: Run, gd_max: float | None) -> TorqueCurve | None:
+    """M(t) over the driven rows, M_inf over the steady window, M~ and the strain axis."""
+    s = run.series
+    if "drive_torque" not in s or "phase" not in s:
+        return None
+    sel = (s["phase"] >= 1) & (s["time"] > run.t_drive)
+    t, M = np.asarray(s["time"][sel], float), np.asarray(s["drive_torque"][sel], float)
+    if len(t) < 2:
+        return None
+    win = steady_window(len(t), float(run.meas.get("steady_fraction") or 0.5))
+    m_inf = float(np.mean(M[win.i0 :]))
+    m_err = _se([np.mean(M[b]) for b in win.blocks])
+    gamma = gd_max * run.t_eff(t) if gd_max is not None else run.nominal_strain(t)
+    Mt = M / m_inf
+    sig = float(np.std(Mt[win.i0 :], ddof=1)) if len(t) - win.i0 >= 2 else math.nan
+    return TorqueCurve(t, gamma, M, Mt, m_inf, m_err, sig, win)
+
+
+def _smooth(y, k):
+    """Running mean over k rows (normalised at the ends)."""
+    if k <= 1:
+        return np.asarray(y, float)
+    ker = np.ones(k)
+    return np.convolve(y, ker, mode="same") / np.convolve(np.ones(len(y)), ker, mode="same")
+
+
+class Torque(Measurement):
+    """Section 4: M_inf, M~ = M/M_inf and the exponential fit of the excess torque.
+
+    compute() runs four stages, each a method, so that later corrections plug in where they
+    belong without touching the others:
+
+      _strain_axis()      local strain (the ShearZone's gamma_dot_max, also the reference's) or nominal;
+      _curves()           the run's and the reference's TorqueCurve: M(t) of the driven rows, M_inf over
+                          the steady window and its block error (where an inertia-corrected series
+                          M - dL_z/dt and a drift test of the plateau would enter: they change the curve
+                          and M_inf, not the fit);
+      _excess()           the fitted quantity y(gamma) (M~, or M~ - M~_ref with a reference) and its per-row
+                          scatter;
+      _fit_transient()    the exponential decay of the excess from its peak: gamma_trans and M_max/M_inf
+                          (fitted; a measured M_max, the peak of the curve, would sit beside it).
+
+    Properties after compute(): strain ("local" or "nominal"), curve and reference_curve
+    (TorqueCurve or None), M_inf, M_inf_err (N m), gamma_trans, M_max_over_M_inf (quantities)."""
+
+    key = "torque"
+
+    def __init__(self, run: Run, sz: ShearZone | None, reference: Path | None, ref_note: str | None):
+        self.run, self.sz, self.reference, self.ref_note = run, sz, reference, ref_note
+        self.strain: str | None = None
+        self.curve: TorqueCurve | None = None
+        self.reference_curve: TorqueCurve | None = None
+        self._json: dict | None = None
+
+    # ---- properties
+    @property
+    def M_inf(self) -> float | None:
+        return None if self.curve is None else self.curve.M_inf
+
+    @property
+    def M_inf_err(self) -> float | None:
+        return None if self.curve is None else self.curve.M_inf_err
+
+    @property
+    def gamma_trans(self) -> dict | None:
+        return (self._json or {}).get("gamma_trans")
+
+    @property
+    def M_max_over_M_inf(self) -> dict | None:
+        return (self._json or {}).get("M_max_over_M_inf")
+
+    # ---- stages
+    def _strain_axis(self) -> None:
+        run, sz = self.run, self.sz
+        self._use_local = sz is not None and sz.ok
+        self._ref_run, self._ref_sz = None, None
+        if self.reference is not None:
+            self._ref_run = load_run(self.reference)
+            if self._use_local:
+                ref_run = self._ref_run
+                if "fields" in ref_run.tables and len(ref_run.rows["step"]):
+                    rwin = steady_window(len(ref_run.rows["step"]), float(ref_run.meas.get("steady_fraction") or 0.5))
+                    self._ref_sz = ShearZone(ref_run, rwin).compute()
+                if self._ref_sz is None or not self._ref_sz.ok:
+                    self._use_local = False
+                    self.ref_note = (self.ref_note + "; " if self.ref_note else "") + "the reference has no fitted shear zone: nominal strain for both curves"
+        self.strain = "local" if self._use_local else "nominal"
+
+    def _curves(self) -> None:
+        use_local = self._use_local
+        self.curve = _torque_curve(self.run, self.sz.gamma_dot_max if use_local else None)
+        if self.curve is not None and self._ref_run is not None:
+            self.reference_curve = _torque_curve(self._ref_run, self._ref_sz.gamma_dot_max if use_local and self._ref_sz is not None else None)
+
+    def _excess(self, out: dict) -> None:
+        run, cur, ref_note = self.run, self.curve, self.ref_note
+        self._y, self._sig = cur.Mt.copy(), cur.sigma
+        self._model, fitted = _exp_model, "M~ = 1 + (M_max - 1) exp(-gamma/gamma_trans)"
+        curves = {"run": str(run.path)}
+        if ref_note:
+            out["reference_note"] = ref_note
+        if self._ref_run is not None:
+            rc = self.reference_curve
+            if rc is None:
+                out["reference_note"] = (ref_note + "; " if ref_note else "") + "the reference has no driven torque rows: fitted without subtraction"
+            else:
+                mref = np.interp(cur.gamma, rc.gamma, rc.Mt, left=np.nan, right=np.nan)
+                self._y = cur.Mt - mref
+                self._sig = math.sqrt(cur.sigma**2 + rc.sigma**2)
+                self._model, fitted = _exp_model_ref, "M~ - M~_ref = (M_max - 1) exp(-gamma/gamma_trans)"
+                curves["reference"] = str(self._ref_run.path)
+                out["curve"]["reference_M_tilde"] = _list(mref)
+                out["reference_M_inf_Nm"] = _q(rc.M_inf, rc.M_inf_err, "N m")
+        out["fitted"] = fitted
+        out["curves"] = curves
+
+    def _fit_transient(self, out: dict) -> None:
+        run, cur, y, sig, model, kind = self.run, self.curve, self._y, self._sig, self._model, self.strain
+        ok = np.isfinite(y) & np.isfinite(cur.gamma)
+        fit_from = np.nonzero(ok & (cur.t - run.t_drive >= run.ramp))[0]
+        reason = None
+        if not np.isfinite(sig) or sig <= 0:
+            reason = "no scatter estimate in the steady window"
+        elif len(fit_from) < 6:
+            reason = f"{len(fit_from)} usable driven rows after the ramp (fewer than 6)"
+        if reason is None:
+            base = 1.0 if model is _exp_model else 0.0
+            ys = _smooth(y[fit_from] - base, max(1, len(fit_from) // 20))
+            kk = int(np.argmax(np.abs(ys)))
+            if kk > len(ys) // 2:
+                reason = f"no decaying transient: the excess torque peaks at strain {cur.gamma[fit_from[kk]]:.3g}, in the second half of the drive"
+            else:
+                idx = fit_from[kk:]
+                if len(idx) < 6:
+                    reason = f"{len(idx)} rows after the torque peak (fewer than 6)"
+        if reason is None:
+            g_fit, y_fit = cur.gamma[idx], y[idx]
+            a0 = float(y_fit[0] - base)
+            gmax = float(g_fit.max())
+            target = base + a0 / math.e
+            below = np.nonzero((y_fit - target) * np.sign(a0 or 1.0) < 0)[0]
+            gt0 = float(g_fit[below[0]]) if len(below) else 0.2 * gmax
+            gt0 = min(max(gt0, 1e-3 * gmax), 10 * gmax)
+            try:
+                p, cov = curve_fit(model, g_fit, y_fit, p0=(a0 if a0 else 0.1, gt0), sigma=np.full(len(g_fit), sig), absolute_sigma=True,
+                                   bounds=([-100.0, 1e-6 * gmax], [100.0, 100.0 * gmax]), maxfev=10000)
+                chi2 = float(np.sum(((y_fit - model(g_fit, *p)) / sig) ** 2))
+                chi2_red = chi2 / max(len(g_fit) - 2, 1)
+                cov = cov * max(1.0, chi2_red)
+                e = np.sqrt(np.abs(np.diag(cov)))
+                if p[1] >= 99.0 * gmax or p[1] <= 2e-6 * gmax:
+                    reason = f"gamma_trans at the bound of the fit range ({p[1]:.3g}); the transient is not resolved"
+                elif not np.all(np.isfinite(e)):
+                    reason = "singular covariance"
+            except (RuntimeError, ValueError) as exc:
+                reason = f"curve_fit failed ({exc})"
+        if reason is None:
+            meth = "fit covariance, per-row error = scatter of M~ in the steady window, scaled by max(1, chi2_red)"
+            out["gamma_trans"] = _q(p[1], e[1], "1", method=meth, strain=kind)
+            out["M_max_over_M_inf"] = _q(1.0 + p[0], e[0], "1", method=meth)
+            out["fit"] = {"chi2_red": _f(chi2_red), "rows": len(idx), "from_strain": _f(g_fit[0]), "to_strain": _f(g_fit[-1]),
+                          "per_row_sigma": _f(sig), "fit_start": "the peak of the excess torque (running mean), after the drive ramp"}
+            if p[0] < 0:
+                out["fit"]["note"] = (
+                    "the fitted excess is negative (M_max/M_inf < 1): the decaying part is a deficit, not the excess "
+                    "torque of a random orientation the paper's model describes"
+                    + ("; the reference's own startup transient is larger than this run's" if model is _exp_model_ref else "")
+                )
+        else:
+            out["gamma_trans"] = _not_fitted("1", reason)
+            out["M_max_over_M_inf"] = _not_fitted("1", reason)
+
+    def _head(self) -> dict:
+        run, cur = self.run, self.curve
+        out: dict = {
+            "strain": self.strain,
+            "strain_definition": "gamma_local = gamma_dot_max_surface t_eff" if self._use_local else f"gamma_nominal = |Omega| R_p t_eff / H (H = {run.H} m, {run.H_source})",
+            "M_inf_Nm": _q(cur.M_inf, cur.M_inf_err, "N m", method=f"mean of drive_torque over the last {cur.win.n - cur.win.i0} driven rows; standard error of {cur.win.nb} block means", sign="axial torque the motor applies, along +z"),
+            "curve": {"strain": _list(cur.gamma), "M_tilde": _list(cur.Mt)},
+            "samples": {"rows": len(cur.t), "steady_rows": cur.win.n - cur.win.i0, "blocks": cur.win.nb},
+        }
+        if cur.win.note:
+            out["samples"]["note"] = cur.win.note
+        return out
+
+    def compute(self) -> "Torque":
+        self._strain_axis()
+        self._curves()
+        if self.curve is None:
+            self._json = {"note": "not fitted: no driven drive_torque rows in /series"}
+            return self
+        out = self._head()
+        self._excess(out)
+        self._fit_transient(out)
+        self._json = out
+        return self
+
+
+def torque_section(run: Run, sz: ShearZone | None, reference: Path | None, ref_note: str | None) -> dict:
+    """Torque(...).compute().to_json() (the old spelling)."""
+    return Torque(run, sz, reference, ref_note).compute().to_json()
+
+
+# --------------------------------------------------------------------------- 5. orientation evolution
+
+
+class Orientation(Measurement):
+    """Section 5: theta histograms of tracers with |r - R_c| < W/2 against strain.
+
+    Strain: local (gamma_dot_max of the ShearZone x t_eff) when the surface fit succeeded, else nominal.
+    """
+
+    key = "orientation_evolution"
+
+    def __init__(self, run: Run, sz: ShearZone | None, tr: Tracers):
+        self.run, self.sz, self.tr = run, sz, tr
+        self._json: dict | None = None
+
+    def compute(self) -> "Orientation":
+        run, sz, tr = self.run, self.sz, self.tr
+        if sz is not None and sz.ok:
+            use_local = True
+            lo, hi, zone = sz.R_c - 0.5 * sz.W, sz.R_c + 0.5 * sz.W, "|r - R_c| < W/2 of the surface erf fit"
+        else:
+            use_local = False
+            why = "shear_zone not measured" if sz is None else f"erf fit failed: {sz.reason}"
+            lo, hi, zone = run.R_p - run.d, run.R_p + run.d, f"|r - R_p| < d ({why})"
+        t_rows = np.asarray(run.rows["time"], float)
+        g_rows = sz.gamma_dot_max * run.t_eff(t_rows) if use_local else run.nominal_strain(t_rows)
+        sel = (tr.r > lo) & (tr.r < hi)
+        g_tr = g_rows[tr.sample]
+        out: dict = {
+            "zone": {"r_min_m": _f(lo), "r_max_m": _f(hi), "definition": zone},
+            "strain": "local" if use_local else "nominal",
+            "theta_edges_deg": _list(THETA_EDGES),
+        }
+        if not np.any(sel) or not np.any(np.isfinite(g_rows)):
+            out["note"] = "not measured: no tracers in the zone"
+            out["samples"] = {"tracer_samples": 0}
+            self._json = out
+            return self
+        gmax = float(np.nanmax(g_rows))
+        nsb = max(1, min(STRAIN_BINS, len(t_rows) // 3))
+        edges = np.linspace(0.0, gmax if gmax > 0 else 1.0, nsb + 1)
+        ib = np.clip(np.searchsorted(edges, g_tr, side="right") - 1, 0, nsb - 1)
+        counts = np.zeros((nsb, len(THETA_EDGES) - 1), int)
+        dens = np.full(counts.shape, np.nan)
+        th_av, s_av = [], []
+        rng = np.random.default_rng(12345)
+        for k in range(nsb):
+            m = sel & (ib == k)
+            n = int(m.sum())
+            if n:
+                counts[k] = np.histogram(tr.theta[m], THETA_EDGES)[0]
+                dens[k] = counts[k] / (n * np.diff(THETA_EDGES))
+            f = fit_theta(tr.theta[m], tr.grain[m])
+            th_av.append(_q(f["theta"], f["theta_err"], "deg", method="Gaussian fit covariance") if f["ok"] else _not_fitted("deg", f["reason"]))
+            if n >= 2:
+                o = order_from_axes(tr.l[m])
+                ug, inv = np.unique(tr.grain[m], return_inverse=True)
+                lm = tr.l[m] / np.linalg.norm(tr.l[m], axis=1, keepdims=True)
+                per = np.zeros((len(ug), 3, 3))
+                np.add.at(per, inv, lm[:, :, None] * lm[:, None, :])
+                cnt = np.bincount(inv, minlength=len(ug)).astype(float)
+                bs = []
+                for _ in range(BOOTSTRAP):
+                    pick = rng.integers(0, len(ug), len(ug))
+                    bs.append(order_parameters(order_tensor(per[pick].sum(0) / cnt[pick].sum()))["S"])
+                s_av.append(_q(o["S"], float(np.std(bs, ddof=1)), "1", method=f"bootstrap over the {len(ug)} tracer grains ({BOOTSTRAP} resamples)"))
+            else:
+                s_av.append(_not_fitted("1", f"{n} tracer samples"))
+        out.update({
+            "strain_edges": _list(edges),
+            "counts": counts.tolist(),
+            "density_per_deg": _list(dens, 5),
+            "theta_av_deg": th_av,
+            "S": s_av,
+            "samples": {"tracer_samples": int(sel.sum()), "rows": len(t_rows)},
+        })
+        self._json = out
+        return self
+
+
+def orientation_section(run: Run, sz: ShearZone | None, tr: Tracers) -> dict:
+    """Orientation(...).compute().to_json() (the old spelling)."""
+    return Orientation(run, sz, tr).compute().to_json()
+
+
+# --------------------------------------------------------------------------- analyze_run
+
+
+def _resolve_reference(run: Run, reference) -> tuple[Path | None, str | None]:
+    ref = reference if reference is not None else run.meas.get("torque_reference")
+    if ref is None:
+        return None, None
+    p = Path(ref)
+    if not p.is_absolute():
+        p = run.path / p
+    if not (p / "run.h5").exists():
+        return None, f"reference run folder {p} has no run.h5: fitted without subtraction"
+    return p.resolve(), None
+
+
+def analyze(
+    run_dir: str | Path,
+    *,
+    reference: str | Path | None = None,
+    bands: int | None = None,
+    plots: bool = True,
+    steady_fraction: float | None = None,
+    write: bool = True,
+) -> dict:
+    """Analyse a run folder; write RUN_DIR/results.json and RUN_DIR/plots/*.png; return the results.
+
+    reference: run folder of the reference (spheres) torque transient, subtracted from M~
+        (default: measurements.torque_reference); relative paths are taken from RUN_DIR.
+    bands: number of surface bands (default: measurements.bands.count, 15); giving it asks for
+        the band section even where the scene has none (it needs the shear-zone fields).
+    plots: write the PNG plots (plots.py).
+    steady_fraction: override measurements.steady_fraction (the last fraction of the samples).
+    write: write results.json (off for re-analyses such as the convergence ladder).
+    """
+    run = load_run(run_dir)
+    m = run.meas
+    n_samples = len(run.rows["step"])
+    win = steady_window(n_samples, float(steady_fraction or m.get("steady_fraction") or 0.5))
+    res: dict = {
+        "run": {
+            "path": str(run.path), "scene": run.scene.get("name"),
+            "shape": _scene_get(run.scene, "particles.shape"), "aspect_ratio": _scene_get(run.scene, "particles.aspect_ratio"),
+            "diameter_m": run.d, "density_kg_m3": run.rho, "omega_rad_s": run.omega, "R_p_m": run.R_p, "R_container_m": run.R_cont,
+            "drive_start_s": run.t_drive, "drive_ramp_s": run.ramp,
+        },
+        "strain": {
+            "nominal": {"definition": "|Omega| R_p t_eff / H, t_eff = disc rotation angle / Omega (= t - t_drive - ramp/2 after the ramp)",
+                        "H_m": run.H, "H_source": run.H_source},
+        },
+    }
+    if n_samples:
+        res["steady_window"] = win.describe(np.asarray(run.rows["time"], float))
+    sz = None
+    if m.get("shear_zone"):
+        if "fields" in run.tables and n_samples:
+            sz = ShearZone(run, win).compute()
+            res["shear_zone"] = sz.to_json()
+            if sz.ok:
+                res["strain"]["local"] = {"definition": "gamma_dot_max_surface x t_eff", "gamma_dot_max_surface_per_s": res["shear_zone"]["gamma_dot_max_surface_per_s"]}
+        else:
+            res["shear_zone"] = {"note": "not measured: /measure/fields is missing"}
+    tr = None
+    if m.get("tracers") and "tracers" in run.tables and n_samples:
+        tr = _tracers(run, win)
+    band_cfg = m.get("bands")
+    if band_cfg is not None or bands is not None:
+        if sz is None:
+            res["bands"] = {"note": "not measured: bands need the shear-zone fields"}
+        else:
+            count = int(bands if bands is not None else (band_cfg or {}).get("count") or 15)
+            width = float((band_cfg or {}).get("width") or run.d)
+            res["bands"] = Bands(run, win, sz, count, width, tr).compute().to_json()
+    if m.get("order"):
+        if "order" in run.tables and n_samples:
+            o = Order(run, win, sz).compute().to_json()
+            res["surface"] = o.pop("surface")
+            res["bulk"] = o.pop("bulk")
+            res["surface"]["zone"] = res["bulk"]["zone"] = o["zone"]
+            res["order_samples"] = o["samples"]
+        else:
+            res["surface"] = res["bulk"] = {"note": "not measured: /measure/order is missing"}
+    if n_samples:
+        t_rows = np.asarray(run.rows["time"], float)
+        g_rows = sz.gamma_dot_max * run.t_eff(t_rows) if sz is not None and sz.ok else run.nominal_strain(t_rows)
+        span = float(g_rows[-1] - g_rows[win.i0])
+        res["steady_window"]["strain_span"] = _q(span, None, "1", strain="local" if sz is not None and sz.ok else "nominal")
+        if np.isfinite(span) and span < 1.0:
+            res["steady_window"]["warning"] = (f"the steady window spans a strain of only {span:.3g} (< 1): the grains hardly rearrange "
+                                               "between blocks, so block errors underestimate the uncertainty and the state may not be steady")
+        warn = res["steady_window"].get("warning")
+        if warn:
+            for sec in ("shear_zone", "bands"):
+                if isinstance(res.get(sec), dict) and isinstance(res[sec].get("samples"), dict):
+                    res[sec]["samples"]["warning"] = warn
+            if "order_samples" in res:
+                res["order_samples"]["warning"] = warn
+    if m.get("torque_transient"):
+        ref, note = _resolve_reference(run, reference)
+        res["torque"] = Torque(run, sz, ref, note).compute().to_json()
+    if m.get("tracers"):
+        if tr is not None:
+            res["orientation_evolution"] = Orientation(run, sz, tr).compute().to_json()
+        else:
+            res["orientation_evolution"] = {"note": "not measured: /measure/tracers is missing"}
+    s = run.summary
+    res["cost"] = {
+        "wall_s": _q(s.get("wall_s"), None, "s"),
+        "sphere_steps": _q(s.get("sphere_steps"), None, "1"),
+        "device": s.get("device"),
+        "scene": s.get("scene", run.scene.get("name")),
+    }
+    res["device"] = res["cost"]["device"]  # top-level keys of the summary (docs/measurements.md)
+    res["scene"] = res["cost"]["scene"]
+    res = _clean(json.loads(json.dumps(res, default=_json_default)))
+    if plots:
+        from ..plots import plot_all
+
+        res["plots"] = plot_all(res, run.path / "plots")
+    if write:
+        (run.path / "results.json").write_text(json.dumps(res, indent=1, default=_json_default))
+    return res
+
+
