@@ -15,6 +15,11 @@ measurements.steady_fraction of the samples, in up to 10 consecutive blocks):
 Errors: standard error of the block values (fits and eigen-decompositions per block). The
 strain reached (nominal 2 V t / h and measured gamma_dot t) and a drift test (first against
 second half of the window) say whether the state is steady.
+
+Measurement objects (as in cells/split_bottom_analysis.py): CouetteRun reads the folder;
+VelocityProfile, WallStress, GapOrder and CouetteStrain each compute() their properties,
+to_json() their own results.json part and headline() their entries of the "couette" section;
+analyze_couette puts them together.
 """
 
 from __future__ import annotations
@@ -72,129 +77,211 @@ def _block_rows(times, t0, t1, nb):
     return [b for b in np.array_split(sel, nb) if len(b)] if len(sel) else []
 
 
-def analyze_couette(run_dir: str | Path, *, plots: bool = True, steady_fraction: float | None = None, write: bool = True) -> dict:
-    path = Path(run_dir)
-    h5p = path / "run.h5"
-    if not h5p.exists():
-        raise AnalysisError(f"{h5p} does not exist")
-    import yaml
+class CouetteRun:
+    """What the Couette measurements read from a run folder (SI units)."""
 
-    summary = json.loads((path / "summary.json").read_text()) if (path / "summary.json").exists() else {}
-    with h5py.File(h5p, "r") as f:
-        sy = f["provenance"].attrs["scene_yaml"]
-        scene = yaml.safe_load(sy.decode() if isinstance(sy, bytes) else str(sy))
-        series = {k: f["series"][k][()] for k in f["series"]}
-        if "measure" not in f or "rows" not in f["measure"]:
-            raise AnalysisError(f"{h5p}: no Couette samples in /measure (did the run reach the drive?)")
-        g = f["measure"]
-        attrs = {k: (v.item() if hasattr(v, "item") else v) for k, v in g.attrs.items()}
-        rows = {k: g["rows"][k][()] for k in g["rows"]}
-        prof = {k: g["profile"][k][()] for k in g["profile"]}
-        cord = {k: g["corder"][k][()] for k in g["corder"]} if "corder" in g else None
-    d = float(_scene_get(scene, "particles.diameter"))
-    rho = float(_scene_get(scene, "material.density"))
-    P = float(_scene_get(scene, "geometry.couette.pressure"))
-    V = float(attrs["wall_speed"])
-    h_nom = float(attrs["nominal_gap"])
-    area = float(attrs["box_length"]) * float(attrs["box_width"])
-    central = float(attrs["central_fraction"])
-    frac = float(steady_fraction or (scene.get("measurements") or {}).get("steady_fraction") or 0.5)
-    n = len(rows["step"])
-    win = steady_window(n, frac)
-    nb = win.nb
-    t_rows = rows["time"]
-    res: dict = {
-        "run": {
-            "path": str(path), "scene": scene.get("name"), "cell": "couette",
-            "shape": _scene_get(scene, "particles.shape"), "aspect_ratio": _scene_get(scene, "particles.aspect_ratio") or 1.0,
-            "diameter_m": d, "density_kg_m3": rho, "pressure_Pa": P, "wall_speed_m_s": V, "nominal_gap_m": h_nom,
-            "box_m": [float(attrs["box_length"]), float(attrs["box_width"])], "central_fraction": central,
-            "grains": summary.get("free_grains"),
-        },
-        "steady_window": win.describe(t_rows),
-    }
-    out: dict = {}
-    # ---- velocity profile
-    dz = float(attrs["profile_dz"])
-    gap_w = float(np.mean(rows["gap"][win.i0:]))
-    nz = prof["count"].shape[1]
-    zc = (np.arange(nz) + 0.5) * dz
-    cnt = prof["count"][win.i0:].sum(0)
-    vs = prof["vx_sum"][win.i0:].sum(0)
-    v2 = prof["vx2_sum"][win.i0:].sum(0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        vx = vs / cnt
-    inside = (cnt > 0) & (zc < gap_w)
-    cen = inside & (zc >= 0.5 * (1 - central) * gap_w) & (zc <= 0.5 * (1 + central) * gap_w)
-    full = inside & (zc >= 0.5 * d) & (zc <= gap_w - 0.5 * d)
-    bl_v = []
-    for blk in win.blocks:
-        c_b = prof["count"][blk].sum(0)
+    def __init__(self, run_dir: str | Path, steady_fraction: float | None = None):
+        import yaml
+
+        self.path = path = Path(run_dir)
+        h5p = path / "run.h5"
+        if not h5p.exists():
+            raise AnalysisError(f"{h5p} does not exist")
+        self.summary = json.loads((path / "summary.json").read_text()) if (path / "summary.json").exists() else {}
+        with h5py.File(h5p, "r") as f:
+            sy = f["provenance"].attrs["scene_yaml"]
+            self.scene = yaml.safe_load(sy.decode() if isinstance(sy, bytes) else str(sy))
+            self.series = {k: f["series"][k][()] for k in f["series"]}
+            if "measure" not in f or "rows" not in f["measure"]:
+                raise AnalysisError(f"{h5p}: no Couette samples in /measure (did the run reach the drive?)")
+            g = f["measure"]
+            self.attrs = {k: (v.item() if hasattr(v, "item") else v) for k, v in g.attrs.items()}
+            self.rows = {k: g["rows"][k][()] for k in g["rows"]}
+            self.prof = {k: g["profile"][k][()] for k in g["profile"]}
+            self.cord = {k: g["corder"][k][()] for k in g["corder"]} if "corder" in g else None
+        scene, attrs = self.scene, self.attrs
+        self.d = float(_scene_get(scene, "particles.diameter"))
+        self.rho = float(_scene_get(scene, "material.density"))
+        self.P = float(_scene_get(scene, "geometry.couette.pressure"))
+        self.V = float(attrs["wall_speed"])
+        self.h_nom = float(attrs["nominal_gap"])
+        self.area = float(attrs["box_length"]) * float(attrs["box_width"])
+        self.central = float(attrs["central_fraction"])
+        frac = float(steady_fraction or (scene.get("measurements") or {}).get("steady_fraction") or 0.5)
+        self.n = len(self.rows["step"])
+        self.win = steady_window(self.n, frac)
+        self.t_rows = self.rows["time"]
+
+
+class VelocityProfile:
+    """v_x(z) across the gap in the steady window and its linear fits (results.json "profile").
+
+    Properties after compute(): gap (mean gap, m), shear_rate (central fit, 1/s) with
+    shear_rate_err (SE of the block fits), R2_central. headline(): its entries of the "couette"
+    section (shear rate, against nominal, R^2)."""
+
+    key = "profile"
+
+    def __init__(self, run: CouetteRun):
+        self.run = run
+        self._json: dict | None = None
+
+    def compute(self) -> "VelocityProfile":
+        run = self.run
+        prof, win, d, V, central = run.prof, run.win, run.d, run.V, run.central
+        nb = win.nb
+        dz = float(run.attrs["profile_dz"])
+        gap_w = float(np.mean(run.rows["gap"][win.i0:]))
+        nz = prof["count"].shape[1]
+        zc = (np.arange(nz) + 0.5) * dz
+        cnt = prof["count"][win.i0:].sum(0)
+        vs = prof["vx_sum"][win.i0:].sum(0)
+        v2 = prof["vx2_sum"][win.i0:].sum(0)
         with np.errstate(invalid="ignore", divide="ignore"):
-            bl_v.append(prof["vx_sum"][blk].sum(0) / c_b)
-    bl_v = np.array(bl_v)
-    with warnings.catch_warnings():  # bins outside the gap hold fewer than 2 blocks: NaN, as intended
-        warnings.simplefilter("ignore", RuntimeWarning)
-        v_err = np.nanstd(bl_v, axis=0, ddof=1) / math.sqrt(nb) if nb >= 2 else np.full(nz, np.nan)
-    a_c, b_c, r2_c, res_c = _linfit(zc[cen], vx[cen], cnt[cen])
-    a_f, b_f, r2_f, res_f = _linfit(zc[full], vx[full], cnt[full])
-    slopes_c = [_linfit(zc[cen], bv[cen], cnt[cen])[1] for bv in bl_v if np.all(np.isfinite(bv[cen]))]
-    slopes_f = [_linfit(zc[full], bv[full], cnt[full])[1] for bv in bl_v if np.all(np.isfinite(bv[full]))]
-    gd = _q(b_c, _se(slopes_c), "1/s", method=f"linear fit over the central {central:g} of the gap; error: SE of {len(slopes_c)} block fits")
-    gd_nom = 2 * V / gap_w
-    res["profile"] = {
-        "z_m": _list(zc[inside]), "vx_m_s": _list(vx[inside]), "vx_error_m_s": _list(v_err[inside]),
-        "grain_samples": _list(cnt[inside]), "mean_gap_m": gap_w,
-        "fit_central": {"intercept_m_s": a_c, "shear_rate_per_s": b_c, "R2": r2_c,
-                        "max_residual_over_2V": float(np.max(np.abs(res_c)) / (2 * V)) if len(res_c) else None},
-        "fit_full_gap": {"intercept_m_s": a_f, "shear_rate_per_s": b_f, "R2": r2_f,
-                         "max_residual_over_2V": float(np.max(np.abs(res_f)) / (2 * V)) if len(res_f) else None,
-                         "shear_rate_error_per_s": _se(slopes_f), "bins": "centres more than d/2 from either plate"},
-        "velocity_rms_m_s": _list(np.sqrt(np.maximum(v2[inside] / cnt[inside] - vx[inside] ** 2, 0.0))),
-    }
-    out["shear_rate_per_s"] = gd
-    out["shear_rate_nominal_per_s"] = _q(gd_nom, None, "1/s", definition="2 V / mean gap")
-    out["shear_rate_over_nominal"] = _q(b_c / gd_nom, None if gd["error"] is None else gd["error"] / gd_nom, "1")
-    out["profile_R2_central"] = _q(r2_c, None, "1")
-    # ---- wall stresses (series rows in the steady window)
-    t0 = float(t_rows[win.i0]) if n else math.inf
-    t1 = float(t_rows[-1]) if n else math.inf
-    brows = _block_rows(series["time"], t0, t1, nb)
-    keys = ("normal_stress_top", "normal_stress_bottom", "shear_stress_top", "shear_stress_bottom", "gap")
-    stress = {}
-    if brows:
-        allr = np.concatenate(brows)
-        for k in keys:
-            a = series[k]
-            stress[k] = _q(float(np.mean(a[allr])), _se([np.mean(a[b]) for b in brows]), "m" if k == "gap" else "Pa")
-        sig = 0.5 * (series["normal_stress_top"] + series["normal_stress_bottom"])
-        tau = 0.5 * (series["shear_stress_top"] + series["shear_stress_bottom"])
-        s_m, t_m = float(np.mean(sig[allr])), float(np.mean(tau[allr]))
-        out["normal_stress_Pa"] = _q(s_m, _se([np.mean(sig[b]) for b in brows]), "Pa", definition="mean of both walls")
-        out["shear_stress_Pa"] = _q(t_m, _se([np.mean(tau[b]) for b in brows]), "Pa", definition="mean of both walls")
-        out["mu_wall"] = _q(t_m / s_m, _se([np.mean(tau[b]) / np.mean(sig[b]) for b in brows]), "1",
-                            definition="shear stress / normal stress at the walls (both walls' mean)")
-        dev = stress["normal_stress_top"]["value"] / P - 1
-        vz = series.get("plate_vz_rms")
-        # the plate's momentum balance: mean(F_z) - P A = M (v_end - v_start) / T, |v| <= its RMS bound
-        mass = float(summary.get("couette", {}).get("plate_mass_kg") or math.nan)
-        T = float(series["time"][allr[-1]] - series["time"][allr[0]]) or math.nan
-        bound = 2 * mass * float(np.max(vz[allr])) / (area * T) / P if vz is not None else None
-        out["pressure_deviation_top"] = _q(dev, stress["normal_stress_top"]["error"] / P if stress["normal_stress_top"]["error"] else None, "1",
-                                          definition="mean normal stress on the top plate / P - 1",
-                                          servo_bound=bound,
-                                          note="the plate's momentum balance bounds |deviation| by about 2 M max|v_z| / (A T P) (servo_bound); the block error overstates the uncertainty of a servoed mean")
-        out["inertial_number"] = _q(
-            b_c * d * math.sqrt(rho / s_m),
-            None if gd["error"] is None else gd["error"] * d * math.sqrt(rho / s_m), "1",
-            definition="gamma_dot (central fit) d sqrt(rho / sigma), sigma the measured normal stress")
-        out["inertial_number_nominal"] = _q(2 * V / h_nom * d * math.sqrt(rho / P), None, "1", definition="2 V / h_nom d sqrt(rho / P)")
-    res["stress"] = stress
-    # ---- order in the central part of the gap
-    if cord is not None and n:
+            vx = vs / cnt
+        inside = (cnt > 0) & (zc < gap_w)
+        cen = inside & (zc >= 0.5 * (1 - central) * gap_w) & (zc <= 0.5 * (1 + central) * gap_w)
+        full = inside & (zc >= 0.5 * d) & (zc <= gap_w - 0.5 * d)
+        bl_v = []
+        for blk in win.blocks:
+            c_b = prof["count"][blk].sum(0)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                bl_v.append(prof["vx_sum"][blk].sum(0) / c_b)
+        bl_v = np.array(bl_v)
+        with warnings.catch_warnings():  # bins outside the gap hold fewer than 2 blocks: NaN, as intended
+            warnings.simplefilter("ignore", RuntimeWarning)
+            v_err = np.nanstd(bl_v, axis=0, ddof=1) / math.sqrt(nb) if nb >= 2 else np.full(nz, np.nan)
+        a_c, b_c, r2_c, res_c = _linfit(zc[cen], vx[cen], cnt[cen])
+        a_f, b_f, r2_f, res_f = _linfit(zc[full], vx[full], cnt[full])
+        slopes_c = [_linfit(zc[cen], bv[cen], cnt[cen])[1] for bv in bl_v if np.all(np.isfinite(bv[cen]))]
+        slopes_f = [_linfit(zc[full], bv[full], cnt[full])[1] for bv in bl_v if np.all(np.isfinite(bv[full]))]
+        self.gap, self.shear_rate, self.R2_central = gap_w, b_c, r2_c
+        self.shear_rate_err = _se(slopes_c)
+        self._blocks = len(slopes_c)
+        self._json = {
+            "z_m": _list(zc[inside]), "vx_m_s": _list(vx[inside]), "vx_error_m_s": _list(v_err[inside]),
+            "grain_samples": _list(cnt[inside]), "mean_gap_m": gap_w,
+            "fit_central": {"intercept_m_s": a_c, "shear_rate_per_s": b_c, "R2": r2_c,
+                            "max_residual_over_2V": float(np.max(np.abs(res_c)) / (2 * V)) if len(res_c) else None},
+            "fit_full_gap": {"intercept_m_s": a_f, "shear_rate_per_s": b_f, "R2": r2_f,
+                             "max_residual_over_2V": float(np.max(np.abs(res_f)) / (2 * V)) if len(res_f) else None,
+                             "shear_rate_error_per_s": _se(slopes_f), "bins": "centres more than d/2 from either plate"},
+            "velocity_rms_m_s": _list(np.sqrt(np.maximum(v2[inside] / cnt[inside] - vx[inside] ** 2, 0.0))),
+        }
+        return self
+
+    def shear_rate_q(self) -> dict:
+        return _q(self.shear_rate, self.shear_rate_err, "1/s",
+                  method=f"linear fit over the central {self.run.central:g} of the gap; error: SE of {self._blocks} block fits")
+
+    def to_json(self) -> dict:
+        return self._json
+
+    def headline(self) -> dict:
+        gd = self.shear_rate_q()
+        gd_nom = 2 * self.run.V / self.gap
+        return {
+            "shear_rate_per_s": gd,
+            "shear_rate_nominal_per_s": _q(gd_nom, None, "1/s", definition="2 V / mean gap"),
+            "shear_rate_over_nominal": _q(self.shear_rate / gd_nom, None if gd["error"] is None else gd["error"] / gd_nom, "1"),
+            "profile_R2_central": _q(self.R2_central, None, "1"),
+        }
+
+
+class WallStress:
+    """The plates' stresses over the series rows of the steady window (results.json "stress"):
+    normal stress sigma and shear stress tau of each wall and their mean, mu = tau / sigma, the
+    servo's pressure deviation and the inertial number from the measured sigma.
+
+    Properties after compute(): rows (the series rows in blocks), sigma and tau (the two walls'
+    mean series, Pa; None without rows). headline(): its entries of the "couette" section."""
+
+    key = "stress"
+    KEYS = ("normal_stress_top", "normal_stress_bottom", "shear_stress_top", "shear_stress_bottom", "gap")
+
+    def __init__(self, run: CouetteRun, profile: VelocityProfile):
+        self.run, self.profile = run, profile
+        self._json: dict | None = None
+        self._head: dict = {}
+
+    def compute(self) -> "WallStress":
+        run, series, win = self.run, self.run.series, self.run.win
+        n, t_rows = run.n, run.t_rows
+        t0 = float(t_rows[win.i0]) if n else math.inf
+        t1 = float(t_rows[-1]) if n else math.inf
+        self.rows = brows = _block_rows(series["time"], t0, t1, win.nb)
+        self.sigma = self.tau = None
+        stress = {}
+        out = self._head
+        if brows:
+            allr = np.concatenate(brows)
+            for k in self.KEYS:
+                a = series[k]
+                stress[k] = _q(float(np.mean(a[allr])), _se([np.mean(a[b]) for b in brows]), "m" if k == "gap" else "Pa")
+            sig = self.sigma = 0.5 * (series["normal_stress_top"] + series["normal_stress_bottom"])
+            tau = self.tau = 0.5 * (series["shear_stress_top"] + series["shear_stress_bottom"])
+            s_m, t_m = float(np.mean(sig[allr])), float(np.mean(tau[allr]))
+            out["normal_stress_Pa"] = _q(s_m, _se([np.mean(sig[b]) for b in brows]), "Pa", definition="mean of both walls")
+            out["shear_stress_Pa"] = _q(t_m, _se([np.mean(tau[b]) for b in brows]), "Pa", definition="mean of both walls")
+            out["mu_wall"] = _q(t_m / s_m, _se([np.mean(tau[b]) / np.mean(sig[b]) for b in brows]), "1",
+                                definition="shear stress / normal stress at the walls (both walls' mean)")
+            P = run.P
+            dev = stress["normal_stress_top"]["value"] / P - 1
+            vz = series.get("plate_vz_rms")
+            # the plate's momentum balance: mean(F_z) - P A = M (v_end - v_start) / T, |v| <= its RMS bound
+            mass = float(run.summary.get("couette", {}).get("plate_mass_kg") or math.nan)
+            T = float(series["time"][allr[-1]] - series["time"][allr[0]]) or math.nan
+            bound = 2 * mass * float(np.max(vz[allr])) / (run.area * T) / P if vz is not None else None
+            out["pressure_deviation_top"] = _q(dev, stress["normal_stress_top"]["error"] / P if stress["normal_stress_top"]["error"] else None, "1",
+                                              definition="mean normal stress on the top plate / P - 1",
+                                              servo_bound=bound,
+                                              note="the plate's momentum balance bounds |deviation| by about 2 M max|v_z| / (A T P) (servo_bound); the block error overstates the uncertainty of a servoed mean")
+            gd = self.profile.shear_rate_q()
+            d, rho = run.d, run.rho
+            out["inertial_number"] = _q(
+                self.profile.shear_rate * d * math.sqrt(rho / s_m),
+                None if gd["error"] is None else gd["error"] * d * math.sqrt(rho / s_m), "1",
+                definition="gamma_dot (central fit) d sqrt(rho / sigma), sigma the measured normal stress")
+            out["inertial_number_nominal"] = _q(2 * run.V / run.h_nom * d * math.sqrt(rho / P), None, "1", definition="2 V / h_nom d sqrt(rho / P)")
+        self._json = stress
+        return self
+
+    def to_json(self) -> dict:
+        return self._json
+
+    def headline(self) -> dict:
+        return self._head
+
+
+class GapOrder:
+    """theta_av, S, D of the order tensor of the grains in the central part of the gap over the
+    steady window; per sample (order_vs_strain), per z bin (order_vs_z) and the drift test
+    (first against second half of the window, filed under steady_window.drift).
+
+    Properties after compute(): measured (the run has /measure/corder and samples), theta, S, D,
+    drift (dict or None). to_json(): {"order_vs_strain", "order_vs_z"}; headline(): its entries
+    of the "couette" section."""
+
+    key = "order"
+
+    def __init__(self, run: CouetteRun, gap: float):
+        self.run, self.gap = run, gap
+        self.measured = False
+        self.drift: dict | None = None
+        self._json: dict = {}
+        self._head: dict = {}
+
+    def compute(self) -> "GapOrder":
+        run, cord, win, n = self.run, self.run.cord, self.run.win, self.run.n
+        if cord is None or not n:
+            return self
+        self.measured = True
+        nb = win.nb
+        out = self._head
         c_s, l_s = cord["count"], cord["ll_sum"]
         ntot = float(c_s[win.i0:].sum())
         o = _order(l_s[win.i0:].sum(0), ntot)
+        self.theta, self.S, self.D = o["theta"], o["S"], o["D"]
         bl = []
         for blk in win.blocks:
             cb = float(c_s[blk].sum())
@@ -210,7 +297,7 @@ def analyze_couette(run_dir: str | Path, *, plots: bool = True, steady_fraction:
         out["grain_samples_central"] = int(ntot)
         # evolution: per sample
         th, S = _theta_s(l_s[:n], c_s[:n], c_s[:n] > 0)
-        res["order_vs_strain"] = {"strain_nominal": _list(rows["strain"]), "theta_deg": _list(th), "S": _list(S)}
+        self._json["order_vs_strain"] = {"strain_nominal": _list(run.rows["strain"]), "theta_deg": _list(th), "S": _list(S)}
         # drift: first against second half of the steady window
         half = [win.blocks[: nb // 2], win.blocks[nb // 2:]]
         if nb >= 4:
@@ -223,29 +310,88 @@ def analyze_couette(run_dir: str | Path, *, plots: bool = True, steady_fraction:
             (t_a, e_a, s_a, f_a), (t_b, e_b, s_b, f_b) = vals
             e_t = math.hypot(e_a or 0, e_b or 0)
             e_s = math.hypot(f_a or 0, f_b or 0)
-            res["steady_window"]["drift"] = {
+            self.drift = {
                 "theta_second_minus_first_deg": _q(t_b - t_a, e_t, "deg"), "S_second_minus_first": _q(s_b - s_a, e_s, "1"),
                 "steady": bool(abs(t_b - t_a) <= 2 * e_t + 1e-12 and abs(s_b - s_a) <= 2 * e_s + 1e-12),
                 "test": "both differences within 2 standard errors",
             }
-        zc_o = (np.arange(cord["z_count"].shape[1]) + 0.5) * float(attrs["order_dz"])
+        zc_o = (np.arange(cord["z_count"].shape[1]) + 0.5) * float(run.attrs["order_dz"])
         zcnt = cord["z_count"][win.i0:].sum(0)
         zll = cord["z_ll_sum"][win.i0:].sum(0)
-        tz, sz = _theta_s(zll, zcnt, (zcnt >= 10) & (zc_o < gap_w))
-        res["order_vs_z"] = {"z_m": _list(zc_o), "S": _list(sz), "theta_deg": _list(tz), "grain_samples": _list(zcnt)}
-    # ---- strain
-    span = float(rows["strain"][-1] - rows["strain"][win.i0]) if n else math.nan
-    res["steady_window"]["strain_span_nominal"] = span
-    t_drive = float(attrs.get("drive_start_s", 0.0))
-    ramp = float(_scene_get(scene, "drive.ramp", 0.0) or 0.0)
-    t_eff = max(float(t_rows[-1]) - t_drive - 0.5 * ramp, 0.0) if n else math.nan
-    res["strain"] = {
-        "nominal_reached": _q(2 * V * t_eff / h_nom, None, "1", definition="2 V t_eff / h_nom"),
-        "measured_reached": _q(b_c * t_eff, None, "1", definition="gamma_dot (central fit) x t_eff"),
-        "window_span_nominal": _q(span, None, "1"),
-        "window_span_measured": _q(b_c * float(t_rows[-1] - t_rows[win.i0]) if n else math.nan, None, "1",
-                                   definition="gamma_dot (central fit) x the window's duration"),
+        tz, sz = _theta_s(zll, zcnt, (zcnt >= 10) & (zc_o < self.gap))
+        self._json["order_vs_z"] = {"z_m": _list(zc_o), "S": _list(sz), "theta_deg": _list(tz), "grain_samples": _list(zcnt)}
+        return self
+
+    def to_json(self) -> dict:
+        return self._json
+
+    def headline(self) -> dict:
+        return self._head
+
+
+class CouetteStrain:
+    """The strain reached (nominal 2 V t_eff / h and measured gamma_dot t_eff) and the window's
+    strain span (results.json "strain"; the span also under steady_window)."""
+
+    key = "strain"
+
+    def __init__(self, run: CouetteRun, profile: VelocityProfile):
+        self.run, self.profile = run, profile
+        self._json: dict | None = None
+
+    def compute(self) -> "CouetteStrain":
+        run, win, n, t_rows = self.run, self.run.win, self.run.n, self.run.t_rows
+        b_c = self.profile.shear_rate
+        self.span = span = float(run.rows["strain"][-1] - run.rows["strain"][win.i0]) if n else math.nan
+        t_drive = float(run.attrs.get("drive_start_s", 0.0))
+        ramp = float(_scene_get(run.scene, "drive.ramp", 0.0) or 0.0)
+        t_eff = max(float(t_rows[-1]) - t_drive - 0.5 * ramp, 0.0) if n else math.nan
+        self._json = {
+            "nominal_reached": _q(2 * run.V * t_eff / run.h_nom, None, "1", definition="2 V t_eff / h_nom"),
+            "measured_reached": _q(b_c * t_eff, None, "1", definition="gamma_dot (central fit) x t_eff"),
+            "window_span_nominal": _q(span, None, "1"),
+            "window_span_measured": _q(b_c * float(t_rows[-1] - t_rows[win.i0]) if n else math.nan, None, "1",
+                                       definition="gamma_dot (central fit) x the window's duration"),
+        }
+        return self
+
+    def to_json(self) -> dict:
+        return self._json
+
+
+def analyze_couette(run_dir: str | Path, *, plots: bool = True, steady_fraction: float | None = None, write: bool = True) -> dict:
+    """results.json of a Couette run from its measurements (VelocityProfile, WallStress,
+    GapOrder, CouetteStrain); writes RUN_DIR/results.json and RUN_DIR/plots/*.png."""
+    run = CouetteRun(run_dir, steady_fraction)
+    scene, attrs, summary, path = run.scene, run.attrs, run.summary, run.path
+    res: dict = {
+        "run": {
+            "path": str(path), "scene": scene.get("name"), "cell": "couette",
+            "shape": _scene_get(scene, "particles.shape"), "aspect_ratio": _scene_get(scene, "particles.aspect_ratio") or 1.0,
+            "diameter_m": run.d, "density_kg_m3": run.rho, "pressure_Pa": run.P, "wall_speed_m_s": run.V, "nominal_gap_m": run.h_nom,
+            "box_m": [float(attrs["box_length"]), float(attrs["box_width"])], "central_fraction": run.central,
+            "grains": summary.get("free_grains"),
+        },
+        "steady_window": run.win.describe(run.t_rows),
     }
+    out: dict = {}
+    prof = VelocityProfile(run).compute()
+    res["profile"] = prof.to_json()
+    out.update(prof.headline())
+    walls = WallStress(run, prof).compute()
+    out.update(walls.headline())
+    res["stress"] = walls.to_json()
+    order = GapOrder(run, prof.gap).compute()
+    if order.measured:
+        out.update(order.headline())
+        res["order_vs_strain"] = order.to_json()["order_vs_strain"]
+        if order.drift is not None:
+            res["steady_window"]["drift"] = order.drift
+        res["order_vs_z"] = order.to_json()["order_vs_z"]
+    strain = CouetteStrain(run, prof).compute()
+    res["steady_window"]["strain_span_nominal"] = strain.span
+    res["strain"] = strain.to_json()
+    span = strain.span
     if np.isfinite(span) and span < 2.0:
         res["steady_window"]["warning"] = f"the steady window spans a nominal strain of only {span:.3g}: block errors underestimate the uncertainty"
     res["couette"] = out
@@ -256,7 +402,7 @@ def analyze_couette(run_dir: str | Path, *, plots: bool = True, steady_fraction:
     res["scene"] = res["cost"]["scene"]
     res = _clean(json.loads(json.dumps(res, default=_json_default)))
     if plots:
-        res["plots"] = plot_couette(res, series, path / "plots")
+        res["plots"] = plot_couette(res, run.series, path / "plots")
     if write:
         (path / "results.json").write_text(json.dumps(res, indent=1, default=_json_default))
     return res
