@@ -1,9 +1,9 @@
 """Order tensors of grain axes (headless unit vectors l): T = 3/2 (<l l> - I/3), its largest
 eigenvalue S, the biaxiality D and the director's angle theta_av.
 
-Two spellings of T are kept apart because they round differently and results are golden:
-`order_tensor(moment)` (the analyses) and `order_tensor_from_moment` (the series row's order_S).
-Merging them is a result-changing step (issue 14, step 6)."""
+One spelling of T: `order_tensor(moment)`, used by the analyses and the series row's order_S
+alike; `order_parameters(T)` its eigen-decomposition. order_tensor_from_moment and
+order_tensor_of_axes are the old tuple-returning names (shapes.py re-exports them), built on these."""
 
 from __future__ import annotations
 
@@ -19,8 +19,9 @@ def wrap_deg(x):
 
 
 def order_tensor(m: np.ndarray) -> np.ndarray:
-    """T = 3/2 (<l l> - I/3) from the second moment <l l> (3x3)."""
-    return 1.5 * (np.asarray(m, float) - np.eye(3) / 3.0)
+    """T = 3/2 (<l l> - I/3) from the second moment <l l> (3x3), written 3/2 <l l> - I/2: two
+    roundings per entry (1/3 itself is not a binary fraction)."""
+    return 1.5 * np.asarray(m, float) - 0.5 * np.eye(3)
 
 
 def order_parameters(t: np.ndarray) -> dict:
@@ -49,17 +50,15 @@ def order_from_axes(l_local: np.ndarray) -> dict:
 
 
 def order_tensor_from_moment(ll: np.ndarray) -> tuple[np.ndarray, float, float, np.ndarray]:
-    """T = 3/2 <l l> - I/2 from the second moment <l l> (3x3, unit axes); returns (T, S, D,
-    director) with S the largest eigenvalue, D the difference of the other two (larger minus
-    smaller), director its eigenvector."""
-    t = 1.5 * np.asarray(ll, float) - 0.5 * np.eye(3)
-    w, v = np.linalg.eigh(t)
-    return t, float(w[2]), float(w[1] - w[0]), v[:, 2]
+    """(T, S, D, director) of the second moment <l l> (3x3, unit axes): order_tensor and
+    order_parameters as one tuple (the old name)."""
+    t = order_tensor(ll)
+    o = order_parameters(t)
+    return t, o["S"], o["D"], o["director"]
 
 
 def order_tensor_of_axes(axes: np.ndarray) -> tuple[np.ndarray, float, float, np.ndarray]:
-    """T_ij = 3/(2N) sum(l_i l_j - delta_ij/3) of the axes (N,3, normalised here): see
-    order_tensor_from_moment."""
+    """(T, S, D, director) of the axes (N,3, normalised here): see order_tensor_from_moment."""
     l = np.asarray(axes, float)
     l = l / np.linalg.norm(l, axis=1, keepdims=True)
     return order_tensor_from_moment(l.T @ l / len(l))

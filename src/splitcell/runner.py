@@ -31,7 +31,7 @@ from .cells import CELLS
 from .drive import effective_time
 from .io.hdf5 import HDF5Writer
 from .scene import Scene, driven_time, nominal_strain_rate, scene_to_yaml
-from .shapes import order_tensor_from_moment
+from .order import order_parameters, order_tensor
 from .simulation import Bodies, Layout, Simulation
 from .solver import energy_terms, potential_energy
 from .stability import guard_speed
@@ -681,7 +681,7 @@ class Runner:
             "neighbour_capacity": float(c.capacity),
         }
         if sim.model.clump_count:
-            row["order_S"] = order_tensor_from_moment(sums["ll"] / sums["clumps"])[1]
+            row["order_S"] = order_parameters(order_tensor(sums["ll"] / sums["clumps"]))["S"]
         row.update(extra)
         if self.scene.measurements.energy_audit:
             w, dis, el = energy_terms(c)
