@@ -398,7 +398,8 @@ def summary(sim, series_rows: list[dict], steady_fraction: float) -> dict:
     }
     if not series_rows:
         return out
-    from ..stats import block_error
+    from ..stats import block_error, contiguous_blocks, ratio_of_means
+    from .couette_analysis import MU_METHOD
 
     rows = series_rows[len(series_rows) - max(1, int(round(steady_fraction * len(series_rows)))):]
     for key in ("gap", "normal_stress_top", "normal_stress_bottom", "shear_stress_top", "shear_stress_bottom"):
@@ -407,8 +408,8 @@ def summary(sim, series_rows: list[dict], steady_fraction: float) -> dict:
                     "unit": SERIES[key], "window": f"last {steady_fraction:g} of the driven rows"}
     sig = np.array([0.5 * (r["normal_stress_top"] + r["normal_stress_bottom"]) for r in rows])
     tau = np.array([0.5 * (r["shear_stress_top"] + r["shear_stress_bottom"]) for r in rows])
-    out["mu_wall"] = {"value": float(np.mean(tau) / np.mean(sig)) if np.mean(sig) else None,
-                      "error": (block_error(tau / np.where(sig != 0, sig, np.nan)) if len(sig) >= 4 else None), "unit": "1"}
+    mu, mu_err = ratio_of_means(tau, sig, contiguous_blocks(len(rows)) if len(rows) >= 4 else [np.arange(len(rows))])
+    out["mu_wall"] = {"value": mu if np.isfinite(mu) else None, "error": mu_err, "unit": "1", "method": MU_METHOD}
     out["pressure_error_top"] = float(np.mean([r["normal_stress_top"] for r in rows]) / c.pressure - 1)
     out["plate_capped_steps"] = float(series_rows[-1]["plate_capped_steps"])
     return out

@@ -40,8 +40,13 @@ from ..quantities import quantity as _q
 from ..quantities import rounded_list as _list
 from ..runfolder import AnalysisError
 from ..runfolder import scene_get as _scene_get
+from ..stats import ratio_of_means
 from ..stats import se as _se
 from ..steady import steady_window
+
+
+MU_METHOD = ("ratio of the window means of tau and sigma; error propagated from the block means "
+             "(stats.ratio_of_means, covariance included)")
 
 
 def _linfit(z, v, w):
@@ -223,7 +228,7 @@ class WallStress:
             s_m, t_m = float(np.mean(sig[allr])), float(np.mean(tau[allr]))
             out["normal_stress_Pa"] = _q(s_m, _se([np.mean(sig[b]) for b in brows]), "Pa", definition="mean of both walls")
             out["shear_stress_Pa"] = _q(t_m, _se([np.mean(tau[b]) for b in brows]), "Pa", definition="mean of both walls")
-            out["mu_wall"] = _q(t_m / s_m, _se([np.mean(tau[b]) / np.mean(sig[b]) for b in brows]), "1",
+            out["mu_wall"] = _q(*ratio_of_means(tau, sig, brows), "1", method=MU_METHOD,
                                 definition="shear stress / normal stress at the walls (both walls' mean)")
             P = run.P
             dev = stress["normal_stress_top"]["value"] / P - 1
