@@ -2,9 +2,9 @@
 
 - surface_height: the free-surface height of a heap of grains (median of column tops);
 - the split-bottom cell's local frame of a grain at (x, y): e_flow = sign(Omega) e_phi (the
-  streamline), e_in = -e_r (toward the axis), e_z; the angle of a grain axis to the streamline,
-  as local axis components (local_axes, inplane_angle: the sampler) and directly
-  (streamline_angle: the pictures; it also returns NaN for undefined angles);
+  streamline), e_in = -e_r (toward the axis), e_z; the angle of a grain axis to the streamline
+  has one spelling, inplane_angle of the local axis components (local_axes): the sampler uses
+  the two, the pictures streamline_angle (the same two, with NaN where the angle is undefined);
 - minimum_image: periodic separations (the Couette box).
 """
 
@@ -38,7 +38,7 @@ def local_axes(x: np.ndarray, axes: np.ndarray, omega_sign: float) -> np.ndarray
 def inplane_angle(l_local: np.ndarray) -> np.ndarray:
     """Angle of the horizontal projection to the streamline, deg, folded to (-90, 90] (headless);
     positive when the axis, oriented along the flow, tilts toward the axis of rotation."""
-    lf, li = l_local[:, 0], l_local[:, 1]
+    lf, li = l_local[:, 0] + 0.0, l_local[:, 1]  # + 0.0: -0.0 is 0.0 (atan2(0, -0.0) would be 180)
     flip = np.where(lf < 0, -1.0, 1.0)
     th = np.degrees(np.arctan2(li * flip, lf * flip))
     return np.where(th <= -90.0, th + 180.0, th)
@@ -54,8 +54,8 @@ def streamline_angle(centres: np.ndarray, axes: np.ndarray, omega_sign: float = 
 
     For a grain at (x, y): e_phi = (-y, x)/r, e_flow = sign(omega_sign) e_phi, e_in = -(x, y)/r, and
     theta = atan2(a.e_in, a.e_flow) with a the horizontal projection of the axis, flipped so that
-    a.e_flow >= 0. Grains on the rotation axis (r = 0) or with a vertical axis (no horizontal
-    projection) get NaN. centres and axes are (N, 2) or (N, 3) (only x and y are used); a single grain
+    a.e_flow >= 0: inplane_angle(local_axes(...)), the sampler's spelling. Grains on the rotation
+    axis (r = 0) or with a vertical axis (no horizontal projection) get NaN. centres and axes are (N, 2) or (N, 3) (only x and y are used); a single grain
     may be given as 1-D arrays, in which case the result is still an array of shape (1,).
     """
     c = np.atleast_2d(np.asarray(centres, dtype=float))
@@ -68,19 +68,11 @@ def streamline_angle(centres: np.ndarray, axes: np.ndarray, omega_sign: float = 
     if s == 0.0 or not np.isfinite(s):
         raise ValueError(f"omega_sign must be a nonzero number, got {omega_sign!r}")
 
-    x, y = c[:, 0], c[:, 1]
-    ax, ay = a[:, 0], a[:, 1]
-    r = np.hypot(x, y)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        u = s * (-y * ax + x * ay) / r          # a . e_flow
-        v = -(x * ax + y * ay) / r              # a . e_in
-    flip = u < 0.0
-    u = np.where(flip, -u, u) + 0.0             # + 0.0 turns -0.0 into 0.0 (atan2(0, -0.0) = 180)
-    v = np.where(flip, -v, v) + 0.0
-    theta = np.degrees(np.arctan2(v, u))        # in [-90, 90] since u >= 0
-    theta = np.where(theta <= -90.0, theta + 180.0, theta)
-
-    horiz = np.hypot(ax, ay)
+    a3 = np.zeros((len(a), 3))
+    a3[:, : min(a.shape[1], 3)] = a[:, :3]
+    theta = inplane_angle(local_axes(c, a3, s))
+    r = np.hypot(c[:, 0], c[:, 1])
+    horiz = np.hypot(a3[:, 0], a3[:, 1])
     scale = np.maximum(np.linalg.norm(a, axis=1), np.finfo(float).tiny)
     bad = (r <= 0.0) | (horiz <= 1e-12 * scale) | ~np.isfinite(theta)
     return np.where(bad, np.nan, theta)
