@@ -4,13 +4,13 @@ kind 0: free sphere, its position the two-float pair (x, x_lo) of kernels/twoflo
 added to x_lo and carried into x exactly, so a slow grain advances at its speed whatever float32
 spacing x has. kind 1: glued to the rotating disc (pose from the reference position and the disc's
 cos and sin, computed in float64 on the host: no float32 angle to round). kind 2: glued to a static
-surface. kinds 4 and 5 (plane Couette cell, periodic variant only): glued to the bottom and the top
+surface. kinds 4 and 5 (plane shear cell, periodic variant only): glued to the bottom and the top
 plate. Glued grains are placed afresh each step (x_lo stays 0: their position error is bounded, it
 does not accumulate). Glued grains add the axial torque they transmit to the disc to `torque_acc`
 (kind 1 only).
 
 The pose array (Stepper.poses, wp.vec4 per step): [0] cos and [1] sin of the disc angle, [2] the
-disc's angular velocity (rad/s; Couette: the wall speed V, m/s), [3] Couette: the top plate's
+disc's angular velocity (rad/s; plates: the wall speed V, m/s), [3] plates: the top plate's
 displacement along x wrapped into [0, L_x) (m); split-bottom cell: the disc angle wrapped into
 [0, 2 pi) (rad, for reference: no kernel reads it).
 """
@@ -29,7 +29,7 @@ wp.set_module_options({"enable_backward": False})
 
 @functools.cache
 def make_integrate(periodic: bool):
-    """The integration kernel; the periodic variant (plane Couette cell) wraps positions into the
+    """The integration kernel; the periodic variant (plane shear cell) wraps positions into the
     box, moves the plate grains (kinds 4 and 5) and takes the displacement test's minimum image."""
 
     @wp.kernel(module="unique", enable_backward=False)
@@ -58,7 +58,7 @@ def make_integrate(periodic: bool):
     ):
         """Advance one step; drive_pose[pose_index]: the pose at the end of the step (module docstring).
         Counts the step in steps_done[0]. plate[0], plate[1]: the top plate's z offset from its
-        reference position and its z velocity (kernels/couette.py, already advanced this step)."""
+        reference position and its z velocity (kernels/plates.py, already advanced this step)."""
         i = wp.tid()
         if i == 0:
             steps_done[0] = steps_done[0] + 1

@@ -1,4 +1,4 @@
-"""Periodic box helpers (plane Couette cell): minimum image and wrapping.
+"""Periodic box helpers (plane shear cell): minimum image and wrapping.
 
 box = (L_x, L_y, L_z); a length of 0 means that direction is not periodic. The kernels that use
 these are compiled in a periodic variant only (kernel factories with wp.static): split-bottom

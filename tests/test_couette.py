@@ -199,7 +199,7 @@ def test_split_bottom_never_builds_periodic_kernels():
         "from splitcell.scene import load_scene\nfrom splitcell.simulation import Simulation\n"
         f"sim = Simulation(load_scene({str(DATA / 'tiny.yaml')!r}), 'cpu')\nsim.stepper.step(sim.state, sim.contacts, 3)\n"
         "import sys\nfrom splitcell.kernels import neighbors, integrate, clumps\n"
-        "print('PROBE', 'splitcell.kernels.couette' in sys.modules, neighbors.make_build_neighbors.cache_info().currsize,"
+        "print('PROBE', 'splitcell.kernels.plates' in sys.modules, neighbors.make_build_neighbors.cache_info().currsize,"
         " integrate.make_integrate.cache_info().currsize, clumps.make_clump_step.cache_info().currsize, sim.stepper.periodic)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)

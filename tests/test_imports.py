@@ -90,3 +90,39 @@ def test_every_subpackage_is_installed():
     src = ROOT / "src"
     found = {".".join(p.parent.relative_to(src).parts) for p in (src / "splitcell").rglob("__init__.py")}
     assert "splitcell" in found and found <= listed, f"not installed: {sorted(found - listed)} (add them to pyproject.toml)"
+
+
+# the word of one cell in the code of all: only the cell's own files, the registry and the schema
+CELL_WORD = "couette"
+CELL_WORD_ALLOWED = {"cells/couette.py", "cells/couette_analysis.py", "cells/__init__.py", "scene.py"}
+
+
+def cell_word_lines(roots: dict[str, Path], word: str, allowed: set[str]) -> list[str]:
+    """'file:line: text' of every line naming `word` (any case) outside the allowed files
+    (paths relative to each root; cells/<word>*.py counts as the cell's own)."""
+    out = []
+    for label, base in roots.items():
+        for p in sorted(base.rglob("*.py")):
+            rel = p.relative_to(base).as_posix()
+            if rel in allowed or (rel.startswith(f"cells/{word}") and rel.endswith(".py")):
+                continue
+            for i, line in enumerate(p.read_text().splitlines(), 1):
+                if word in line.lower():
+                    out.append(f"{label}/{rel}:{i}: {line.strip()}")
+    return out
+
+
+def test_cell_word_finder_finds_the_word(tmp_path):
+    """The finder itself: a stray mention (any case) is found, the cell's own files are not."""
+    (tmp_path / "cells").mkdir()
+    (tmp_path / "cells" / "couette_extra.py").write_text("COUETTE = 1\n")
+    (tmp_path / "runner.py").write_text("x = 1\n# the Couette cell\n")
+    assert cell_word_lines({"t": tmp_path}, CELL_WORD, CELL_WORD_ALLOWED) == ["t/runner.py:2: # the Couette cell"]
+
+
+def test_no_cell_word_outside_its_files():
+    """"couette" is written only in the Couette cell's files (cells/couette*.py), the cell registry
+    (cells/__init__.py) and the scene schema (scene.py): the runner, simulation, solver, kernels,
+    analysis, campaign and sweep ask the Cell (issue 14)."""
+    found = cell_word_lines({"src/splitcell": ROOT / "src" / "splitcell", "kernels": ROOT / "kernels"}, CELL_WORD, CELL_WORD_ALLOWED)
+    assert not found, "the cell's word outside its files:\n" + "\n".join(found)

@@ -2,7 +2,7 @@
 
 `analyze_run(run_dir)` asks the run's cell (geometry.cell of the saved scene) for its `analyze`:
 the split-bottom cell's measurements live in cells/split_bottom_analysis.py (ShearZone, Bands,
-Order, Torque, Orientation), the Couette cell's in cells/couette_analysis.py. Each writes
+Order, Torque, Orientation), every other cell's in its own cells/<name>_analysis.py. Each writes
 RUN_DIR/results.json and PNG plots in RUN_DIR/plots/ and returns the results.
 `compare_runs(run_dirs, out_dir)` gathers several runs into theta_av against L/d and against S.
 

@@ -37,6 +37,7 @@ from typing import Annotated, Any
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from .cells import CELLS, cell_of_results
 from .scene import Scene, SceneError, _describe, _LineDict, _LineLoader, _line_of, _value_at, scene_to_yaml
 
 RUN_INFO = "campaign_run.json"  # written into each run folder: what the run is within its campaign
@@ -600,12 +601,8 @@ def _wait(client, futures: dict, results: dict, *, progress: bool, poll_s: float
 # ------------------------------------------------------------------------------- the report
 
 
-VALUE_COLUMNS = [  # (column, error column): every value of the table carries its error
-    ("surface_theta_av_deg", "surface_theta_av_err"), ("surface_S", "surface_S_err"),
-    ("bulk_theta_av_deg", "bulk_theta_av_err"), ("bulk_S", "bulk_S_err"),
-    ("bands_theta_av_deg", "bands_theta_av_err"), ("bands_S", "bands_S_err"),
-    ("couette_theta_av_deg", "couette_theta_av_err"), ("couette_S", "couette_S_err"), ("couette_D", "couette_D_err"),
-    ("inertial_number", "inertial_number_err"), ("mu_wall", "mu_wall_err"),
+VALUE_COLUMNS = [  # (column, error column): every value of the table carries its error; the cells' first
+    *(col for cell in CELLS.values() for col in cell.report_columns),
     ("M_inf_Nm", "M_inf_err"), ("gamma_trans", "gamma_trans_err"), ("M_max_over_M_inf", "M_max_over_M_inf_err"),
     ("drive_torque_Nm", "drive_torque_err"),
 ]
@@ -622,7 +619,6 @@ def run_row(run_dir: Path) -> dict:
     """One row of the table from a run folder: campaign_run.json, results.json (analysed here if
     missing and the run finished), summary.json. Reuses the rows of `splitcell compare` and sweep."""
     from .analysis import AnalysisError, _compare_row, analyze_run
-    from .cells.couette_analysis import row_of
 
     d = Path(run_dir)
     info = json.loads((d / RUN_INFO).read_text()) if (d / RUN_INFO).is_file() else {"id": d.name, "overrides": {}}
@@ -644,12 +640,7 @@ def run_row(run_dir: Path) -> dict:
         cmp_ = _compare_row(res, d)
         row.update({k: v for k, v in cmp_.items() if k not in ("run", "scene")})
         row["scene"] = row["scene"] or res.get("scene")
-        if res.get("couette"):
-            sw = row_of(res)
-            row.update(aspect_ratio=sw["aspect_ratio"], couette_theta_av_deg=sw["theta_av_deg"], couette_theta_av_err=sw["theta_av_err"],
-                       couette_S=sw["S"], couette_S_err=sw["S_err"], couette_D=sw["D"], couette_D_err=sw["D_err"],
-                       inertial_number=sw["inertial_number"], inertial_number_err=sw["inertial_number_err"],
-                       mu_wall=sw["mu_wall"], mu_wall_err=sw["mu_wall_err"])
+        row.update(cell_of_results(res).report_row(res))
         tq = res.get("torque") or {}
         row["M_inf_Nm"], row["M_inf_err"] = _q(tq, "M_inf_Nm")
         row["gamma_trans"], row["gamma_trans_err"] = _q(tq, "gamma_trans")
@@ -751,8 +742,8 @@ def report(out_dir: str | Path, report_dir: str | Path | None = None) -> dict:
 def plot_campaign(rows: list[dict], rep: Path) -> dict:
     """theta_av and S against L/d and against the inertial number I, with error bars:
     theta_vs_aspect.png, S_vs_aspect.png, theta_vs_I.png, S_vs_I.png. One series per layer that
-    has values (surface, bulk, band mean, couette) and per value of the overrides other than the
-    x axis's (e.g. one per drive.omega), so that points of different rates are told apart."""
+    has values (the cells' report_layers: surface, bulk, band mean, ...) and per value of the
+    overrides other than the x axis's (e.g. one per drive.omega), so that points of different rates are told apart."""
     import numpy as np
 
     from .plots import _fig
@@ -762,11 +753,10 @@ def plot_campaign(rows: list[dict], rep: Path) -> dict:
 
     files = {}
     colors = ["tab:blue", "tab:red", "tab:green", "tab:purple", "tab:orange", "tab:brown", "tab:pink", "tab:olive", "tab:cyan"]
-    marks = {"surface": "o", "bulk": "s", "bands": "^", "couette": "D"}
-    for xname, xerr, xl, xkey in (("aspect_ratio", None, "L/d", "particles.aspect_ratio"),
-                                  ("inertial_number", "inertial_number_err", "inertial number I", "geometry.couette.inertial_number")):
-        def label_of(r):
-            ov = {k: v for k, v in r.get("overrides", {}).items() if k != xkey}
+    marks = {layer: mk for cell in CELLS.values() for layer, mk in cell.report_layers.items()}
+    for xname, xerr, xl in (("aspect_ratio", None, "L/d"), ("inertial_number", "inertial_number_err", "inertial number I")):
+        def label_of(r):  # the override that sets the x axis (particles.aspect_ratio, a cell's inertial_number) is no label
+            ov = {k: v for k, v in r.get("overrides", {}).items() if k.split(".")[-1] != xname}
             return ", ".join(f"{k.split('.')[-1]} {v}" for k, v in ov.items())
 
         labels = sorted({label_of(r) for r in rows})

@@ -1,6 +1,6 @@
 """The drive: one schedule for every cell, and the driven time.
 
-A DriveSchedule is a value (the disc's angular velocity in rad/s, or the Couette plates' speed in
+A DriveSchedule is a value (the disc's angular velocity in rad/s, or the shear plates' speed in
 m/s) switched on at t_start and ramped linearly over `ramp`; its integral (the disc angle, or
 the plate displacement) is wrapped into [0, period) for the float32 kernels. The schedule names
 its units (`unit` of the displacement, `rate_unit` of the value).
@@ -21,12 +21,12 @@ import numpy as np
 class DriveSchedule:
     """Disc angular velocity against time: 0 before t_start, a linear ramp over `ramp`, then omega."""
 
-    omega: float  # rad/s (Couette: the wall speed V, m/s)
+    omega: float  # rad/s (plates: the wall speed V, m/s)
     t_start: float = math.inf  # s
     ramp: float = 0.0  # s
-    period: float = 2 * math.pi  # the angle is wrapped into [0, period) (Couette: L_x, the plate shift)
-    unit: str = "rad"  # of the displacement angle_at (Couette: m)
-    rate_unit: str = "rad/s"  # of omega and omega_at (Couette: m/s)
+    period: float = 2 * math.pi  # the angle is wrapped into [0, period) (plates: L_x, the plate shift)
+    unit: str = "rad"  # of the displacement angle_at (plates: m)
+    rate_unit: str = "rad/s"  # of omega and omega_at (plates: m/s)
 
     def omega_at(self, t: float) -> float:
         if t <= self.t_start:
@@ -37,7 +37,7 @@ class DriveSchedule:
 
     def angle_at(self, t: float) -> float:
         """Disc angle, rad, wrapped into [0, 2 pi) in float64 (the kernels get its cos and sin;
-        Couette: the top plate's displacement along x, m, wrapped into [0, L_x))."""
+        plates: the top plate's displacement along x, m, wrapped into [0, L_x))."""
         if t <= self.t_start:
             return 0.0
         s = t - self.t_start

@@ -5,7 +5,7 @@
   streamline), e_in = -e_r (toward the axis), e_z; the angle of a grain axis to the streamline
   has one spelling, inplane_angle of the local axis components (local_axes): the sampler uses
   the two, the pictures streamline_angle (the same two, with NaN where the angle is undefined);
-- minimum_image: periodic separations (the Couette box).
+- minimum_image: periodic separations (the plane shear cell's box).
 """
 
 from __future__ import annotations

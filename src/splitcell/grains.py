@@ -39,7 +39,7 @@ class Layout:
     cloud_top: float  # m, top of the inserted cloud
     container_height: float  # m
     bodies: Bodies | None = None
-    fill_height: float | None = None  # m, the nominal H (Couette: gap h) of its free grains, set by the cell
+    fill_height: float | None = None  # m, the nominal H (plates: gap h) of its free grains, set by the cell
     # the cell's layout function that made it (Scene -> Layout), for checks that rebuild it with
     # another setting (stability: the initial overlap that is enough); None for a restored layout
     rebuild: Callable[[Scene], Layout] | None = field(default=None, repr=False, compare=False)

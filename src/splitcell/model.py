@@ -21,7 +21,7 @@ from .geometry import Wall
 
 @dataclass
 class Plates:
-    """The plane Couette cell's plates (SI): the top plate's servo constants."""
+    """The plane shear cell's plates (SI): the top plate's servo constants."""
 
     area: float  # m^2, L_x L_y
     pressure: float  # target normal pressure P, Pa
@@ -251,9 +251,9 @@ class State:
                 self.body_w = wp.zeros(model.clump_count, dtype=wp.vec3)
             self.arrays += ["body_x", "body_x_lo", "body_q", "body_q_lo", "body_v", "body_l", "body_w"]
         if model.plates is not None:
-            from splitcell.kernels.couette import PLATE_SLOTS
+            from splitcell.kernels.plates import PLATE_SLOTS
 
-            # top plate z offset and velocity, speed-limit counter, force sums (kernels/couette.py)
+            # top plate z offset and velocity, speed-limit counter, force sums (kernels/plates.py)
             self.plate = wp.zeros(PLATE_SLOTS, dtype=wp.float64, device=model.device)
             self.arrays.append("plate")
         self.time = 0.0

@@ -66,20 +66,9 @@ def sphere_counts(scene: Scene) -> tuple[int, int]:
     if scene.particles.is_clump:
         t = clump_templates(scene)
         members = sum(len(x.radii) for x in t) / len(t)
-    d = scene.particles.diameter
-    g = scene.geometry
-    if g.cell == "couette":
-        c = g.couette
-        pitch = c.plate_pitch * d
-        glued = 2 * c.length * c.width / (0.75 * pitch**2) * (1.5 if c.plate_bumps else 1.0)
-    else:
-        # glued layers at most one dense hexagonal layer (area fraction 0.907) of spheres of diameter d
-        area = 0.0
-        if g.disc_roughness.value == "glued":
-            area += math.pi * (0.5 * g.disc_diameter) ** 2
-        if g.ring_roughness.value == "glued":
-            area += math.pi * ((0.5 * g.container_diameter) ** 2 - (0.5 * g.disc_diameter) ** 2)
-        glued = area * 0.907 / (math.pi * (0.5 * d) ** 2)
+    from .cells import cell_of
+
+    glued = cell_of(scene).glued_estimate(scene)
     return n, int(math.ceil(n * members + glued))
 
 

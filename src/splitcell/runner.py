@@ -41,8 +41,8 @@ from .stats import block_error  # noqa: F401 (re-exported: the old place)
 SERIES = {
     "time": "s",
     "phase": "1",  # 0 settling, 1 driven
-    "disc_angle": "rad",  # the drive's displacement (unit from the cell's DriveSchedule: Couette m)
-    "disc_omega": "rad/s",  # the drive's rate (Couette: m/s)
+    "disc_angle": "rad",  # the drive's displacement (unit from the cell's DriveSchedule: plates m)
+    "disc_omega": "rad/s",  # the drive's rate (plates: m/s)
     "drive_torque": "N m",  # mean axial torque the motor applies to keep the disc at Omega, since the previous row
     "kinetic_energy": "J",
     "contacts": "1",
@@ -230,7 +230,7 @@ class Runner:
         self._sampled = False
         self._members = len(self.sim.model.host_clumps["owner"]) if self.sim.model.clump_count else 0
         self.series = dict(SERIES)
-        drive = self.sim.stepper.drive  # the cell's schedule names its units (Couette: the plates' shift m, speed m/s)
+        drive = self.sim.stepper.drive  # the cell's schedule names its units (plates: their shift m, speed m/s)
         self.series.update({"disc_angle": drive.unit, "disc_omega": drive.rate_unit})
         if self.sim.model.clump_count:
             self.series["order_S"] = "1"  # largest eigenvalue of the order tensor of all grain axes
@@ -734,7 +734,7 @@ class Runner:
         n = sim.model.sphere_count
         half = np.asarray(torque_rows[len(torque_rows) // 2 :], float)
         r_c, om = prof.profile
-        omega = sc.drive.omega or 0.0  # None in the Couette cell: no disc
+        omega = sc.drive.omega or 0.0  # None in the plane shear cell: no disc
         r_p = 0.5 * (sc.geometry.disc_diameter or 0.0)
         inner = (r_c < 0.5 * r_p) & np.isfinite(om)
         outer = (r_c > r_p + 0.5 * (0.5 * (sc.geometry.container_diameter or 0.0) - r_p)) & np.isfinite(om)

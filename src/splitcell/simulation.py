@@ -24,7 +24,7 @@ def particle_count(scene: Scene) -> int:
 
 
 def nominal_fill_height(scene: Scene, count: int) -> float:
-    """H, m (the Couette cell: the nominal gap h): given, or what `count` grains fill."""
+    """H, m (the plane shear cell: the nominal gap h): given, or what `count` grains fill."""
     return cell_of(scene).nominal_fill_height(scene, count)
 
 
@@ -39,7 +39,7 @@ def walls_of(scene: Scene, container_height: float) -> list[Wall]:
 
 def time_step(scene: Scene, cloud_top: float) -> contact.TimeStep:
     """dt for the scene. The characteristic impact speed is the larger of the cell's (the disc
-    rim speed Omega R_p, the Couette plates' relative speed) and the free-fall speed from the
+    rim speed Omega R_p, the shear plates' relative speed) and the free-fall speed from the
     top of the inserted cloud, sqrt(2 g z_top)."""
     m = scene.material
     v_char = cell_of(scene).characteristic_speed(scene, cloud_top)
@@ -79,7 +79,7 @@ class Simulation:
                 b.add_spheres(self.layout.x[sel], self.layout.radius[sel], kind=k)
         for w in self.walls:
             b.add_wall(w)
-        self.wall_speed = self.cell.configure(self, b)  # box and plates (Couette: the plates' speed V, m/s)
+        self.wall_speed = self.cell.configure(self, b)  # box and plates (with plates: their speed V, m/s)
         self.model: Model = b.finalize(device)
         self.state = State(self.model)
         audit = scene.measurements.energy_audit
@@ -140,7 +140,7 @@ class Simulation:
         return shapes.rotate(q, np.tile([1.0, 0.0, 0.0], (len(q), 1)))
 
     def _schedule(self, t_start: float = math.inf) -> DriveSchedule:
-        """The cell's drive (the disc's angular velocity, or the Couette plates' speed)."""
+        """The cell's drive (the disc's angular velocity, or the shear plates' speed)."""
         return self.cell.drive(self, t_start)
 
     def start_drive(self, t_start: float) -> None:

@@ -8,13 +8,13 @@ One step (state at t -> t + dt):
     sphere-sphere contacts   -> force, torque (overwritten), springs
     sphere-wall contacts     -> force, torque (added), wall springs, disc torque (only if walls)
     clump_step (only clumps) -> clump wrench, translation, split free rotation, member poses
-    plate_step (only Couette)-> forces on the plates, top plate servo along z (one thread)
+    plate_step (plates only)-> forces on the plates, top plate servo along z (one thread)
     integrate                -> free spheres: symplectic Euler with gravity;
                                 glued grains: placed at the disc pose of t + dt;
                                 rebuild flag from every sphere's displacement
     t += dt
 
-Periodic boxes (the plane Couette cell, Model.box): the build, pair, clump and integration
+Periodic boxes (the plane shear cell, Model.box): the build, pair, clump and integration
 kernels are compiled in a periodic variant (minimum image, wrapped positions, image queries);
 a model without a box runs the plain variants, which contain none of that code.
 """
@@ -104,7 +104,7 @@ class Stepper:
         self.integrate = make_integrate(self.periodic)
         self.clump_step = make_clump_step(self.periodic)
         if self.periodic and model.wall_count:
-            raise ValueError("wall meshes in a periodic box are not supported (the Couette plates are glued spheres)")
+            raise ValueError("wall meshes in a periodic box are not supported (the shear plates are glued spheres)")
         cut = 2 * model.r_max + skin
         short = [v for v in model.box[:2] if 0 < v <= 2 * cut]
         if short:
@@ -234,7 +234,7 @@ class Stepper:
         """Disc poses at the start of steps step0 .. step0 + k, computed in float64 on the host:
         (cos, sin of the angle, omega, the angle wrapped into [0, period)); the kernels rotate
         with the cos and sin, rounded once to float32 (no float32 angle: kernels/integrate.py).
-        Couette: [2] the wall speed, [3] the plate shift along x."""
+        plates: [2] the wall speed, [3] the plate shift along x."""
         h = self._poses_host.numpy()
         for s in range(k + 1):
             t = (step0 + s) * self.dt
@@ -290,8 +290,8 @@ class Stepper:
                 device=dev,
             )
         plate = self._no_plate
-        if m.plates is not None:  # only the Couette cell launches (and so compiles) kernels/couette.py
-            from splitcell.kernels.couette import plate_step
+        if m.plates is not None:  # only the plane shear cell launches (and so compiles) kernels/plates.py
+            from splitcell.kernels.plates import plate_step
 
             pl = m.plates
             b0, t0, t1 = m.plate_range
@@ -371,7 +371,7 @@ class Stepper:
             kernels += [self.wall_contacts] if self.model.wall_count else []
             kernels += [self.clump_step] if self.model.clump_count else []
             if self.model.plates is not None:
-                from splitcell.kernels.couette import plate_step
+                from splitcell.kernels.plates import plate_step
 
                 kernels.append(plate_step)
             for kern in kernels:
@@ -419,7 +419,7 @@ class Stepper:
         return tuple(int(b) if b < n else -1 for b in bad.numpy())
 
     def plate_means(self, state: State) -> dict | None:
-        """Couette plates: mean forces (N) on the top and bottom plate, mean z offset (m) and
+        """Plates: mean forces (N) on the top and bottom plate, mean z offset (m) and
         RMS z speed (m/s) of the top plate since the last call (which resets the sums), the
         current offset and velocity, and the steps at which the speed limit acted (cumulative)."""
         if self.model.plates is None:

@@ -1,11 +1,13 @@
-"""`splitcell sweep`: run Couette scenes (scenes/couette/*.yaml) and gather theta_av, S, D, I and
-mu against L/d into a table (sweep.csv, sweep.json), plots (theta_vs_aspect.png,
+"""`splitcell sweep`: run the scenes of one cell (e.g. one folder scenes/<folder>/*.yaml) and gather
+theta_av, S, D, I and mu against L/d into a table (sweep.csv, sweep.json), plots (theta_vs_aspect.png,
 S_vs_aspect.png, theta_vs_S.png, mu_vs_I.png) and a README.md with the commands, the device
 and the wall times.
 
 It is a campaign (campaign.py) of these scenes without overrides: each scene runs as one Dask
 task (up to --jobs worker processes at once) into RUNS/<name>; a finished run folder is reused
-unless --rerun, a killed one continues from its checkpoint.
+unless --rerun, a killed one continues from its checkpoint. The rows come from the cell
+(Cell.sweep_row of the cell whose analysis wrote results.json); a cell without one is refused.
+The default folders are docs/<folder> and runs/<folder>, <folder> the scenes' folder.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import sys
 import time
 from pathlib import Path
 
-from .cells.couette_analysis import row_of
+from .cells import CELLS, cell_of_results
 
 COLUMNS = [
     "scene", "aspect_ratio", "grains", "theta_av_deg", "theta_av_err", "S", "S_err", "D", "D_err",
@@ -52,14 +54,32 @@ def run_scenes(scenes: list[Path], runs: Path, *, device: str | None, jobs: int,
     return {rid: r["wall_s"] for rid, r in results.items() if "wall_s" in r}
 
 
+class SweepError(ValueError):
+    """A run of a cell without a sweep table, or runs of several cells."""
+
+
+def sweep_cell(results: list[dict]):
+    """The one Cell of these results.json, with a sweep row; SweepError otherwise."""
+    cells = {cell_of_results(res).name: cell_of_results(res) for res in results}
+    able = [c.name for c in CELLS.values() if c.sweep_row is not None]
+    if len(cells) != 1:
+        raise SweepError(f"sweep: the runs are of several cells ({', '.join(sorted(cells))}); sweep the scenes of one cell at a time")
+    cell = next(iter(cells.values()))
+    if cell.sweep_row is None:
+        raise SweepError(f"sweep: geometry.cell = {cell.name!r} has no sweep table (cells with one: {', '.join(able)}); "
+                         "use `splitcell campaign` for its scenes")
+    return cell
+
+
 def gather(run_dirs: list[Path], out: Path) -> list[dict]:
     from .analysis import analyze_run
 
-    rows = []
+    results = []
     for rd in run_dirs:
         rj = rd / "results.json"
-        res = json.loads(rj.read_text()) if rj.exists() else analyze_run(rd)
-        rows.append(row_of(res))
+        results.append(json.loads(rj.read_text()) if rj.exists() else analyze_run(rd))
+    cell = sweep_cell(results)
+    rows = [cell.sweep_row(res) for res in results]
     rows.sort(key=lambda r: (r["aspect_ratio"] or 0))
     out.mkdir(parents=True, exist_ok=True)
     with open(out / "sweep.csv", "w", newline="") as fh:
@@ -70,11 +90,11 @@ def gather(run_dirs: list[Path], out: Path) -> list[dict]:
     units = {"theta_av_deg": "deg", "S": "1", "D": "1", "inertial_number": "1", "mu_wall": "1", "shear_rate_per_s": "1/s",
              "wall_s": "s", "aspect_ratio": "1 (L/d)"}
     (out / "sweep.json").write_text(json.dumps({"columns": COLUMNS, "units": units, "rows": rows}, indent=1))
-    plot_sweep(rows, out)
+    plot_sweep(rows, out, cell.title)
     return rows
 
 
-def plot_sweep(rows: list[dict], out: Path) -> None:
+def plot_sweep(rows: list[dict], out: Path, title: str = "") -> None:
     import numpy as np
 
     from .plots import _fig
@@ -91,7 +111,7 @@ def plot_sweep(rows: list[dict], out: Path) -> None:
     ):
         fig, ax = _fig(4.8, 3.8)
         a = ax[0, 0]
-        a.errorbar(x, y, xerr=xe, yerr=ye, fmt="x", color="tab:red", ms=7, capsize=3, label="splitcell, plane Couette (CPU)")
+        a.errorbar(x, y, xerr=xe, yerr=ye, fmt="x", color="tab:red", ms=7, capsize=3, label=f"splitcell, {title} (CPU)")
         if name == "mu_vs_I":
             for xi, yi, li in zip(x, y, ld):
                 if np.isfinite(xi) and np.isfinite(yi):
@@ -109,11 +129,18 @@ def _fmt(v, e=None, digits=3):
     return s + (f" +- {e:.2g}" if e is not None else "")
 
 
-def write_readme(rows: list[dict], out: Path, *, command: str, walls: dict, total_wall: float, device: str) -> None:
+def scene_folder(scenes: list[Path]) -> Path:
+    """The scenes' common folder (their first one's when they lie in several)."""
+    parents = {Path(s).parent for s in scenes}
+    return parents.pop() if len(parents) == 1 else Path(scenes[0]).parent
+
+
+def write_readme(rows: list[dict], out: Path, *, command: str, walls: dict, total_wall: float, device: str,
+                 title: str = "", scenes: str = "") -> None:
     lines = [
-        "# Plane Couette sweep: theta_av, S against L/d",
+        f"# {title[:1].upper() + title[1:]} sweep: theta_av, S against L/d",
         "",
-        f"Produced by `{command}` (splitcell sweep; the scenes are scenes/couette/*.yaml).",
+        f"Produced by `{command}` (splitcell sweep; the scenes are {scenes}).",
         f"Device: {device}; CPU: {cpu_model()}. Wall time of this invocation: {total_wall:.0f} s "
         "(runs reused from an earlier invocation cost nothing here; each run's own wall time is in the table).",
         "",
@@ -141,10 +168,12 @@ def write_readme(rows: list[dict], out: Path, *, command: str, walls: dict, tota
     (out / "README.md").write_text("\n".join(lines) + "\n")
 
 
-def main_sweep(scenes: list[str], out: str, runs: str, device: str | None, jobs: int, rerun: bool, command: str) -> int:
+def main_sweep(scenes: list[str], out: str | None, runs: str | None, device: str | None, jobs: int, rerun: bool, command: str) -> int:
     t0 = time.perf_counter()
     paths = [Path(s) for s in scenes]
-    runs_p = Path(runs)
+    folder = scene_folder(paths)
+    out = out or str(Path("docs") / folder.name)
+    runs_p = Path(runs or Path("runs") / folder.name)
     from .campaign import CampaignError
 
     try:
@@ -161,8 +190,14 @@ def main_sweep(scenes: list[str], out: str, runs: str, device: str | None, jobs:
     done = [d for d in dirs if (d / "results.json").exists()]
     if not done:
         return 1
-    rows = gather(done, Path(out))
+    try:
+        rows = gather(done, Path(out))
+    except SweepError as exc:
+        print(str(exc), file=sys.stderr)
+        return 2
     dev = rows[0].get("device") or "?"
-    write_readme(rows, Path(out), command=command, walls=walls, total_wall=time.perf_counter() - t0, device=dev)
+    title = cell_of_results(json.loads((done[0] / "results.json").read_text())).title
+    write_readme(rows, Path(out), command=command, walls=walls, total_wall=time.perf_counter() - t0, device=dev,
+                 title=title, scenes=f"{folder}/*.yaml" if len({p.parent for p in paths}) == 1 else ", ".join(map(str, paths)))
     print(f"sweep: {len(rows)} runs gathered into {out}")
     return 0 if not missing else 1

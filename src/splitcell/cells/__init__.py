@@ -23,6 +23,7 @@ class Cell(Protocol):
     def layout(self, scene): ...  # grains.Layout
     def walls(self, scene, container_height: float) -> list: ...  # geometry.Wall
     def characteristic_speed(self, scene, cloud_top: float) -> float: ...  # m/s, for dt
+    def glued_estimate(self, scene) -> float: ...  # glued spheres at most, without building them (resources.py)
     def configure(self, sim, builder) -> float: ...  # box, plates; returns the wall speed (m/s, 0: none)
     def drive(self, sim, t_start: float): ...  # drive.DriveSchedule with its units
     def settle_rule(self, sim) -> tuple[float, float]: ...  # (kinetic-energy limit J, shortest settle s)
@@ -35,6 +36,11 @@ class Cell(Protocol):
     def finish_summary(self, sim, out: dict, rows: list[dict], t_drive: float) -> None: ...
     def summary_lines(self, s: dict) -> list[str]: ...  # its lines of the printed summary
     def picture(self, run_dir): ...  # path of the PNG; RuntimeError when it cannot be drawn
+    title: str  # its name in tables and plots ("split-bottom cell")
+    report_columns: list  # (value, error) columns it adds to the campaign table (campaign.py)
+    report_layers: dict  # layer -> marker of the campaign's theta_av / S plots ({layer}_theta_av_deg, {layer}_S)
+    def report_row(self, res: dict) -> dict: ...  # its columns of the campaign table from results.json
+    sweep_row: object  # None, or (results.json) -> one row of sweep.COLUMNS (`splitcell sweep`)
     def analyze(self, run_dir, *, reference=None, bands=None, plots: bool = True, steady_fraction=None,
                 write: bool = True) -> dict: ...  # results.json (and plots) of a run folder of this cell
 
@@ -52,3 +58,9 @@ def cell_named(name: str) -> Cell:
 def cell_of(scene) -> Cell:
     """The Cell of a scene (geometry.cell)."""
     return cell_named(scene.geometry.cell)
+
+
+def cell_of_results(res: dict) -> Cell:
+    """The Cell whose analysis wrote a results.json (its run.cell; the split-bottom analysis,
+    the first cell, names none)."""
+    return cell_named((res.get("run") or {}).get("cell") or split_bottom.NAME)

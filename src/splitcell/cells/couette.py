@@ -430,6 +430,31 @@ class Couette:
     """The plane Couette cell as a splitcell.cells.Cell (see cells/__init__.py)."""
 
     name = NAME
+    title = "plane Couette cell"
+    report_columns = [
+        ("couette_theta_av_deg", "couette_theta_av_err"), ("couette_S", "couette_S_err"), ("couette_D", "couette_D_err"),
+        ("inertial_number", "inertial_number_err"), ("mu_wall", "mu_wall_err"),
+    ]
+    report_layers = {"couette": "D"}
+
+    @staticmethod
+    def sweep_row(res: dict) -> dict:
+        from .couette_analysis import row_of
+
+        return row_of(res)
+
+    @staticmethod
+    def report_row(res: dict) -> dict:
+        """Its columns of the campaign table (couette_theta_av_deg, ..., I, mu_wall)."""
+        if not res.get("couette"):
+            return {}
+        from .couette_analysis import row_of
+
+        sw = row_of(res)
+        return dict(aspect_ratio=sw["aspect_ratio"], couette_theta_av_deg=sw["theta_av_deg"], couette_theta_av_err=sw["theta_av_err"],
+                    couette_S=sw["S"], couette_S_err=sw["S_err"], couette_D=sw["D"], couette_D_err=sw["D_err"],
+                    inertial_number=sw["inertial_number"], inertial_number_err=sw["inertial_number_err"],
+                    mu_wall=sw["mu_wall"], mu_wall_err=sw["mu_wall_err"])
     series = SERIES
     report_rows = REPORT_ROWS
     surface_profile = False  # no free surface: the driven rows go to the summary instead
@@ -437,6 +462,14 @@ class Couette:
     particle_count = staticmethod(particle_count)
     nominal_fill_height = staticmethod(nominal_fill_height)
     layout = staticmethod(layout)
+
+    @staticmethod
+    def glued_estimate(scene: Scene) -> float:
+        """Plate spheres at most, without building them: two plates of L x W at one sphere per
+        0.75 (plate_pitch d)^2, denser than hexagonal (1.5 times that with plate_bumps) (resources.py)."""
+        c = scene.geometry.couette
+        pitch = c.plate_pitch * scene.particles.diameter
+        return 2 * c.length * c.width / (0.75 * pitch**2) * (1.5 if c.plate_bumps else 1.0)
 
     @staticmethod
     def walls(scene: Scene, container_height: float) -> list:

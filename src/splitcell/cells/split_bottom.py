@@ -152,6 +152,19 @@ def walls(scene: Scene, container_height: float) -> list[Wall]:
     )
 
 
+def glued_estimate(scene: Scene) -> float:
+    """Glued spheres at most, without building the fill: one dense hexagonal layer (area
+    fraction 0.907) of spheres of diameter d on each glued surface (resources.py)."""
+    g = scene.geometry
+    d = scene.particles.diameter
+    area = 0.0
+    if g.disc_roughness.value == "glued":
+        area += math.pi * (0.5 * g.disc_diameter) ** 2
+    if g.ring_roughness.value == "glued":
+        area += math.pi * ((0.5 * g.container_diameter) ** 2 - (0.5 * g.disc_diameter) ** 2)
+    return area * 0.907 / (math.pi * (0.5 * d) ** 2)
+
+
 def characteristic_speed(scene: Scene, cloud_top: float) -> float:
     """Largest impact speed expected, m/s: the disc rim Omega R_p or the free fall from the cloud top."""
     return max(abs(scene.drive.omega) * 0.5 * scene.geometry.disc_diameter, math.sqrt(2 * abs(scene.run.gravity) * cloud_top), 1e-3)
@@ -161,6 +174,19 @@ class SplitBottom:
     """The split-bottom cell as a splitcell.cells.Cell (see cells/__init__.py)."""
 
     name = NAME
+    title = "split-bottom cell"
+    # the campaign table's surface, bulk and band-mean columns come from analysis._compare_row
+    report_columns = [
+        ("surface_theta_av_deg", "surface_theta_av_err"), ("surface_S", "surface_S_err"),
+        ("bulk_theta_av_deg", "bulk_theta_av_err"), ("bulk_S", "bulk_S_err"),
+        ("bands_theta_av_deg", "bands_theta_av_err"), ("bands_S", "bands_S_err"),
+    ]
+    report_layers = {"surface": "o", "bulk": "s", "bands": "^"}
+    sweep_row = None  # `splitcell sweep` tabulates cells with a sweep row
+
+    @staticmethod
+    def report_row(res: dict) -> dict:
+        return {}  # analysis._compare_row's columns are all
     series = SERIES
     report_rows: list = []  # report.ROWS are the split-bottom rows
     surface_profile = True  # omega(r) of the top layer over the second half of the drive
@@ -170,6 +196,7 @@ class SplitBottom:
     layout = staticmethod(layout)
     walls = staticmethod(walls)
     characteristic_speed = staticmethod(characteristic_speed)
+    glued_estimate = staticmethod(glued_estimate)
 
     @staticmethod
     def configure(sim, b) -> float:

@@ -1,4 +1,4 @@
-"""The plane Couette cell's top plate: force reduction and servo, one thread.
+"""The plane shear cell's top plate: force reduction and servo, one thread.
 
 The plates are layers of glued spheres (kind 4: bottom, kind 5: top), stored contiguously
 (bottom_start .. top_start - 1, top_start .. top_end - 1). Each step, after the contact kernels
