@@ -129,7 +129,7 @@ def couette_run(tmp_path_factory):
     from splitcell.runner import Runner
 
     out = tmp_path_factory.mktemp("couette")
-    text = (DATA / "tiny_couette.yaml").read_text().replace("    strain: 2.0", "    strain: 4.0")
+    text = (DATA / "tiny_couette.yaml").read_text().replace("    strain: 2.0", "    strain: 4.0").replace("  png: false", "  png: true")
     summary = Runner(parse_scene(text, DATA / "tiny_couette.yaml"), out, device="cpu", progress=False).run()
     return out, summary
 
@@ -152,6 +152,40 @@ def test_servo_holds_the_target_pressure(couette_run):
     steady = drive[len(drive) // 2:]
     print(f"speed limit acted at {capped[steady[-1]] - capped[steady[0]]:g} steps of the steady state")
     assert capped[steady[-1]] == capped[steady[0]]  # the speed limit did not act in the steady state
+
+
+def test_couette_picture_shows_the_shear(couette_run):
+    """outputs.png draws the side view (cells/couette.py picture): the figure's size, both plates
+    as grey bands, and the shear itself: the grains' colour (red - blue, v_x / V on coolwarm) is
+    redder in the upper third of the gap than in the lower third, since v_x rises from -V at the
+    bottom plate to +V at the top one."""
+    from plotcheck import assert_drawn, count_colour
+    from splitcell.cells.couette import PICTURE_DPI, PICTURE_SIZE
+
+    out, s = couette_run
+    path = Path(s["picture"])
+    assert path == out / "cell_side.png" and path.is_file(), s["picture"]
+    img = assert_drawn(path, PICTURE_SIZE, PICTURE_DPI, colours=("0.6",), min_pixels=500)
+    grey = np.all(np.abs(img - 0.6) < 0.03, axis=-1)
+    rows = np.nonzero(grey.sum(1) > 0.5 * grey.sum(1).max())[0]  # the rows of the two bands
+    split = np.nonzero(np.diff(rows) > 1)[0]
+    assert len(split) == 1, "two separate grey bands (the plates)"
+    top_band_end, bottom_band_start = rows[split[0]], rows[split[0] + 1]
+    cols = np.nonzero(grey[rows].any(0))[0]
+    box = img[top_band_end + 1 : bottom_band_start, cols.min() : cols.max() + 1]
+    coloured = (np.ptp(box, axis=-1) > 0.08) & ~np.all(box > 0.95, axis=-1)  # neither white nor grey
+    redness = box[..., 0] - box[..., 2]
+    third = box.shape[0] // 3
+    upper = redness[:third][coloured[:third]].mean()
+    lower = redness[-third:][coloured[-third:]].mean()
+    print(f"picture: redness upper third {upper:.3f}, lower third {lower:.3f}; "
+          f"coolwarm red pixels {count_colour(box, '#b40426', 0.2)}, blue {count_colour(box, '#3b4cc0', 0.2)}")
+    assert upper > lower and lower < 0, (upper, lower)
+    # the CLI draws the same picture through the cell
+    from splitcell.cli import main
+
+    path.unlink()
+    assert main(["export", str(out), "--png-only"]) == 0 and path.is_file()
 
 
 def test_couette_results_have_errors_and_cost(couette_run):

@@ -93,12 +93,14 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    from .export import export_vtk, render_png
+    from .cells import cell_named
+    from .export import export_vtk
+    from .runfolder import cell_of_run
 
     try:
         if not args.png_only:
             print(f"wrote {export_vtk(Path(args.run_dir))}")
-        print(f"wrote {render_png(Path(args.run_dir))}")
+        print(f"wrote {cell_named(cell_of_run(args.run_dir)).picture(Path(args.run_dir))}")
     except (OSError, ValueError, KeyError, RuntimeError) as exc:
         return _err(f"{args.run_dir}: {exc}")
     return 0
@@ -223,7 +225,7 @@ def main(argv: list[str] | None = None) -> int:
 
     e = sub.add_parser("export", help="ParaView files from a run's HDF5 snapshots (runs made without pyvista)")
     e.add_argument("run_dir")
-    e.add_argument("--png-only", action="store_true", help="only the top-view picture of the last snapshot")
+    e.add_argument("--png-only", action="store_true", help="only the cell's picture of the last snapshot (split bottom: top view; plates: side view)")
     e.set_defaults(func=cmd_export)
 
     a = sub.add_parser("analyze", help="the paper's measurements of a finished run: results.json and plots")

@@ -565,7 +565,7 @@ class Runner:
         self.cell.finish_summary(sim, summary, rows, t_drive)
         if sc.measurements.energy_audit:
             summary["energy_audit"] = self._energy_audit()
-        if sim.model.clump_count and sc.outputs.png:
+        if sc.outputs.png and self.cell.draws_picture(sim):
             try:
                 with self.timings("picture (PNG)"):
                     summary["picture"] = str(self.cell.picture(self.out))

@@ -366,7 +366,7 @@ class Outputs(_Strict):
     checkpoint_every: PositiveFloat | None = Field(
         None, description="simulated seconds between checkpoints (null: at the end of each phase only)"
     )
-    png: bool = Field(True, description="a top-view picture of the surface grains at the end (elongated grains)")
+    png: bool = Field(True, description="a picture at the end: split bottom, a top view of the surface grains (elongated grains); couette, a side view coloured by v_x")
 
 
 class Bands(_Strict):

@@ -35,6 +35,7 @@ class Cell(Protocol):
     def profile_radius(self, scene) -> float: ...
     def finish_summary(self, sim, out: dict, rows: list[dict], t_drive: float) -> None: ...
     def summary_lines(self, s: dict) -> list[str]: ...  # its lines of the printed summary
+    def draws_picture(self, sim) -> bool: ...  # whether outputs.png draws a picture of this run
     def picture(self, run_dir): ...  # path of the PNG; RuntimeError when it cannot be drawn
     title: str  # its name in tables and plots ("split-bottom cell")
     report_columns: list  # (value, error) columns it adds to the campaign table (campaign.py)

@@ -426,6 +426,80 @@ def plate_surfaces(sim) -> tuple[float, float]:
     return zb, zt
 
 
+PICTURE_SIZE = (6.4, 4.0)  # inches
+PICTURE_DPI = 120
+PICTURE_CMAP = "coolwarm"  # v_x / V: blue -1 (the bottom plate), red +1 (the top plate)
+
+
+def picture(run_dir, path=None) -> "Path":
+    """Side view (x, z) of the periodic box at the last snapshot, written to RUN_DIR/cell_side.png:
+    every sphere of the free grains as a disc of its radius coloured by its grain's x-velocity
+    over the wall speed V (blue -1 = the bottom plate's velocity, red +1 = the top plate's),
+    nearer spheres (smaller y) over farther ones, with their periodic images across x = 0 and
+    x = L; the plates' surfaces as grey bands (bottom: the plate spheres' centres + d/2; top:
+    bottom + the gap of the series row nearest the snapshot). Returns the path."""
+    from pathlib import Path
+
+    import h5py
+    import yaml
+    from matplotlib.collections import EllipseCollection
+
+    from ..export import read_frames
+    from ..plots import _fig
+
+    run_dir = Path(run_dir)
+    h5 = run_dir / "run.h5"
+    frames = read_frames(h5)
+    if not frames:
+        raise ValueError(f"{h5} holds no snapshots")
+    fr = frames[-1]
+    with h5py.File(h5, "r") as f:
+        scene = yaml.safe_load(f["provenance"].attrs["scene_yaml"])
+        kind0 = f["static"]["kind"][...]
+        sr = f["series"]
+        t, gap, rate, phase = sr["time"][...], sr["gap"][...], sr["disc_omega"][...], sr["phase"][...]
+    c = scene["geometry"]["couette"]
+    L = float(c["length"])
+    d = float(scene["particles"]["diameter"])
+    driven = np.nonzero(phase >= 1)[0]
+    V = float(abs(rate[driven[-1]])) if len(driven) else 0.0
+    if not V > 0:
+        V = float(np.max(np.abs(fr.grain_v[:, 0]))) if len(fr.grain_v) else 1.0
+    # the bottom plate's surface (it does not move along z) and the top plate's from the gap
+    z_bottom = float(np.mean(fr.x[kind0 == KIND_PLATE_BOTTOM, 2])) + 0.5 * d
+    z_top = z_bottom + float(gap[int(np.argmin(np.abs(t - fr.time)))])
+    g = fr.grain
+    free = (g >= 0) & (g < len(fr.grain_v)) & (kind0 != KIND_PLATE_BOTTOM) & (kind0 != KIND_PLATE_TOP)
+    x, r = fr.x[free], fr.radius[free]
+    u = np.clip(fr.grain_v[g[free], 0] / V, -1.0, 1.0)
+    order = np.argsort(-x[:, 1], kind="stable")  # farthest (largest y) first
+    x, r, u = x[order], r[order], u[order]
+    xs = np.concatenate([x[:, 0] - L, x[:, 0], x[:, 0] + L])
+    zs = np.tile(x[:, 2], 3)
+    rs, us = np.tile(r, 3), np.tile(u, 3)
+    keep = (xs + rs > 0) & (xs - rs < L)
+    fig, ax = _fig(*PICTURE_SIZE)
+    a = ax[0, 0]
+    coll = EllipseCollection(2 * rs[keep], 2 * rs[keep], np.zeros(int(keep.sum())), units="xy",
+                             offsets=np.column_stack([xs[keep], zs[keep]]), offset_transform=a.transData,
+                             cmap=PICTURE_CMAP, edgecolors="none")
+    coll.set_array(us[keep])
+    coll.set_clim(-1.0, 1.0)
+    a.add_collection(coll)
+    a.axhspan(z_bottom - d, z_bottom, color="0.6", zorder=0)
+    a.axhspan(z_top, z_top + d, color="0.6", zorder=0)
+    a.set_xlim(0.0, L)
+    a.set_ylim(z_bottom - d, z_top + d)
+    a.set_aspect("equal")
+    a.set_xlabel("x (m), flow (periodic)")
+    a.set_ylabel("z (m), gradient")
+    a.set_title(f"{scene.get('name')}: side view at t = {fr.time:.3f} s (plates grey)", fontsize=9)
+    fig.colorbar(coll, ax=a, orientation="horizontal", shrink=0.6, label="v_x / V")
+    out = Path(path) if path else run_dir / "cell_side.png"
+    fig.savefig(out, dpi=PICTURE_DPI)
+    return out
+
+
 class Couette:
     """The plane Couette cell as a splitcell.cells.Cell (see cells/__init__.py)."""
 
@@ -570,9 +644,11 @@ class Couette:
             f"mu_wall {mu['value'] or 0:.3f} +- {mu['error'] or 0:.3f}, nominal strain {cc['nominal_strain_reached']:.3g}"
         ]
 
+    picture = staticmethod(picture)
+
     @staticmethod
-    def picture(run_dir):
-        raise RuntimeError("the top-view picture is drawn for the split-bottom cell only")
+    def draws_picture(sim) -> bool:
+        return True  # spheres and clumps alike: coloured by v_x
 
     @staticmethod
     def analyze(run_dir, *, plots: bool = True, steady_fraction: float | None = None, write: bool = True, **_ignored) -> dict:

@@ -261,6 +261,10 @@ class SplitBottom:
         return []  # the common lines are the split-bottom ones
 
     @staticmethod
+    def draws_picture(sim) -> bool:
+        return bool(sim.model.clump_count)  # coloured by the angle to the streamline: elongated grains only
+
+    @staticmethod
     def picture(run_dir):
         from ..export import render_png
 
