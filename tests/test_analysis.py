@@ -284,6 +284,32 @@ def test_torque_transient_without_reference(tmp_path):
     assert tq["gamma_trans"]["error"] < 0.1
 
 
+def test_measurement_objects_hand_on_their_properties(oriented_runs):
+    """The measurement objects of cells/split_bottom_analysis.py used directly: ShearZone's
+    properties are the fitted erf profile (R_c, W, gamma_dot_max = R_c / (sqrt(pi) W) per unit
+    Omega), the same numbers as its to_json(); Torque and Order built on it agree with the
+    results.json analyze_run wrote; to_json() before compute() is refused."""
+    from splitcell.cells.split_bottom_analysis import Order, ShearZone, Torque, load_run
+    from splitcell.steady import steady_window
+
+    p, res = oriented_runs[1]
+    run = load_run(p)
+    win = steady_window(len(run.rows["step"]), 0.5)
+    with pytest.raises(RuntimeError, match="before compute"):
+        ShearZone(run, win).to_json()
+    sz = ShearZone(run, win).compute()
+    assert sz.ok and sz.reason is None
+    assert sz.R_c == sz.to_json()["R_c_m"]["value"] == res["shear_zone"]["R_c_m"]["value"]
+    assert abs(sz.R_c - RC_TRUE) < 3 * res["shear_zone"]["R_c_m"]["error"]
+    assert abs(sz.W - W_TRUE) < 3 * res["shear_zone"]["W_m"]["error"]
+    assert sz.gamma_dot_max == pytest.approx(abs(run.omega) * sz.R_c / (math.sqrt(math.pi) * sz.W), rel=1e-12)
+    tq = Torque(run, sz, None, None).compute()
+    assert tq.strain == "local" and tq.M_inf == res["torque"]["M_inf_Nm"]["value"]
+    assert tq.gamma_trans == res["torque"]["gamma_trans"] and len(tq.excess) == len(tq.curve.t)
+    o = Order(run, win, sz).compute()
+    assert o.surface["S"] == res["surface"]["S"] and o.bulk["theta_av_deg"] == res["bulk"]["theta_av_deg"]
+
+
 def test_torque_transient_with_reference(tmp_path):
     ref = lambda g: 1 + 0.3 * np.exp(-g / 0.2)  # noqa: E731
     write_run(tmp_path / "ref", scene_dict(torque=True), seed=4, torque=lambda g: 0.1 * ref(g), n_series=400, torque_noise=0.01, with_rows=False)

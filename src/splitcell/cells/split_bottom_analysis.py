@@ -695,6 +695,11 @@ class Bands(Measurement):
         self.run, self.win, self.sz, self.count, self.width, self.tr = run, win, sz, count, width, tr
         self._json: dict | None = None
 
+    @property
+    def bands(self) -> list[dict]:
+        """The bands (r, gamma_dot, I, tracer statistics), innermost first ([] before compute())."""
+        return (self._json or {}).get("bands", [])
+
     def compute(self) -> "Bands":
         run, win, sz, count, width, tr = self.run, self.win, self.sz, self.count, self.width, self.tr
         om = abs(run.omega)
@@ -773,6 +778,16 @@ class Order(Measurement):
     def __init__(self, run: Run, win: Window, sz: ShearZone | None):
         self.run, self.win, self.sz = run, win, sz
         self._json: dict | None = None
+
+    @property
+    def surface(self) -> dict | None:
+        """T, S, D, theta_av of the surface layer over the zone (None before compute())."""
+        return (self._json or {}).get("surface")
+
+    @property
+    def bulk(self) -> dict | None:
+        """The same for the bulk layer below it."""
+        return (self._json or {}).get("bulk")
 
     def compute(self) -> "Order":
         run, win, sz = self.run, self.win, self.sz
@@ -898,7 +913,8 @@ class Torque(Measurement):
                           (fitted; a measured M_max, the peak of the curve, would sit beside it).
 
     Properties after compute(): strain ("local" or "nominal"), curve and reference_curve
-    (TorqueCurve or None), M_inf, M_inf_err (N m), gamma_trans, M_max_over_M_inf (quantities)."""
+    (TorqueCurve or None), excess and excess_sigma, M_inf, M_inf_err (N m), gamma_trans,
+    M_max_over_M_inf (quantities)."""
 
     key = "torque"
 
@@ -907,6 +923,8 @@ class Torque(Measurement):
         self.strain: str | None = None
         self.curve: TorqueCurve | None = None
         self.reference_curve: TorqueCurve | None = None
+        self.excess: np.ndarray | None = None  # the fitted quantity per driven row (M~ or M~ - M~_ref)
+        self.excess_sigma: float | None = None  # its per-row scatter in the steady window
         self._json: dict | None = None
 
     # ---- properties
@@ -951,7 +969,7 @@ class Torque(Measurement):
 
     def _excess(self, out: dict) -> None:
         run, cur, ref_note = self.run, self.curve, self.ref_note
-        self._y, self._sig = cur.Mt.copy(), cur.sigma
+        self.excess, self.excess_sigma = cur.Mt.copy(), cur.sigma
         self._model, fitted = _exp_model, "M~ = 1 + (M_max - 1) exp(-gamma/gamma_trans)"
         curves = {"run": str(run.path)}
         if ref_note:
@@ -962,8 +980,8 @@ class Torque(Measurement):
                 out["reference_note"] = (ref_note + "; " if ref_note else "") + "the reference has no driven torque rows: fitted without subtraction"
             else:
                 mref = np.interp(cur.gamma, rc.gamma, rc.Mt, left=np.nan, right=np.nan)
-                self._y = cur.Mt - mref
-                self._sig = math.sqrt(cur.sigma**2 + rc.sigma**2)
+                self.excess = cur.Mt - mref
+                self.excess_sigma = math.sqrt(cur.sigma**2 + rc.sigma**2)
                 self._model, fitted = _exp_model_ref, "M~ - M~_ref = (M_max - 1) exp(-gamma/gamma_trans)"
                 curves["reference"] = str(self._ref_run.path)
                 out["curve"]["reference_M_tilde"] = _list(mref)
@@ -972,7 +990,7 @@ class Torque(Measurement):
         out["curves"] = curves
 
     def _fit_transient(self, out: dict) -> None:
-        run, cur, y, sig, model, kind = self.run, self.curve, self._y, self._sig, self._model, self.strain
+        run, cur, y, sig, model, kind = self.run, self.curve, self.excess, self.excess_sigma, self._model, self.strain
         ok = np.isfinite(y) & np.isfinite(cur.gamma)
         fit_from = np.nonzero(ok & (cur.t - run.t_drive >= run.ramp))[0]
         reason = None
@@ -1072,6 +1090,11 @@ class Orientation(Measurement):
     def __init__(self, run: Run, sz: ShearZone | None, tr: Tracers):
         self.run, self.sz, self.tr = run, sz, tr
         self._json: dict | None = None
+
+    @property
+    def strain(self) -> str | None:
+        """"local" or "nominal": the strain axis of the histograms (None before compute())."""
+        return (self._json or {}).get("strain")
 
     def compute(self) -> "Orientation":
         run, sz, tr = self.run, self.sz, self.tr
