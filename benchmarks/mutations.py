@@ -103,6 +103,12 @@ MUTATIONS = [
      "        if True:\n            return ok", ["tests/test_refusals.py::test_initial_energy_refused_and_both_named_fixes_are_enough"], "the named overlap is not checked on the rebuilt layout"),
     ("fix_rounded_to_nearest", "src/splitcell/quantities.py", "    return _rounded(x, digits, math.ceil)",
      "    return _rounded(x, digits, round)", ["tests/test_refusals.py::test_couette_pressure_refused_and_the_named_modulus_is_enough", "tests/test_refusals.py::test_cloud_above_the_container_refused_and_the_named_height_is_enough"], "an 'at least' fix rounded to the nearest"),
+    ("ratio_error_no_covariance", "src/splitcell/stats.py", "    resid = [(float(np.mean(num[b])) - R * float(np.mean(den[b]))) / C for b in blocks if len(b)]",
+     "    resid = [float(np.mean(num[b])) / C for b in blocks if len(b)]", ["tests/test_stats.py"],
+     "mu_wall error from the numerator alone (no propagation of the denominator, no covariance)"),
+    ("picture_velocity_sign", "src/splitcell/cells/couette.py", "    u = np.clip(fr.grain_v[g[free], 0] / V, -1.0, 1.0)",
+     "    u = np.clip(-fr.grain_v[g[free], 0] / V, -1.0, 1.0)", ["tests/test_couette.py::test_couette_picture_shows_the_shear"],
+     "Couette picture coloured by -v_x (the shear drawn upside down)"),
 ]
 
 COPY = ["src", "kernels", "tests", "scenes", "benchmarks", "pyproject.toml"]
