@@ -31,7 +31,7 @@ from .cells import CELLS
 from .drive import effective_time
 from .io.hdf5 import HDF5Writer
 from .scene import Scene, driven_time, nominal_strain_rate, scene_to_yaml
-from .shapes import order_tensor_from_moment
+from .order import order_parameters, order_tensor
 from .simulation import Bodies, Layout, Simulation
 from .solver import energy_terms, potential_energy
 from .stability import guard_speed
@@ -41,8 +41,8 @@ from .stats import block_error  # noqa: F401 (re-exported: the old place)
 SERIES = {
     "time": "s",
     "phase": "1",  # 0 settling, 1 driven
-    "disc_angle": "rad",  # the drive's displacement (unit from the cell's DriveSchedule: Couette m)
-    "disc_omega": "rad/s",  # the drive's rate (Couette: m/s)
+    "disc_angle": "rad",  # the drive's displacement (unit from the cell's DriveSchedule: plates m)
+    "disc_omega": "rad/s",  # the drive's rate (plates: m/s)
     "drive_torque": "N m",  # mean axial torque the motor applies to keep the disc at Omega, since the previous row
     "kinetic_energy": "J",
     "contacts": "1",
@@ -236,7 +236,7 @@ class Runner:
         self._sampled = False
         self._members = len(self.sim.model.host_clumps["owner"]) if self.sim.model.clump_count else 0
         self.series = dict(SERIES)
-        drive = self.sim.stepper.drive  # the cell's schedule names its units (Couette: the plates' shift m, speed m/s)
+        drive = self.sim.stepper.drive  # the cell's schedule names its units (plates: their shift m, speed m/s)
         self.series.update({"disc_angle": drive.unit, "disc_omega": drive.rate_unit})
         if self.sim.model.clump_count:
             self.series["order_S"] = "1"  # largest eigenvalue of the order tensor of all grain axes
@@ -595,7 +595,7 @@ class Runner:
         self.cell.finish_summary(sim, summary, rows, t_drive)
         if sc.measurements.energy_audit:
             summary["energy_audit"] = self._energy_audit()
-        if sim.model.clump_count and sc.outputs.png:
+        if sc.outputs.png and self.cell.draws_picture(sim):
             try:
                 with self.timings("picture (PNG)"):
                     summary["picture"] = str(self.cell.picture(self.out))
@@ -711,7 +711,7 @@ class Runner:
             "neighbour_capacity": float(c.capacity),
         }
         if sim.model.clump_count:
-            row["order_S"] = order_tensor_from_moment(sums["ll"] / sums["clumps"])[1]
+            row["order_S"] = order_parameters(order_tensor(sums["ll"] / sums["clumps"]))["S"]
         row.update(extra)
         if self.scene.measurements.energy_audit:
             w, dis, el = energy_terms(c)
@@ -764,7 +764,7 @@ class Runner:
         n = sim.model.sphere_count
         half = np.asarray(torque_rows[len(torque_rows) // 2 :], float)
         r_c, om = prof.profile
-        omega = sc.drive.omega or 0.0  # None in the Couette cell: no disc
+        omega = sc.drive.omega or 0.0  # None in the plane shear cell: no disc
         r_p = 0.5 * (sc.geometry.disc_diameter or 0.0)
         inner = (r_c < 0.5 * r_p) & np.isfinite(om)
         outer = (r_c > r_p + 0.5 * (0.5 * (sc.geometry.container_diameter or 0.0) - r_p)) & np.isfinite(om)
