@@ -9,6 +9,18 @@ at two places at once (the disc and the ring at the split) are separate meshes.
 
 Only the walls marked in wall_mask[i] at the last neighbour build are queried
 (kernels/neighbors.py: wall_candidates); most spheres have none and return at once.
+
+Candidate triangles (issue 19): at each build `wall_cache` stores, per sphere, the faces of its
+walls within reach (r + skin for a static wall, r + 2 skin for a rotating one, measured in the
+wall's frame at the build's pose), WALL_CACHE_CAPACITY at most, each as (wall << 27) | face. The
+contact kernel then takes the closest point over those few faces instead of a BVH query, as long
+as the sphere's position in the wall's frame is within (reach - r) of where the faces were
+gathered: every face closer than r is then among them. A sphere with more faces than the capacity
+(wall_ntri = -1), or one that drifted further in a rotating frame, falls back to the BVH query
+for that wall: no contact is ever dropped. The closest point over a face is Warp's own code
+(native `closest_point_to_triangle` and the same arithmetic as mesh_query_point_no_sign, sliver
+test included), so the cached and the BVH paths pick the same face, u and v (faces at exactly
+equal distance are the one exception: both give the same point when the tie is at a vertex).
 """
 
 import functools
@@ -22,9 +34,106 @@ from .contact_law import ContactParams, contact_energy, hertz_mindlin
 wp.set_module_options({"enable_backward": False})
 
 
+WALL_CACHE_CAPACITY = 16  # candidate faces per sphere (all its walls together)
+MAX_WALL_FACES = 1 << 26  # a cache entry: (wall << 26) | face, wall < 32: fits an int32
+FACE_BITS = wp.constant(26)
+FACE_MASK = wp.constant((1 << 26) - 1)
+GATHER_SLACK = wp.constant(1.001)  # faces gathered within 1.001 x the reach: rounding never loses one
+
+
+@wp.func_native(
+    """
+    wp::vec3 e0 = q - p;
+    wp::vec3 e1 = r - p;
+    wp::vec3 e2 = r - q;
+    wp::vec3 normal = wp::cross(e0, e1);
+    if (wp::length(normal) / (wp::dot(e0, e0) + wp::dot(e1, e1) + wp::dot(e2, e2)) < 1.e-6f)
+        return wp::vec3(3.0e38f, 0.f, 0.f);
+    wp::vec2 barycentric = wp::closest_point_to_triangle(p, q, r, point);
+    float u = barycentric[0];
+    float v = barycentric[1];
+    float w = 1.f - u - v;
+    wp::vec3 c = u * p + v * q + w * r;
+    float dist_sq = wp::length_sq(c - point);
+    return wp::vec3(dist_sq, v, w);
+    """
+)
+def face_closest(p: wp.vec3, q: wp.vec3, r: wp.vec3, point: wp.vec3) -> wp.vec3:
+    """(squared distance, v, w) of the closest point of face (p, q, r) to point, in the words of
+    Warp's mesh_query_point_no_sign (warp/native/mesh.h), so both paths round alike; a sliver
+    face (which that query skips) returns a distance of 3e38."""
+    ...
+
+
+@wp.func
+def face_points(mesh: wp.uint64, face: int):
+    return wp.mesh_get_point(mesh, face * 3), wp.mesh_get_point(mesh, face * 3 + 1), wp.mesh_get_point(mesh, face * 3 + 2)
+
+
 @wp.func
 def rot_z(p: wp.vec3, c: float, s: float):
     return wp.vec3(c * p[0] - s * p[1], s * p[0] + c * p[1], p[2])
+
+
+@functools.cache
+def make_wall_cache():
+    """The kernel that gathers the candidate faces at a neighbour build (only wall scenes compile it)."""
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def wall_cache(
+        meshes: wp.array(dtype=wp.uint64),
+        wall_rotating: wp.array(dtype=wp.int32),
+        wall_centre: wp.array(dtype=wp.vec3),
+        drive_pose: wp.array(dtype=wp.vec4),
+        pose_index: int,
+        x: wp.array(dtype=wp.vec3),
+        radius: wp.array(dtype=float),
+        skin: float,
+        wall_mask: wp.array(dtype=wp.int32),
+        capacity: int,
+        wall_tri: wp.array(dtype=wp.int32),
+        wall_ntri: wp.array(dtype=wp.int32),
+        wall_pose: wp.array(dtype=wp.vec4),
+    ):
+        """wall_tri[e n + i], e < wall_ntri[i]: the faces within reach of sphere i (-1: more than
+        `capacity`); wall_pose[0]: the drive pose of this build (the frame of rotating walls)."""
+        i = wp.tid()
+        pose = drive_pose[pose_index]
+        if i == 0:
+            wall_pose[0] = pose
+        mask = wall_mask[i]
+        n = x.shape[0]
+        cnt = int(0)
+        if mask != 0:
+            xi = x[i]
+            ri = radius[i]
+            for k in range(meshes.shape[0]):
+                if (mask & (1 << k)) == 0:
+                    continue
+                ca = float(1.0)
+                sa = float(0.0)
+                reach = ri + skin
+                if wall_rotating[k] != 0:
+                    ca = pose[0]
+                    sa = pose[1]
+                    reach = ri + 2.0 * skin
+                local = rot_z(xi - wall_centre[k], ca, -sa)
+                rg = reach * GATHER_SLACK
+                mesh = meshes[k]
+                query = wp.mesh_query_aabb(mesh, local - wp.vec3(rg), local + wp.vec3(rg))
+                face = int(0)
+                while wp.mesh_query_aabb_next(query, face):
+                    a, b, c = face_points(mesh, face)
+                    res = face_closest(a, b, c, local)
+                    if res[0] < rg * rg:
+                        if cnt < capacity:
+                            wall_tri[cnt * n + i] = (k << FACE_BITS) | face
+                        cnt += 1
+        if cnt > capacity:
+            cnt = -1
+        wall_ntri[i] = cnt
+
+    return wall_cache
 
 
 @functools.cache
@@ -61,6 +170,11 @@ def make_wall_contacts(audit: bool):
         t_prev: wp.array(dtype=wp.vec3),
         inv_inertia: wp.array(dtype=float),
         gravity: wp.vec3,
+        skin: float,
+        wall_tri: wp.array(dtype=wp.int32),
+        wall_ntri: wp.array(dtype=wp.int32),
+        wall_pose: wp.array(dtype=wp.vec4),
+        x_ref: wp.array(dtype=wp.vec3),
     ):
         i = wp.tid()
         mask = wall_mask[i]
@@ -79,6 +193,9 @@ def make_wall_contacts(audit: bool):
         diss = float(0.0)
         stored = float(0.0)
         work = float(0.0)
+        n_sph = x.shape[0]
+        ntri = wall_ntri[i]
+        ref_pose = wall_pose[0]
         for k in range(n_walls):
             if (mask & (1 << k)) == 0:
                 continue
@@ -92,11 +209,52 @@ def make_wall_contacts(audit: bool):
                 sa = pose[1]
                 omega = disc_omega
             local = rot_z(xi - ctr, ca, -sa)
-            q = wp.mesh_query_point_no_sign(meshes[k], local, ri)
-            if not q.result:
+            mesh = meshes[k]
+            # cached faces: valid while the sphere is within (reach - r) of where they were gathered
+            cached = ntri >= 0
+            if cached:
+                lim = skin
+                cb = float(1.0)
+                sb = float(0.0)
+                if wall_rotating[k] != 0:
+                    lim = 2.0 * skin
+                    cb = ref_pose[0]
+                    sb = ref_pose[1]
+                drift = local - rot_z(x_ref[i] - ctr, cb, -sb)
+                cached = wp.dot(drift, drift) < lim * lim
+            found = bool(False)
+            cp_local = wp.vec3(0.0)
+            if cached:
+                # the closest point over the cached faces; faces at exactly the same distance
+                # that give different points (a tie the BVH breaks by its visiting order) are
+                # left to the BVH query below, so both paths give the same point
+                best = ri * ri
+                tie = bool(False)
+                for e in range(ntri):
+                    code = wall_tri[e * n_sph + i]
+                    if (code >> FACE_BITS) != k:
+                        continue
+                    f_e = code & FACE_MASK
+                    a, b, c = face_points(mesh, f_e)
+                    res = face_closest(a, b, c, local)
+                    if res[0] <= best:
+                        cp_e = wp.mesh_eval_position(mesh, f_e, 1.0 - res[1] - res[2], res[1])
+                        if res[0] < best:
+                            best = res[0]
+                            cp_local = cp_e
+                            found = True
+                            tie = False
+                        elif found and (cp_e[0] != cp_local[0] or cp_e[1] != cp_local[1] or cp_e[2] != cp_local[2]):
+                            tie = True
+                cached = not tie
+            if not cached:
+                q = wp.mesh_query_point_no_sign(mesh, local, ri)
+                found = q.result
+                if found:
+                    cp_local = wp.mesh_eval_position(mesh, q.face, q.u, q.v)
+            if not found:
                 wall_hist[slot] = wp.vec3(0.0)
                 continue
-            cp_local = wp.mesh_eval_position(meshes[k], q.face, q.u, q.v)
             cp = rot_z(cp_local, ca, sa) + ctr  # contact point on the wall, world frame
             d = xi - cp
             dist = wp.length(d)

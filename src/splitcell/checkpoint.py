@@ -108,4 +108,5 @@ def restore(data: dict, *, state: State, contacts: Contacts) -> None:
     state.step = int(data["scalar.step"])
     state.time = float(data["scalar.time"])
     contacts.builds = int(data["scalar.builds"])
+    contacts.wall_ntri.fill_(-1)  # candidate wall faces are not saved: BVH queries until the next build
     contacts.torque_steps = int(data["scalar.torque_steps"])

@@ -12,6 +12,7 @@ import numpy as np
 import warp as wp
 
 from splitcell.kernels.contact_law import ContactParams
+from splitcell.kernels.walls import MAX_WALL_FACES, WALL_CACHE_CAPACITY
 from splitcell.kernels.kinds import (  # noqa: F401 (one definition for host and kernels)
     KIND_CLUMP, KIND_DISC, KIND_FREE, KIND_PLATE_BOTTOM, KIND_PLATE_TOP, KIND_STATIC,
 )
@@ -167,6 +168,9 @@ class Model:
             if not len(bot) or not len(top) or bot[-1] + 1 != top[0] or np.any(np.diff(bot) != 1) or np.any(np.diff(top) != 1):
                 raise ValueError("plate spheres must be contiguous: the bottom plate's, then the top plate's")
             self.plate_range = (int(bot[0]), int(top[0]), int(top[-1]) + 1)
+        big = [w.name for w in self.walls if len(w.mesh.faces) >= MAX_WALL_FACES]
+        if big:
+            raise ValueError(f"wall {big[0]!r} has more than {MAX_WALL_FACES} triangles; decimate the mesh")
         if self.wall_count > 32:
             raise ValueError(f"{self.wall_count} walls: at most 32 are supported (geometry.extra_walls adds one per STL)")
         self.r_max = float(r.max()) if len(r) else 0.0
@@ -277,7 +281,7 @@ class Contacts:
 
     Slot s of sphere i is entry s * n + i of idx, hist and live (kernels/neighbors.py)."""
 
-    def __init__(self, model: Model, capacity: int = 16, *, audit: bool = False):
+    def __init__(self, model: Model, capacity: int = 16, *, audit: bool = False, wall_cache: int = WALL_CACHE_CAPACITY):
         n = model.sphere_count
         self.n = n
         self.device = model.device
@@ -289,6 +293,14 @@ class Contacts:
             self.live = wp.zeros(n * capacity, dtype=wp.uint8)
             self.wall_hist = wp.zeros(max(n * model.wall_count, 1), dtype=wp.vec3)
             self.wall_mask = wp.zeros(n, dtype=wp.int32)
+            # candidate wall faces per sphere, slot-major (kernels/walls.py: wall_cache); -1: not
+            # gathered (or too many): the wall kernel queries the BVH. Not checkpointed: a restored
+            # run queries the BVH until its next build, with the same result. wall_cache = 0: the
+            # BVH for every sphere that has a face within reach (the reference in the tests).
+            self.wall_cache_capacity = int(wall_cache) if model.wall_count else 0
+            self.wall_tri = wp.zeros(max(n * self.wall_cache_capacity, 1), dtype=wp.int32)
+            self.wall_ntri = wp.full(n if model.wall_count else 1, -1, dtype=wp.int32)
+            self.wall_pose = wp.zeros(1, dtype=wp.vec4)  # the drive pose at the last gather
             self.x_ref = wp.zeros(n, dtype=wp.vec3)
             self.rebuild = wp.ones(1, dtype=wp.int32)  # 1: rebuild the list before the next step
             self.need = wp.zeros(1, dtype=wp.int32)  # largest neighbour count near the capacity

@@ -35,7 +35,7 @@ from splitcell.kernels.neighbors import (
 )
 from splitcell.kernels.observe import KE, LL, PAIRS, SERIES_SLOTS, SERIES_THREADS, TORQUE, WALLS, clump_series, sphere_series
 from splitcell.kernels.spheres import make_sphere_contacts
-from splitcell.kernels.walls import make_wall_contacts
+from splitcell.kernels.walls import make_wall_cache, make_wall_contacts
 
 from .drive import DriveSchedule  # noqa: F401 (re-exported: the old place)
 from .model import Contacts, Model, State
@@ -157,9 +157,10 @@ class Stepper:
             device=m.device,
         )
 
-    def _commit(self, state: State, contacts: Contacts) -> None:
-        """The new list replaces the old one (if complete); walls within reach; new reference
-        positions; the rebuild flag cleared."""
+    def _commit(self, state: State, contacts: Contacts, s: int = 0) -> None:
+        """The new list replaces the old one (if complete); walls within reach and their
+        candidate faces (in the frame of pose s of the chunk); new reference positions; the
+        rebuild flag cleared."""
         m = self.model
         n = m.sphere_count
         _, new_count, new_idx, new_hist, new_live = contacts.spare
@@ -179,11 +180,21 @@ class Stepper:
                 ],
                 device=m.device,
             )
+            wp.launch(
+                make_wall_cache(),
+                dim=n,
+                inputs=[
+                    m.mesh_ids, m.wall_rotating, m.wall_centre, self.poses, s, state.x, m.radius, self.skin,
+                    contacts.wall_mask, contacts.wall_cache_capacity, contacts.wall_tri, contacts.wall_ntri,
+                    contacts.wall_pose,
+                ],
+                device=m.device,
+            )
         wp.launch(finish_build, dim=1, inputs=[contacts.go, contacts.rebuild, contacts.build_counter], device=m.device)
 
-    def _build_in_graph(self, state: State, contacts: Contacts) -> None:
+    def _build_in_graph(self, state: State, contacts: Contacts, s: int) -> None:
         self._find(state, contacts)
-        self._commit(state, contacts)
+        self._commit(state, contacts, s)
 
     def grow(self, contacts: Contacts, need: int) -> None:
         """Enough slots per sphere that `need` neighbours stay below the alert level; the
@@ -213,10 +224,15 @@ class Stepper:
                     wp.empty(n * cap, dtype=wp.vec3), wp.empty(n * cap, dtype=wp.uint8),
                 )
 
-    def rebuild(self, state: State, contacts: Contacts) -> None:
+    def rebuild(self, state: State, contacts: Contacts, s: int | None = None) -> None:
         """Neighbour list from the current positions, springs carried over by pair identity,
         growing the capacity until every neighbour fits with room to spare; the walls within
-        reach of each sphere."""
+        reach of each sphere. s: the step of the current chunk (its pose in self.poses); None
+        (outside a chunk): the pose of state.step is written first."""
+        if s is None:
+            s = 0
+            if self.model.wall_count:
+                self._set_poses(state.step, 0)
         self._ensure_spare(contacts)
         while True:
             contacts.need.zero_()
@@ -226,7 +242,7 @@ class Stepper:
             if need <= self.alert(contacts.capacity):
                 break
             self.grow(contacts, need)  # and find again: nothing is dropped
-        self._commit(state, contacts)
+        self._commit(state, contacts, s)
 
     # ------------------------------------------------------------------ stepping
 
@@ -275,6 +291,7 @@ class Stepper:
                     contacts.wall_count, contacts.max_overlap, contacts.torque_acc,
                     contacts.e_diss, contacts.e_work, contacts.e_stored,
                     contacts.f_prev, contacts.t_prev, m.inv_inertia, self.gravity,
+                    self.skin, contacts.wall_tri, contacts.wall_ntri, contacts.wall_pose, contacts.x_ref,
                 ],
                 device=dev,
             )
@@ -332,13 +349,13 @@ class Stepper:
         if not self.graphs:
             for s in range(k):
                 if int(contacts.rebuild.numpy()[0]):
-                    self.rebuild(state, contacts)
+                    self.rebuild(state, contacts, s)
                 self._advance(state, contacts, s)
             return k
         split = self.graph_mode == "split"
         if split:
             if int(contacts.rebuild.numpy()[0]):
-                self.rebuild(state, contacts)
+                self.rebuild(state, contacts, 0)
             contacts.go.fill_(1)
         contacts.need.zero_()
         d0 = int(contacts.steps_done.numpy()[0])
@@ -356,7 +373,7 @@ class Stepper:
         need = int(contacts.need.numpy()[0])
         if not int(contacts.go.numpy()[0]):
             # a build ran out of slots at step `done`: the list was not committed; redo it
-            self.rebuild(state, contacts)
+            self.rebuild(state, contacts, done)
         elif need > self.alert(contacts.capacity):
             self.grow(contacts, need)  # before the next replay
         return done
@@ -368,7 +385,7 @@ class Stepper:
             # kernels/observe.py, launched between replays (loaded here so its compile counts as
             # the first step's)
             kernels = [self.build_neighbors, commit_neighbors, self.sphere_contacts, self.integrate, sphere_series]
-            kernels += [self.wall_contacts] if self.model.wall_count else []
+            kernels += [self.wall_contacts, make_wall_cache()] if self.model.wall_count else []
             kernels += [self.clump_step] if self.model.clump_count else []
             if self.model.plates is not None:
                 from splitcell.kernels.couette import plate_step
@@ -385,6 +402,7 @@ class Stepper:
         names = [getattr(state, a).ptr for a in state.arrays]
         names += [getattr(contacts, a).ptr for a in contacts.arrays]
         names += [a.ptr for a in contacts.spare[1:]]
+        names += [contacts.wall_tri.ptr, contacts.wall_ntri.ptr, contacts.wall_pose.ptr]
         key = (k, self.graph_mode, contacts.capacity, tuple(names))
         graph = self._graphs.get(key)
         if graph is None:
@@ -396,7 +414,7 @@ class Stepper:
             with wp.ScopedCapture(device=self.model.device, force_module_load=False) as cap:
                 for s in range(k):
                     if full:
-                        wp.capture_if(contacts.rebuild, on_true=self._build_in_graph, state=state, contacts=contacts)
+                        wp.capture_if(contacts.rebuild, on_true=self._build_in_graph, state=state, contacts=contacts, s=s)
                     wp.capture_if(contacts.go, on_true=self._advance, state=state, contacts=contacts, s=s, halt=not full)
             graph = self._graphs[key] = cap.graph
         return graph
