@@ -1,0 +1,127 @@
+"""Wall contacts from the per-sphere candidate faces (kernels/walls.py: wall_cache, issue 19)
+equal the BVH query bit for bit: force, torque, wall springs and disc torque, for spheres on the
+flat disc and ring, on the curved side wall, at edges and vertices of the meshes, on the
+turning disc inside and beyond the cached reach, and at the disc's centre where the fan of
+faces overflows the capacity."""
+
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from splitcell.model import Contacts
+from splitcell.scene import load_scene
+from splitcell.simulation import Simulation
+
+DATA = Path(__file__).parent / "data"
+
+
+def _pair(n_steps: int = 0):
+    """Two copies of the tiny scene: a with the face cache, b with none (every query a BVH one)."""
+    scene = load_scene(DATA / "tiny.yaml")
+    a = Simulation(scene, "cpu", graphs=True)
+    b = Simulation(scene, "cpu", a.layout, graphs=True)
+    b.contacts = Contacts(b.model, capacity=a.contacts.capacity, wall_cache=0)
+    for s in (a, b):
+        s.start_drive(0.0)
+        s.stepper.step(s.state, s.contacts, n_steps)
+    return a, b
+
+
+def _assert_same(a: Simulation, b: Simulation):
+    for k in a.state.arrays:
+        np.testing.assert_array_equal(getattr(a.state, k).numpy(), getattr(b.state, k).numpy(), err_msg=k)
+    for k in ("wall_hist", "torque_acc", "wall_count"):
+        np.testing.assert_array_equal(getattr(a.contacts, k).numpy(), getattr(b.contacts, k).numpy(), err_msg=k)
+
+
+def test_settling_tiny_cell_same_with_and_without_cache():
+    """6000 steps of the tiny cell settling onto the turning disc, ring and side wall."""
+    a, b = _pair(6000)
+    _assert_same(a, b)
+    assert int(a.contacts.wall_count.numpy().sum()) >= 20  # the grains do lean on the walls
+    nt = a.contacts.wall_ntri.numpy()
+    assert (nt > 0).sum() >= 20  # and the cache served them
+    assert a.stepper.disc_torque(a.contacts) == b.stepper.disc_torque(b.contacts)
+
+
+def _probes(sim: Simulation, rng: np.random.Generator, r: float) -> np.ndarray:
+    """Sphere centres (radius r) touching the walls, overlapping them by 0.1 r to 0.5 r: on
+    faces, at vertices and at edge midpoints of each mesh, and one at the disc's centre (where
+    the fan's faces outnumber the cache capacity)."""
+    pts = []
+    for w in sim.model.walls:
+        mesh = w.mesh
+        on = [trimesh.sample.sample_surface(mesh, 20, seed=int(rng.integers(1 << 30)))[0]]
+        on.append(np.asarray(mesh.vertices)[rng.choice(len(mesh.vertices), 15)])
+        e = np.asarray(mesh.edges_unique)[rng.choice(len(mesh.edges_unique), 15)]
+        on.append(np.asarray(mesh.vertices)[e].mean(1))
+        for p in np.vstack(on):
+            inward = np.array([0.0, 0.0, 1.0]) if w.name != "side" else -np.array([p[0], p[1], 0.0]) / np.hypot(p[0], p[1])
+            pts.append(p + inward * r * rng.uniform(0.5, 0.9))
+    pts.append(np.array([0.0, 0.0, 0.7 * r]))
+    return np.asarray(pts)
+
+
+def test_probe_spheres_on_faces_edges_vertices_and_turning_disc():
+    a, b = _pair(0)
+    rng = np.random.default_rng(19)
+    free = np.nonzero(a.model.host_kind == 0)[0]
+    r_min = float(a.model.host_radius[free].min())
+    probes = _probes(a, rng, r_min)
+    probes = np.vstack([probes[:-1][: len(free) - 1], probes[-1:]])  # keep the disc's centre
+    idx = free[: len(probes)]
+    assert len(probes) >= 100
+    x = a.state.x.numpy().copy()  # (a CPU array's numpy() is a view)
+    x[free] = np.array([0.0, 0.0, 0.04]) + np.arange(len(free))[:, None] * [1e-3, 0, 0]  # the rest away from the walls
+    x[idx] = probes
+    v = rng.normal(0.0, 0.05, (len(x), 3)).astype(np.float32)
+    w = rng.normal(0.0, 5.0, (len(x), 3)).astype(np.float32)
+    for s in (a, b):
+        s.state.x.assign(x.astype(np.float32))
+        s.state.x_lo.zero_()
+        s.state.v.assign(v)
+        s.state.w.assign(w)
+        s.contacts.rebuild.fill_(1)
+        s.stepper.step(s.state, s.contacts, 1)  # gather at this pose, then one step
+    _assert_same(a, b)
+    nt = a.contacts.wall_ntri.numpy()
+    assert int(a.contacts.wall_count.numpy()[idx].sum()) >= 0.8 * len(idx)  # the probes do touch
+    assert (nt[idx] > 0).sum() >= 0.8 * len(idx)  # the cache served them
+    assert nt[idx[-1]] == -1  # the disc's centre: more faces than the capacity, BVH queries
+    # the disc turns with no rebuild in between: small angles stay within the cached reach,
+    # larger ones take the sphere beyond it (BVH queries); the glued grains follow the pose
+    for angle in (1e-4, 0.02, 0.1, 0.6):
+        pose = np.zeros((len(a.stepper.poses), 4), np.float32)
+        pose[:] = (np.cos(angle), np.sin(angle), 40.0, angle)
+        for s in (a, b):
+            s.stepper.poses.assign(pose)
+            s.stepper._advance(s.state, s.contacts, 0)
+        _assert_same(a, b)
+    assert 2 * a.stepper.skin < 0.6 * 0.01  # at 0.6 rad a probe 10 mm out moves beyond 2 skin in the disc's frame
+    assert a.stepper.disc_torque(a.contacts) == b.stepper.disc_torque(b.contacts)
+
+
+PAY = textwrap.dedent(
+    """
+    from pathlib import Path
+    from splitcell.scene import load_scene
+    from splitcell.simulation import Simulation
+    from splitcell.kernels.walls import make_wall_cache
+    sim = Simulation(load_scene(Path(%r)), "cpu")
+    sim.stepper.step(sim.state, sim.contacts, 3)
+    print("wall_cache", len(make_wall_cache().module.execs), sim.contacts.wall_tri.shape[0])
+    """
+)
+
+
+def test_scene_without_walls_compiles_no_wall_cache():
+    """Pay for use: the Couette cell (no wall meshes) never loads the gather kernel, and its
+    Contacts hold a one-entry placeholder for the face cache."""
+    out = subprocess.run([sys.executable, "-c", PAY % str(DATA / "tiny_couette.yaml")], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    line = [ln for ln in out.stdout.splitlines() if ln.startswith("wall_cache")][0]
+    assert line == "wall_cache 0 1"
