@@ -1,7 +1,9 @@
 """Rigid clumps of spheres: wrench from member contacts, integration, member poses.
 
-Only scenes with elongated grains launch this module. One thread per clump (members are stored
-contiguously from member_start[b]):
+Only scenes with elongated grains launch this module. clump_step: one thread per clump (members
+are stored contiguously from member_start[b]) for the wrench and the clump's own update;
+clump_members: one thread per member for its pose and velocity (issue 19: the second walk over
+the members, moved to member threads, same arithmetic, bit for bit):
 
     F = sum f_i,  T = sum (x_i - X) x f_i + tau_i
     V += (F / M + g) dt;  X += V dt            (X the two-float pair body_x + body_x_lo: kernels/twofloat.py)
@@ -136,17 +138,42 @@ def make_clump_step(periodic: bool):
         body_q_lo[b] = q_lo
         body_l[b] = lw
         body_w[b] = wb
-        for k in range(n):
-            i = s0 + k
-            arm = wp.quat_rotate(q, member_offset[i])
-            if wp.static(periodic):
-                x[i] = wrap(xb + (xl + arm), box)
-            else:
-                x[i] = xb + (xl + arm)
-            v[i] = vb + wp.cross(wb, arm)
-            w[i] = wb
 
     return clump_step
+
+
+@functools.cache
+def make_clump_members(periodic: bool):
+    """Member poses and velocities from their clump's new pose, one thread per member sphere
+    (members are spheres 0 .. M-1, body[i] their clump): the same arithmetic as a walk over the
+    members by the clump's thread, but with coalesced reads and writes and M threads, not B."""
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def clump_members(
+        body: wp.array(dtype=wp.int32),
+        body_x: wp.array(dtype=wp.vec3),
+        body_x_lo: wp.array(dtype=wp.vec3),
+        body_q: wp.array(dtype=wp.quat),
+        body_v: wp.array(dtype=wp.vec3),
+        body_w: wp.array(dtype=wp.vec3),
+        member_offset: wp.array(dtype=wp.vec3),
+        x: wp.array(dtype=wp.vec3),
+        v: wp.array(dtype=wp.vec3),
+        w: wp.array(dtype=wp.vec3),
+        box: wp.vec3,
+    ):
+        i = wp.tid()
+        b = body[i]
+        wb = body_w[b]
+        arm = wp.quat_rotate(body_q[b], member_offset[i])
+        if wp.static(periodic):
+            x[i] = wrap(body_x[b] + (body_x_lo[b] + arm), box)
+        else:
+            x[i] = body_x[b] + (body_x_lo[b] + arm)
+        v[i] = body_v[b] + wp.cross(wb, arm)
+        w[i] = wb
+
+    return clump_members
 
 
 clump_step = make_clump_step(False)

@@ -178,6 +178,7 @@ class Model:
         if b.clumps is not None:
             c = b.clumps
             self.clump_count = len(c["x"])
+            self.member_total = len(c["owner"])  # member spheres: 0 .. member_total - 1
             self.host_clumps = c
             with wp.ScopedDevice(device):
                 self.body_inv_mass = wp.array((1.0 / c["mass"]).astype(np.float32), dtype=float)

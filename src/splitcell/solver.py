@@ -28,7 +28,7 @@ import warnings
 import numpy as np
 import warp as wp
 
-from splitcell.kernels.clumps import make_clump_step
+from splitcell.kernels.clumps import make_clump_members, make_clump_step
 from splitcell.kernels.integrate import guard_check, make_integrate
 from splitcell.kernels.neighbors import (
     commit_neighbors, finish_build, halt_on_rebuild, make_build_neighbors, wall_candidates,
@@ -103,6 +103,7 @@ class Stepper:
         self.build_neighbors = make_build_neighbors(self.periodic)
         self.integrate = make_integrate(self.periodic)
         self.clump_step = make_clump_step(self.periodic)
+        self.clump_members = make_clump_members(self.periodic)
         if self.periodic and model.wall_count:
             raise ValueError("wall meshes in a periodic box are not supported (the Couette plates are glued spheres)")
         cut = 2 * model.r_max + skin
@@ -306,6 +307,13 @@ class Stepper:
                 ],
                 device=dev,
             )
+            wp.launch(
+                self.clump_members,
+                dim=m.member_total,
+                inputs=[m.body, state.body_x, state.body_x_lo, state.body_q, state.body_v, state.body_w, m.member_offset,
+                        state.x, state.v, state.w, self.box],
+                device=dev,
+            )
         plate = self._no_plate
         if m.plates is not None:  # only the Couette cell launches (and so compiles) kernels/couette.py
             from splitcell.kernels.couette import plate_step
@@ -386,7 +394,7 @@ class Stepper:
             # the first step's)
             kernels = [self.build_neighbors, commit_neighbors, self.sphere_contacts, self.integrate, sphere_series]
             kernels += [self.wall_contacts, make_wall_cache()] if self.model.wall_count else []
-            kernels += [self.clump_step] if self.model.clump_count else []
+            kernels += [self.clump_step, self.clump_members] if self.model.clump_count else []
             if self.model.plates is not None:
                 from splitcell.kernels.couette import plate_step
 
