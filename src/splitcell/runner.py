@@ -280,7 +280,7 @@ class Runner:
 
         walls = {w.name: (np.asarray(w.mesh.vertices), np.asarray(w.mesh.faces)) for w in self.sim.walls}
         rotating = {w.name: w.centre for w in self.sim.walls if w.rotating}
-        return VTKWriter(self.out, walls, rotating, resume_time=resume_time)
+        return VTKWriter(self.out, walls, rotating, resume_time=resume_time, asynchronous=True)
 
     # ------------------------------------------------------------------ the loop
 
@@ -373,10 +373,11 @@ class Runner:
             lp.torque_rows = list(r["profile.torque_rows"])
             if lp.phase >= PHASE_DRIVE:
                 sim.start_drive(lp.t_drive)
-            lp.h5 = HDF5Writer(self.h5_path, static=self._static(), provenance=self._provenance(), series=self.series, resume_step=sim.state.step)
+            lp.h5 = HDF5Writer(self.h5_path, static=self._static(), provenance=self._provenance(), series=self.series, resume_step=sim.state.step,
+                               asynchronous=True)
             lp.vtk = self._vtk_writer(sim.state.time) if sched.vtk_every else None
         else:
-            lp.h5 = HDF5Writer(self.h5_path, static=self._static(), provenance=self._provenance(), series=self.series)
+            lp.h5 = HDF5Writer(self.h5_path, static=self._static(), provenance=self._provenance(), series=self.series, asynchronous=True)
             lp.vtk = self._vtk_writer(None) if sched.vtk_every else None
         if lp.phase >= PHASE_DRIVE:
             self._set_drive_end(lp)
@@ -395,7 +396,9 @@ class Runner:
 
     def _save(self, lp: _Loop) -> None:
         sim = self.sim
-        lp.h5.backup()  # run.h5.bak: what resuming falls back to if run.h5 is left unreadable
+        if lp.vtk is not None:
+            lp.vtk.drain()  # frames are written in the background (io/background.py): on disk before the checkpoint
+        lp.h5.backup()  # (drains its queue first) run.h5.bak: what resuming falls back to if run.h5 is left unreadable
         checkpoint.save(
             self.ckpt_path,
             state=sim.state,
@@ -535,9 +538,14 @@ class Runner:
     def _close(self, lp: _Loop, final: bool = False) -> None:
         """The one close-out of the writers; `final` adds the final snapshot and VTK frame."""
         self._close_bar(lp)
-        if final:
-            self._snapshot(lp.h5, "final")
-        lp.h5.close()
+        try:
+            if final:
+                self._snapshot(lp.h5, "final")
+            lp.h5.close()  # drains the background writes; a failed one raises here
+        except BaseException:
+            if lp.vtk is not None:
+                lp.vtk.close()  # its queued frames still written, then the error goes on
+            raise
         if lp.vtk is not None:
             if final and lp.sched.vtk_every and self.sim.state.step % lp.sched.vtk_every != 0:
                 self._vtk_frame(lp.vtk)

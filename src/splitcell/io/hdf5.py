@@ -24,6 +24,7 @@ import h5py
 import numpy as np
 
 from .. import chaos
+from .background import Background
 
 STEP_SERIES = "step"
 """Name of the always-present int64 step series."""
@@ -60,8 +61,15 @@ class HDF5Writer:
         names and units must equal ``series``. Raises :class:`FileNotFoundError` when the file
         does not exist.
 
+    asynchronous:
+        Queue the writes (series rows, tables, attributes, snapshots) to a background thread
+        (io/background.py): arguments are checked and copied in the caller's thread, the HDF5
+        work runs in the worker; backup() and close() drain the queue first, and a failed write
+        raises in the caller at its next call. Default False: every call writes before it returns.
+
     Steps appended must be strictly increasing. The file is flushed after every write, so a
-    killed run loses at most the row being written.
+    killed run loses at most the row being written (asynchronous: the rows still queued, all
+    after the last backup()).
     """
 
     def __init__(
@@ -72,8 +80,10 @@ class HDF5Writer:
         provenance: dict[str, str],
         series: dict[str, str],
         resume_step: int | None = None,
+        asynchronous: bool = False,
     ) -> None:
         self.path = pathlib.Path(path)
+        self._bg: Background | None = None
         if STEP_SERIES in series:
             raise ValueError(f"series name {STEP_SERIES!r} is reserved; the step series is always written")
         for name, unit in series.items():
@@ -117,6 +127,24 @@ class HDF5Writer:
                 shutil.copyfile(bak, self.path)
                 self._open_resume(int(resume_step))
         self._file.flush()
+        if asynchronous:
+            self._bg = Background(f"hdf5 {self.path.name}")
+
+    def _do(self, fn, *args) -> None:
+        """Run a write now, or queue it (asynchronous)."""
+        if self._bg is None:
+            fn(*args)
+        else:
+            self._bg.submit(fn, *args)
+
+    def _keep(self, a) -> np.ndarray:
+        """An array argument as the write will see it: a copy when queued (the caller may reuse it)."""
+        return np.asarray(a) if self._bg is None else np.array(a, copy=True)
+
+    def drain(self) -> None:
+        """Wait for the queued writes (asynchronous); re-raise a failed one's error."""
+        if self._bg is not None:
+            self._bg.drain()
 
     @property
     def backup_path(self) -> pathlib.Path:
@@ -124,7 +152,9 @@ class HDF5Writer:
 
     def backup(self) -> None:
         """Flush and copy the file to ``<name>.bak`` (a temporary copy renamed over the old one),
-        taken with every checkpoint: resuming falls back to it if the file was left unreadable."""
+        taken with every checkpoint: resuming falls back to it if the file was left unreadable.
+        Drains the queued writes first, so the copy holds every row appended before the call."""
+        self.drain()
         if self._file is not None:
             self._file.flush()
         tmp = self.path.with_name(self.path.name + ".bak.tmp")
@@ -234,9 +264,12 @@ class HDF5Writer:
         if self._last_step is not None and step <= self._last_step:
             raise ValueError(f"step {step} does not exceed the previous step {self._last_step}")
         row = {name: float(values[name]) for name in self._names}
+        self._rows += 1
+        self._last_step = step
+        self._do(self._write_row, f, self._rows, step, row)
 
+    def _write_row(self, f: h5py.File, n: int, step: int, row: dict[str, float]) -> None:
         g_series = f["series"]
-        n = self._rows + 1
         for name in self._names:
             ds = g_series[name]
             ds.resize((n,))
@@ -246,30 +279,37 @@ class HDF5Writer:
         ds = g_series[STEP_SERIES]
         ds.resize((n,))
         ds[n - 1] = step
-        self._rows = n
-        self._last_step = step
         chaos.point("hdf5.flush")  # "hdf5.flush~": killed from a timer inside the flush
         f.flush()
 
     def set_attrs(self, group: str, attrs: dict) -> None:
         """Attributes of a group (created if needed), e.g. the bin layout of /measure."""
-        g = self._require_open().require_group(group)
+        f = self._require_open()
+        self._do(self._write_attrs, f, group, dict(attrs))
+
+    @staticmethod
+    def _write_attrs(f: h5py.File, group: str, attrs: dict) -> None:
+        g = f.require_group(group)
         for k, v in attrs.items():
             g.attrs[k] = v
-        self._file.flush()
+        f.flush()
 
     def append_table(self, table: str, step: int, arrays: dict[str, np.ndarray], units: dict[str, str]) -> None:
         """Append rows to /measure/<table>: every array's leading axis is the rows (all equal
         in length); datasets are created resizable (gzip) on the first call. The rows' step goes
         to /measure/<table>/step; it is written last, so a half-written append is cut on resume."""
         f = self._require_open()
-        g = f.require_group("measure").require_group(table)
         lengths = {len(np.asarray(a)) for a in arrays.values()}
         if len(lengths) != 1:
             raise ValueError(f"/measure/{table}: arrays differ in length {sorted(lengths)}")
         n = lengths.pop()
-        for name, a in list(arrays.items()) + [(STEP_SERIES, np.full(n, step, np.int64))]:
-            a = np.asarray(a)
+        items = [(name, self._keep(a)) for name, a in arrays.items()]
+        self._do(self._write_table, f, table, items + [(STEP_SERIES, np.full(n, step, np.int64))], dict(units), n)
+
+    @staticmethod
+    def _write_table(f: h5py.File, table: str, items: list, units: dict[str, str], n: int) -> None:
+        g = f.require_group("measure").require_group(table)
+        for name, a in items:
             if name not in g:
                 ds = g.create_dataset(
                     name, shape=(0,) + a.shape[1:], maxshape=(None,) + a.shape[1:], dtype=a.dtype,
@@ -287,6 +327,11 @@ class HDF5Writer:
         uncompressed) and ``attrs`` as its attributes, replacing an existing group of that name;
         then flush. Units belong in ``attrs`` or the array names, e.g. ``{"time_s": 1.5}``."""
         f = self._require_open()
+        arrays = {key: self._keep(a) for key, a in arrays.items()}
+        self._do(self._write_snapshot, f, name, arrays, dict(attrs))
+
+    @staticmethod
+    def _write_snapshot(f: h5py.File, name: str, arrays: dict[str, np.ndarray], attrs: dict) -> None:
         g_snaps = f.require_group("snapshots")
         if name in g_snaps:
             del g_snaps[name]
@@ -302,11 +347,16 @@ class HDF5Writer:
         f.flush()
 
     def close(self) -> None:
-        """Flush and close the file. Idempotent."""
-        if self._file is not None:
-            self._file.flush()
-            self._file.close()
-            self._file = None
+        """Drain the queued writes, flush and close the file (also when a queued write failed,
+        whose error is then raised). Idempotent."""
+        try:
+            if self._bg is not None:
+                self._bg.close()
+        finally:
+            if self._file is not None:
+                self._file.flush()
+                self._file.close()
+                self._file = None
 
     def __enter__(self) -> HDF5Writer:
         return self

@@ -26,6 +26,8 @@ from typing import Any
 
 import numpy as np
 
+from .background import Background
+
 PVD_NAME = "cell.pvd"
 """File name of the time-series collection inside ``out_dir``."""
 
@@ -100,8 +102,14 @@ class VTKWriter:
         per-frame files (``particles_NNNNNN.vtp``, ``wall_*_NNNNNN.vtp``) left in ``out_dir/vtk``
         by an earlier run are deleted.
 
+    asynchronous:
+        Queue each frame's file writes to a background thread (io/background.py): the frame's
+        time and angles are checked in the caller's thread, the .vtp files and cell.pvd are
+        written by the worker, in order; drain() and close() wait for them, and a failed write
+        raises in the caller at its next call. Default False.
+
     ``cell.pvd`` is rewritten atomically after construction and after every frame, so it always
-    lists exactly the finished frames.
+    lists exactly the finished frames (asynchronous: the frames whose files are written).
     """
 
     def __init__(
@@ -111,6 +119,7 @@ class VTKWriter:
         rotating: dict[str, tuple[float, float]] | None = None,
         *,
         resume_time: float | None = None,
+        asynchronous: bool = False,
     ) -> None:
         import pyvista
 
@@ -148,7 +157,14 @@ class VTKWriter:
             if name not in self._rotating:
                 verts, faces = self._walls[name]
                 self._save(self._wall_mesh(verts, faces), self._static_wall_file(name))
+        self._listed = list(self._frames)  # the frames cell.pvd lists (written by the worker when asynchronous)
         self._write_pvd()
+        self._bg = Background(f"vtk {self.out_dir.name}") if asynchronous else None
+
+    def drain(self) -> None:
+        """Wait for the queued frames (asynchronous); re-raise a failed write's error."""
+        if self._bg is not None:
+            self._bg.drain()
 
     # ------------------------------------------------------------------ public API
 
@@ -208,12 +224,24 @@ class VTKWriter:
                 f"frame time {time!r} s is not after the previous frame's time {self._frames[-1].time!r} s"
             )
         angles = self._validate_angles(wall_angles or {})
-        cloud = self._particle_cloud(positions, radii, point_data)
+        if self._bg is not None:  # the cloud keeps references to its arrays: copies (a CPU device's .numpy() is live)
+            positions, radii = np.array(positions, copy=True), np.array(radii, copy=True)
+            point_data = {k: np.array(v, copy=True) for k, v in point_data.items()}
+        cloud = self._particle_cloud(positions, radii, point_data)  # checked in the caller's thread
         cloud.field_data["time"] = np.array([time], dtype=np.float64)
-
         index = self._next_frame
-        tag = _frame_tag(index)
         frame = _Frame(index=index, time=time)
+        if self._bg is None:
+            self._write_files(frame, cloud, angles)
+        else:
+            self._bg.submit(self._write_files, frame, cloud, angles)
+        self._frames.append(frame)
+        self._next_frame = index + 1
+
+    def _write_files(self, frame: _Frame, cloud, angles: dict[str, float]) -> None:
+        """The frame's .vtp files, then cell.pvd listing it."""
+        time = frame.time
+        tag = _frame_tag(frame.index)
         particles_file = f"{VTK_SUBDIR}/particles_{tag}.vtp"
         self._save(cloud, particles_file)
         frame.parts.append(_Part(0, PARTICLES_NAME, particles_file))
@@ -230,18 +258,22 @@ class VTKWriter:
                 wall_file = self._static_wall_file(name)
             frame.parts.append(_Part(self._part_of[name], name, wall_file))
 
-        self._frames.append(frame)
-        self._next_frame = index + 1
+        self._listed.append(frame)
         from .. import chaos
 
         chaos.point("vtk.frame")  # the frame's files written, cell.pvd not yet
         self._write_pvd()
 
     def close(self) -> None:
-        """Rewrite ``cell.pvd`` a last time and refuse further frames. Idempotent."""
+        """Drain the queued frames, rewrite ``cell.pvd`` a last time and refuse further frames
+        (a failed queued write raises here, after cell.pvd lists the frames written). Idempotent."""
         if not self._closed:
-            self._write_pvd()
             self._closed = True
+            try:
+                if self._bg is not None:
+                    self._bg.close()
+            finally:
+                self._write_pvd()
 
     def __enter__(self) -> VTKWriter:
         return self
@@ -406,7 +438,7 @@ class VTKWriter:
         """Write ``cell.pvd`` listing every finished frame: temp file in ``out_dir``, then os.replace."""
         root = ET.Element("VTKFile", type="Collection", version="0.1", byte_order="LittleEndian")
         collection = ET.SubElement(root, "Collection")
-        for frame in self._frames:
+        for frame in self._listed:
             for p in frame.parts:
                 ET.SubElement(
                     collection,

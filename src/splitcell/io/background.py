@@ -1,0 +1,88 @@
+"""A background writer thread: file writes off the stepping loop's critical path (issue 19).
+
+The caller copies its data from the device and checks its arguments in its own thread (so a
+bad call still raises at once); the write itself (HDF5 datasets with gzip, VTK files) is queued
+and runs in one worker thread per writer, in the order submitted. Guarantees:
+
+- order: writes run one at a time, in submission order;
+- drain: `drain()` returns once every queued write has finished (the writers drain before a
+  checkpoint's backup and at close, so a checkpoint never refers to a row not yet on disk);
+- errors: the first exception a write raises is re-raised in the caller's thread at the next
+  submit, drain or close, and the writes queued after it are skipped (nothing is written out
+  of order after a failure);
+- exit: a writer not closed is drained at interpreter exit (atexit);
+- memory: at most `depth` writes wait in the queue; a further submit blocks until one is done.
+
+A kill -9 loses at most the queued writes, all of them after the last checkpoint (a resume
+truncates those rows and writes them again).
+"""
+
+from __future__ import annotations
+
+import atexit
+import queue
+import threading
+import weakref
+
+_LIVE: "weakref.WeakSet[Background]" = weakref.WeakSet()
+
+
+class Background:
+    def __init__(self, name: str, depth: int = 16) -> None:
+        self._q: queue.Queue = queue.Queue(maxsize=depth)
+        self._error: BaseException | None = None  # raised once in the caller's thread
+        self._failed = False  # a write failed: the later ones are skipped
+        self._closed = False
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+        self._thread.start()
+        _LIVE.add(self)
+
+    def _run(self) -> None:
+        while True:
+            item = self._q.get()
+            try:
+                if item is None:
+                    return
+                fn, args, kwargs = item
+                if not self._failed:
+                    try:
+                        fn(*args, **kwargs)
+                    except BaseException as exc:  # noqa: BLE001 - re-raised in the caller's thread
+                        self._error = exc
+                        self._failed = True
+            finally:
+                self._q.task_done()
+
+    def check(self) -> None:
+        """Re-raise (once) the error of a failed write."""
+        if self._error is not None:
+            exc, self._error = self._error, None
+            raise exc
+
+    def submit(self, fn, *args, **kwargs) -> None:
+        self.check()
+        if self._closed:
+            raise RuntimeError("background writer is closed")
+        self._q.put((fn, args, kwargs))
+
+    def drain(self) -> None:
+        """Wait for every queued write; re-raise a write's error."""
+        if not self._closed:
+            self._q.join()
+        self.check()
+
+    def close(self) -> None:
+        """Drain, stop the thread, re-raise a write's error. Idempotent."""
+        if not self._closed:
+            self._q.join()
+            self._q.put(None)
+            self._thread.join()
+            self._closed = True
+        self.check()
+
+
+@atexit.register
+def _drain_all() -> None:
+    for bg in list(_LIVE):
+        if not bg._closed:
+            bg._q.join()
