@@ -12,11 +12,12 @@ Only the walls marked in wall_mask[i] at the last neighbour build are queried
 
 Candidate triangles (issue 19): at each build `wall_cache` stores, per sphere, the faces of its
 walls within reach (r + skin for a static wall, r + 2 skin for a rotating one, measured in the
-wall's frame at the build's pose), WALL_CACHE_CAPACITY at most, each as (wall << 27) | face. The
+wall's frame at the build's pose), each as (wall << 26) | face, in one shared pool (a range per
+sphere that has any; most have none), grown by the host when a build asked for more. The
 contact kernel then takes the closest point over those few faces instead of a BVH query, as long
 as the sphere's position in the wall's frame is within (reach - r) of where the faces were
-gathered: every face closer than r is then among them. A sphere with more faces than the capacity
-(wall_ntri = -1), or one that drifted further in a rotating frame, falls back to the BVH query
+gathered: every face closer than r is then among them. A sphere whose faces did not fit in the
+pool (wall_ntri = -1), or one that drifted further in a rotating frame, falls back to the BVH query
 for that wall: no contact is ever dropped. The closest point over a face is Warp's own code
 (native `closest_point_to_triangle` and the same arithmetic as mesh_query_point_no_sign, sliver
 test included), so the cached and the BVH paths pick the same face, u and v (faces at exactly
@@ -34,7 +35,7 @@ from .contact_law import ContactParams, contact_energy, hertz_mindlin
 wp.set_module_options({"enable_backward": False})
 
 
-WALL_CACHE_CAPACITY = 16  # candidate faces per sphere (all its walls together)
+WALL_POOL_PER_SPHERE = 4  # initial pool of cached faces, entries per sphere (grown on demand)
 MAX_WALL_FACES = 1 << 26  # a cache entry: (wall << 26) | face, wall < 32: fits an int32
 FACE_BITS = wp.constant(26)
 FACE_MASK = wp.constant((1 << 26) - 1)
@@ -75,6 +76,45 @@ def rot_z(p: wp.vec3, c: float, s: float):
     return wp.vec3(c * p[0] - s * p[1], s * p[0] + c * p[1], p[2])
 
 
+@wp.func
+def _gather(
+    meshes: wp.array(dtype=wp.uint64), wall_rotating: wp.array(dtype=wp.int32), wall_centre: wp.array(dtype=wp.vec3),
+    pose: wp.vec4, xi: wp.vec3, ri: float, skin: float, mask: int,
+    wall_tri: wp.array(dtype=wp.int32), start: int, write: bool,
+):
+    """The faces within reach of a sphere (written from wall_tri[start] on if `write`); returns
+    their number. The order is the BVH's AABB traversal order, the same on every call."""
+    cnt = int(0)
+    for k in range(meshes.shape[0]):
+        if (mask & (1 << k)) == 0:
+            continue
+        ca = float(1.0)
+        sa = float(0.0)
+        reach = ri + skin
+        if wall_rotating[k] != 0:
+            ca = pose[0]
+            sa = pose[1]
+            reach = ri + 2.0 * skin
+        local = rot_z(xi - wall_centre[k], ca, -sa)
+        rg = reach * GATHER_SLACK
+        mesh = meshes[k]
+        query = wp.mesh_query_aabb(mesh, local - wp.vec3(rg), local + wp.vec3(rg))
+        face = int(0)
+        while wp.mesh_query_aabb_next(query, face):
+            a, b, c = face_points(mesh, face)
+            res = face_closest(a, b, c, local)
+            if res[0] < rg * rg:
+                if write:
+                    wall_tri[start + cnt] = (k << FACE_BITS) | face
+                cnt += 1
+    return cnt
+
+
+@wp.kernel
+def wall_pool_reset(wall_fill: wp.array(dtype=wp.int32)):
+    wall_fill[0] = 0
+
+
 @functools.cache
 def make_wall_cache():
     """The kernel that gathers the candidate faces at a neighbour build (only wall scenes compile it)."""
@@ -90,47 +130,36 @@ def make_wall_cache():
         radius: wp.array(dtype=float),
         skin: float,
         wall_mask: wp.array(dtype=wp.int32),
-        capacity: int,
+        pool: int,
+        wall_fill: wp.array(dtype=wp.int32),
         wall_tri: wp.array(dtype=wp.int32),
+        wall_off: wp.array(dtype=wp.int32),
         wall_ntri: wp.array(dtype=wp.int32),
         wall_pose: wp.array(dtype=wp.vec4),
     ):
-        """wall_tri[e n + i], e < wall_ntri[i]: the faces within reach of sphere i (-1: more than
-        `capacity`); wall_pose[0]: the drive pose of this build (the frame of rotating walls)."""
+        """Sphere i's faces within reach: wall_tri[wall_off[i] + e], e < wall_ntri[i] (-1: they
+        did not fit in the pool of `pool` entries: the wall kernel queries the BVH). Each sphere
+        takes its range with an atomic add on wall_fill[0] (zeroed before: wall_pool_reset),
+        which ends as the entries all spheres asked for (the host grows the pool from it): the
+        ranges' places vary from run to run, their contents do not. wall_pose[0]: the drive pose
+        of this build (the frame of rotating walls)."""
         i = wp.tid()
         pose = drive_pose[pose_index]
         if i == 0:
             wall_pose[0] = pose
         mask = wall_mask[i]
-        n = x.shape[0]
         cnt = int(0)
         if mask != 0:
             xi = x[i]
             ri = radius[i]
-            for k in range(meshes.shape[0]):
-                if (mask & (1 << k)) == 0:
-                    continue
-                ca = float(1.0)
-                sa = float(0.0)
-                reach = ri + skin
-                if wall_rotating[k] != 0:
-                    ca = pose[0]
-                    sa = pose[1]
-                    reach = ri + 2.0 * skin
-                local = rot_z(xi - wall_centre[k], ca, -sa)
-                rg = reach * GATHER_SLACK
-                mesh = meshes[k]
-                query = wp.mesh_query_aabb(mesh, local - wp.vec3(rg), local + wp.vec3(rg))
-                face = int(0)
-                while wp.mesh_query_aabb_next(query, face):
-                    a, b, c = face_points(mesh, face)
-                    res = face_closest(a, b, c, local)
-                    if res[0] < rg * rg:
-                        if cnt < capacity:
-                            wall_tri[cnt * n + i] = (k << FACE_BITS) | face
-                        cnt += 1
-        if cnt > capacity:
-            cnt = -1
+            cnt = _gather(meshes, wall_rotating, wall_centre, pose, xi, ri, skin, mask, wall_tri, 0, False)
+            if cnt > 0:
+                start = wp.atomic_add(wall_fill, 0, cnt)
+                if start + cnt <= pool:
+                    _gather(meshes, wall_rotating, wall_centre, pose, xi, ri, skin, mask, wall_tri, start, True)
+                    wall_off[i] = start
+                else:
+                    cnt = -1
         wall_ntri[i] = cnt
 
     return wall_cache
@@ -172,6 +201,7 @@ def make_wall_contacts(audit: bool):
         gravity: wp.vec3,
         skin: float,
         wall_tri: wp.array(dtype=wp.int32),
+        wall_off: wp.array(dtype=wp.int32),
         wall_ntri: wp.array(dtype=wp.int32),
         wall_pose: wp.array(dtype=wp.vec4),
         x_ref: wp.array(dtype=wp.vec3),
@@ -193,8 +223,8 @@ def make_wall_contacts(audit: bool):
         diss = float(0.0)
         stored = float(0.0)
         work = float(0.0)
-        n_sph = x.shape[0]
         ntri = wall_ntri[i]
+        off = wall_off[i]
         ref_pose = wall_pose[0]
         for k in range(n_walls):
             if (mask & (1 << k)) == 0:
@@ -231,7 +261,7 @@ def make_wall_contacts(audit: bool):
                 best = ri * ri
                 tie = bool(False)
                 for e in range(ntri):
-                    code = wall_tri[e * n_sph + i]
+                    code = wall_tri[off + e]
                     if (code >> FACE_BITS) != k:
                         continue
                     f_e = code & FACE_MASK

@@ -1,8 +1,8 @@
 """Wall contacts from the per-sphere candidate faces (kernels/walls.py: wall_cache, issue 19)
 equal the BVH query bit for bit: force, torque, wall springs and disc torque, for spheres on the
-flat disc and ring, on the curved side wall, at edges and vertices of the meshes, on the
-turning disc inside and beyond the cached reach, and at the disc's centre where the fan of
-faces overflows the capacity."""
+flat disc and ring, on the curved side wall, at edges and vertices of the meshes (the disc's
+centre among them, where its fan of faces meets), on the turning disc inside and beyond the
+cached reach, and with a pool too small for every sphere's faces."""
 
 import subprocess
 import sys
@@ -10,6 +10,7 @@ import textwrap
 from pathlib import Path
 
 import numpy as np
+import pytest
 import trimesh
 
 from splitcell.model import Contacts
@@ -19,10 +20,13 @@ from splitcell.simulation import Simulation
 DATA = Path(__file__).parent / "data"
 
 
-def _pair(n_steps: int = 0):
-    """Two copies of the tiny scene: a with the face cache, b with none (every query a BVH one)."""
+def _pair(n_steps: int = 0, pool: float | None = None):
+    """Two copies of the tiny scene: a with the face cache (a fixed pool of `pool` entries per
+    sphere if given), b with none (every query a BVH one)."""
     scene = load_scene(DATA / "tiny.yaml")
     a = Simulation(scene, "cpu", graphs=True)
+    if pool is not None:
+        a.contacts = Contacts(a.model, capacity=a.contacts.capacity, wall_cache=pool, wall_grow=False)
     b = Simulation(scene, "cpu", a.layout, graphs=True)
     b.contacts = Contacts(b.model, capacity=a.contacts.capacity, wall_cache=0)
     for s in (a, b):
@@ -66,8 +70,11 @@ def _probes(sim: Simulation, rng: np.random.Generator, r: float) -> np.ndarray:
     return np.asarray(pts)
 
 
-def test_probe_spheres_on_faces_edges_vertices_and_turning_disc():
-    a, b = _pair(0)
+@pytest.mark.parametrize("pool", [None, 0.3])
+def test_probe_spheres_on_faces_edges_vertices_and_turning_disc(pool):
+    """pool None: the default, grown as needed; 0.3 entries per sphere, fixed: the spheres that
+    do not fit use the BVH."""
+    a, b = _pair(0, pool)
     rng = np.random.default_rng(19)
     free = np.nonzero(a.model.host_kind == 0)[0]
     r_min = float(a.model.host_radius[free].min())
@@ -85,13 +92,17 @@ def test_probe_spheres_on_faces_edges_vertices_and_turning_disc():
         s.state.x_lo.zero_()
         s.state.v.assign(v)
         s.state.w.assign(w)
-        s.contacts.rebuild.fill_(1)
-        s.stepper.step(s.state, s.contacts, 1)  # gather at this pose, then one step
+        for _ in range(2):  # (the first build grows the default pool: the second one fills it)
+            s.contacts.rebuild.fill_(1)
+            s.stepper.step(s.state, s.contacts, 1)  # gather at this pose, then one step
     _assert_same(a, b)
     nt = a.contacts.wall_ntri.numpy()
     assert int(a.contacts.wall_count.numpy()[idx].sum()) >= 0.8 * len(idx)  # the probes do touch
-    assert (nt[idx] > 0).sum() >= 0.8 * len(idx)  # the cache served them
-    assert nt[idx[-1]] == -1  # the disc's centre: more faces than the capacity, BVH queries
+    if pool is None:
+        assert (nt[idx] > 0).sum() >= 0.8 * len(idx)  # the cache served them
+        assert nt[idx[-1]] >= 20  # the disc's centre: its fan's faces (32) within reach
+    else:
+        assert (nt[idx] > 0).sum() >= 3 and (nt[idx] == -1).sum() >= 0.5 * len(idx)  # some fit, most did not
     # the disc turns with no rebuild in between: small angles stay within the cached reach,
     # larger ones take the sphere beyond it (BVH queries); the glued grains follow the pose
     for angle in (1e-4, 0.02, 0.1, 0.6):

@@ -12,7 +12,7 @@ import numpy as np
 import warp as wp
 
 from splitcell.kernels.contact_law import ContactParams
-from splitcell.kernels.walls import MAX_WALL_FACES, WALL_CACHE_CAPACITY
+from splitcell.kernels.walls import MAX_WALL_FACES, WALL_POOL_PER_SPHERE
 from splitcell.kernels.kinds import (  # noqa: F401 (one definition for host and kernels)
     KIND_CLUMP, KIND_DISC, KIND_FREE, KIND_PLATE_BOTTOM, KIND_PLATE_TOP, KIND_STATIC,
 )
@@ -282,7 +282,10 @@ class Contacts:
 
     Slot s of sphere i is entry s * n + i of idx, hist and live (kernels/neighbors.py)."""
 
-    def __init__(self, model: Model, capacity: int = 16, *, audit: bool = False, wall_cache: int = WALL_CACHE_CAPACITY):
+    def __init__(
+        self, model: Model, capacity: int = 16, *, audit: bool = False, wall_cache: float = WALL_POOL_PER_SPHERE,
+        wall_grow: bool = True,
+    ):
         n = model.sphere_count
         self.n = n
         self.device = model.device
@@ -294,13 +297,18 @@ class Contacts:
             self.live = wp.zeros(n * capacity, dtype=wp.uint8)
             self.wall_hist = wp.zeros(max(n * model.wall_count, 1), dtype=wp.vec3)
             self.wall_mask = wp.zeros(n, dtype=wp.int32)
-            # candidate wall faces per sphere, slot-major (kernels/walls.py: wall_cache); -1: not
-            # gathered (or too many): the wall kernel queries the BVH. Not checkpointed: a restored
-            # run queries the BVH until its next build, with the same result. wall_cache = 0: the
-            # BVH for every sphere that has a face within reach (the reference in the tests).
-            self.wall_cache_capacity = int(wall_cache) if model.wall_count else 0
-            self.wall_tri = wp.zeros(max(n * self.wall_cache_capacity, 1), dtype=wp.int32)
+            # candidate wall faces (kernels/walls.py: wall_cache): sphere i's are wall_tri[wall_off[i]
+            # + e], e < wall_ntri[i], in a pool of wall_cache entries per sphere, grown (wall_grow)
+            # when a build asked for more (wall_fill[0]); -1: none gathered or they did not fit:
+            # the wall kernel queries the BVH. Not checkpointed: a restored run queries the BVH
+            # until its next build, with the same result. wall_cache = 0: the BVH for every
+            # sphere that has a face within reach (the reference in the tests).
+            self.wall_grow = bool(wall_grow) and wall_cache > 0
+            self.wall_pool = int(math.ceil(wall_cache * n)) if model.wall_count else 0
+            self.wall_tri = wp.zeros(max(self.wall_pool, 1), dtype=wp.int32)
+            self.wall_off = wp.zeros(n if model.wall_count else 1, dtype=wp.int32)
             self.wall_ntri = wp.full(n if model.wall_count else 1, -1, dtype=wp.int32)
+            self.wall_fill = wp.zeros(1, dtype=wp.int32)
             self.wall_pose = wp.zeros(1, dtype=wp.vec4)  # the drive pose at the last gather
             self.x_ref = wp.zeros(n, dtype=wp.vec3)
             self.rebuild = wp.ones(1, dtype=wp.int32)  # 1: rebuild the list before the next step

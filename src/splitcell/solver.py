@@ -35,7 +35,7 @@ from splitcell.kernels.neighbors import (
 )
 from splitcell.kernels.observe import KE, LL, PAIRS, SERIES_SLOTS, SERIES_THREADS, TORQUE, WALLS, clump_series, sphere_series
 from splitcell.kernels.spheres import make_sphere_contacts
-from splitcell.kernels.walls import make_wall_cache, make_wall_contacts
+from splitcell.kernels.walls import make_wall_cache, make_wall_contacts, wall_pool_reset
 
 from .drive import DriveSchedule  # noqa: F401 (re-exported: the old place)
 from .model import Contacts, Model, State
@@ -181,13 +181,14 @@ class Stepper:
                 ],
                 device=m.device,
             )
+            wp.launch(wall_pool_reset, dim=1, inputs=[contacts.wall_fill], device=m.device)
             wp.launch(
                 make_wall_cache(),
                 dim=n,
                 inputs=[
                     m.mesh_ids, m.wall_rotating, m.wall_centre, self.poses, s, state.x, m.radius, self.skin,
-                    contacts.wall_mask, contacts.wall_cache_capacity, contacts.wall_tri, contacts.wall_ntri,
-                    contacts.wall_pose,
+                    contacts.wall_mask, contacts.wall_pool, contacts.wall_fill, contacts.wall_tri, contacts.wall_off,
+                    contacts.wall_ntri, contacts.wall_pose,
                 ],
                 device=m.device,
             )
@@ -214,6 +215,17 @@ class Stepper:
                     setattr(contacts, name, new)
             contacts.capacity = cap
         self._ensure_spare(contacts)
+
+    def grow_wall_pool(self, contacts: Contacts) -> None:
+        """A larger pool of cached wall faces when the last build asked for more than 7/8 of it
+        (1.25 x the request; the spheres that did not fit use the BVH until the next build)."""
+        if not (self.model.wall_count and contacts.wall_grow):
+            return
+        asked = int(contacts.wall_fill.numpy()[0])
+        if asked > contacts.wall_pool - contacts.wall_pool // 8:
+            contacts.wall_pool = int(math.ceil(asked * 1.25 / 256) * 256)
+            contacts.wall_tri = wp.zeros(contacts.wall_pool, dtype=wp.int32, device=self.model.device)
+            contacts.wall_ntri.fill_(-1)  # the old entries are gone: BVH queries until the next build
 
     def _ensure_spare(self, contacts: Contacts) -> None:
         """The buffers a build writes, at the current capacity."""
@@ -244,6 +256,7 @@ class Stepper:
                 break
             self.grow(contacts, need)  # and find again: nothing is dropped
         self._commit(state, contacts, s)
+        self.grow_wall_pool(contacts)
 
     # ------------------------------------------------------------------ stepping
 
@@ -292,7 +305,7 @@ class Stepper:
                     contacts.wall_count, contacts.max_overlap, contacts.torque_acc,
                     contacts.e_diss, contacts.e_work, contacts.e_stored,
                     contacts.f_prev, contacts.t_prev, m.inv_inertia, self.gravity,
-                    self.skin, contacts.wall_tri, contacts.wall_ntri, contacts.wall_pose, contacts.x_ref,
+                    self.skin, contacts.wall_tri, contacts.wall_off, contacts.wall_ntri, contacts.wall_pose, contacts.x_ref,
                 ],
                 device=dev,
             )
@@ -384,6 +397,7 @@ class Stepper:
             self.rebuild(state, contacts, done)
         elif need > self.alert(contacts.capacity):
             self.grow(contacts, need)  # before the next replay
+        self.grow_wall_pool(contacts)
         return done
 
     def _load_modules(self) -> None:
@@ -393,7 +407,7 @@ class Stepper:
             # kernels/observe.py, launched between replays (loaded here so its compile counts as
             # the first step's)
             kernels = [self.build_neighbors, commit_neighbors, self.sphere_contacts, self.integrate, sphere_series]
-            kernels += [self.wall_contacts, make_wall_cache()] if self.model.wall_count else []
+            kernels += [self.wall_contacts, make_wall_cache(), wall_pool_reset] if self.model.wall_count else []
             kernels += [self.clump_step, self.clump_members] if self.model.clump_count else []
             if self.model.plates is not None:
                 from splitcell.kernels.couette import plate_step
@@ -410,7 +424,7 @@ class Stepper:
         names = [getattr(state, a).ptr for a in state.arrays]
         names += [getattr(contacts, a).ptr for a in contacts.arrays]
         names += [a.ptr for a in contacts.spare[1:]]
-        names += [contacts.wall_tri.ptr, contacts.wall_ntri.ptr, contacts.wall_pose.ptr]
+        names += [contacts.wall_tri.ptr, contacts.wall_off.ptr, contacts.wall_ntri.ptr, contacts.wall_pose.ptr, contacts.wall_fill.ptr]
         key = (k, self.graph_mode, contacts.capacity, tuple(names))
         graph = self._graphs.get(key)
         if graph is None:
