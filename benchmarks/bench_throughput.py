@@ -217,6 +217,17 @@ def main() -> None:
         "first_step_s_incl_compile": t_compile,
         "bed_before_timing": bed,
     }
+    c = sim.contacts
+    if sim.model.wall_count and hasattr(c, "wall_ntri"):  # issue 19: how the wall kernel was served at the end
+        nt = c.wall_ntri.numpy()
+        mask = c.wall_mask.numpy()
+        rec["wall_face_cache"] = {
+            "pool_entries": int(c.wall_pool), "entries_asked_last_build": int(c.wall_fill.numpy()[0]),
+            "spheres_with_walls": int((mask != 0).sum()), "spheres_cached": int((nt > 0).sum()),
+            "spheres_bvh_fallback": int(((nt < 0) & (mask != 0)).sum()),
+            "faces_per_cached_sphere_mean": float(nt[nt > 0].mean()) if (nt > 0).any() else 0.0,
+            "faces_per_cached_sphere_max": int(nt.max()),
+        }
     clumps = int(getattr(sim.model, "clump_count", 0) or 0)
     if clumps:
         members = member_count(sim.model)
