@@ -20,8 +20,12 @@ gathered: every face closer than r is then among them. A sphere whose faces did 
 pool (wall_ntri = -1), or one that drifted further in a rotating frame, falls back to the BVH query
 for that wall: no contact is ever dropped. The closest point over a face is Warp's own code
 (native `closest_point_to_triangle` and the same arithmetic as mesh_query_point_no_sign, sliver
-test included), so the cached and the BVH paths pick the same face, u and v (faces at exactly
-equal distance are the one exception: both give the same point when the tie is at a vertex).
+test included), so the cached and the BVH paths round alike and find the same closest point.
+Faces at exactly the same computed distance that give different points (seen on the tiny cell's
+side wall: two coplanar faces of adjacent rows) would let the visiting order choose, which the
+cache cannot reproduce: such a tie is handed to the BVH query, so the result is bit for bit the
+BVH path's on the CPU (tests/test_wall_cache.py). On a GPU both paths are compiled by NVRTC with
+FMA contraction on; identical source should contract alike, but that is not checked there.
 """
 
 import functools
