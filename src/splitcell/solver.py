@@ -28,14 +28,14 @@ import warnings
 import numpy as np
 import warp as wp
 
-from splitcell.kernels.clumps import make_clump_step
+from splitcell.kernels.clumps import make_clump_members, make_clump_step
 from splitcell.kernels.integrate import guard_check, make_integrate
 from splitcell.kernels.neighbors import (
     commit_neighbors, finish_build, halt_on_rebuild, make_build_neighbors, wall_candidates,
 )
 from splitcell.kernels.observe import KE, LL, PAIRS, SERIES_SLOTS, SERIES_THREADS, TORQUE, WALLS, clump_series, sphere_series
 from splitcell.kernels.spheres import make_sphere_contacts
-from splitcell.kernels.walls import make_wall_contacts
+from splitcell.kernels.walls import make_wall_cache, make_wall_contacts, wall_pool_reset
 
 from .drive import DriveSchedule  # noqa: F401 (re-exported: the old place)
 from .model import Contacts, Model, State
@@ -103,6 +103,7 @@ class Stepper:
         self.build_neighbors = make_build_neighbors(self.periodic)
         self.integrate = make_integrate(self.periodic)
         self.clump_step = make_clump_step(self.periodic)
+        self.clump_members = make_clump_members(self.periodic)
         if self.periodic and model.wall_count:
             raise ValueError("wall meshes in a periodic box are not supported (the shear plates are glued spheres)")
         cut = 2 * model.r_max + skin
@@ -157,9 +158,10 @@ class Stepper:
             device=m.device,
         )
 
-    def _commit(self, state: State, contacts: Contacts) -> None:
-        """The new list replaces the old one (if complete); walls within reach; new reference
-        positions; the rebuild flag cleared."""
+    def _commit(self, state: State, contacts: Contacts, s: int = 0) -> None:
+        """The new list replaces the old one (if complete); walls within reach and their
+        candidate faces (in the frame of pose s of the chunk); new reference positions; the
+        rebuild flag cleared."""
         m = self.model
         n = m.sphere_count
         _, new_count, new_idx, new_hist, new_live = contacts.spare
@@ -179,11 +181,22 @@ class Stepper:
                 ],
                 device=m.device,
             )
+            wp.launch(wall_pool_reset, dim=1, inputs=[contacts.wall_fill], device=m.device)
+            wp.launch(
+                make_wall_cache(),
+                dim=n,
+                inputs=[
+                    m.mesh_ids, m.wall_rotating, m.wall_centre, self.poses, s, state.x, m.radius, self.skin,
+                    contacts.wall_mask, contacts.wall_pool, contacts.wall_fill, contacts.wall_tri, contacts.wall_off,
+                    contacts.wall_ntri, contacts.wall_pose,
+                ],
+                device=m.device,
+            )
         wp.launch(finish_build, dim=1, inputs=[contacts.go, contacts.rebuild, contacts.build_counter], device=m.device)
 
-    def _build_in_graph(self, state: State, contacts: Contacts) -> None:
+    def _build_in_graph(self, state: State, contacts: Contacts, s: int) -> None:
         self._find(state, contacts)
-        self._commit(state, contacts)
+        self._commit(state, contacts, s)
 
     def grow(self, contacts: Contacts, need: int) -> None:
         """Enough slots per sphere that `need` neighbours stay below the alert level; the
@@ -203,6 +216,17 @@ class Stepper:
             contacts.capacity = cap
         self._ensure_spare(contacts)
 
+    def grow_wall_pool(self, contacts: Contacts) -> None:
+        """A larger pool of cached wall faces when the last build asked for more than 7/8 of it
+        (1.25 x the request; the spheres that did not fit use the BVH until the next build)."""
+        if not (self.model.wall_count and contacts.wall_grow):
+            return
+        asked = int(contacts.wall_fill.numpy()[0])
+        if asked > contacts.wall_pool - contacts.wall_pool // 8:
+            contacts.wall_pool = int(math.ceil(asked * 1.25 / 256) * 256)
+            contacts.wall_tri = wp.zeros(contacts.wall_pool, dtype=wp.int32, device=self.model.device)
+            contacts.wall_ntri.fill_(-1)  # the old entries are gone: BVH queries until the next build
+
     def _ensure_spare(self, contacts: Contacts) -> None:
         """The buffers a build writes, at the current capacity."""
         cap, n = contacts.capacity, self.model.sphere_count
@@ -213,10 +237,15 @@ class Stepper:
                     wp.empty(n * cap, dtype=wp.vec3), wp.empty(n * cap, dtype=wp.uint8),
                 )
 
-    def rebuild(self, state: State, contacts: Contacts) -> None:
+    def rebuild(self, state: State, contacts: Contacts, s: int | None = None) -> None:
         """Neighbour list from the current positions, springs carried over by pair identity,
         growing the capacity until every neighbour fits with room to spare; the walls within
-        reach of each sphere."""
+        reach of each sphere. s: the step of the current chunk (its pose in self.poses); None
+        (outside a chunk): the pose of state.step is written first."""
+        if s is None:
+            s = 0
+            if self.model.wall_count:
+                self._set_poses(state.step, 0)
         self._ensure_spare(contacts)
         while True:
             contacts.need.zero_()
@@ -226,7 +255,8 @@ class Stepper:
             if need <= self.alert(contacts.capacity):
                 break
             self.grow(contacts, need)  # and find again: nothing is dropped
-        self._commit(state, contacts)
+        self._commit(state, contacts, s)
+        self.grow_wall_pool(contacts)
 
     # ------------------------------------------------------------------ stepping
 
@@ -275,6 +305,7 @@ class Stepper:
                     contacts.wall_count, contacts.max_overlap, contacts.torque_acc,
                     contacts.e_diss, contacts.e_work, contacts.e_stored,
                     contacts.f_prev, contacts.t_prev, m.inv_inertia, self.gravity,
+                    self.skin, contacts.wall_tri, contacts.wall_off, contacts.wall_ntri, contacts.wall_pose, contacts.x_ref,
                 ],
                 device=dev,
             )
@@ -287,6 +318,13 @@ class Stepper:
                     m.body_inv_mass, m.body_inertia, m.member_start, m.member_count, m.member_offset,
                     state.x, state.v, state.w, state.force, state.torque, self.gravity, self.dt, self.box,
                 ],
+                device=dev,
+            )
+            wp.launch(
+                self.clump_members,
+                dim=m.member_total,
+                inputs=[m.body, state.body_x, state.body_x_lo, state.body_q, state.body_v, state.body_w, m.member_offset,
+                        state.x, state.v, state.w, self.box],
                 device=dev,
             )
         plate = self._no_plate
@@ -332,13 +370,13 @@ class Stepper:
         if not self.graphs:
             for s in range(k):
                 if int(contacts.rebuild.numpy()[0]):
-                    self.rebuild(state, contacts)
+                    self.rebuild(state, contacts, s)
                 self._advance(state, contacts, s)
             return k
         split = self.graph_mode == "split"
         if split:
             if int(contacts.rebuild.numpy()[0]):
-                self.rebuild(state, contacts)
+                self.rebuild(state, contacts, 0)
             contacts.go.fill_(1)
         contacts.need.zero_()
         d0 = int(contacts.steps_done.numpy()[0])
@@ -356,9 +394,10 @@ class Stepper:
         need = int(contacts.need.numpy()[0])
         if not int(contacts.go.numpy()[0]):
             # a build ran out of slots at step `done`: the list was not committed; redo it
-            self.rebuild(state, contacts)
+            self.rebuild(state, contacts, done)
         elif need > self.alert(contacts.capacity):
             self.grow(contacts, need)  # before the next replay
+        self.grow_wall_pool(contacts)
         return done
 
     def _load_modules(self) -> None:
@@ -368,8 +407,8 @@ class Stepper:
             # kernels/observe.py, launched between replays (loaded here so its compile counts as
             # the first step's)
             kernels = [self.build_neighbors, commit_neighbors, self.sphere_contacts, self.integrate, sphere_series]
-            kernels += [self.wall_contacts] if self.model.wall_count else []
-            kernels += [self.clump_step] if self.model.clump_count else []
+            kernels += [self.wall_contacts, make_wall_cache(), wall_pool_reset] if self.model.wall_count else []
+            kernels += [self.clump_step, self.clump_members] if self.model.clump_count else []
             if self.model.plates is not None:
                 from splitcell.kernels.plates import plate_step
 
@@ -385,6 +424,7 @@ class Stepper:
         names = [getattr(state, a).ptr for a in state.arrays]
         names += [getattr(contacts, a).ptr for a in contacts.arrays]
         names += [a.ptr for a in contacts.spare[1:]]
+        names += [contacts.wall_tri.ptr, contacts.wall_off.ptr, contacts.wall_ntri.ptr, contacts.wall_pose.ptr, contacts.wall_fill.ptr]
         key = (k, self.graph_mode, contacts.capacity, tuple(names))
         graph = self._graphs.get(key)
         if graph is None:
@@ -396,7 +436,7 @@ class Stepper:
             with wp.ScopedCapture(device=self.model.device, force_module_load=False) as cap:
                 for s in range(k):
                     if full:
-                        wp.capture_if(contacts.rebuild, on_true=self._build_in_graph, state=state, contacts=contacts)
+                        wp.capture_if(contacts.rebuild, on_true=self._build_in_graph, state=state, contacts=contacts, s=s)
                     wp.capture_if(contacts.go, on_true=self._advance, state=state, contacts=contacts, s=s, halt=not full)
             graph = self._graphs[key] = cap.graph
         return graph
