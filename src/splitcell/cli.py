@@ -184,6 +184,17 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         return 2
 
 
+def cmd_paper(args: argparse.Namespace) -> int:
+    from .paper import PaperError, main_paper
+
+    command = "splitcell paper " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else None
+    try:
+        return main_paper(args.runs, args.out, k=args.k, neighbour_strain=args.neighbour_strain, target=args.target,
+                          label=args.label, command=command or f"splitcell paper {' '.join(args.runs)} --out {args.out}")
+    except PaperError as exc:
+        return _err(str(exc))
+
+
 def cmd_keys(args: argparse.Namespace) -> int:
     from .scene import reference_markdown
 
@@ -270,6 +281,15 @@ def main(argv: list[str] | None = None) -> int:
     g.add_argument("--contact-only", action="store_true", help="only the head-on impact ladder")
     g.add_argument("--quiet", action="store_true")
     g.set_defaults(func=cmd_converge)
+
+    pp = sub.add_parser("paper", help="the paper's figure set and claims table from finished runs' results.json (docs/paper.md)")
+    pp.add_argument("runs", nargs="+", help="run folders, or folders holding them (a campaign's out:, e.g. runs/paper_figures)")
+    pp.add_argument("--out", default="docs/paper", help="output folder (default docs/paper)")
+    pp.add_argument("--k", type=float, default=3.0, help="a band enters the rate figures once its steady-window strain is >= k alignment strains (default 3)")
+    pp.add_argument("--neighbour-strain", type=float, default=1.0, help="strain per neighbour passed (default 1: displacement d between layers d apart)")
+    pp.add_argument("--target", type=float, default=0.5, help="theta_av error (deg) the run-time table aims for (default 0.5)")
+    pp.add_argument("--label", help="a line for the README saying where the runs came from")
+    pp.set_defaults(func=cmd_paper)
 
     k = sub.add_parser("keys", help="print the reference of every scene key (Markdown)")
     k.set_defaults(func=cmd_keys)

@@ -1,0 +1,1121 @@
+"""`splitcell paper RUN_DIRS... --out docs/paper`: the paper's figure set and its claims table.
+
+Reads finished runs of the split-bottom cell through their results.json (plus summary.json for
+the cost record and campaign_run.json where a campaign wrote one), never the HDF5 files, and
+writes into OUT:
+
+- the figures (PNG, matplotlib Agg): theta_av and S against the band shear rate and the inertial
+  number per sample and rotation rate (rate independence, qualified bands only), theta_av against
+  L/d, theta_av against S, the orientation transient from the isotropic start, the torque excess
+  over the mustard reference, gamma_trans against L/d with the paper's 0.4 (L/d - 1), M_max/M_inf;
+- claims.json and the claims table (README.md): each statement of the paper with our value, its
+  error, the paper's value, the statistical rule and its verdict (agree / disagree / not measured);
+- bands.json: which radial bands qualify for the rate figures (their own strain in the steady
+  window against k alignment strains) and what the slow ones would cost;
+- budget.json: the wall time each figure point would need for +-0.5 deg in theta_av.
+
+Seeds of one point (same sample, same Omega) are combined with transient.ensemble_value: mean
++- standard error over the N seeds (N stated); one seed keeps its run's own error.
+
+results.json is read through a small adapter (`_q`, `KEYS`) that takes the current keys and the
+names the analysis is expected to add (inertia-corrected torque, M_inf plateau, measured M_max,
+autocorrelation errors, surface_optical / bulk_xray layer labels); KEYS lists every path read.
+docs/paper.md describes the rules.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from .transient import ensemble_curve, ensemble_value
+
+# ----------------------------------------------------------------------------- constants
+
+K_ALIGN = 3.0  # a band qualifies once its own steady-window strain >= K_ALIGN alignment strains
+NEIGHBOUR_STRAIN = 1.0  # strain per neighbour passed: relative displacement d between layers d apart
+TARGET_DEG = 0.5  # the theta_av error the time budget aims for (deg)
+SIGMAS = 2.0  # agreement: within SIGMAS combined standard errors
+P_TREND = 0.05  # a trend is detected when its one-sided p-value is below this
+DPI = 110
+
+# The paper's statements (Borzsonyi et al.). "About" values carry a reading uncertainty of one
+# unit in their last stated digit (the paper gives no error): 1.5 -> 0.1, 0.09 -> 0.01, 0.4 -> 0.1.
+PAPER = {
+    "D_bulk": (0.09, 0.01),
+    "D_surface": (0.03, 0.01),
+    "M_max_over_M_inf": (1.5, 0.1),
+    "gamma_trans_slope": (0.4, 0.1),  # gamma_trans = 0.4 (L/d - 1), rice
+    "equilibrium_neighbours": (3.5, 0.5),  # "approximately three to four neighbors"
+}
+
+# Every path read from results.json / summary.json, first match wins (documented in docs/paper.md).
+KEYS = {
+    "omega": ["run.omega_rad_s"],
+    "shape": ["run.shape"],
+    "aspect_ratio": ["run.aspect_ratio"],
+    "diameter": ["run.diameter_m"],
+    "surface": ["orientation.surface_optical", "surface_optical", "orientation.surface", "surface"],
+    "bulk": ["orientation.bulk_xray", "bulk_xray", "orientation.bulk", "bulk"],
+    "layer.theta": ["theta_av_deg"],
+    "layer.S": ["S"],
+    "layer.D": ["D"],
+    "tau": ["tau_strain", "tau_int_strain", "autocorrelation.tau_strain", "tau_int", "tau"],
+    "bands": ["bands.bands"],
+    "band.gamma_dot": ["gamma_dot_per_s"],
+    "band.I": ["I"],
+    "band.theta": ["tracers.theta_av_deg", "theta_av_deg", "order.theta_av_deg"],
+    "band.S": ["tracers.S", "S", "order.S"],
+    "steady.t0": ["steady_window.t_start_s"],
+    "steady.t1": ["steady_window.t_end_s"],
+    "steady.strain": ["steady_window.strain_span"],
+    "alignment_strain": ["orientation_evolution.alignment_strain", "orientation_evolution.gamma_align",
+                         "orientation.alignment_strain"],
+    "gamma_trans": ["torque.fit.gamma_trans", "torque.gamma_trans"],
+    "M_max_over_M_inf": ["torque.M_max_over_M_inf_measured", "torque.measured.M_max_over_M_inf",
+                         "torque.fit.M_max_over_M_inf", "torque.M_max_over_M_inf"],
+    "M_inf": ["torque.M_inf_plateau_Nm", "torque.plateau.M_inf_Nm", "torque.M_inf_Nm"],
+    "torque.curve": ["torque.corrected_curve", "torque.curve_corrected", "torque.inertia_corrected", "torque.curve"],
+    "torque.M": ["M_tilde_corrected", "M_tilde"],
+    "torque.ref": ["reference_M_tilde_corrected", "reference_M_tilde"],
+    "oe": ["orientation_evolution"],
+    "wall_s": ["summary:wall_s", "cost.wall_s"],
+    "steps": ["summary:steps"],
+    "dt_s": ["summary:dt_s"],
+    "device": ["summary:device", "cost.device", "device"],
+}
+
+MATERIAL = {"rice": "rice", "cylinder": "cylinders", "peg": "pegs", "sphere": "spheres"}
+COLOURS = {"rice": "tab:blue", "cylinders": "tab:red", "pegs": "tab:green", "spheres": "tab:gray"}
+OMEGA_COLOURS = ["tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown"]
+LAYER_MARK = {"surface": "o", "bulk": "s"}
+
+
+class PaperError(Exception):
+    """A bad input (no run folders, unreadable results.json): one line, exit status 2."""
+
+
+# ----------------------------------------------------------------------------- the adapter
+
+
+def _get(node: Any, path: str) -> Any:
+    for part in path.split("."):
+        if isinstance(node, dict) and part in node:
+            node = node[part]
+        else:
+            return None
+    return node
+
+
+def _num(x: Any) -> float | None:
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        return None
+    return v if math.isfinite(v) else None
+
+
+def _q(node: Any, paths: list[str] | str) -> tuple[float | None, float | None]:
+    """(value, error) of the first path holding a finite value: a {value, error} mapping or a number."""
+    for p in [paths] if isinstance(paths, str) else paths:
+        x = _get(node, p)
+        if isinstance(x, dict):
+            v = _num(x.get("value"))
+            if v is not None:
+                return v, _num(x.get("error"))
+        elif _num(x) is not None and not isinstance(x, bool):
+            return _num(x), None
+    return None, None
+
+
+def _first(node: Any, paths: list[str]) -> Any:
+    for p in paths:
+        x = _get(node, p)
+        if x is not None:
+            return x
+    return None
+
+
+@dataclass
+class Run:
+    """One finished run as the figures need it (results.json read through KEYS)."""
+
+    dir: Path
+    id: str
+    res: dict
+    summ: dict
+    info: dict
+    shape: str
+    material: str
+    aspect: float | None
+    omega: float | None
+    seed: Any
+
+    @property
+    def sample(self) -> str:
+        return f"{self.material} L/d {self.aspect:g}" if self.aspect is not None else self.material
+
+    def value(self, key: str) -> tuple[float | None, float | None]:
+        paths = KEYS[key]
+        for p in paths:
+            if p.startswith("summary:"):
+                v = _num(_get(self.summ, p.split(":", 1)[1]))
+                if v is not None:
+                    return v, None
+            else:
+                v, e = _q(self.res, p)
+                if v is not None:
+                    return v, e
+        return None, None
+
+    def layer(self, name: str) -> dict | None:
+        return _first(self.res, KEYS[name])
+
+    def layer_value(self, name: str, what: str) -> tuple[float | None, float | None]:
+        lay = self.layer(name)
+        return _q(lay, KEYS[f"layer.{what}"]) if isinstance(lay, dict) else (None, None)
+
+    def tau(self, name: str, what: str) -> float | None:
+        lay = self.layer(name)
+        q = _get(lay, KEYS[f"layer.{what}"][0]) if isinstance(lay, dict) else None
+        return _num(_first(q, KEYS["tau"])) if isinstance(q, dict) else None
+
+    @property
+    def steady_time(self) -> float | None:
+        t0, t1 = self.value("steady.t0")[0], self.value("steady.t1")[0]
+        return t1 - t0 if t0 is not None and t1 is not None and t1 > t0 else None
+
+    @property
+    def wall_per_sim_s(self) -> float | None:
+        """Wall seconds per simulated second of the drive (the run's cost record)."""
+        wall, steps, dt = self.value("wall_s")[0], self.value("steps")[0], self.value("dt_s")[0]
+        if wall is None or not steps or not dt:
+            return None
+        return wall / steps / dt
+
+    @property
+    def device(self) -> str:
+        d = _first({"s": self.summ, "r": self.res}, ["s.device", "r.cost.device", "r.device"])
+        return str(d) if d else "unknown device"
+
+
+def _yaml(path: Path) -> dict:
+    try:
+        return yaml.safe_load(path.read_text()) or {}
+    except (OSError, yaml.YAMLError):
+        return {}
+
+
+def load_run(d: Path) -> Run:
+    d = Path(d)
+    try:
+        res = json.loads((d / "results.json").read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise PaperError(f"{d / 'results.json'}: cannot be read ({exc}); rerun `splitcell analyze {d}`") from None
+    summ = json.loads((d / "summary.json").read_text()) if (d / "summary.json").is_file() else {}
+    info = json.loads((d / "campaign_run.json").read_text()) if (d / "campaign_run.json").is_file() else {}
+    scene = {}
+    for name in ("scene.yaml", "scene_as_run.yaml"):
+        if (d / name).is_file():
+            scene = _yaml(d / name)
+            break
+    ov = info.get("overrides") or {}
+    shape = _get(res, "run.shape") or _get(scene, "particles.shape") or "sphere"
+    aspect = _num(_get(res, "run.aspect_ratio")) or _num(_get(scene, "particles.aspect_ratio"))
+    if shape == "sphere":
+        aspect = 1.0
+    omega = _num(_get(res, "run.omega_rad_s")) or _num(ov.get("drive.omega")) or _num(_get(scene, "drive.omega"))
+    seed = ov.get("fill.seed", _get(scene, "fill.seed"))
+    return Run(d, info.get("id") or d.name, res, summ, info, str(shape), MATERIAL.get(str(shape), str(shape)), aspect,
+               omega, seed)
+
+
+def find_runs(paths: list[str | Path]) -> list[Run]:
+    """Run folders (holding results.json) given directly or one or two levels below the paths
+    (a campaign's out: folder, docs/examples/<set>/); split-bottom runs only (results with bands
+    or a surface layer)."""
+    dirs: list[Path] = []
+    for p in map(Path, paths):
+        if not p.exists():
+            raise PaperError(f"{p}: no such folder; give run folders or a campaign's out: folder (runs/paper_figures)")
+        if (p / "results.json").is_file():
+            dirs.append(p)
+            continue
+        found = sorted({f.parent for f in list(p.glob("*/results.json")) + list(p.glob("*/*/results.json"))})
+        dirs += [f for f in found if "report" not in f.parts]
+    if not dirs:
+        raise PaperError(f"no results.json under {', '.join(map(str, paths))}: run `splitcell analyze RUN` first")
+    runs = [load_run(d) for d in dict.fromkeys(dirs)]
+    runs = [r for r in runs if _get(r.res, "bands") is not None or r.layer("surface") is not None or _get(r.res, "torque")]
+    if not runs:
+        raise PaperError("none of the runs is a split-bottom run (no bands, layers or torque in results.json)")
+    return runs
+
+
+# ----------------------------------------------------------------------------- combining seeds
+
+
+@dataclass
+class Value:
+    """A figure point's value: mean +- error over N runs (seeds), with how the error was made."""
+
+    value: float | None
+    error: float | None
+    n: int
+    method: str = ""
+
+    def as_dict(self) -> dict:
+        return {"value": self.value, "error": self.error, "n_runs": self.n, "method": self.method}
+
+    def text(self, fmt: str = ".3g") -> str:
+        if self.value is None:
+            return "not measured"
+        e = f" +- {self.error:{fmt}}" if self.error is not None else " (no error)"
+        return f"{self.value:{fmt}}{e} (N = {self.n})"
+
+
+def combine(pairs: list[tuple[float | None, float | None]]) -> Value:
+    """Seeds of one point: mean +- standard error over N >= 2 seeds (ensemble_value); one seed
+    keeps its run's own error."""
+    pairs = [(v, e) for v, e in pairs if v is not None]
+    if not pairs:
+        return Value(None, None, 0, "no run has the value")
+    if len(pairs) == 1:
+        return Value(pairs[0][0], pairs[0][1], 1, "one run: its own error")
+    ev = ensemble_value([v for v, _ in pairs])
+    return Value(ev.mean, ev.se, ev.n, f"mean +- standard error over N = {ev.n} seeds")
+
+
+def group(runs: list[Run]) -> dict[tuple, list[Run]]:
+    """(material, L/d, Omega) -> the runs (seeds) of that point."""
+    out: dict[tuple, list[Run]] = {}
+    for r in runs:
+        out.setdefault((r.material, r.aspect, None if r.omega is None else round(r.omega, 4)), []).append(r)
+    return dict(sorted(out.items(), key=lambda kv: (kv[0][0], kv[0][1] or 0, kv[0][2] or 0)))
+
+
+def point_table(runs: list[Run]) -> list[dict]:
+    """One row per (sample, Omega): surface and bulk theta_av, S, D, torque quantities, seed-combined."""
+    rows = []
+    for (mat, ar, om), rs in group(runs).items():
+        row: dict[str, Any] = {"material": mat, "aspect_ratio": ar, "omega_rad_s": om, "runs": [r.id for r in rs],
+                               "seeds": [r.seed for r in rs], "devices": sorted({r.device for r in rs})}
+        for layer in ("surface", "bulk"):
+            for what in ("theta", "S", "D"):
+                row[f"{layer}_{what}"] = combine([r.layer_value(layer, what) for r in rs]).as_dict()
+        for key in ("gamma_trans", "M_max_over_M_inf", "M_inf"):
+            row[key] = combine([r.value(key) for r in rs]).as_dict()
+        rows.append(row)
+    return rows
+
+
+def _V(d: dict | None) -> Value:
+    d = d or {}
+    return Value(d.get("value"), d.get("error"), d.get("n_runs", 0), d.get("method", ""))
+
+
+# ----------------------------------------------------------------------------- statistics
+
+
+def weighted_slope(x, y, err) -> tuple[float, float] | None:
+    """Weighted least-squares slope of y(x) and its error from the given errors (None when fewer
+    than two distinct x or a missing error)."""
+    x, y, e = (np.asarray(a, float) for a in (x, y, err))
+    if len(x) < 2 or len(np.unique(x)) < 2 or not np.all(np.isfinite(e)) or np.any(e <= 0):
+        return None
+    w = 1 / e**2
+    xm = np.sum(w * x) / np.sum(w)
+    sxx = np.sum(w * (x - xm) ** 2)
+    slope = np.sum(w * (x - xm) * y) / sxx
+    return float(slope), float(1 / math.sqrt(sxx))
+
+
+def trend_test(x, y, err, sign: int) -> dict | None:
+    """One-sided test of a trend of the given sign (+1 rising, -1 falling): z = slope / error,
+    p = P(z' >= z) under no trend (normal, errors taken as known)."""
+    from scipy.stats import norm
+
+    s = weighted_slope(x, y, err)
+    if s is None:
+        return None
+    z = sign * s[0] / s[1]
+    return {"slope": s[0], "slope_error": s[1], "z": z, "p": float(norm.sf(z))}
+
+
+def constancy_test(y, err) -> dict | None:
+    """chi2 of the values about their weighted mean, n - 1 degrees of freedom, and its p-value."""
+    from scipy.stats import chi2
+
+    y, e = np.asarray(y, float), np.asarray(err, float)
+    if len(y) < 2 or not np.all(np.isfinite(e)) or np.any(e <= 0):
+        return None
+    w = 1 / e**2
+    m = np.sum(w * y) / np.sum(w)
+    c2 = float(np.sum(w * (y - m) ** 2))
+    return {"chi2": c2, "dof": len(y) - 1, "p": float(chi2.sf(c2, len(y) - 1)), "mean": float(m),
+            "spread": float(np.max(y) - np.min(y))}
+
+
+def z_compare(ours: Value, paper: tuple[float, float]) -> dict | None:
+    if ours.value is None or ours.error is None:
+        return None
+    comb = math.hypot(ours.error, paper[1])
+    return {"z": (ours.value - paper[0]) / comb, "combined_sigma": comb}
+
+
+# ----------------------------------------------------------------------------- band qualification
+
+
+def alignment_strain(run: Run, neighbour_strain: float = NEIGHBOUR_STRAIN) -> tuple[float, str]:
+    """The strain over which the orientation forgets its start: the run's measured alignment
+    strain where results.json has one, else its torque gamma_trans, else the paper's one
+    neighbour passed (neighbour_strain)."""
+    v, _ = run.value("alignment_strain")
+    if v is not None and v > 0:
+        return v, "measured alignment strain (results.json)"
+    v, _ = run.value("gamma_trans")
+    if v is not None and 0 < v < 50 and _torque_excess(run) is not None:
+        return v, "torque gamma_trans of this run (after the mustard subtraction)"
+    return neighbour_strain, f"one neighbour passed (strain {neighbour_strain:g}, paper: equilibrium after 3-4)"
+
+
+def qualify_bands(run: Run, k: float = K_ALIGN, neighbour_strain: float = NEIGHBOUR_STRAIN) -> dict:
+    """Each band's own strain in the steady window (its |shear rate| x window length) against
+    k alignment strains; for the slow bands the extra strain, simulated time, steps and wall time."""
+    g_align, source = alignment_strain(run, neighbour_strain)
+    need = k * g_align
+    T = run.steady_time
+    dt = run.value("dt_s")[0]
+    wall, steps = run.value("wall_s")[0], run.value("steps")[0]
+    bands = _first(run.res, KEYS["bands"]) or []
+    out = []
+    for i, b in enumerate(bands):
+        gd = _q(b, KEYS["band.gamma_dot"])[0]
+        r = _q(b, "r_m")[0]
+        strain = abs(gd) * T if gd is not None and T is not None else None
+        row = {"band": i, "r_m": r, "gamma_dot_per_s": gd, "steady_strain": strain,
+               "qualifies": strain is not None and strain >= need}
+        if strain is not None and not row["qualifies"] and gd:
+            extra = need - strain
+            t_extra = extra / abs(gd)
+            row["extra_strain"] = extra
+            row["extra_sim_s"] = t_extra
+            row["extra_steps"] = t_extra / dt if dt else None
+            row["extra_wall_s"] = t_extra / dt * wall / steps if dt and wall and steps else None
+        out.append(row)
+    slow = [b for b in out if not b["qualifies"] and b.get("extra_wall_s") is not None]
+    return {"run": run.id, "sample": run.sample, "omega_rad_s": run.omega, "k": k, "alignment_strain": g_align,
+            "alignment_source": source, "required_strain": need, "steady_window_s": T, "bands": out,
+            "qualifying": sum(b["qualifies"] for b in out), "of": len(out), "device": run.device,
+            "extra_wall_s_all_bands": max((b["extra_wall_s"] for b in slow), default=0.0) if out else None}
+
+
+# ----------------------------------------------------------------------------- error against run time
+
+
+def time_budget(runs: list[Run], target: float = TARGET_DEG) -> list[dict]:
+    """Per figure point and layer: the wall time needed for +-target deg in theta_av, from
+    error ~ 1/sqrt(T) of the steady window: with N seeds at error e_N, the steady window of each
+    run grows by (e_N/target)^2 (each seed's window), the rest of the run (fill, settling,
+    transient) is paid once per seed."""
+    rows = []
+    for (mat, ar, om), rs in group(runs).items():
+        for layer in ("surface", "bulk"):
+            val = combine([r.layer_value(layer, "theta") for r in rs])
+            if val.value is None:
+                continue
+            row = {"material": mat, "aspect_ratio": ar, "omega_rad_s": om, "layer": layer, "theta_av_deg": val.as_dict(),
+                   "n_runs": val.n, "target_deg": target, "taus_strain": [r.tau(layer, "theta") for r in rs]}
+            walls = [r.value("wall_s")[0] for r in rs]
+            wps = [r.wall_per_sim_s for r in rs]
+            Ts = [r.steady_time for r in rs]
+            if val.error is None or None in walls or None in wps or None in Ts:
+                row["status"] = "no error or no cost record"
+                rows.append(row)
+                continue
+            f = (val.error / target) ** 2
+            window_wall = [T * w for T, w in zip(Ts, wps)]
+            now = float(sum(walls))
+            need = float(sum(wl - ww + ww * f for wl, ww in zip(walls, window_wall)))
+            row.update({"status": "ok", "wall_s_now": now, "steady_wall_s_now": float(sum(window_wall)),
+                        "window_factor": f, "wall_s_needed": need, "steady_window_s_needed": float(np.mean(Ts) * f),
+                        "met": val.error <= target, "devices": sorted({r.device for r in rs})})
+            rows.append(row)
+    return rows
+
+
+# ----------------------------------------------------------------------------- the claims table
+
+
+NOT_MEASURED = "not measured"
+
+
+def _row(cid: str, claim: str, paper: str, rule: str) -> dict:
+    return {"id": cid, "claim": claim, "paper": paper, "ours": None, "ours_error": None, "n_runs": None,
+            "rule": rule, "statistic": None, "verdict": NOT_MEASURED, "note": ""}
+
+
+def _missing(row: dict, what: str) -> dict:
+    row["note"] = f"needs {what}"
+    return row
+
+
+def _elongated(points: list[dict]) -> list[dict]:
+    return [p for p in points if p["material"] != "spheres"]
+
+
+def _layer_of(p: dict, what: str) -> tuple[str, Value]:
+    """The bulk value where the run measured it, else the surface (the paper's optical data are
+    the surface; its X-ray data both)."""
+    for layer in ("bulk", "surface"):
+        v = _V(p.get(f"{layer}_{what}"))
+        if v.value is not None:
+            return layer, v
+    return "", Value(None, None, 0)
+
+
+def _omega_ref(points: list[dict]) -> float | None:
+    """The rate of the L/d figures: the fastest rate (the paper's 4.2 rad/s, most seeds)."""
+    oms = [p["omega_rad_s"] for p in points if p["omega_rad_s"] is not None]
+    return max(oms) if oms else None
+
+
+def claims(runs: list[Run], points: list[dict], *, neighbour_strain: float = NEIGHBOUR_STRAIN) -> list[dict]:
+    rows: list[dict] = []
+    el = _elongated(points)
+    om_ref = _omega_ref(el)
+    at_ref = [p for p in el if p["omega_rad_s"] == om_ref]
+
+    # 1. theta_av independent of the rate (per sample: chi2 over the rates)
+    samples = sorted({(p["material"], p["aspect_ratio"]) for p in el}, key=lambda s: (s[0], s[1] or 0))
+    for mat, ar in samples or [("elongated", None)]:
+        row = _row(f"theta_rate_independent[{mat} {ar}]", f"theta_av independent of the rate ({mat} L/d {ar})",
+                   "roughly constant across three decades of shear rate (0.26-4.2 rad/s)",
+                   f"chi2 of the seed-combined theta_av over the rates about their weighted mean: agree if p >= {P_TREND}")
+        ps = [p for p in el if (p["material"], p["aspect_ratio"]) == (mat, ar)]
+        lay = next((lay for lay in ("bulk", "surface") if sum(_V(p.get(f"{lay}_theta")).error is not None for p in ps) >= 2), None)
+        if lay is None:
+            rows.append(_missing(row, "theta_av with errors at two or more rates"))
+            continue
+        ps = [p for p in ps if _V(p.get(f"{lay}_theta")).error is not None]
+        vs = [_V(p[f"{lay}_theta"]) for p in ps]
+        t = constancy_test([v.value for v in vs], [v.error for v in vs])
+        row["ours"] = t["spread"]
+        row["ours_label"] = (f"{lay} theta_av spread (max - min) over Omega = "
+                             + ", ".join(f"{p['omega_rad_s']:g}" for p in ps) + " rad/s: " + ", ".join(v.text() for v in vs) + " deg")
+        row["n_runs"] = sum(v.n for v in vs)
+        row["statistic"] = t
+        row["verdict"] = "agree" if t["p"] >= P_TREND else "disagree"
+        row["note"] = ("theta_av changes with the rate beyond its errors: in these runs the alignment angle depends on the "
+                       "rate (inertial number), or the errors are underestimated") if row["verdict"] == "disagree" else ""
+        rows.append(row)
+
+    # 2. theta_av falls with L/d, 4. S rises with L/d (per material, at the reference rate)
+    for what, sign, cid, text in (("theta", -1, "theta_falls_with_aspect", "theta_av falls with L/d"),
+                                  ("S", +1, "S_rises_with_aspect", "S rises with L/d")):
+        for mat in ("rice", "pegs", "cylinders"):
+            row = _row(f"{cid}[{mat}]", f"{text} ({mat})", "systematic " + ("decrease" if sign < 0 else "increase") + " with L/d",
+                       f"weighted least-squares slope against L/d at Omega = {om_ref} rad/s; agree if the one-sided p of a "
+                       f"{'falling' if sign < 0 else 'rising'} trend (z = slope / error) < {P_TREND}")
+            ps = [p for p in at_ref if p["material"] == mat]
+            lay = next((lay for lay in ("bulk", "surface")
+                        if len({p["aspect_ratio"] for p in ps if _V(p.get(f"{lay}_{what}")).error}) >= 2), None)
+            if lay is None:
+                rows.append(_missing(row, f"{what} with errors at two or more L/d of {mat}"))
+                continue
+            ps = [p for p in ps if _V(p.get(f"{lay}_{what}")).error]
+            vs = [_V(p[f"{lay}_{what}"]) for p in ps]
+            t = trend_test([p["aspect_ratio"] for p in ps], [v.value for v in vs], [v.error for v in vs], sign)
+            row.update(ours=t["slope"], ours_error=t["slope_error"], n_runs=sum(v.n for v in vs), statistic=t,
+                       ours_label=f"{lay} slope d{what}/d(L/d) ({'deg' if what == 'theta' else '1'} per unit L/d)",
+                       verdict="agree" if t["p"] < P_TREND else "disagree")
+            if row["verdict"] == "disagree":
+                row["note"] = (f"no {'falling' if sign < 0 else 'rising'} trend of {what} with L/d is resolved for {mat} at "
+                               "these errors: more seeds, or the simulated grains' alignment does not follow the shape as in the experiment")
+            rows.append(row)
+
+    # 3. cylinders below rice at the same L/d
+    row = _row("cylinders_below_rice", "theta_av of cylinders below rice at the same L/d",
+               "cylinders (L/d 3.5) smaller than rice at comparable L/d",
+               f"difference cylinders - rice (rice interpolated linearly in L/d, at Omega = {om_ref} rad/s); agree if "
+               f"one-sided p of a negative difference < {P_TREND}")
+    cyl = [p for p in at_ref if p["material"] == "cylinders"]
+    rice = sorted([p for p in at_ref if p["material"] == "rice"], key=lambda p: p["aspect_ratio"])
+    done = False
+    for lay in ("bulk", "surface"):
+        c = [p for p in cyl if _V(p.get(f"{lay}_theta")).error]
+        rr = [p for p in rice if _V(p.get(f"{lay}_theta")).error]
+        if not c or not rr:
+            continue
+        cv, ca = _V(c[0][f"{lay}_theta"]), c[0]["aspect_ratio"]
+        xs = [p["aspect_ratio"] for p in rr]
+        if len(rr) == 1 or ca <= xs[0] or ca >= xs[-1]:
+            j = int(np.argmin([abs(x - ca) for x in xs]))
+            rv, how = _V(rr[j][f"{lay}_theta"]), f"rice L/d {xs[j]:g} (nearest)"
+        else:
+            j = int(np.searchsorted(xs, ca))
+            a, b = _V(rr[j - 1][f"{lay}_theta"]), _V(rr[j][f"{lay}_theta"])
+            w = (ca - xs[j - 1]) / (xs[j] - xs[j - 1])
+            rv = Value((1 - w) * a.value + w * b.value, math.hypot((1 - w) * a.error, w * b.error), a.n + b.n)
+            how = f"rice interpolated between L/d {xs[j - 1]:g} and {xs[j]:g}"
+        from scipy.stats import norm
+
+        diff, err = cv.value - rv.value, math.hypot(cv.error, rv.error)
+        z = -diff / err
+        row.update(ours=diff, ours_error=err, n_runs=cv.n + rv.n, ours_label=f"{lay} theta_av cylinders L/d {ca:g} - {how} (deg)",
+                   statistic={"z": z, "p": float(norm.sf(z))})
+        row["verdict"] = "agree" if row["statistic"]["p"] < P_TREND else "disagree"
+        if row["verdict"] == "disagree":
+            row["note"] = "the cylinders are not resolved below rice: the shape difference of the simulated grains does not give the experiment's effective-aspect-ratio shift, or the errors are too large"
+        done = True
+        break
+    rows.append(row if done else _missing(row, "theta_av of the cylinders and of rice at the reference rate"))
+
+    # theta_av falls with S (all elongated samples)
+    row = _row("theta_falls_with_S", "theta_av falls with increasing S", "decreasing theta_av(S), experiment and simulation",
+               f"weighted slope of theta_av against S (errors of theta_av), at Omega = {om_ref} rad/s; agree if one-sided p < {P_TREND}")
+    for lay in ("bulk", "surface"):
+        ps = [p for p in at_ref if _V(p.get(f"{lay}_theta")).error and _V(p.get(f"{lay}_S")).value is not None]
+        if len({p["aspect_ratio"] for p in ps}) >= 2:
+            t = trend_test([_V(p[f"{lay}_S"]).value for p in ps], [_V(p[f"{lay}_theta"]).value for p in ps],
+                           [_V(p[f"{lay}_theta"]).error for p in ps], -1)
+            if t is None:
+                continue
+            row.update(ours=t["slope"], ours_error=t["slope_error"], statistic=t, n_runs=sum(_V(p[f"{lay}_theta"]).n for p in ps),
+                       ours_label=f"{lay} slope d theta_av / dS (deg)", verdict="agree" if t["p"] < P_TREND else "disagree")
+            if row["verdict"] == "disagree":
+                row["note"] = "theta_av is not resolved to fall with S across the samples"
+            break
+    rows.append(row if row["ours"] is not None else _missing(row, "theta_av and S of two or more samples"))
+
+    # 5. surface against bulk
+    for what, sign, text, paper in (("theta", -1, "theta_av slightly smaller in the bulk than at the surface", "bulk < surface (X-ray, pegs)"),
+                                    ("S", +1, "S slightly larger in the bulk than at the surface", "bulk > surface (X-ray, pegs)"),
+                                    ("D", +1, "biaxiality D larger in the bulk than at the surface", "bulk D ~ 0.09 > surface D ~ 0.03")):
+        row = _row(f"bulk_vs_surface_{what}", text, paper,
+                   f"bulk - surface per sample at Omega = {om_ref} rad/s, inverse-variance mean over the samples; agree if the "
+                   f"one-sided p of the paper's sign < {P_TREND}")
+        diffs = []
+        for p in at_ref:
+            b, s = _V(p.get(f"bulk_{what}")), _V(p.get(f"surface_{what}"))
+            if b.error and s.error:
+                diffs.append((b.value - s.value, math.hypot(b.error, s.error), b.n + s.n))
+        if not diffs:
+            rows.append(_missing(row, f"bulk and surface {what} with errors"))
+            continue
+        from scipy.stats import norm
+
+        w = np.array([1 / e**2 for _, e, _ in diffs])
+        m = float(np.sum(w * [d for d, _, _ in diffs]) / np.sum(w))
+        e = float(1 / math.sqrt(np.sum(w)))
+        z = sign * m / e
+        row.update(ours=m, ours_error=e, n_runs=sum(n for *_, n in diffs), statistic={"z": z, "p": float(norm.sf(z)), "samples": len(diffs)},
+                   ours_label=f"mean bulk - surface {what} over {len(diffs)} sample(s)", verdict="agree" if norm.sf(z) < P_TREND else "disagree")
+        if row["verdict"] == "disagree":
+            row["note"] = f"the bulk/surface difference of {what} does not have the paper's sign at these errors: the layers' definitions (depths) or the free surface of the simulation differ from the X-ray data"
+        rows.append(row)
+    for layer in ("bulk", "surface"):
+        key = f"D_{layer}"
+        row = _row(f"D_{layer}", f"biaxiality D in the {layer}", f"D ~ {PAPER[key][0]:g}",
+                   f"mean D over the elongated samples at Omega = {om_ref} rad/s against the paper's value +- {PAPER[key][1]:g} "
+                   f"(one unit of its last digit); agree if within {SIGMAS:g} combined sigma")
+        vals = [_V(p.get(f"{layer}_D")) for p in at_ref if _V(p.get(f"{layer}_D")).value is not None]
+        if not vals:
+            rows.append(_missing(row, f"{layer} D"))
+            continue
+        v = combine([(x.value, x.error) for x in vals]) if len(vals) > 1 else vals[0]
+        v.method = f"mean over {len(vals)} sample(s)" if len(vals) > 1 else v.method
+        zc = z_compare(v, PAPER[key])
+        row.update(ours=v.value, ours_error=v.error, n_runs=sum(x.n for x in vals), ours_label=f"{layer} D ({v.method})")
+        if zc is None:
+            row["note"] = "no error on our value: no verdict"
+            row["verdict"] = "no error"
+        else:
+            row["statistic"] = zc
+            row["verdict"] = "agree" if abs(zc["z"]) <= SIGMAS else "disagree"
+            if row["verdict"] == "disagree":
+                row["note"] = f"our {layer} D differs from the paper's by {zc['z']:+.1f} combined sigma: the biaxiality of the simulated packing differs from the experiment's"
+        rows.append(row)
+
+    # 6. gamma_trans = 0.4 (L/d - 1) for rice
+    row = _row("gamma_trans_rice", "gamma_trans = 0.4 (L/d - 1) for rice", "slope 0.4 (fit through L/d = 1)",
+               f"weighted fit gamma_trans = a (L/d - 1) over the rice samples at Omega = {om_ref} rad/s; agree if a is within "
+               f"{SIGMAS:g} combined sigma of 0.4 +- {PAPER['gamma_trans_slope'][1]:g}")
+    ps = [p for p in at_ref if p["material"] == "rice" and _V(p.get("gamma_trans")).error]
+    if ps:
+        x = np.array([p["aspect_ratio"] - 1 for p in ps])
+        y = np.array([_V(p["gamma_trans"]).value for p in ps])
+        e = np.array([_V(p["gamma_trans"]).error for p in ps])
+        w = 1 / e**2
+        a = float(np.sum(w * x * y) / np.sum(w * x * x))
+        ae = float(1 / math.sqrt(np.sum(w * x * x)))
+        zc = z_compare(Value(a, ae, len(ps)), PAPER["gamma_trans_slope"])
+        row.update(ours=a, ours_error=ae, n_runs=sum(_V(p["gamma_trans"]).n for p in ps), statistic=zc,
+                   ours_label="fitted a over rice L/d " + ", ".join(f"{p['aspect_ratio']:g}" for p in ps),
+                   verdict="agree" if abs(zc["z"]) <= SIGMAS else "disagree")
+        if row["verdict"] == "disagree":
+            row["note"] = f"our transient strain scales differently with L/d (a = {a:.2f}): the torque transient of the simulated rice is faster or slower than the experiment's"
+        rows.append(row)
+    else:
+        rows.append(_missing(row, "gamma_trans with errors of rice samples"))
+
+    # M_max / M_inf ~ 1.5 (per rate: the startup peak depends on the rate in our runs)
+    oms = sorted({p["omega_rad_s"] for p in el if p["omega_rad_s"] is not None}) or [None]
+    for om in oms:
+        row = _row(f"M_max_ratio[{om}]", f"M_max/M_inf about 1.5 (Omega = {om} rad/s)", "M_max/M_inf ~ 1.5 (rice and cylinders)",
+                   f"mean M_max/M_inf over the elongated samples at this rate; agree if within {SIGMAS:g} combined sigma of "
+                   f"1.5 +- {PAPER['M_max_over_M_inf'][1]:g}")
+        vals = [_V(p.get("M_max_over_M_inf")) for p in el if p["omega_rad_s"] == om and _V(p.get("M_max_over_M_inf")).value is not None]
+        if not vals:
+            rows.append(_missing(row, "a fitted M_max/M_inf"))
+            continue
+        v = combine([(x.value, x.error) for x in vals]) if len(vals) > 1 else vals[0]
+        zc = z_compare(v, PAPER["M_max_over_M_inf"])
+        row.update(ours=v.value, ours_error=v.error, n_runs=sum(x.n for x in vals), ours_label=f"M_max/M_inf, {len(vals)} sample(s)")
+        if zc is None:
+            row.update(verdict="no error", note="no error on our value: no verdict")
+        else:
+            row.update(statistic=zc, verdict="agree" if abs(zc["z"]) <= SIGMAS else "disagree")
+            if row["verdict"] == "disagree":
+                row["note"] = f"our torque excess of the unoriented start differs from the paper's by {zc['z']:+.1f} combined sigma (check whether it was fitted after the mustard subtraction and the inertia correction)"
+        rows.append(row)
+
+    # 7. equilibrium after 3-4 neighbours passed (orientation transient)
+    row = _row("equilibrium_neighbours", "equilibrium alignment after 3-4 neighbours passed",
+               "3-4 neighbours (Fig. 4, L/d 3.5)",
+               f"first strain bin after which theta_av(strain) stays within {SIGMAS:g} combined sigma of its final value, "
+               f"in neighbours passed ({neighbour_strain:g} strain per neighbour), error half a bin; agree if within "
+               f"{SIGMAS:g} combined sigma of 3.5 +- 0.5")
+    tr = transient_sample(runs)
+    if tr is not None:
+        eq = equilibrium_strain(tr)
+        if eq is not None:
+            g, ge = eq
+            v = Value(g / neighbour_strain, ge / neighbour_strain, len(tr))
+            zc = z_compare(v, PAPER["equilibrium_neighbours"])
+            row.update(ours=v.value, ours_error=v.error, n_runs=len(tr), statistic=zc,
+                       ours_label=f"neighbours passed at equilibrium, {tr[0].sample} (strain {g:.2f})",
+                       verdict="agree" if abs(zc["z"]) <= SIGMAS else "disagree")
+            if row["verdict"] == "disagree":
+                row["note"] = "the simulated orientation settles after a different number of neighbour passes than the experiment's"
+    rows.append(row if row["ours"] is not None else _missing(row, "an orientation transient (orientation_evolution) of an elongated sample"))
+    return rows
+
+
+# ----------------------------------------------------------------------------- the orientation transient
+
+
+def transient_sample(runs: list[Run]) -> list[Run] | None:
+    """The runs of the paper's transient sample: L/d 3.5 (cylinders) or else the closest L/d to
+    3.5, at the fastest rate, that have an orientation_evolution."""
+    cands = [r for r in runs if r.material != "spheres" and isinstance(_first(r.res, KEYS["oe"]), dict)
+             and _first(r.res, KEYS["oe"]).get("theta_av_deg")]
+    if not cands:
+        return None
+    best = min(cands, key=lambda r: (abs((r.aspect or 0) - 3.5), r.material != "cylinders", -(r.omega or 0)))
+    return [r for r in cands if (r.material, r.aspect, r.omega) == (best.material, best.aspect, best.omega)]
+
+
+def _oe_series(run: Run, what: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    oe = _first(run.res, KEYS["oe"])
+    edges = np.asarray(oe.get("strain_edges") or [], float)
+    mids = 0.5 * (edges[1:] + edges[:-1]) if len(edges) > 1 else np.array([])
+    vals = oe.get(what) or []
+    v = np.array([(_num(x.get("value")) if isinstance(x, dict) else _num(x)) for x in vals], dtype=float)
+    e = np.array([(_num(x.get("error")) if isinstance(x, dict) else None) for x in vals], dtype=float)
+    n = min(len(mids), len(v))
+    return mids[:n], v[:n], e[:n]
+
+
+def transient_curve(runs: list[Run], what: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """theta_av or S against strain, combined over the runs (ensemble_curve where > 1 run)."""
+    series = []
+    for r in runs:
+        x, v, e = _oe_series(r, what)
+        ok = np.isfinite(v) & np.isfinite(e) & (e < 90)  # a Gaussian fit that failed reports huge errors
+        if ok.sum() >= 2:
+            series.append((x[ok], v[ok], e[ok]))
+    if not series:
+        return np.array([]), np.array([]), np.array([]), 0
+    if len(series) == 1:
+        return series[0][0], series[0][1], series[0][2], 1
+    ec = ensemble_curve([(x, v) for x, v, _ in series])
+    return ec.strain, ec.mean, ec.se, len(series)
+
+
+def equilibrium_strain(runs: list[Run]) -> tuple[float, float] | None:
+    """First strain bin from which theta_av(strain) stays within SIGMAS combined sigma of the
+    final value (mean of the last quarter of the bins); error half a bin width."""
+    x, v, e, _ = transient_curve(runs, "theta_av_deg")
+    if len(x) < 4:
+        return None
+    q = max(2, len(x) // 4)
+    final, ferr = float(np.mean(v[-q:])), float(np.std(v[-q:], ddof=1) / math.sqrt(q))
+    ok = np.abs(v - final) <= SIGMAS * np.sqrt(np.nan_to_num(e, nan=0.0) ** 2 + ferr**2)
+    for i in range(len(x)):
+        if ok[i:].all():
+            half = 0.5 * (x[1] - x[0])
+            return float(x[i]), float(half)
+    return None
+
+
+# ----------------------------------------------------------------------------- figures
+
+
+def _fig(w: float, h: float, nrows: int = 1, ncols: int = 1, **kw):
+    fig = Figure(figsize=(w, h), layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(nrows, ncols, squeeze=False, **kw)
+
+
+def _save(fig: Figure, path: Path) -> str:
+    fig.savefig(path, dpi=DPI)
+    return str(path)
+
+
+def _band_points(rs: list[Run], k: float, neighbour_strain: float, xkey: str) -> list[tuple]:
+    """Band index -> seed-combined (x, theta, S) over the seeds in which that band qualifies."""
+    per: dict[int, list] = {}
+    for r in rs:
+        q = qualify_bands(r, k, neighbour_strain)
+        bands = _first(r.res, KEYS["bands"]) or []
+        for b, qb in zip(bands, q["bands"]):
+            if qb["qualifies"]:
+                per.setdefault(qb["band"], []).append((_q(b, KEYS[xkey])[0], _q(b, KEYS["band.theta"]), _q(b, KEYS["band.S"])))
+    out = []
+    for i, items in sorted(per.items()):
+        xs = [x for x, _, _ in items if x is not None]
+        if not xs:
+            continue
+        out.append((float(np.mean(np.abs(xs))), combine([t for _, t, _ in items]), combine([s for _, _, s in items])))
+    return out
+
+
+def plot_rate(runs: list[Run], path: Path, xkey: str, k: float, neighbour_strain: float) -> str | None:
+    """theta_av (top) and S (bottom) of the qualified surface bands against the band shear rate
+    (or I), one column per elongated sample, one colour per Omega."""
+    el = [r for r in runs if r.material != "spheres"]
+    samples = sorted({(r.material, r.aspect) for r in el}, key=lambda s: (s[0], s[1] or 0))
+    if not samples:
+        return None
+    oms = sorted({r.omega for r in el if r.omega is not None}, reverse=True)
+    drawn = 0
+    fig, ax = _fig(3.3 * len(samples) + 0.8, 6.2, 2, len(samples), sharex=True)
+    for j, (mat, ar) in enumerate(samples):
+        a, b = ax[0][j], ax[1][j]
+        for i, om in enumerate(oms):
+            rs = [r for r in el if (r.material, r.aspect, r.omega) == (mat, ar, om)]
+            if not rs:
+                continue
+            pts = [p for p in _band_points(rs, k, neighbour_strain, xkey) if p[1].value is not None]
+            nq = sum(qualify_bands(r, k, neighbour_strain)["qualifying"] for r in rs)
+            nb = sum(qualify_bands(r, k, neighbour_strain)["of"] for r in rs)
+            c = OMEGA_COLOURS[i % len(OMEGA_COLOURS)]
+            lab = f"{om:g} rad/s ({nq}/{nb} bands, {len(rs)} run{'s' if len(rs) > 1 else ''})"
+            if pts:
+                x = [p[0] for p in pts]
+                a.errorbar(x, [p[1].value for p in pts], [p[1].error or 0 for p in pts], fmt="o", ms=5, color=c, capsize=2, label=lab)
+                sp = [p for p in pts if p[2].value is not None]
+                b.errorbar([p[0] for p in sp], [p[2].value for p in sp], [p[2].error or 0 for p in sp], fmt="s", ms=5, color=c, capsize=2)
+                drawn += len(pts)
+            else:
+                a.plot([], [], "o", color=c, label=lab + ": none qualify")
+        a.set_title(f"{mat}, L/d = {ar:g}", fontsize=10)
+        a.set_xscale("log")
+        a.legend(fontsize=7, loc="best")
+        b.set_xlabel(r"band shear rate $\dot\gamma$ (1/s)" if xkey == "band.gamma_dot" else "inertial number I")
+        a.set_ylabel(r"$\theta_{av}$ (deg)")
+        b.set_ylabel("S")
+        a.grid(alpha=0.3)
+        b.grid(alpha=0.3)
+    if not drawn:
+        return None
+    fig.suptitle(f"Rate independence: surface bands whose steady-window strain >= {k:g} alignment strains", fontsize=11)
+    return _save(fig, path)
+
+
+def _layer_series(points: list[dict], what: str, x_of, om: float | None):
+    """(material, layer) -> (x, y, yerr) for the points at rate om."""
+    out: dict[tuple, tuple[list, list, list]] = {}
+    for p in _elongated(points):
+        if p["omega_rad_s"] != om:
+            continue
+        for layer in ("surface", "bulk"):
+            v = _V(p.get(f"{layer}_{what}"))
+            x = x_of(p, layer)
+            if v.value is None or x is None:
+                continue
+            s = out.setdefault((p["material"], layer), ([], [], []))
+            s[0].append(x)
+            s[1].append(v.value)
+            s[2].append(v.error or 0.0)
+    return out
+
+
+def plot_theta_vs_aspect(points: list[dict], path: Path) -> str | None:
+    om = _omega_ref(_elongated(points))
+    ser = _layer_series(points, "theta", lambda p, lay: p["aspect_ratio"], om)
+    ser_s = _layer_series(points, "S", lambda p, lay: p["aspect_ratio"], om)
+    if not ser:
+        return None
+    fig, ax = _fig(10, 4.2, 1, 2)
+    for axis, series, ylab in ((ax[0][0], ser, r"$\theta_{av}$ (deg)"), (ax[0][1], ser_s, "S")):
+        for (mat, layer), (x, y, e) in sorted(series.items()):
+            o = np.argsort(x)
+            axis.errorbar(np.array(x)[o], np.array(y)[o], np.array(e)[o], fmt=LAYER_MARK[layer] + ("-" if layer == "bulk" else "--"),
+                          ms=6, color=COLOURS.get(mat, "k"), capsize=3, mfc="none" if layer == "surface" else COLOURS.get(mat, "k"),
+                          label=f"{mat}, {layer}")
+        axis.set_xlabel("aspect ratio L/d")
+        axis.set_ylabel(ylab)
+        axis.grid(alpha=0.3)
+        axis.legend(fontsize=8)
+    fig.suptitle(f"theta_av and S against L/d at Omega = {om:g} rad/s (mean +- s.e. over seeds)", fontsize=11)
+    return _save(fig, path)
+
+
+def plot_theta_vs_S(points: list[dict], path: Path) -> str | None:
+    om = _omega_ref(_elongated(points))
+    Sval = {(id(p), lay): _V(p.get(f"{lay}_S")).value for p in points for lay in ("surface", "bulk")}
+    ser = _layer_series(points, "theta", lambda p, lay: Sval.get((id(p), lay)), om)
+    if not ser:
+        return None
+    fig, ax = _fig(6.4, 4.6)
+    a = ax[0][0]
+    for (mat, layer), (x, y, e) in sorted(ser.items()):
+        a.errorbar(x, y, e, fmt=LAYER_MARK[layer], ms=6, color=COLOURS.get(mat, "k"), capsize=3,
+                   mfc="none" if layer == "surface" else COLOURS.get(mat, "k"), label=f"{mat}, {layer}")
+    a.set_xlabel("order parameter S")
+    a.set_ylabel(r"$\theta_{av}$ (deg)")
+    a.grid(alpha=0.3)
+    a.legend(fontsize=8)
+    a.set_title(f"theta_av against S, Omega = {om:g} rad/s", fontsize=10)
+    return _save(fig, path)
+
+
+def plot_orientation_transient(runs: list[Run], path: Path, neighbour_strain: float) -> str | None:
+    tr = transient_sample(runs)
+    if tr is None:
+        return None
+    oe = _first(tr[0].res, KEYS["oe"])
+    dens = oe.get("density_per_deg")
+    fig, ax = _fig(11, 4.4, 1, 2)
+    a, b = ax[0]
+    if dens and oe.get("theta_edges_deg") and oe.get("strain_edges"):
+        mats = [np.asarray(_first(r.res, KEYS["oe"]).get("density_per_deg"), float) for r in tr
+                if np.shape(_first(r.res, KEYS["oe"]).get("density_per_deg")) == np.shape(dens)]
+        m = np.mean(mats, axis=0)
+        im = a.pcolormesh(oe["strain_edges"], oe["theta_edges_deg"], m.T, cmap="viridis", shading="flat")
+        fig.colorbar(im, ax=a, label="probability density (1/deg)")
+        a.set_xlabel("local strain")
+        a.set_ylabel(r"orientation $\theta$ (deg)")
+        a.set_title(f"{tr[0].sample}: orientation distribution ({len(mats)} run{'s' if len(mats) > 1 else ''})", fontsize=10)
+    for what, axis, c, lab in (("theta_av_deg", b, "tab:blue", r"$\theta_{av}$ (deg)"), ("S", None, "tab:red", "S")):
+        x, v, e, n = transient_curve(tr, what)
+        if not len(x):
+            continue
+        axis = axis or b.twinx()
+        axis.errorbar(x, v, np.nan_to_num(e), fmt="o-", ms=4, color=c, capsize=2, label=f"{lab} (N = {n})")
+        axis.set_ylabel(lab, color=c)
+        axis.legend(fontsize=8, loc="upper right" if what == "S" else "upper center")
+    eq = equilibrium_strain(tr)
+    if eq is not None:
+        b.axvline(eq[0], color="k", ls=":", label="equilibrium")
+        b.text(eq[0], b.get_ylim()[1], f" {eq[0] / neighbour_strain:.1f} neighbours", va="top", fontsize=8)
+    b.set_xlabel("local strain")
+    b.set_title("from the isotropic start", fontsize=10)
+    b.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def _torque_excess(run: Run) -> tuple[np.ndarray, np.ndarray] | None:
+    cur = _first(run.res, KEYS["torque.curve"])
+    if not isinstance(cur, dict) or not cur.get("strain"):
+        return None
+    M = _first(cur, KEYS["torque.M"])
+    ref = _first(cur, KEYS["torque.ref"])
+    if M is None or ref is None:
+        return None
+    x = np.asarray(cur["strain"], float)
+    y = np.asarray([np.nan if v is None else v for v in M], float) - np.asarray([np.nan if v is None else v for v in ref], float)
+    ok = np.isfinite(x) & np.isfinite(y)
+    if ok.sum() < 2 or np.any(np.diff(x[ok]) <= 0):
+        return None
+    return x[ok], y[ok]
+
+
+def plot_torque_excess(runs: list[Run], path: Path) -> str | None:
+    """M~ - M~_mustard against strain per sample and rate (log-lin; seeds combined on a common grid)."""
+    fig, ax = _fig(7.5, 4.6)
+    a = ax[0][0]
+    drawn = 0
+    for i, ((mat, ar, om), rs) in enumerate(group([r for r in runs if r.material != "spheres"]).items()):
+        curves = [c for c in (_torque_excess(r) for r in rs) if c is not None]
+        if not curves:
+            continue
+        if len(curves) > 1:
+            ec = ensemble_curve(curves)
+            x, y = ec.strain, ec.mean
+        else:
+            x, y = curves[0]
+        pos = y > 0
+        ls = "-" if om == max(r.omega or 0 for r in runs) else "--"
+        a.semilogy(x[pos], y[pos], ls, color=f"C{i % 10}", lw=1.2, label=f"{mat} L/d {ar:g}, {om:g} rad/s (N = {len(curves)})")
+        drawn += 1
+    if not drawn:
+        return None
+    a.set_xlabel("local strain")
+    a.set_ylabel(r"$\widetilde M - \widetilde M_{mustard}$")
+    a.set_title("Torque excess over the mustard reference", fontsize=10)
+    a.grid(alpha=0.3, which="both")
+    a.legend(fontsize=7)
+    return _save(fig, path)
+
+
+def plot_gamma_trans(points: list[dict], path: Path) -> str | None:
+    el = [p for p in _elongated(points) if _V(p.get("gamma_trans")).value is not None]
+    if not el:
+        return None
+    fig, ax = _fig(6.4, 4.4)
+    a = ax[0][0]
+    oms = sorted({p["omega_rad_s"] for p in el}, reverse=True)
+    for mat in ("rice", "cylinders", "pegs"):
+        for k, om in enumerate(oms):
+            ps = [p for p in el if p["material"] == mat and p["omega_rad_s"] == om]
+            if ps:
+                a.errorbar([p["aspect_ratio"] for p in ps], [_V(p["gamma_trans"]).value for p in ps],
+                           [_V(p["gamma_trans"]).error or 0 for p in ps], fmt="os^D"[k % 4], ms=6, color=COLOURS[mat], capsize=3,
+                           label=f"{mat}, {om:g} rad/s")
+    xs = np.linspace(1, 5.5, 50)
+    a.plot(xs, 0.4 * (xs - 1), "k--", label="paper: 0.4 (L/d - 1), rice")
+    a.set_xlabel("aspect ratio L/d")
+    a.set_ylabel(r"$\gamma_{trans}$ (strain)")
+    a.grid(alpha=0.3)
+    a.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def plot_mmax(points: list[dict], path: Path) -> str | None:
+    el = [p for p in _elongated(points) if _V(p.get("M_max_over_M_inf")).value is not None]
+    if not el:
+        return None
+    fig, ax = _fig(7.0, 4.4)
+    a = ax[0][0]
+    labels = sorted({(p["material"], p["aspect_ratio"]) for p in el}, key=lambda s: (s[0], s[1]))
+    oms = sorted({p["omega_rad_s"] for p in el}, reverse=True)
+    for k, om in enumerate(oms):
+        ps = [p for p in el if p["omega_rad_s"] == om]
+        xs = [labels.index((p["material"], p["aspect_ratio"])) + 0.12 * (k - (len(oms) - 1) / 2) for p in ps]
+        a.errorbar(xs, [_V(p["M_max_over_M_inf"]).value for p in ps], [_V(p["M_max_over_M_inf"]).error or 0 for p in ps],
+                   fmt="os^D"[k % 4], ms=6, color=OMEGA_COLOURS[k % len(OMEGA_COLOURS)], capsize=3, label=f"{om:g} rad/s")
+    a.axhline(1.5, color="k", ls="--", label="paper: about 1.5")
+    a.set_xticks(range(len(labels)), [f"{m}\nL/d {ar:g}" for m, ar in labels], fontsize=8)
+    a.set_ylabel(r"$M_{max}/M_\infty$")
+    a.grid(alpha=0.3, axis="y")
+    a.legend(fontsize=8)
+    return _save(fig, path)
+
+
+# ----------------------------------------------------------------------------- the whole set
+
+
+def _fmt(x: Any, f: str = ".3g") -> str:
+    return "-" if x is None else (f"{x:{f}}" if isinstance(x, (int, float)) else str(x))
+
+
+def claims_markdown(rows: list[dict]) -> str:
+    out = ["| claim | paper | ours | rule | statistic | verdict | what a disagreement says |", "| --- | --- | --- | --- | --- | --- | --- |"]
+    for r in rows:
+        ours = NOT_MEASURED if r["ours"] is None else (_fmt(r["ours"]) + (f" +- {_fmt(r['ours_error'], '.2g')}" if r["ours_error"] is not None else "")
+                                                     + (f" ({r.get('ours_label')})" if r.get("ours_label") else "") + (f", N = {r['n_runs']}" if r["n_runs"] else ""))
+        st = r["statistic"] or {}
+        stat = ", ".join(f"{k} = {_fmt(v)}" for k, v in st.items() if k in ("z", "p", "chi2", "dof")) or "-"
+        out.append(f"| {r['claim']} | {r['paper']} | {ours} | {r['rule']} | {stat} | **{r['verdict']}** | {r['note'] or '-'} |")
+    return "\n".join(out)
+
+
+def make_paper(paths: list[str | Path], out: str | Path, *, k: float = K_ALIGN, neighbour_strain: float = NEIGHBOUR_STRAIN,
+               target: float = TARGET_DEG, label: str | None = None, command: str | None = None) -> dict:
+    """Read the runs, write the figures, claims.json, bands.json, budget.json and README.md into out."""
+    if k <= 0 or neighbour_strain <= 0 or target <= 0:
+        raise PaperError("--k, --neighbour-strain and --target must be positive (strain units, strain units, deg)")
+    runs = find_runs(paths)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    points = point_table(runs)
+    figs: dict[str, str | None] = {
+        "rate_theta_S_vs_shear_rate.png": plot_rate(runs, out / "rate_theta_S_vs_shear_rate.png", "band.gamma_dot", k, neighbour_strain),
+        "rate_theta_S_vs_I.png": plot_rate(runs, out / "rate_theta_S_vs_I.png", "band.I", k, neighbour_strain),
+        "theta_S_vs_aspect.png": plot_theta_vs_aspect(points, out / "theta_S_vs_aspect.png"),
+        "theta_vs_S.png": plot_theta_vs_S(points, out / "theta_vs_S.png"),
+        "orientation_transient.png": plot_orientation_transient(runs, out / "orientation_transient.png", neighbour_strain),
+        "torque_excess.png": plot_torque_excess(runs, out / "torque_excess.png"),
+        "gamma_trans_vs_aspect.png": plot_gamma_trans(points, out / "gamma_trans_vs_aspect.png"),
+        "M_max_ratio.png": plot_mmax(points, out / "M_max_ratio.png"),
+    }
+    for name, p in figs.items():  # a figure without data this time: no stale file from an earlier set
+        if p is None and (out / name).exists():
+            (out / name).unlink()
+    rows = claims(runs, points, neighbour_strain=neighbour_strain)
+    bands = [qualify_bands(r, k, neighbour_strain) for r in runs]
+    budget = time_budget(runs, target)
+    inputs = [{"run": r.id, "dir": str(r.dir), "sample": r.sample, "omega_rad_s": r.omega, "seed": r.seed, "device": r.device,
+               "wall_s": r.value("wall_s")[0]} for r in runs]
+    meta = {"inputs": inputs, "k_alignment": k, "neighbour_strain": neighbour_strain, "target_deg": target,
+            "sigmas": SIGMAS, "p_trend": P_TREND, "label": label, "command": command}
+    (out / "claims.json").write_text(json.dumps({"meta": meta, "claims": rows}, indent=1, default=float))
+    (out / "points.json").write_text(json.dumps(points, indent=1, default=float))
+    (out / "bands.json").write_text(json.dumps(bands, indent=1, default=float))
+    (out / "budget.json").write_text(json.dumps(budget, indent=1, default=float))
+    (out / "README.md").write_text(readme(meta, rows, points, bands, budget, figs))
+    return {"figures": {k_: v for k_, v in figs.items() if v}, "claims": rows, "bands": bands, "budget": budget, "points": points}
+
+
+def readme(meta: dict, rows: list[dict], points: list[dict], bands: list[dict], budget: list[dict], figs: dict) -> str:
+    L = ["# The paper's figure set (generated: do not edit by hand)", ""]
+    if meta.get("label"):
+        L += [meta["label"], ""]
+    L += [f"Regenerate: `{meta.get('command') or 'splitcell paper RUN_DIRS --out docs/paper'}` (from results.json, "
+          "summary.json and campaign_run.json of the runs; docs/paper.md describes the rules).", "",
+          "## Inputs", "", "| run | sample | Omega (rad/s) | seed | device | wall (s) |", "| --- | --- | --- | --- | --- | --- |"]
+    L += [f"| {i['run']} | {i['sample']} | {_fmt(i['omega_rad_s'])} | {_fmt(i['seed'])} | {i['device']} | {_fmt(i['wall_s'], '.0f')} |"
+          for i in meta["inputs"]]
+    L += ["", "## The paper's statements", "",
+          f"Agreement rules: values within {meta['sigmas']:g} combined standard errors (the paper's 'about' values carry one "
+          f"unit of their last digit); trends one-sided with p < {meta['p_trend']:g}. Seeds of one point: mean +- standard "
+          "error over N seeds; one seed keeps the run's own error. 'not measured' means the runs lack the data.", "",
+          claims_markdown(rows), "", "## Figures", ""]
+    for name, p in figs.items():
+        L.append(f"- `{name}`" + ("" if p else ": not drawn (no data)"))
+    L += ["", "## Points (seed-combined)", "", "| sample | Omega | N | surface theta_av (deg) | bulk theta_av (deg) | surface S | bulk S | surface D | bulk D | gamma_trans | M_max/M_inf |",
+          "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for p in points:
+        L.append(f"| {p['material']} L/d {_fmt(p['aspect_ratio'])} | {_fmt(p['omega_rad_s'])} | {len(p['runs'])} | "
+                 + " | ".join(_V(p[c]).text() for c in ("surface_theta", "bulk_theta", "surface_S", "bulk_S", "surface_D", "bulk_D",
+                                                         "gamma_trans", "M_max_over_M_inf")) + " |")
+    L += ["", f"## Band qualification (k = {meta['k_alignment']:g} alignment strains in the steady window)", "",
+          "| run | alignment strain (source) | required strain | bands qualifying | extra wall for all bands (s) |", "| --- | --- | --- | --- | --- |"]
+    for b in bands:
+        L.append(f"| {b['run']} | {_fmt(b['alignment_strain'])} ({b['alignment_source']}) | {_fmt(b['required_strain'])} | "
+                 f"{b['qualifying']} of {b['of']} | {_fmt(b['extra_wall_s_all_bands'], '.0f')} ({b['device']}) |")
+    L += ["", f"## Error against run time (theta_av to +-{meta['target_deg']:g} deg, error ~ 1/sqrt(steady window))", "",
+          "| sample | Omega | layer | theta_av (deg) | N | wall now (s) | wall needed (s) | met |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for b in budget:
+        L.append(f"| {b['material']} L/d {_fmt(b['aspect_ratio'])} | {_fmt(b['omega_rad_s'])} | {b['layer']} | {_V(b['theta_av_deg']).text()} | "
+                 f"{b['n_runs']} | {_fmt(b.get('wall_s_now'), '.0f')} | {_fmt(b.get('wall_s_needed'), '.0f')} | {b.get('met', b['status'])} |")
+    return "\n".join(L) + "\n"
+
+
+def main_paper(paths: list[str], out: str, *, k: float, neighbour_strain: float, target: float, label: str | None, command: str) -> int:
+    res = make_paper(paths, out, k=k, neighbour_strain=neighbour_strain, target=target, label=label, command=command)
+    n = {v: sum(r["verdict"] == v for r in res["claims"]) for v in ("agree", "disagree", NOT_MEASURED)}
+    print(f"{len(res['figures'])} figure(s), {len(res['claims'])} claims ({n['agree']} agree, {n['disagree']} disagree, "
+          f"{n[NOT_MEASURED]} not measured) -> {out}/README.md")
+    return 0
