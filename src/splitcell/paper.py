@@ -501,11 +501,11 @@ def claims(runs: list[Run], points: list[dict], *, neighbour_strain: float = NEI
                    "roughly constant across three decades of shear rate (0.26-4.2 rad/s)",
                    f"chi2 of the seed-combined theta_av over the rates about their weighted mean: agree if p >= {P_TREND}")
         ps = [p for p in el if (p["material"], p["aspect_ratio"]) == (mat, ar)]
-        lay = next((lay for lay in ("bulk", "surface") if sum(_V(p.get(f"{lay}_theta")).error is not None for p in ps) >= 2), None)
+        lay = next((lay for lay in ("bulk", "surface") if sum(bool(_V(p.get(f"{lay}_theta")).error) for p in ps) >= 2), None)
         if lay is None:
             rows.append(_missing(row, "theta_av with errors at two or more rates"))
             continue
-        ps = [p for p in ps if _V(p.get(f"{lay}_theta")).error is not None]
+        ps = [p for p in ps if _V(p.get(f"{lay}_theta")).error]  # an error of 0 (identical seeds) allows no test
         vs = [_V(p[f"{lay}_theta"]) for p in ps]
         t = constancy_test([v.value for v in vs], [v.error for v in vs])
         row["ours"] = t["spread"]
@@ -748,17 +748,22 @@ def transient_curve(runs: list[Run], what: str) -> tuple[np.ndarray, np.ndarray,
     if len(series) == 1:
         return series[0][0], series[0][1], series[0][2], 1
     ec = ensemble_curve([(x, v) for x, v, _ in series])
-    return ec.strain, ec.mean, ec.se, len(series)
+    # error per point: the larger of the seed scatter / sqrt(N) and the runs' own rms error / sqrt(N)
+    own = np.sqrt(np.nanmean([np.interp(ec.strain, x, e ** 2, left=np.nan, right=np.nan) for x, _, e in series], axis=0))
+    err = np.fmax(np.nan_to_num(ec.se, nan=0.0), own / np.sqrt(np.maximum(ec.n, 1)))
+    return ec.strain, ec.mean, err, len(series)
 
 
 def equilibrium_strain(runs: list[Run]) -> tuple[float, float] | None:
     """First strain bin from which theta_av(strain) stays within SIGMAS combined sigma of the
-    final value (mean of the last quarter of the bins); error half a bin width."""
+    final value (mean of the last quarter of the bins, error the larger of their scatter and
+    their own error, / sqrt(bins)); error of the strain: half a bin width."""
     x, v, e, _ = transient_curve(runs, "theta_av_deg")
     if len(x) < 4:
         return None
     q = max(2, len(x) // 4)
-    final, ferr = float(np.mean(v[-q:])), float(np.std(v[-q:], ddof=1) / math.sqrt(q))
+    final = float(np.mean(v[-q:]))
+    ferr = max(float(np.std(v[-q:], ddof=1)), float(np.sqrt(np.nanmean(e[-q:] ** 2)))) / math.sqrt(q)
     ok = np.abs(v - final) <= SIGMAS * np.sqrt(np.nan_to_num(e, nan=0.0) ** 2 + ferr**2)
     for i in range(len(x)):
         if ok[i:].all():

@@ -1,0 +1,209 @@
+"""`splitcell paper`: the figure set and the claims table from synthetic results.json sets with
+known trends (CPU, no simulation). What is checked: a falling trend of theta_av with L/d is
+detected and a flat one is not; a rate-independent theta_av agrees and a rate-dependent one does
+not; missing data say "not measured"; band qualification and the run-time budget against their
+closed forms; the figures are drawn (pixels of the series' colours); the committed campaign file
+plans every combination with the mustard reference linked."""
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from plotcheck import assert_drawn
+from splitcell import paper
+from splitcell.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _q(v, e=None, unit="1"):
+    return {"value": v, "error": e, "unit": unit}
+
+
+def write_run(root: Path, name: str, *, shape="rice", aspect=3.4, omega=4.2, seed=1, theta=(16.0, 15.0), S=(0.65, 0.72),
+              D=(0.05, 0.07), err=0.3, bands=None, t_window=(1.0, 2.0), wall=100.0, steps=10000, dt=1e-4, torque=None, oe=None,
+              layers=True, new_keys=False):
+    """A results.json + summary.json + campaign_run.json of one split-bottom run."""
+    d = root / name
+    d.mkdir(parents=True)
+    res = {"run": {"shape": shape, "aspect_ratio": aspect, "omega_rad_s": omega, "diameter_m": 0.002},
+           "steady_window": {"t_start_s": t_window[0], "t_end_s": t_window[1]}}
+    if layers and shape != "sphere":
+        for i, layer in enumerate(("surface", "bulk")):
+            lay = {"theta_av_deg": _q(theta[i], err, "deg"), "S": _q(S[i], 0.01), "D": _q(D[i], 0.005)}
+            if new_keys:  # the labels the analysis is expected to add
+                res.setdefault("orientation", {})[{"surface": "surface_optical", "bulk": "bulk_xray"}[layer]] = lay
+            else:
+                res[layer] = lay
+    if bands is not None:
+        res["bands"] = {"bands": [{"r_m": _q(0.06 + 0.002 * i), "gamma_dot_per_s": _q(g, 0.1 * g), "I": _q(g / 50, g / 500),
+                                   "tracers": {"theta_av_deg": _q(theta[0], 1.0), "S": _q(S[0], 0.02)}} for i, g in enumerate(bands)]}
+    if torque is not None:
+        res["torque"] = torque
+    if oe is not None:
+        res["orientation_evolution"] = oe
+    (d / "results.json").write_text(json.dumps(res))
+    (d / "summary.json").write_text(json.dumps({"wall_s": wall, "steps": steps, "dt_s": dt, "device": "cpu (test)"}))
+    (d / "campaign_run.json").write_text(json.dumps({"id": name, "overrides": {"drive.omega": omega, "fill.seed": seed}}))
+    return d
+
+
+def _claim(rows, cid):
+    (row,) = [r for r in rows if r["id"] == cid]
+    return row
+
+
+def _rice_set(tmp_path, theta_of, omegas=(4.2,), seeds=(1, 2, 3)):
+    for ar in (2.0, 3.4, 4.5):
+        for om in omegas:
+            for s in seeds:
+                th = theta_of(ar, om) + 0.2 * (s - 2)  # seed scatter: se over 3 seeds = 0.2/sqrt(3)
+                write_run(tmp_path, f"rice{ar}_{om}_{s}", aspect=ar, omega=om, seed=s, theta=(th, th - 1.0),
+                          S=(0.4 + 0.07 * ar + 0.01 * (s - 2), 0.45 + 0.07 * ar))
+    return paper.find_runs([tmp_path])
+
+
+def test_falling_trend_detected_flat_not(tmp_path):
+    runs = _rice_set(tmp_path / "fall", lambda ar, om: 30.0 - 4.0 * ar)
+    rows = paper.claims(runs, paper.point_table(runs))
+    r = _claim(rows, "theta_falls_with_aspect[rice]")
+    assert r["verdict"] == "agree" and r["statistic"]["p"] < 1e-6
+    assert r["ours"] == pytest.approx(-4.0, abs=1e-9)  # bulk slope: the seed offsets cancel in the mean
+    assert _claim(rows, "S_rises_with_aspect[rice]")["verdict"] == "agree"
+    assert _claim(rows, "theta_falls_with_aspect[pegs]")["verdict"] == "not measured"
+
+    runs = _rice_set(tmp_path / "flat", lambda ar, om: 20.0)
+    r = _claim(paper.claims(runs, paper.point_table(runs)), "theta_falls_with_aspect[rice]")
+    assert r["verdict"] == "disagree" and r["ours"] == pytest.approx(0.0, abs=1e-9) and r["statistic"]["p"] == pytest.approx(0.5)
+    assert r["note"]  # the disagreement sentence is filled
+
+
+def test_rate_independence_and_combined_errors(tmp_path):
+    runs = _rice_set(tmp_path / "flat", lambda ar, om: 30.0 - 4.0 * ar, omegas=(4.2, 0.52))
+    pts = paper.point_table(runs)
+    p = next(p for p in pts if p["aspect_ratio"] == 3.4 and p["omega_rad_s"] == 4.2)
+    assert p["bulk_theta"]["n_runs"] == 3
+    assert p["bulk_theta"]["error"] == pytest.approx(0.2 / math.sqrt(3))  # se over the seeds, not the runs' 0.3
+    rows = paper.claims(runs, pts)
+    assert _claim(rows, "theta_rate_independent[rice 3.4]")["verdict"] == "agree"
+
+    runs = _rice_set(tmp_path / "rate", lambda ar, om: 30.0 - 4.0 * ar + 3.0 * math.log10(om), omegas=(4.2, 0.52))
+    r = _claim(paper.claims(runs, paper.point_table(runs)), "theta_rate_independent[rice 3.4]")
+    assert r["verdict"] == "disagree" and r["statistic"]["p"] < 1e-6 and r["note"]
+
+
+def test_missing_data_not_measured(tmp_path):
+    write_run(tmp_path, "mustard", shape="sphere", aspect=1.0)
+    write_run(tmp_path, "rice34", layers=False, bands=[1.0, 2.0])
+    runs = paper.find_runs([tmp_path])
+    rows = paper.claims(runs, paper.point_table(runs))
+    assert rows and all(r["verdict"] == "not measured" and r["ours"] is None and r["note"].startswith("needs") for r in rows)
+
+
+def test_new_layer_keys_read(tmp_path):
+    """The surface_optical / bulk_xray labels the analysis is adding are read like surface / bulk."""
+    write_run(tmp_path, "a", new_keys=True, theta=(17.0, 15.0))
+    (run,) = paper.find_runs([tmp_path])
+    assert run.layer_value("surface", "theta") == (17.0, 0.3) and run.layer_value("bulk", "theta") == (15.0, 0.3)
+
+
+def test_band_qualification_and_cost(tmp_path):
+    # steady window 1 s; no alignment strain in results: one neighbour = strain 1, k = 3 -> 3 needed
+    d = write_run(tmp_path, "r", bands=[0.5, 2.0, 5.0], wall=100.0, steps=10000, dt=1e-4)
+    q = paper.qualify_bands(paper.load_run(d), k=3.0, neighbour_strain=1.0)
+    assert q["required_strain"] == 3.0 and [b["qualifies"] for b in q["bands"]] == [False, False, True]
+    assert q["qualifying"] == 1 and q["of"] == 3
+    b0 = q["bands"][0]  # strain 0.5 of 3: 2.5 more at 0.5/s = 5 s = 5e4 steps at 0.01 s of wall per step
+    assert b0["extra_strain"] == pytest.approx(2.5) and b0["extra_sim_s"] == pytest.approx(5.0)
+    assert b0["extra_steps"] == pytest.approx(5e4) and b0["extra_wall_s"] == pytest.approx(500.0)
+    assert q["extra_wall_s_all_bands"] == pytest.approx(500.0)
+    # a measured alignment strain is used instead: 0.5 -> 1.5 needed, band 1 (strain 2) qualifies
+    res = json.loads((d / "results.json").read_text())
+    res["orientation_evolution"] = {"alignment_strain": _q(0.5)}
+    (d / "results.json").write_text(json.dumps(res))
+    q = paper.qualify_bands(paper.load_run(d), k=3.0)
+    assert q["alignment_source"].startswith("measured") and q["qualifying"] == 2
+
+
+def test_time_budget(tmp_path):
+    # one run, theta error 1 deg, window 1 s of 2 s simulated (wall 100 s, 2e4 steps of 1e-4 s: 50 wall s per sim s)
+    write_run(tmp_path, "r", err=1.0, t_window=(1.0, 2.0), wall=100.0, steps=20000, dt=1e-4)
+    rows = paper.time_budget(paper.find_runs([tmp_path]), target=0.5)
+    b = next(r for r in rows if r["layer"] == "bulk")
+    assert b["window_factor"] == pytest.approx(4.0)
+    assert b["wall_s_needed"] == pytest.approx(100.0 - 50.0 + 4 * 50.0) and b["met"] is False
+
+
+def _transient_oe():
+    edges = [0.5 * i for i in range(21)]
+    th = [12.0 + 40.0 * math.exp(-(0.5 * i + 0.25) / 0.8) for i in range(20)]
+    return {"strain_edges": edges, "theta_edges_deg": [-90 + 5 * i for i in range(37)],
+            "density_per_deg": [[1 / 180] * 36 for _ in range(20)],
+            "theta_av_deg": [_q(t, 0.5) for t in th], "S": [_q(0.3 + 0.02 * i, 0.02) for i in range(20)]}
+
+
+def test_figures_written(tmp_path):
+    runs_dir = tmp_path / "runs"
+    for om in (4.2, 0.52):
+        for s in (1, 2):
+            write_run(runs_dir, f"mustard_{om}_{s}", shape="sphere", aspect=1.0, omega=om, seed=s)
+            for mat, ar in (("rice", 2.0), ("rice", 3.4), ("cylinder", 3.5)):
+                strain = [0.1 * i for i in range(1, 60)]
+                tq = {"curve": {"strain": strain, "M_tilde": [1 + 0.5 * math.exp(-g / (0.4 * (ar - 1))) for g in strain],
+                                "reference_M_tilde": [1.0] * len(strain)},
+                      "gamma_trans": _q(0.4 * (ar - 1) * (1 + 0.05 * (s - 1.5)), 0.05), "M_max_over_M_inf": _q(1.5 + 0.04 * (s - 1.5), 0.05)}
+                th = 25 - 3 * ar + 0.3 * (s - 1.5)  # seed scatter
+                write_run(runs_dir, f"{mat}{ar}_{om}_{s}", shape=mat, aspect=ar, omega=om, seed=s, bands=[2.0, 5.0, 9.0],
+                          theta=(th, th - 1), torque=tq, oe=_transient_oe() if mat == "cylinder" else None,
+                          wall=60.0)
+    out = tmp_path / "paper"
+    assert main(["paper", str(runs_dir), "--out", str(out), "--verbose"]) == 0
+    for name in ("claims.json", "bands.json", "budget.json", "points.json", "README.md"):
+        assert (out / name).is_file()
+    c = json.loads((out / "claims.json").read_text())["claims"]
+    assert _claim(c, "gamma_trans_rice")["verdict"] == "agree" and _claim(c, "gamma_trans_rice")["ours"] == pytest.approx(0.4)
+    assert _claim(c, "M_max_ratio[4.2]")["verdict"] == "agree"
+    eq = _claim(c, "equilibrium_neighbours")
+    # theta - 12 = 40 exp(-g/0.8) falls below 2 combined sigma (~1.0 deg) at g = 0.8 ln(40) ~ 3.0: bin centre 3.25
+    assert eq["ours"] == pytest.approx(3.25) and eq["verdict"] == "agree"
+    readme = (out / "README.md").read_text()
+    assert "| theta_av falls with L/d (rice) |" in readme and "not measured" in readme  # pegs: no runs
+    dpi = paper.DPI
+    # rate figure: 3 sample columns, the two Omega colours (tab:blue, tab:orange) drawn
+    assert_drawn(out / "rate_theta_S_vs_shear_rate.png", (3.3 * 3 + 0.8, 6.2), dpi, colours=("tab:blue", "tab:orange"))
+    assert_drawn(out / "rate_theta_S_vs_I.png", (3.3 * 3 + 0.8, 6.2), dpi, colours=("tab:blue", "tab:orange"))
+    assert_drawn(out / "theta_S_vs_aspect.png", (10, 4.2), dpi, colours=("tab:blue",))  # rice; cylinders are one point
+    assert_drawn(out / "theta_vs_S.png", (6.4, 4.6), dpi, colours=("tab:blue", "tab:red"))
+    assert_drawn(out / "gamma_trans_vs_aspect.png", (6.4, 4.4), dpi, colours=("tab:blue", "tab:red"))
+    assert_drawn(out / "M_max_ratio.png", (7.0, 4.4), dpi, colours=("tab:blue", "tab:orange"))
+    assert_drawn(out / "torque_excess.png", (7.5, 4.6), dpi, colours=("C0", "C1"))
+    assert_drawn(out / "orientation_transient.png", (11, 4.4), dpi, colours=("tab:blue", "tab:red"))
+
+
+def test_bad_input_refused(tmp_path, capsys):
+    assert main(["paper", str(tmp_path / "nothing"), "--out", str(tmp_path / "o")]) == 2
+    assert "no such folder" in capsys.readouterr().err
+    (tmp_path / "empty").mkdir()
+    assert main(["paper", str(tmp_path / "empty"), "--out", str(tmp_path / "o")]) == 2
+    assert "no results.json" in capsys.readouterr().err
+
+
+def test_paper_figures_campaign_plans():
+    """Every combination of campaigns/paper_figures.yaml validates; >= 3 seeds at 4.2 rad/s; each
+    elongated sample subtracts the mustard run of its own rate and seed."""
+    from splitcell.campaign import plan
+
+    pl = plan(ROOT / "campaigns" / "paper_figures.yaml")
+    assert len(pl.runs) == 7 * 2 * 3
+    names = {r.scene_name for r in pl.runs}
+    assert names == {"mustard", "rice20", "rice34", "rice45", "glass35", "peg33", "peg50"}
+    fast = {r.overrides["fill.seed"] for r in pl.runs if r.overrides["drive.omega"] == 4.2}
+    assert len(fast) >= 3
+    for r in pl.runs:
+        if r.scene_name == "mustard":
+            assert r.is_reference and r.reference is None
+        else:
+            assert r.reference == f"mustard__drive.omega={r.overrides['drive.omega']:g}__seed={r.overrides['fill.seed']}"
+            assert r.scene.measurements.torque_reference == f"../{r.reference}"
