@@ -172,8 +172,8 @@ def test_figures_written(tmp_path):
     assert "| theta_av falls with L/d (rice) |" in readme and "not measured" in readme  # pegs: no runs
     dpi = paper.DPI
     # rate figure: 3 sample columns, the two Omega colours (tab:blue, tab:orange) drawn
-    assert_drawn(out / "rate_theta_S_vs_shear_rate.png", (3.3 * 3 + 0.8, 6.2), dpi, colours=("tab:blue", "tab:orange"))
-    assert_drawn(out / "rate_theta_S_vs_I.png", (3.3 * 3 + 0.8, 6.2), dpi, colours=("tab:blue", "tab:orange"))
+    assert_drawn(out / "rate_theta_S_vs_shear_rate.png", (max(3.3 * 3 + 0.8, 6.4), 6.2), dpi, colours=("tab:blue", "tab:orange"))
+    assert_drawn(out / "rate_theta_S_vs_I.png", (max(3.3 * 3 + 0.8, 6.4), 6.2), dpi, colours=("tab:blue", "tab:orange"))
     assert_drawn(out / "theta_S_vs_aspect.png", (10, 4.2), dpi, colours=("tab:blue",))  # rice; cylinders are one point
     assert_drawn(out / "theta_vs_S.png", (6.4, 4.6), dpi, colours=("tab:blue", "tab:red"))
     assert_drawn(out / "gamma_trans_vs_aspect.png", (6.4, 4.4), dpi, colours=("tab:blue", "tab:red"))
@@ -207,3 +207,31 @@ def test_paper_figures_campaign_plans():
         else:
             assert r.reference == f"mustard__drive.omega={r.overrides['drive.omega']:g}__seed={r.overrides['fill.seed']}"
             assert r.scene.measurements.torque_reference == f"../{r.reference}"
+
+
+def test_band_rate_slope_and_raw_torque_left_out(tmp_path):
+    """Bands: theta_av flat in the shear rate agrees, theta_av = 15 + 4 log10(rate) does not.
+    A torque fitted without the mustard subtraction does not enter gamma_trans."""
+    rates = [4.0, 8.0, 16.0, 32.0]
+    for s in (1, 2):
+        d = write_run(tmp_path / "flat", f"r{s}", seed=s, bands=rates, t_window=(0.0, 10.0),
+                      torque={"gamma_trans": _q(1.0, 0.1), "M_max_over_M_inf": _q(2.5, 0.1)})
+        res = json.loads((d / "results.json").read_text())
+        for b, g in zip(res["bands"]["bands"], rates):
+            b["tracers"]["theta_av_deg"] = _q(15.0 + 0.3 * (s - 1.5), 0.5)
+        (d / "results.json").write_text(json.dumps(res))
+        d2 = write_run(tmp_path / "rate", f"r{s}", seed=s, bands=rates, t_window=(0.0, 10.0))
+        res = json.loads((d2 / "results.json").read_text())
+        for b, g in zip(res["bands"]["bands"], rates):
+            b["tracers"]["theta_av_deg"] = _q(15.0 + 4.0 * math.log10(g) + 0.3 * (s - 1.5), 0.5)
+        (d2 / "results.json").write_text(json.dumps(res))
+    runs = paper.find_runs([tmp_path / "flat"])
+    pts = paper.point_table(runs)
+    rows = paper.claims(runs, pts)
+    r = _claim(rows, "theta_band_rate_slope[rice 3.4]")
+    assert r["verdict"] == "agree" and r["ours"] == pytest.approx(0.0, abs=1e-9) and r["n_runs"] == 4
+    assert pts[0]["gamma_trans"]["value"] is None and "without the mustard subtraction" in pts[0]["gamma_trans"]["method"]
+    assert _claim(rows, "gamma_trans_rice")["verdict"] == "not measured"
+    runs = paper.find_runs([tmp_path / "rate"])
+    r = _claim(paper.claims(runs, paper.point_table(runs)), "theta_band_rate_slope[rice 3.4]")
+    assert r["verdict"] == "disagree" and r["ours"] == pytest.approx(4.0) and r["statistic"]["p"] < 1e-6

@@ -35,6 +35,7 @@ import numpy as np
 import yaml
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from .transient import ensemble_curve, ensemble_value
 
@@ -189,6 +190,11 @@ class Run:
         return _num(_first(q, KEYS["tau"])) if isinstance(q, dict) else None
 
     @property
+    def torque_subtracted(self) -> bool:
+        """The torque transient was fitted after subtracting the reference (mustard) curve."""
+        return _torque_excess(self) is not None or _get(self.res, "torque.reference_M_inf_Nm") is not None
+
+    @property
     def steady_time(self) -> float | None:
         t0, t1 = self.value("steady.t0")[0], self.value("steady.t1")[0]
         return t1 - t0 if t0 is not None and t1 is not None and t1 > t0 else None
@@ -311,8 +317,12 @@ def point_table(runs: list[Run]) -> list[dict]:
         for layer in ("surface", "bulk"):
             for what in ("theta", "S", "D"):
                 row[f"{layer}_{what}"] = combine([r.layer_value(layer, what) for r in rs]).as_dict()
-        for key in ("gamma_trans", "M_max_over_M_inf", "M_inf"):
-            row[key] = combine([r.value(key) for r in rs]).as_dict()
+        row["M_inf"] = combine([r.value("M_inf") for r in rs]).as_dict()
+        sub = [r for r in rs if r.torque_subtracted]  # the paper's gamma_trans and M_max are after the mustard subtraction
+        for key in ("gamma_trans", "M_max_over_M_inf"):
+            row[key] = combine([r.value(key) for r in sub]).as_dict()
+            if len(sub) < len(rs):
+                row[key]["method"] += f"; {len(rs) - len(sub)} run(s) without the mustard subtraction left out"
         rows.append(row)
     return rows
 
@@ -382,7 +392,7 @@ def alignment_strain(run: Run, neighbour_strain: float = NEIGHBOUR_STRAIN) -> tu
     if v is not None and v > 0:
         return v, "measured alignment strain (results.json)"
     v, _ = run.value("gamma_trans")
-    if v is not None and 0 < v < 50 and _torque_excess(run) is not None:
+    if v is not None and 0 < v < 50 and run.material != "spheres" and run.torque_subtracted:
         return v, "torque gamma_trans of this run (after the mustard subtraction)"
     return neighbour_strain, f"one neighbour passed (strain {neighbour_strain:g}, paper: equilibrium after 3-4)"
 
@@ -488,7 +498,7 @@ def _omega_ref(points: list[dict]) -> float | None:
     return max(oms) if oms else None
 
 
-def claims(runs: list[Run], points: list[dict], *, neighbour_strain: float = NEIGHBOUR_STRAIN) -> list[dict]:
+def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour_strain: float = NEIGHBOUR_STRAIN) -> list[dict]:
     rows: list[dict] = []
     el = _elongated(points)
     om_ref = _omega_ref(el)
@@ -516,6 +526,32 @@ def claims(runs: list[Run], points: list[dict], *, neighbour_strain: float = NEI
         row["verdict"] = "agree" if t["p"] >= P_TREND else "disagree"
         row["note"] = ("theta_av changes with the rate beyond its errors: in these runs the alignment angle depends on the "
                        "rate (inertial number), or the errors are underestimated") if row["verdict"] == "disagree" else ""
+        rows.append(row)
+
+    # 1b. the same across the qualified surface bands: slope of theta_av against log10(shear rate)
+    for mat, ar in samples:
+        row = _row(f"theta_band_rate_slope[{mat} {ar}]", f"theta_av of the surface bands independent of the shear rate ({mat} L/d {ar})",
+                   "theta_av roughly constant across three decades of shear rate",
+                   f"weighted slope of band theta_av against log10(band shear rate), qualified bands of every rate (seeds "
+                   f"combined per band); agree if the two-sided p of a nonzero slope >= {P_TREND}")
+        pts = []
+        for om in sorted({r.omega for r in runs if (r.material, r.aspect) == (mat, ar) and r.omega is not None}):
+            rs = [r for r in runs if (r.material, r.aspect, r.omega) == (mat, ar, om)]
+            pts += [p for p in _band_points(rs, k, neighbour_strain, "band.gamma_dot") if p[1].error and p[0] > 0]
+        t = trend_test([math.log10(p[0]) for p in pts], [p[1].value for p in pts], [p[1].error for p in pts], +1) if len(pts) >= 3 else None
+        if t is None:
+            rows.append(_missing(row, "theta_av of three or more qualified surface bands with errors"))
+            continue
+        from scipy.stats import norm
+
+        p2 = float(2 * norm.sf(abs(t["z"])))
+        t["p"] = p2
+        span = math.log10(max(p[0] for p in pts) / min(p[0] for p in pts))
+        row.update(ours=t["slope"], ours_error=t["slope_error"], statistic=t, n_runs=len(pts),
+                   ours_label=f"deg per decade of shear rate over {span:.1f} decades, {len(pts)} bands",
+                   verdict="agree" if p2 >= P_TREND else "disagree")
+        if row["verdict"] == "disagree":
+            row["note"] = "the bands' theta_av changes with the local shear rate beyond its errors: a rate (inertial number) dependence of the alignment in these runs"
         rows.append(row)
 
     # 2. theta_av falls with L/d, 4. S rises with L/d (per material, at the reference rate)
@@ -813,7 +849,7 @@ def plot_rate(runs: list[Run], path: Path, xkey: str, k: float, neighbour_strain
         return None
     oms = sorted({r.omega for r in el if r.omega is not None}, reverse=True)
     drawn = 0
-    fig, ax = _fig(3.3 * len(samples) + 0.8, 6.2, 2, len(samples), sharex=True)
+    fig, ax = _fig(max(3.3 * len(samples) + 0.8, 6.4), 6.2, 2, len(samples), sharex=True)
     for j, (mat, ar) in enumerate(samples):
         a, b = ax[0][j], ax[1][j]
         for i, om in enumerate(oms):
@@ -835,6 +871,9 @@ def plot_rate(runs: list[Run], path: Path, xkey: str, k: float, neighbour_strain
                 a.plot([], [], "o", color=c, label=lab + ": none qualify")
         a.set_title(f"{mat}, L/d = {ar:g}", fontsize=10)
         a.set_xscale("log")
+        b.xaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))  # 1, 2, 5 per decade, plain numbers
+        b.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        b.xaxis.set_minor_formatter(NullFormatter())
         a.legend(fontsize=7, loc="best")
         b.set_xlabel(r"band shear rate $\dot\gamma$ (1/s)" if xkey == "band.gamma_dot" else "inertial number I")
         a.set_ylabel(r"$\theta_{av}$ (deg)")
@@ -843,7 +882,7 @@ def plot_rate(runs: list[Run], path: Path, xkey: str, k: float, neighbour_strain
         b.grid(alpha=0.3)
     if not drawn:
         return None
-    fig.suptitle(f"Rate independence: surface bands whose steady-window strain >= {k:g} alignment strains", fontsize=11)
+    fig.suptitle(f"Rate independence: surface bands with steady-window strain\n>= {k:g} alignment strains (seeds combined per band)", fontsize=10)
     return _save(fig, path)
 
 
@@ -929,13 +968,13 @@ def plot_orientation_transient(runs: list[Run], path: Path, neighbour_strain: fl
         axis = axis or b.twinx()
         axis.errorbar(x, v, np.nan_to_num(e), fmt="o-", ms=4, color=c, capsize=2, label=f"{lab} (N = {n})")
         axis.set_ylabel(lab, color=c)
-        axis.legend(fontsize=8, loc="upper right" if what == "S" else "upper center")
+        axis.legend(fontsize=8, loc="center right" if what == "S" else "upper right")
     eq = equilibrium_strain(tr)
     if eq is not None:
-        b.axvline(eq[0], color="k", ls=":", label="equilibrium")
-        b.text(eq[0], b.get_ylim()[1], f" {eq[0] / neighbour_strain:.1f} neighbours", va="top", fontsize=8)
+        b.axvline(eq[0], color="k", ls=":")
     b.set_xlabel("local strain")
-    b.set_title("from the isotropic start", fontsize=10)
+    b.set_title("from the isotropic start" + (f"; dotted: equilibrium at strain {eq[0]:.1f} ({eq[0] / neighbour_strain:.1f} neighbours)"
+                                              if eq is not None else ""), fontsize=9)
     b.grid(alpha=0.3)
     return _save(fig, path)
 
@@ -1022,6 +1061,7 @@ def plot_mmax(points: list[dict], path: Path) -> str | None:
                    fmt="os^D"[k % 4], ms=6, color=OMEGA_COLOURS[k % len(OMEGA_COLOURS)], capsize=3, label=f"{om:g} rad/s")
     a.axhline(1.5, color="k", ls="--", label="paper: about 1.5")
     a.set_xticks(range(len(labels)), [f"{m}\nL/d {ar:g}" for m, ar in labels], fontsize=8)
+    a.set_xlim(-0.6, len(labels) - 0.4)
     a.set_ylabel(r"$M_{max}/M_\infty$")
     a.grid(alpha=0.3, axis="y")
     a.legend(fontsize=8)
@@ -1068,7 +1108,7 @@ def make_paper(paths: list[str | Path], out: str | Path, *, k: float = K_ALIGN, 
     for name, p in figs.items():  # a figure without data this time: no stale file from an earlier set
         if p is None and (out / name).exists():
             (out / name).unlink()
-    rows = claims(runs, points, neighbour_strain=neighbour_strain)
+    rows = claims(runs, points, k=k, neighbour_strain=neighbour_strain)
     bands = [qualify_bands(r, k, neighbour_strain) for r in runs]
     budget = time_budget(runs, target)
     inputs = [{"run": r.id, "dir": str(r.dir), "sample": r.sample, "omega_rad_s": r.omega, "seed": r.seed, "device": r.device,
