@@ -187,10 +187,12 @@ def cmd_campaign(args: argparse.Namespace) -> int:
 def cmd_paper(args: argparse.Namespace) -> int:
     from .paper import PaperError, main_paper
 
-    command = "splitcell paper " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else None
+    command = f"splitcell paper {' '.join(args.runs)} --out {args.out}" + "".join(
+        f" --{name} {v:g}" for name, v, d in (("k", args.k, 3.0), ("neighbour-strain", args.neighbour_strain, 1.0),
+                                              ("target", args.target, 0.5)) if v != d)
     try:
         return main_paper(args.runs, args.out, k=args.k, neighbour_strain=args.neighbour_strain, target=args.target,
-                          label=args.label, command=command or f"splitcell paper {' '.join(args.runs)} --out {args.out}")
+                          label=args.label, command=command + (' --label "..."' if args.label else ""))
     except PaperError as exc:
         return _err(str(exc))
 
