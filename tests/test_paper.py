@@ -235,3 +235,12 @@ def test_band_rate_slope_and_raw_torque_left_out(tmp_path):
     runs = paper.find_runs([tmp_path / "rate"])
     r = _claim(paper.claims(runs, paper.point_table(runs)), "theta_band_rate_slope[rice 3.4]")
     assert r["verdict"] == "disagree" and r["ours"] == pytest.approx(4.0) and r["statistic"]["p"] < 1e-6
+
+
+def test_duplicate_seed_warned(tmp_path, capsys):
+    """Two folders of one sample, rate and seed (two protocols, or a copy) are flagged, not silently averaged as seeds."""
+    write_run(tmp_path / "a", "rice34", seed=1)
+    write_run(tmp_path / "b", "rice34", seed=1)
+    assert main(["paper", str(tmp_path / "a"), str(tmp_path / "b"), "--out", str(tmp_path / "o")]) == 0
+    assert "same seed" in capsys.readouterr().err
+    assert "same seed" in (tmp_path / "o" / "README.md").read_text()

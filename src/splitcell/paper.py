@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -256,7 +257,7 @@ def find_runs(paths: list[str | Path]) -> list[Run]:
             dirs.append(p)
             continue
         found = sorted({f.parent for f in list(p.glob("*/results.json")) + list(p.glob("*/*/results.json"))})
-        dirs += [f for f in found if "report" not in f.parts]
+        dirs += [f for f in found if "report" not in f.relative_to(p).parts]  # a campaign's report/ folder is no run
     if not dirs:
         raise PaperError(f"no results.json under {', '.join(map(str, paths))}: run `splitcell analyze RUN` first")
     runs = [load_run(d) for d in dict.fromkeys(dirs)]
@@ -314,6 +315,10 @@ def point_table(runs: list[Run]) -> list[dict]:
     for (mat, ar, om), rs in group(runs).items():
         row: dict[str, Any] = {"material": mat, "aspect_ratio": ar, "omega_rad_s": om, "runs": [r.id for r in rs],
                                "seeds": [r.seed for r in rs], "devices": sorted({r.device for r in rs})}
+        seeds = [r.seed for r in rs if r.seed is not None]
+        if len(seeds) != len(set(seeds)):
+            row["warning"] = (f"two runs with the same seed ({', '.join(r.id for r in rs)}): runs of two protocols or "
+                              "copies of one run are being combined; give one set of run folders")
         for layer in ("surface", "bulk"):
             for what in ("theta", "S", "D"):
                 row[f"{layer}_{what}"] = combine([r.layer_value(layer, what) for r in rs]).as_dict()
@@ -1142,7 +1147,8 @@ def readme(meta: dict, rows: list[dict], points: list[dict], bands: list[dict], 
     L += ["", "## Points (seed-combined)", "", "| sample | Omega | N | surface theta_av (deg) | bulk theta_av (deg) | surface S | bulk S | surface D | bulk D | gamma_trans | M_max/M_inf |",
           "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for p in points:
-        L.append(f"| {p['material']} L/d {_fmt(p['aspect_ratio'])} | {_fmt(p['omega_rad_s'])} | {len(p['runs'])} | "
+        L.append(f"| {p['material']} L/d {_fmt(p['aspect_ratio'])}{' (**' + p['warning'] + '**)' if p.get('warning') else ''} | "
+                 f"{_fmt(p['omega_rad_s'])} | {len(p['runs'])} | "
                  + " | ".join(_V(p[c]).text() for c in ("surface_theta", "bulk_theta", "surface_S", "bulk_S", "surface_D", "bulk_D",
                                                          "gamma_trans", "M_max_over_M_inf")) + " |")
     L += ["", f"## Band qualification (k = {meta['k_alignment']:g} alignment strains in the steady window)", "",
@@ -1160,6 +1166,9 @@ def readme(meta: dict, rows: list[dict], points: list[dict], bands: list[dict], 
 
 def main_paper(paths: list[str], out: str, *, k: float, neighbour_strain: float, target: float, label: str | None, command: str) -> int:
     res = make_paper(paths, out, k=k, neighbour_strain=neighbour_strain, target=target, label=label, command=command)
+    for p in res["points"]:
+        if p.get("warning"):
+            print(f"warning: {p['material']} L/d {p['aspect_ratio']} at {p['omega_rad_s']} rad/s: {p['warning']}", file=sys.stderr)
     n = {v: sum(r["verdict"] == v for r in res["claims"]) for v in ("agree", "disagree", NOT_MEASURED)}
     print(f"{len(res['figures'])} figure(s), {len(res['claims'])} claims ({n['agree']} agree, {n['disagree']} disagree, "
           f"{n[NOT_MEASURED]} not measured) -> {out}/README.md")
