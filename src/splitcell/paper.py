@@ -28,7 +28,7 @@ from __future__ import annotations
 import json
 import math
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -922,11 +922,13 @@ def plot_theta_vs_aspect(points: list[dict], path: Path) -> str | None:
             axis.errorbar(np.array(x)[o], np.array(y)[o], np.array(e)[o], fmt=LAYER_MARK[layer] + ("-" if layer == "bulk" else "--"),
                           ms=6, color=COLOURS.get(mat, "k"), capsize=3, mfc="none" if layer == "surface" else COLOURS.get(mat, "k"),
                           label=f"{mat}, {layer}")
+        xs = [x for x, _, _ in series.values() for x in x]
+        axis.set_xlim(min(1.8, min(xs) - 0.3), max(5.2, max(xs) + 0.3))  # the paper's L/d range even for one sample
         axis.set_xlabel("aspect ratio L/d")
         axis.set_ylabel(ylab)
         axis.grid(alpha=0.3)
         axis.legend(fontsize=8)
-    fig.suptitle(f"theta_av and S against L/d at Omega = {om:g} rad/s (mean +- s.e. over seeds)", fontsize=11)
+    fig.suptitle(f"theta_av and S against L/d at Omega = {om:g} rad/s (mean +- s.e. over seeds; one seed: its own error)", fontsize=10)
     return _save(fig, path)
 
 
