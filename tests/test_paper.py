@@ -87,10 +87,11 @@ def test_rate_independence_and_combined_errors(tmp_path):
     assert p["bulk_theta"]["n_runs"] == 3
     assert p["bulk_theta"]["error"] == pytest.approx(0.2 / math.sqrt(3))  # se over the seeds, not the runs' 0.3
     rows = paper.claims(runs, pts)
-    assert _claim(rows, "theta_rate_independent[rice 3.4]")["verdict"] == "agree"
+    assert _claim(rows, "theta_rate_independent[rice 3.4 bulk]")["verdict"] == "agree"
+    assert _claim(rows, "theta_rate_independent[rice 3.4 surface]")["verdict"] == "agree"
 
     runs = _rice_set(tmp_path / "rate", lambda ar, om: 30.0 - 4.0 * ar + 3.0 * math.log10(om), omegas=(4.2, 0.52))
-    r = _claim(paper.claims(runs, paper.point_table(runs)), "theta_rate_independent[rice 3.4]")
+    r = _claim(paper.claims(runs, paper.point_table(runs)), "theta_rate_independent[rice 3.4 bulk]")
     assert r["verdict"] == "disagree" and r["statistic"]["p"] < 1e-6 and r["note"]
 
 

@@ -509,22 +509,21 @@ def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour
     om_ref = _omega_ref(el)
     at_ref = [p for p in el if p["omega_rad_s"] == om_ref]
 
-    # 1. theta_av independent of the rate (per sample: chi2 over the rates)
+    # 1. theta_av independent of the rate (per sample and layer: chi2 over the rates; both layers, no choice made)
     samples = sorted({(p["material"], p["aspect_ratio"]) for p in el}, key=lambda s: (s[0], s[1] or 0))
-    for mat, ar in samples or [("elongated", None)]:
-        row = _row(f"theta_rate_independent[{mat} {ar}]", f"theta_av independent of the rate ({mat} L/d {ar})",
-                   "roughly constant across three decades of shear rate (0.26-4.2 rad/s)",
-                   f"chi2 of the seed-combined theta_av over the rates about their weighted mean: agree if p >= {P_TREND}")
+    for (mat, ar), lay in [(s, lay) for s in (samples or [("elongated", None)]) for lay in ("surface", "bulk")]:
+        row = _row(f"theta_rate_independent[{mat} {ar} {lay}]", f"{lay} theta_av independent of the rate ({mat} L/d {ar})",
+                   "roughly constant across three decades of shear rate (0.26-4.2 rad/s; optical, surface)",
+                   f"chi2 of the seed-combined {lay} theta_av over the rates about their weighted mean: agree if p >= {P_TREND}")
         ps = [p for p in el if (p["material"], p["aspect_ratio"]) == (mat, ar)]
-        lay = next((lay for lay in ("bulk", "surface") if sum(bool(_V(p.get(f"{lay}_theta")).error) for p in ps) >= 2), None)
-        if lay is None:
-            rows.append(_missing(row, "theta_av with errors at two or more rates"))
-            continue
         ps = [p for p in ps if _V(p.get(f"{lay}_theta")).error]  # an error of 0 (identical seeds) allows no test
+        if len(ps) < 2:
+            rows.append(_missing(row, f"{lay} theta_av with errors at two or more rates"))
+            continue
         vs = [_V(p[f"{lay}_theta"]) for p in ps]
         t = constancy_test([v.value for v in vs], [v.error for v in vs])
         row["ours"] = t["spread"]
-        row["ours_label"] = (f"{lay} theta_av spread (max - min) over Omega = "
+        row["ours_label"] = (f"spread (max - min) over Omega = "
                              + ", ".join(f"{p['omega_rad_s']:g}" for p in ps) + " rad/s: " + ", ".join(v.text() for v in vs) + " deg")
         row["n_runs"] = sum(v.n for v in vs)
         row["statistic"] = t
