@@ -135,6 +135,18 @@ def test_time_budget(tmp_path):
     b = next(r for r in rows if r["layer"] == "bulk")
     assert b["window_factor"] == pytest.approx(4.0)
     assert b["wall_s_needed"] == pytest.approx(100.0 - 50.0 + 4 * 50.0) and b["met"] is False
+    assert b["taus_strain"] == [None] and b["window_over_tau_min"] is None  # no autocorrelation time recorded
+
+
+def test_time_budget_reads_tau(tmp_path):
+    d = write_run(tmp_path, "r", err=0.25)
+    res = json.loads((d / "results.json").read_text())
+    res["bulk"]["theta_av_deg"]["tau_strain"] = 0.5
+    res["steady_window"]["strain_span"] = _q(10.0)
+    (d / "results.json").write_text(json.dumps(res))
+    b = next(r for r in paper.time_budget(paper.find_runs([tmp_path])) if r["layer"] == "bulk")
+    assert b["taus_strain"] == [0.5] and b["window_over_tau_min"] == pytest.approx(20.0)
+    assert b["met"] is True and b["window_factor"] == pytest.approx(0.25)
 
 
 def _transient_oe():

@@ -449,6 +449,10 @@ def time_budget(runs: list[Run], target: float = TARGET_DEG) -> list[dict]:
                 continue
             row = {"material": mat, "aspect_ratio": ar, "omega_rad_s": om, "layer": layer, "theta_av_deg": val.as_dict(),
                    "n_runs": val.n, "target_deg": target, "taus_strain": [r.tau(layer, "theta") for r in rs]}
+            spans = [r.value("steady.strain")[0] for r in rs]
+            # error ~ 1/sqrt(T) needs a window long against the autocorrelation strain: the shortest ratio
+            ratios = [sp / tau for sp, tau in zip(spans, row["taus_strain"]) if sp and tau]
+            row["window_over_tau_min"] = min(ratios) if ratios else None
             walls = [r.value("wall_s")[0] for r in rs]
             wps = [r.wall_per_sim_s for r in rs]
             Ts = [r.steady_time for r in rs]
