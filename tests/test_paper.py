@@ -32,11 +32,11 @@ def write_run(root: Path, name: str, *, shape="rice", aspect=3.4, omega=4.2, see
            "steady_window": {"t_start_s": t_window[0], "t_end_s": t_window[1]}}
     if layers and shape != "sphere":
         for i, layer in enumerate(("surface", "bulk")):
-            lay = {"theta_av_deg": _q(theta[i], err, "deg"), "S": _q(S[i], 0.01), "D": _q(D[i], 0.005)}
-            if new_keys:  # the labels the analysis is expected to add
-                res.setdefault("orientation", {})[{"surface": "surface_optical", "bulk": "bulk_xray"}[layer]] = lay
-            else:
-                res[layer] = lay
+            res[layer] = {"theta_av_deg": _q(theta[i], err, "deg"), "S": _q(S[i], 0.01), "D": _q(D[i], 0.005)}
+        if new_keys:  # the issue-15 labels: the optical tracers and the X-ray-like bulk (= bulk)
+            th = {"value": theta[0] + 1.0, "error": err, "unit": "deg", "tau_int": {"samples": 3.0, "strain": 0.4}}
+            res["orientation"] = {"surface_optical": {"theta_av_deg": th, "S_tracers": S[0] - 0.05},
+                                  "bulk_xray": {"theta_av_deg": _q(theta[1], err, "deg"), "S": _q(S[1], 0.01), "D": _q(D[1], 0.005)}}
     if bands is not None:
         res["bands"] = {"bands": [{"r_m": _q(0.06 + 0.002 * i), "gamma_dot_per_s": _q(g, 0.1 * g), "I": _q(g / 50, g / 500),
                                    "tracers": {"theta_av_deg": _q(theta[0], 1.0), "S": _q(S[0], 0.02)}} for i, g in enumerate(bands)]}
@@ -104,10 +104,13 @@ def test_missing_data_not_measured(tmp_path):
 
 
 def test_new_layer_keys_read(tmp_path):
-    """The surface_optical / bulk_xray labels the analysis is adding are read like surface / bulk."""
-    write_run(tmp_path, "a", new_keys=True, theta=(17.0, 15.0))
+    """orientation.surface_optical is the optical layer (S_tracers as its S, tau_int.strain), bulk_xray the bulk."""
+    write_run(tmp_path, "a", new_keys=True, theta=(17.0, 15.0), S=(0.6, 0.7))
     (run,) = paper.find_runs([tmp_path])
+    assert run.layer_value("optical", "theta") == (18.0, 0.3) and run.layer_value("optical", "S") == (pytest.approx(0.55), None)
     assert run.layer_value("surface", "theta") == (17.0, 0.3) and run.layer_value("bulk", "theta") == (15.0, 0.3)
+    assert run.tau("optical", "theta") == 0.4 and run.tau("bulk", "theta") is None
+    assert run.layer_value("optical", "D") == (None, None)
 
 
 def test_band_qualification_and_cost(tmp_path):

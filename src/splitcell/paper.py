@@ -65,12 +65,15 @@ KEYS = {
     "shape": ["run.shape"],
     "aspect_ratio": ["run.aspect_ratio"],
     "diameter": ["run.diameter_m"],
-    "surface": ["orientation.surface_optical", "surface_optical", "orientation.surface", "surface"],
-    "bulk": ["orientation.bulk_xray", "bulk_xray", "orientation.bulk", "bulk"],
+    # three layers: the surface layer's order tensor (every grain, like the X-ray surface region), the
+    # bulk layer (like the X-ray bulk), the surface tracers' optical measurement (like the camera)
+    "surface": ["surface"],
+    "bulk": ["orientation.bulk_xray", "bulk"],
+    "optical": ["orientation.surface_optical"],
     "layer.theta": ["theta_av_deg"],
-    "layer.S": ["S"],
+    "layer.S": ["S", "S_tracers"],
     "layer.D": ["D"],
-    "tau": ["tau_strain", "tau_int_strain", "autocorrelation.tau_strain", "tau_int", "tau"],
+    "tau": ["tau_int.strain", "tau_strain", "tau_int_strain"],
     "bands": ["bands.bands"],
     "band.gamma_dot": ["gamma_dot_per_s"],
     "band.I": ["I"],
@@ -82,10 +85,10 @@ KEYS = {
     "alignment_strain": ["orientation_evolution.alignment_strain", "orientation_evolution.gamma_align",
                          "orientation.alignment_strain"],
     "gamma_trans": ["torque.fit.gamma_trans", "torque.gamma_trans"],
-    "M_max_over_M_inf": ["torque.M_max_over_M_inf_measured", "torque.measured.M_max_over_M_inf",
-                         "torque.fit.M_max_over_M_inf", "torque.M_max_over_M_inf"],
-    "M_inf": ["torque.M_inf_plateau_Nm", "torque.plateau.M_inf_Nm", "torque.M_inf_Nm"],
-    "torque.curve": ["torque.corrected_curve", "torque.curve_corrected", "torque.inertia_corrected", "torque.curve"],
+    "M_max_over_M_inf": ["torque.M_max_over_M_inf"],  # the fitted M~_max of the paper's exponential (headline curve)
+    "M_max_measured": ["torque.M_max_measured"],  # 1 + the largest running mean of the excess
+    "M_inf": ["torque.M_inf_Nm", "torque.M_inf_corrected_Nm"],
+    "torque.curve": ["torque.curve"],
     "torque.M": ["M_tilde_corrected", "M_tilde"],
     "torque.ref": ["reference_M_tilde_corrected", "reference_M_tilde"],
     "oe": ["orientation_evolution"],
@@ -98,7 +101,8 @@ KEYS = {
 MATERIAL = {"rice": "rice", "cylinder": "cylinders", "peg": "pegs", "sphere": "spheres"}
 COLOURS = {"rice": "tab:blue", "cylinders": "tab:red", "pegs": "tab:green", "spheres": "tab:gray"}
 OMEGA_COLOURS = ["tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown"]
-LAYER_MARK = {"surface": "o", "bulk": "s"}
+LAYERS = ("optical", "surface", "bulk")
+LAYER_MARK = {"optical": "^", "surface": "o", "bulk": "s"}
 
 
 class PaperError(Exception):
@@ -319,12 +323,12 @@ def point_table(runs: list[Run]) -> list[dict]:
         if len(seeds) != len(set(seeds)):
             row["warning"] = (f"two runs with the same seed ({', '.join(r.id for r in rs)}): runs of two protocols or "
                               "copies of one run are being combined; give one set of run folders")
-        for layer in ("surface", "bulk"):
+        for layer in LAYERS:
             for what in ("theta", "S", "D"):
                 row[f"{layer}_{what}"] = combine([r.layer_value(layer, what) for r in rs]).as_dict()
         row["M_inf"] = combine([r.value("M_inf") for r in rs]).as_dict()
         sub = [r for r in rs if r.torque_subtracted]  # the paper's gamma_trans and M_max are after the mustard subtraction
-        for key in ("gamma_trans", "M_max_over_M_inf"):
+        for key in ("gamma_trans", "M_max_over_M_inf", "M_max_measured"):
             row[key] = combine([r.value(key) for r in sub]).as_dict()
             if len(sub) < len(rs):
                 row[key]["method"] += f"; {len(rs) - len(sub)} run(s) without the mustard subtraction left out"
@@ -443,7 +447,7 @@ def time_budget(runs: list[Run], target: float = TARGET_DEG) -> list[dict]:
     transient) is paid once per seed."""
     rows = []
     for (mat, ar, om), rs in group(runs).items():
-        for layer in ("surface", "bulk"):
+        for layer in LAYERS:
             val = combine([r.layer_value(layer, "theta") for r in rs])
             if val.value is None:
                 continue
@@ -491,16 +495,6 @@ def _elongated(points: list[dict]) -> list[dict]:
     return [p for p in points if p["material"] != "spheres"]
 
 
-def _layer_of(p: dict, what: str) -> tuple[str, Value]:
-    """The bulk value where the run measured it, else the surface (the paper's optical data are
-    the surface; its X-ray data both)."""
-    for layer in ("bulk", "surface"):
-        v = _V(p.get(f"{layer}_{what}"))
-        if v.value is not None:
-            return layer, v
-    return "", Value(None, None, 0)
-
-
 def _omega_ref(points: list[dict]) -> float | None:
     """The rate of the L/d figures: the fastest rate (the paper's 4.2 rad/s, most seeds)."""
     oms = [p["omega_rad_s"] for p in points if p["omega_rad_s"] is not None]
@@ -515,7 +509,7 @@ def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour
 
     # 1. theta_av independent of the rate (per sample and layer: chi2 over the rates; both layers, no choice made)
     samples = sorted({(p["material"], p["aspect_ratio"]) for p in el}, key=lambda s: (s[0], s[1] or 0))
-    for (mat, ar), lay in [(s, lay) for s in (samples or [("elongated", None)]) for lay in ("surface", "bulk")]:
+    for (mat, ar), lay in [(s, lay) for s in (samples or [("elongated", None)]) for lay in LAYERS]:
         row = _row(f"theta_rate_independent[{mat} {ar} {lay}]", f"{lay} theta_av independent of the rate ({mat} L/d {ar})",
                    "roughly constant across three decades of shear rate (0.26-4.2 rad/s; optical, surface)",
                    f"chi2 of the seed-combined {lay} theta_av over the rates about their weighted mean: agree if p >= {P_TREND}")
@@ -900,7 +894,7 @@ def _layer_series(points: list[dict], what: str, x_of, om: float | None):
     for p in _elongated(points):
         if p["omega_rad_s"] != om:
             continue
-        for layer in ("surface", "bulk"):
+        for layer in LAYERS:
             v = _V(p.get(f"{layer}_{what}"))
             x = x_of(p, layer)
             if v.value is None or x is None:
@@ -922,8 +916,8 @@ def plot_theta_vs_aspect(points: list[dict], path: Path) -> str | None:
     for axis, series, ylab in ((ax[0][0], ser, r"$\theta_{av}$ (deg)"), (ax[0][1], ser_s, "S")):
         for (mat, layer), (x, y, e) in sorted(series.items()):
             o = np.argsort(x)
-            axis.errorbar(np.array(x)[o], np.array(y)[o], np.array(e)[o], fmt=LAYER_MARK[layer] + ("-" if layer == "bulk" else "--"),
-                          ms=6, color=COLOURS.get(mat, "k"), capsize=3, mfc="none" if layer == "surface" else COLOURS.get(mat, "k"),
+            axis.errorbar(np.array(x)[o], np.array(y)[o], np.array(e)[o], fmt=LAYER_MARK[layer] + {"bulk": "-", "surface": "--", "optical": ":"}[layer],
+                          ms=6, color=COLOURS.get(mat, "k"), capsize=3, mfc="none" if layer != "bulk" else COLOURS.get(mat, "k"),
                           label=f"{mat}, {layer}")
         xs = [x for x, _, _ in series.values() for x in x]
         axis.set_xlim(min(1.8, min(xs) - 0.3), max(5.2, max(xs) + 0.3))  # the paper's L/d range even for one sample
@@ -937,7 +931,7 @@ def plot_theta_vs_aspect(points: list[dict], path: Path) -> str | None:
 
 def plot_theta_vs_S(points: list[dict], path: Path) -> str | None:
     om = _omega_ref(_elongated(points))
-    Sval = {(id(p), lay): _V(p.get(f"{lay}_S")).value for p in points for lay in ("surface", "bulk")}
+    Sval = {(id(p), lay): _V(p.get(f"{lay}_S")).value for p in points for lay in LAYERS}
     ser = _layer_series(points, "theta", lambda p, lay: Sval.get((id(p), lay)), om)
     if not ser:
         return None
@@ -945,7 +939,7 @@ def plot_theta_vs_S(points: list[dict], path: Path) -> str | None:
     a = ax[0][0]
     for (mat, layer), (x, y, e) in sorted(ser.items()):
         a.errorbar(x, y, e, fmt=LAYER_MARK[layer], ms=6, color=COLOURS.get(mat, "k"), capsize=3,
-                   mfc="none" if layer == "surface" else COLOURS.get(mat, "k"), label=f"{mat}, {layer}")
+                   mfc="none" if layer != "bulk" else COLOURS.get(mat, "k"), label=f"{mat}, {layer}")
     a.set_xlabel("order parameter S")
     a.set_ylabel(r"$\theta_{av}$ (deg)")
     a.grid(alpha=0.3)
@@ -1149,13 +1143,17 @@ def readme(meta: dict, rows: list[dict], points: list[dict], bands: list[dict], 
           claims_markdown(rows), "", "## Figures", ""]
     for name, p in figs.items():
         L.append(f"- `{name}`" + ("" if p else ": not drawn (no data)"))
-    L += ["", "## Points (seed-combined)", "", "| sample | Omega | N | surface theta_av (deg) | bulk theta_av (deg) | surface S | bulk S | surface D | bulk D | gamma_trans | M_max/M_inf |",
-          "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    L += ["", "## Points (seed-combined)", "",
+          "optical: the surface tracers (orientation.surface_optical, like the camera); surface / bulk: the layers' order "
+          "tensor of every grain (like the X-ray surface region and bulk).", "",
+          "| sample | Omega | N | optical theta_av (deg) | surface theta_av (deg) | bulk theta_av (deg) | optical S | surface S | bulk S | "
+          "surface D | bulk D | gamma_trans | M_max/M_inf (fit) | M_max/M_inf (measured) |",
+          "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for p in points:
         L.append(f"| {p['material']} L/d {_fmt(p['aspect_ratio'])}{' (**' + p['warning'] + '**)' if p.get('warning') else ''} | "
                  f"{_fmt(p['omega_rad_s'])} | {len(p['runs'])} | "
-                 + " | ".join(_V(p[c]).text() for c in ("surface_theta", "bulk_theta", "surface_S", "bulk_S", "surface_D", "bulk_D",
-                                                         "gamma_trans", "M_max_over_M_inf")) + " |")
+                 + " | ".join(_V(p[c]).text() for c in ("optical_theta", "surface_theta", "bulk_theta", "optical_S", "surface_S", "bulk_S",
+                                                         "surface_D", "bulk_D", "gamma_trans", "M_max_over_M_inf", "M_max_measured")) + " |")
     L += ["", f"## Band qualification (k = {meta['k_alignment']:g} alignment strains in the steady window)", "",
           "| run | alignment strain (source) | required strain | bands qualifying | extra wall for all bands (s) |", "| --- | --- | --- | --- | --- |"]
     for b in bands:
