@@ -1004,7 +1004,11 @@ def plot_torque_excess(runs: list[Run], path: Path) -> str | None:
     fig, ax = _fig(7.5, 4.6)
     a = ax[0][0]
     drawn = 0
-    for i, ((mat, ar, om), rs) in enumerate(group([r for r in runs if r.material != "spheres"]).items()):
+    el = [r for r in runs if r.material != "spheres"]
+    samples = sorted({(r.material, r.aspect) for r in el}, key=lambda s: (s[0], s[1] or 0))
+    oms = sorted({r.omega for r in el if r.omega is not None}, reverse=True)
+    top = 0.0
+    for (mat, ar, om), rs in group(el).items():
         curves = [c for c in (_torque_excess(r) for r in rs) if c is not None]
         if not curves:
             continue
@@ -1014,11 +1018,14 @@ def plot_torque_excess(runs: list[Run], path: Path) -> str | None:
         else:
             x, y = curves[0]
         pos = y > 0
-        ls = "-" if om == max(r.omega or 0 for r in runs) else "--"
-        a.semilogy(x[pos], y[pos], ls, color=f"C{i % 10}", lw=1.2, label=f"{mat} L/d {ar:g}, {om:g} rad/s (N = {len(curves)})")
+        ls = ("-", "--", ":", "-.")[oms.index(om) % 4] if om in oms else "-"  # line style: the rate; colour: the sample
+        a.semilogy(x[pos], y[pos], ls, color=f"C{samples.index((mat, ar)) % 10}", lw=1.4,
+                   label=f"{mat} L/d {ar:g}, {om:g} rad/s (N = {len(curves)})")
+        top = max(top, float(np.max(y[pos])) if pos.any() else 0.0)
         drawn += 1
     if not drawn:
         return None
+    a.set_ylim(bottom=1e-3 * top)  # three decades below the largest excess: the rest is the plateau's noise
     a.set_xlabel("local strain")
     a.set_ylabel(r"$\widetilde M - \widetilde M_{mustard}$")
     a.set_title("Torque excess over the mustard reference", fontsize=10)
