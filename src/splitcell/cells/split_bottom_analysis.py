@@ -65,6 +65,8 @@ from ..stats import jackknife as _jackknife
 from ..stats import max_err as _max_err
 from ..stats import se as _se
 from ..steady import Window, steady_window
+from ..stats import autocorr_time, block_error_tau
+from ..transient import find_plateau, fit_transient, inertial_correction
 
 THETA_EDGES = np.linspace(-90.0, 90.0, 37)
 MIN_BIN_COUNT = 3  # grain-samples a field bin needs to enter a profile
@@ -192,6 +194,59 @@ def _block_sums(run: Run, win: Window, table: str, keys: list[str]) -> dict:
 def _read_table(run: Run, table: str) -> dict:
     with h5py.File(run.path / "run.h5", "r") as f:
         return {k: f["measure"][table][k][()] for k in f["measure"][table]}
+
+
+def _sample_sums(run: Run, win: Window, table: str, keys: list[str]) -> dict:
+    """Per-sample sums over the rows of /measure/<table>/<key> for the samples of the steady
+    window, in sample order: arrays (samples with rows, ...)."""
+    out = {}
+    with h5py.File(run.path / "run.h5", "r") as f:
+        g = f["measure"][table]
+        sidx = run.sample_index(g["step"][()])
+        keep = sidx >= win.i0
+        samples = np.unique(sidx[keep])
+        pos = np.searchsorted(samples, sidx[keep])
+        for key in keys:
+            ds = g[key][()][keep]
+            arr = np.zeros((len(samples),) + ds.shape[1:], dtype=float)
+            np.add.at(arr, pos, ds)
+            out[key] = arr
+    return out
+
+
+def _row_strain_spacing(run: Run, win: Window, sz) -> float:
+    """Strain between consecutive samples of the steady window (median; local if the surface fit
+    succeeded, else nominal), for tau_int in strain units; NaN when unknown."""
+    t = np.asarray(run.rows["time"], float)[win.i0 :]
+    g = sz.gamma_dot_max * run.t_eff(t) if sz is not None and getattr(sz, "ok", False) else run.nominal_strain(t)
+    d = np.diff(g)
+    d = d[np.isfinite(d) & (d > 0)]
+    return float(np.median(d)) if len(d) else math.nan
+
+
+def _tau_error(values, spacing: float = math.nan) -> tuple[float | None, str, dict | None]:
+    """Standard error of the mean of a per-sample series from its integrated autocorrelation time
+    (stats.autocorr_time), the method text and tau_int {samples, strain, converged, note}.
+    Fewer than 8 samples: the standard error of independent samples, and the method says so."""
+    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], float)
+    if len(v) < 2:
+        return None, "no error: fewer than 2 samples", None
+    if len(v) < 8:
+        return (float(np.std(v, ddof=1) / math.sqrt(len(v))),
+                f"standard error of {len(v)} samples taken as independent (fewer than 8: no autocorrelation time)", None)
+    a = autocorr_time(v)
+    tau = {"samples": _f(a.tau_int), "converged": bool(a.converged)}
+    if math.isfinite(spacing) and spacing > 0:
+        ts, te = a.in_units(spacing)
+        tau["strain"] = _q(ts, te, "1", strain_per_sample=_f(spacing))
+    if a.note:
+        tau["note"] = a.note
+    meth = (f"sqrt(sigma^2 2 tau_int / N) of the {len(v)} per-sample values (integrated autocorrelation time, Sokal window; "
+            "never below the independent-sample error sigma / sqrt(N), i.e. tau_int floored at 1/2)")
+    if not a.converged:
+        meth += "; tau_int not converged: rough"
+    naive = float(np.std(v, ddof=1) / math.sqrt(len(v)))
+    return _max_err(a.se if math.isfinite(a.se) else None, naive), meth, tau
 
 
 # --------------------------------------------------------------------------- 1. shear zone
@@ -799,6 +854,8 @@ class Order(Measurement):
             lo, hi, zone = run.R_p - 2 * run.d, run.R_p + 2 * run.d, f"R_p - 2 d to R_p + 2 d ({why})"
         sums = _block_sums(run, win, "order", ["count", "ll_sum"])
         cnt, ll = sums["count"], sums["ll_sum"]
+        rows = _sample_sums(run, win, "order", ["count", "ll_sum"])  # per sample of the window, for tau_int
+        spacing = _row_strain_spacing(run, win, sz)
         nr = cnt.shape[1]
         rcent = (np.arange(nr) + 0.5) * dr
         ks = np.nonzero((rcent >= lo) & (rcent <= hi))[0]
@@ -808,7 +865,6 @@ class Order(Measurement):
         depth_sd = float(run.attrs.get("surface_depth", 2 * run.d))
         depth_bd = float(run.attrs.get("bulk_depth", 4 * run.d))
         layers = {"surface": (0, f"depth below z_s < {depth_sd:.4g} m"), "bulk": (1, f"depth {depth_sd:.4g} to {depth_sd + depth_bd:.4g} m")}
-        method = f"standard error of the {win.nb} block values (T per block)"
         for name, (layer, desc) in layers.items():
             c_b = cnt[:, ks, layer].sum(1)
             l_b = ll[:, ks, layer, :].sum(1)
@@ -818,22 +874,28 @@ class Order(Measurement):
                 continue
             t = order_tensor(_moment_from_sum(l_b.sum(0), n))
             o = order_parameters(t)
-            bl = []
-            for b in range(win.nb):
-                if c_b[b] > 0:
-                    tb = order_tensor(_moment_from_sum(l_b[b], c_b[b]))
-                    ob = order_parameters(tb)
-                    bl.append((tb, ob["S"], ob["D"], o["theta"] + float(wrap_deg(ob["theta"] - o["theta"]))))
+            c_s = rows["count"][:, ks, layer].sum(1)
+            l_s = rows["ll_sum"][:, ks, layer, :].sum(1)
+            per = []  # (T, S, D, theta) of each sample with grains
+            for i in range(len(c_s)):
+                if c_s[i] > 0:
+                    ti = order_tensor(_moment_from_sum(l_s[i], c_s[i]))
+                    oi = order_parameters(ti)
+                    per.append((ti, oi["S"], oi["D"], o["theta"] + float(wrap_deg(oi["theta"] - o["theta"]))))
             t_err = None
-            if len(bl) >= 2:
-                tt = np.array([x[0] for x in bl])
-                t_err = np.std(tt, axis=0, ddof=1) / math.sqrt(len(bl))
+            if len(per) >= 2:
+                tt = np.array([x[0] for x in per])
+                t_err = np.array([[_tau_error(tt[:, a, b])[0] or 0.0 for b in range(3)] for a in range(3)])
+            S_e, S_m, S_tau = _tau_error([x[1] for x in per], spacing)
+            D_e, D_m, D_tau = _tau_error([x[2] for x in per], spacing)
+            th_e, th_m, th_tau = _tau_error([x[3] for x in per], spacing)
             out[name] = {
                 "layer": desc,
-                "T": {"value": _list(t), "error": None if t_err is None else _list(t_err), "unit": "1", "components": "rows/cols: flow, in (toward the axis), z"},
-                "S": _q(o["S"], _se([x[1] for x in bl]), "1", method=method),
-                "D": _q(o["D"], _se([x[2] for x in bl]), "1", method=method),
-                "theta_av_deg": _q(o["theta"], _se([x[3] for x in bl]), "deg", method=method, definition="angle of the principal eigenvector's (flow, in) projection to e_flow, folded to (-90, 90]"),
+                "T": {"value": _list(t), "error": None if t_err is None else _list(t_err), "unit": "1", "components": "rows/cols: flow, in (toward the axis), z",
+                      "method": "per component: standard error from the integrated autocorrelation time of the per-sample T"},
+                "S": _q(o["S"], S_e, "1", method=S_m, tau_int=S_tau),
+                "D": _q(o["D"], D_e, "1", method=D_m, tau_int=D_tau),
+                "theta_av_deg": _q(o["theta"], th_e, "deg", method=th_m, tau_int=th_tau, definition="angle of the principal eigenvector's (flow, in) projection to e_flow, folded to (-90, 90]"),
                 "director": _list(o["director"]),
                 "samples": int(n),
             }
@@ -860,32 +922,84 @@ def _exp_model(g, a, gt):
 
 @dataclass
 class TorqueCurve:
+    """One torque curve of the driven rows (N m) on the strain axis, with its plateau.
+
+    M: the curve the plateau and the fit use (the raw disc torque, or M - dL_z/dt); M_inf its
+    plateau mean and M_inf_err the standard error from the integrated autocorrelation time
+    (stats.autocorr_time) over the plateau; plateau: the transient.Plateau of M/M_inf's first
+    guess (find_plateau), plateau_from the strain where the plateau (or, with none found, the
+    last steady_fraction of the rows) starts; tau: AutocorrTime of M over it (samples);
+    spacing: strain per row there."""
+
     t: np.ndarray
     gamma: np.ndarray
     M: np.ndarray
     Mt: np.ndarray
     M_inf: float
     M_inf_err: float | None
-    sigma: float  # scatter of M~ in the steady window
+    sigma: float  # scatter of M~ over the plateau
     win: Window
+    kind: str = "raw"  # "raw" (drive_torque) or "corrected" (drive_torque - dL_z/dt)
+    plateau: object = None
+    plateau_from: float = math.nan
+    tau: object = None
+    spacing: float = math.nan
+    method: str = ""
 
 
-def _torque_curve(run: Run, gd_max: float | None) -> TorqueCurve | None:
-    """M(t) over the driven rows, M_inf over the steady window, M~ and the strain axis."""
+def _plateau_of(t, gamma, M, frac: float, kind: str, win: Window) -> TorqueCurve:
+    """M_inf over the drift-tested plateau (transient.find_plateau, windows of the last `frac`
+    of the strain), its error from the integrated autocorrelation time."""
+    ok = np.isfinite(M) & np.isfinite(gamma)
+    g_ok, M_ok = gamma[ok], M[ok]
+    span = float(g_ok[-1] - g_ok[0]) if len(g_ok) >= 2 else 0.0
+    plat = find_plateau(g_ok, M_ok, frac * span) if span > 0 else None
+    if plat is not None and plat.found:
+        p_from = float(plat.start)
+    else:
+        p_from = float(gamma[win.i0]) if np.isfinite(gamma[win.i0]) else float(g_ok[len(g_ok) // 2])
+    sel = ok & (gamma >= p_from - 1e-12 * max(1.0, abs(p_from)))
+    Mp = M[sel]
+    m_inf = float(np.mean(Mp))
+    tau, m_err, spacing = None, None, math.nan
+    if len(Mp) >= 8:
+        tau = autocorr_time(Mp)
+        m_err = tau.se if math.isfinite(tau.se) else None
+        spacing = float(np.median(np.diff(gamma[sel])))
+    method = (f"mean of {'drive_torque - dL_z/dt' if kind == 'corrected' else 'drive_torque'} over the plateau "
+              f"({'passes the drift test' if plat is not None and plat.found else 'NO plateau passes the drift test: the last rows'}, "
+              f"{len(Mp)} rows); standard error sqrt(sigma^2 2 tau_int / N) from the integrated autocorrelation time")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        Mt = M / m_inf
+    sig = float(np.std(Mt[sel], ddof=1)) if len(Mp) >= 2 else math.nan
+    return TorqueCurve(t, gamma, M, Mt, m_inf, m_err, sig, win, kind, plat, p_from, tau, spacing, method)
+
+
+def _torque_curves(run: Run, gd_max: float | None) -> dict[str, TorqueCurve] | None:
+    """{"raw": ..., "corrected": ... (only with /series/angular_momentum_z)} over the driven rows."""
     s = run.series
     if "drive_torque" not in s or "phase" not in s:
         return None
-    sel = (s["phase"] >= 1) & (s["time"] > run.t_drive)
-    t, M = np.asarray(s["time"][sel], float), np.asarray(s["drive_torque"][sel], float)
+    t_all, M_all = np.asarray(s["time"], float), np.asarray(s["drive_torque"], float)
+    sel = (s["phase"] >= 1) & (t_all > run.t_drive)
+    t, M = t_all[sel], M_all[sel]
     if len(t) < 2:
         return None
     win = steady_window(len(t), float(run.meas.get("steady_fraction") or 0.5))
-    m_inf = float(np.mean(M[win.i0 :]))
-    m_err = _se([np.mean(M[b]) for b in win.blocks])
+    frac = float(run.meas.get("steady_fraction") or 0.5)
     gamma = gd_max * run.t_eff(t) if gd_max is not None else run.nominal_strain(t)
-    Mt = M / m_inf
-    sig = float(np.std(Mt[win.i0 :], ddof=1)) if len(t) - win.i0 >= 2 else math.nan
-    return TorqueCurve(t, gamma, M, Mt, m_inf, m_err, sig, win)
+    out = {"raw": _plateau_of(t, gamma, M, frac, "raw", win)}
+    if "angular_momentum_z" in s and len(t_all) >= 3 and np.all(np.diff(t_all) > 0):
+        ic = inertial_correction(t_all, M_all, np.asarray(s["angular_momentum_z"], float))
+        out["corrected"] = _plateau_of(t, gamma, ic.corrected[sel], frac, "corrected", win)
+        out["corrected"].method += f"; dL_z/dt: {ic.method}"
+    return out
+
+
+def _torque_curve(run: Run, gd_max: float | None) -> TorqueCurve | None:
+    """The raw drive_torque curve (the old spelling; _torque_curves has both)."""
+    c = _torque_curves(run, gd_max)
+    return None if c is None else c["raw"]
 
 
 def _smooth(y, k):
@@ -896,25 +1010,52 @@ def _smooth(y, k):
     return np.convolve(y, ker, mode="same") / np.convolve(np.ones(len(y)), ker, mode="same")
 
 
-class Torque(Measurement):
-    """Section 4: M_inf, M~ = M/M_inf and the exponential fit of the excess torque.
+def _tau_json(cur: TorqueCurve) -> dict | None:
+    if cur.tau is None:
+        return None
+    ts, te = cur.tau.in_units(cur.spacing) if math.isfinite(cur.spacing) and cur.spacing > 0 else (None, None)
+    out = {"samples": _f(cur.tau.tau_int), "strain": _q(ts, te, "1", strain_per_row=_f(cur.spacing)),
+           "converged": bool(cur.tau.converged)}
+    if cur.tau.note:
+        out["note"] = cur.tau.note
+    return out
 
-    compute() runs four stages, each a method, so that later corrections plug in where they
-    belong without touching the others:
+
+def _plateau_json(cur: TorqueCurve) -> dict:
+    p = cur.plateau
+    if p is None:
+        return {"found": False, "reason": "fewer than 2 rows with a strain", "used_from_strain": _f(cur.plateau_from)}
+    out = {"found": bool(p.found), "reason": p.reason, "used_from_strain": _f(cur.plateau_from)}
+    if p.found:
+        out.update(start_strain=_f(p.start), end_strain=_f(p.end))
+        if p.drift is not None:
+            out["drift"] = _q(p.drift.change, p.drift.change_err, "N m", definition="linear trend across the plateau (slope x length)")
+    else:
+        out["note"] = ("no plateau passes the drift test: M_inf is the mean of the last steady_fraction of the rows, "
+                       "which still drift; M_inf and the fit normalised by it are not a stationary value")
+    return out
+
+
+class Torque(Measurement):
+    """Section 4: M_inf, M~ = M/M_inf and the paper's exponential fit of the excess torque, for
+    the raw disc torque and for the torque the grains pass on to the static walls, M - dL_z/dt
+    (the headline where /series has angular_momentum_z).
+
+    compute() runs four stages, each a method:
 
       _strain_axis()      local strain (the ShearZone's gamma_dot_max, also the reference's) or nominal;
-      _curves()           the run's and the reference's TorqueCurve: M(t) of the driven rows, M_inf over
-                          the steady window and its block error (where an inertia-corrected series
-                          M - dL_z/dt and a drift test of the plateau would enter: they change the curve
-                          and M_inf, not the fit);
-      _excess()           the fitted quantity y(gamma) (M~, or M~ - M~_ref with a reference) and its per-row
-                          scatter;
-      _fit_transient()    the exponential decay of the excess from its peak: gamma_trans and M_max/M_inf
-                          (fitted; a measured M_max, the peak of the curve, would sit beside it).
+      _curves()           the run's and the reference's TorqueCurves, raw and inertia-corrected
+                          (transient.inertial_correction): M(t) of the driven rows, M_inf over the
+                          plateau that passes the drift test (transient.find_plateau), its error from
+                          the integrated autocorrelation time;
+      _excess()           the fitted quantity y(gamma) (M~, or M~ - M~_ref with a reference, interpolated)
+                          and its per-row scatter;
+      _fit_transient()    transient.fit_transient from the end of the ramp: gamma_trans, M~_max fitted and
+                          measured (the running mean near the start), chi2_red.
 
-    Properties after compute(): strain ("local" or "nominal"), curve and reference_curve
-    (TorqueCurve or None), excess and excess_sigma, M_inf, M_inf_err (N m), gamma_trans,
-    M_max_over_M_inf (quantities)."""
+    Properties after compute(): strain ("local" or "nominal"), curve (the headline TorqueCurve),
+    curves ({"raw", "corrected"?}), reference_curve, excess and excess_sigma, M_inf, M_inf_err
+    (N m, of the raw drive torque), gamma_trans, M_max_over_M_inf (quantities, the headline)."""
 
     key = "torque"
 
@@ -922,19 +1063,23 @@ class Torque(Measurement):
         self.run, self.sz, self.reference, self.ref_note = run, sz, reference, ref_note
         self.strain: str | None = None
         self.curve: TorqueCurve | None = None
+        self.curves: dict[str, TorqueCurve] = {}
+        self.headline: str | None = None
         self.reference_curve: TorqueCurve | None = None
-        self.excess: np.ndarray | None = None  # the fitted quantity per driven row (M~ or M~ - M~_ref)
-        self.excess_sigma: float | None = None  # its per-row scatter in the steady window
+        self.reference_curves: dict[str, TorqueCurve] = {}
+        self.excess: np.ndarray | None = None  # the headline's fitted quantity per driven row (M~ or M~ - M~_ref)
+        self.excess_sigma: float | None = None  # its per-row scatter on the plateau
+        self.fits: dict = {}
         self._json: dict | None = None
 
     # ---- properties
     @property
     def M_inf(self) -> float | None:
-        return None if self.curve is None else self.curve.M_inf
+        return None if not self.curves else self.curves["raw"].M_inf
 
     @property
     def M_inf_err(self) -> float | None:
-        return None if self.curve is None else self.curve.M_inf_err
+        return None if not self.curves else self.curves["raw"].M_inf_err
 
     @property
     def gamma_trans(self) -> dict | None:
@@ -963,105 +1108,135 @@ class Torque(Measurement):
 
     def _curves(self) -> None:
         use_local = self._use_local
-        self.curve = _torque_curve(self.run, self.sz.gamma_dot_max if use_local else None)
-        if self.curve is not None and self._ref_run is not None:
-            self.reference_curve = _torque_curve(self._ref_run, self._ref_sz.gamma_dot_max if use_local and self._ref_sz is not None else None)
+        self.curves = _torque_curves(self.run, self.sz.gamma_dot_max if use_local else None) or {}
+        if not self.curves:
+            return
+        self.headline = "corrected" if "corrected" in self.curves else "raw"
+        self.curve = self.curves[self.headline]
+        if self._ref_run is not None:
+            self.reference_curves = _torque_curves(self._ref_run, self._ref_sz.gamma_dot_max if use_local and self._ref_sz is not None else None) or {}
+            self.reference_curve = self.reference_curves.get(self.headline, self.reference_curves.get("raw"))
+
+    def _ref_for(self, kind: str) -> TorqueCurve | None:
+        return self.reference_curves.get(kind, self.reference_curves.get("raw"))
 
     def _excess(self, out: dict) -> None:
-        run, cur, ref_note = self.run, self.curve, self.ref_note
-        self.excess, self.excess_sigma = cur.Mt.copy(), cur.sigma
-        self._model, fitted = _exp_model, "M~ = 1 + (M_max - 1) exp(-gamma/gamma_trans)"
+        run, ref_note = self.run, self.ref_note
         curves = {"run": str(run.path)}
         if ref_note:
             out["reference_note"] = ref_note
+        self._excess_of: dict = {}
+        for kind, cur in self.curves.items():
+            y, sig = cur.Mt - 1.0, cur.sigma
+            rc = self._ref_for(kind) if self._ref_run is not None else None
+            if rc is not None:
+                mref = np.interp(cur.gamma, rc.gamma, rc.Mt, left=np.nan, right=np.nan)
+                y, sig = cur.Mt - mref, math.sqrt(cur.sigma**2 + rc.sigma**2)
+                key = "reference_M_tilde" if kind == "raw" else "reference_M_tilde_corrected"
+                out["curve"][key] = _list(mref)
+            self._excess_of[kind] = (y, sig, rc)
         if self._ref_run is not None:
-            rc = self.reference_curve
-            if rc is None:
+            if not self.reference_curves:
                 out["reference_note"] = (ref_note + "; " if ref_note else "") + "the reference has no driven torque rows: fitted without subtraction"
             else:
-                mref = np.interp(cur.gamma, rc.gamma, rc.Mt, left=np.nan, right=np.nan)
-                self.excess = cur.Mt - mref
-                self.excess_sigma = math.sqrt(cur.sigma**2 + rc.sigma**2)
-                self._model, fitted = _exp_model_ref, "M~ - M~_ref = (M_max - 1) exp(-gamma/gamma_trans)"
                 curves["reference"] = str(self._ref_run.path)
-                out["curve"]["reference_M_tilde"] = _list(mref)
-                out["reference_M_inf_Nm"] = _q(rc.M_inf, rc.M_inf_err, "N m")
-        out["fitted"] = fitted
+                out["reference_M_inf_Nm"] = _q(self.reference_curves["raw"].M_inf, self.reference_curves["raw"].M_inf_err, "N m")
+                if self.headline == "corrected" and "corrected" not in self.reference_curves:
+                    out["reference_note"] = ((out.get("reference_note") or "") + ("; " if out.get("reference_note") else "")
+                                             + "the reference has no angular_momentum_z: its raw curve is subtracted from the corrected one")
+        with_ref = bool(self.reference_curves)
+        out["fitted"] = "M~ - M~_ref = (M~_max - 1) exp(-gamma/gamma_trans)" if with_ref else "M~ - 1 = (M~_max - 1) exp(-gamma/gamma_trans)"
         out["curves"] = curves
+        y, sig, _ = self._excess_of[self.headline]
+        self.excess, self.excess_sigma = y, sig
+
+    def _fit_one(self, kind: str) -> dict:
+        """transient.fit_transient of one curve (raw or corrected) and its results.json section."""
+        run, cur = self.run, self.curves[kind]
+        rc = self._excess_of[kind][2]
+        t_ramp = run.t_drive + run.ramp
+        ok = np.isfinite(cur.gamma) & np.isfinite(cur.M)
+        after = ok & (cur.t >= t_ramp - 1e-12)
+        sec: dict = {
+            "M_inf_Nm": _q(cur.M_inf, cur.M_inf_err, "N m", method=cur.method,
+                           sign="axial torque along +z: the motor's on the grains" + ("; less dL_z/dt: the grains' on the static walls" if kind == "corrected" else "")),
+            "tau_int": _tau_json(cur),
+            "plateau": _plateau_json(cur),
+        }
+        if not np.any(after):
+            sec["gamma_trans"] = _not_fitted("1", "no driven rows after the ramp")
+            sec["M_max_fit"] = sec["M_max_measured"] = _not_fitted("1", "no driven rows after the ramp")
+            return sec
+        fit_from = float(cur.gamma[after][0])
+        kw = {}
+        if rc is not None:
+            rok = np.isfinite(rc.gamma) & np.isfinite(rc.M)
+            kw = dict(ref_strain=rc.gamma[rok], ref_M=rc.M[rok], ref_M_inf=rc.M_inf, ref_plateau_from=rc.plateau_from)
+        try:
+            f = fit_transient(cur.gamma[ok], cur.M[ok], M_inf=cur.M_inf, plateau_from=cur.plateau_from, fit_from=fit_from, **kw)
+        except ValueError as exc:
+            f = None
+            reason = str(exc)
+        self.fits[kind] = f
+        if f is None or not f.ok:
+            reason = reason if f is None else f.reason
+            for k in ("gamma_trans", "M_max_fit", "M_max_measured"):
+                sec[k] = _not_fitted("1", reason)
+            return sec
+        meth = ("curve_fit covariance with absolute point errors sigma sqrt(2 tau_int) (the excess's noise on the plateau), "
+                "not scaled by chi2_red (transient.fit_transient)")
+        sec["gamma_trans"] = _q(f.gamma_trans, f.gamma_trans_err, "1", method=meth, strain=self.strain)
+        sec["M_max_fit"] = _q(f.M_max_fit, f.M_max_fit_err, "1", method=meth, definition="1 + the fitted amplitude: the fit at gamma = 0")
+        sec["M_max_measured"] = _q(f.M_max_measured, f.M_max_measured_err, "1", at_strain=_f(f.M_max_measured_at), smoothing_strain=_f(f.smoothing),
+                                   definition="1 + the largest running mean of the excess within fit_from + gamma_trans (biased up by the noise, smoothed)")
+        nz = f.noise
+        sec["fit"] = {"chi2_red": _f(f.chi2_red), "dof": _f(f.dof), "points": f.points, "from_strain": _f(f.fit_from), "to_strain": _f(f.fit_to),
+                      "per_point_sigma": _f(f.point_sigma), "noise_tau_int_samples": _f(nz.tau_int if nz else None),
+                      "fit_start": "the end of the drive ramp (gamma counted from the drive start)"}
+        if f.notes:
+            sec["fit"]["notes"] = list(f.notes)
+        if cur.plateau is None or not cur.plateau.found:
+            sec["fit"]["warning"] = "no plateau passes the drift test: M_inf, the point errors and the fit rest on a drifting tail"
+        return sec
 
     def _fit_transient(self, out: dict) -> None:
-        run, cur, y, sig, model, kind = self.run, self.curve, self.excess, self.excess_sigma, self._model, self.strain
-        ok = np.isfinite(y) & np.isfinite(cur.gamma)
-        fit_from = np.nonzero(ok & (cur.t - run.t_drive >= run.ramp))[0]
-        reason = None
-        if not np.isfinite(sig) or sig <= 0:
-            reason = "no scatter estimate in the steady window"
-        elif len(fit_from) < 6:
-            reason = f"{len(fit_from)} usable driven rows after the ramp (fewer than 6)"
-        if reason is None:
-            base = 1.0 if model is _exp_model else 0.0
-            ys = _smooth(y[fit_from] - base, max(1, len(fit_from) // 20))
-            kk = int(np.argmax(np.abs(ys)))
-            if kk > len(ys) // 2:
-                reason = f"no decaying transient: the excess torque peaks at strain {cur.gamma[fit_from[kk]]:.3g}, in the second half of the drive"
-            else:
-                idx = fit_from[kk:]
-                if len(idx) < 6:
-                    reason = f"{len(idx)} rows after the torque peak (fewer than 6)"
-        if reason is None:
-            g_fit, y_fit = cur.gamma[idx], y[idx]
-            a0 = float(y_fit[0] - base)
-            gmax = float(g_fit.max())
-            target = base + a0 / math.e
-            below = np.nonzero((y_fit - target) * np.sign(a0 or 1.0) < 0)[0]
-            gt0 = float(g_fit[below[0]]) if len(below) else 0.2 * gmax
-            gt0 = min(max(gt0, 1e-3 * gmax), 10 * gmax)
-            try:
-                p, cov = curve_fit(model, g_fit, y_fit, p0=(a0 if a0 else 0.1, gt0), sigma=np.full(len(g_fit), sig), absolute_sigma=True,
-                                   bounds=([-100.0, 1e-6 * gmax], [100.0, 100.0 * gmax]), maxfev=10000)
-                chi2 = float(np.sum(((y_fit - model(g_fit, *p)) / sig) ** 2))
-                chi2_red = chi2 / max(len(g_fit) - 2, 1)
-                cov = cov * max(1.0, chi2_red)
-                e = np.sqrt(np.abs(np.diag(cov)))
-                if p[1] >= 99.0 * gmax or p[1] <= 2e-6 * gmax:
-                    reason = f"gamma_trans at the bound of the fit range ({p[1]:.3g}); the transient is not resolved"
-                elif not np.all(np.isfinite(e)):
-                    reason = "singular covariance"
-            except (RuntimeError, ValueError) as exc:
-                reason = f"curve_fit failed ({exc})"
-        if reason is None:
-            meth = "fit covariance, per-row error = scatter of M~ in the steady window, scaled by max(1, chi2_red)"
-            out["gamma_trans"] = _q(p[1], e[1], "1", method=meth, strain=kind)
-            out["M_max_over_M_inf"] = _q(1.0 + p[0], e[0], "1", method=meth)
-            out["fit"] = {"chi2_red": _f(chi2_red), "rows": len(idx), "from_strain": _f(g_fit[0]), "to_strain": _f(g_fit[-1]),
-                          "per_row_sigma": _f(sig), "fit_start": "the peak of the excess torque (running mean), after the drive ramp"}
-            if p[0] < 0:
-                out["fit"]["note"] = (
-                    "the fitted excess is negative (M_max/M_inf < 1): the decaying part is a deficit, not the excess "
-                    "torque of a random orientation the paper's model describes"
-                    + ("; the reference's own startup transient is larger than this run's" if model is _exp_model_ref else "")
-                )
+        secs = {kind: self._fit_one(kind) for kind in self.curves}
+        out["raw"] = secs["raw"]
+        if "corrected" in secs:
+            out["corrected"] = secs["corrected"]
         else:
-            out["gamma_trans"] = _not_fitted("1", reason)
-            out["M_max_over_M_inf"] = _not_fitted("1", reason)
+            out["corrected"] = {"note": "not measured: /series has no angular_momentum_z column (a run folder from before it): "
+                                        "only the raw disc torque, with the grains' spin-up dL_z/dt inside it"}
+        h = secs[self.headline]
+        out["headline"] = self.headline
+        out["gamma_trans"] = dict(h["gamma_trans"], curve=self.headline)
+        out["M_max_over_M_inf"] = dict(h["M_max_fit"], curve=self.headline)
+        out["M_max_measured"] = dict(h["M_max_measured"], curve=self.headline)
+        if "fit" in h:
+            out["fit"] = h["fit"]
 
     def _head(self) -> dict:
-        run, cur = self.run, self.curve
+        run = self.run
+        raw = self.curves["raw"]
         out: dict = {
             "strain": self.strain,
-            "strain_definition": "gamma_local = gamma_dot_max_surface t_eff" if self._use_local else f"gamma_nominal = |Omega| R_p t_eff / H (H = {run.H} m, {run.H_source})",
-            "M_inf_Nm": _q(cur.M_inf, cur.M_inf_err, "N m", method=f"mean of drive_torque over the last {cur.win.n - cur.win.i0} driven rows; standard error of {cur.win.nb} block means", sign="axial torque the motor applies, along +z"),
-            "curve": {"strain": _list(cur.gamma), "M_tilde": _list(cur.Mt)},
-            "samples": {"rows": len(cur.t), "steady_rows": cur.win.n - cur.win.i0, "blocks": cur.win.nb},
+            "strain_definition": "gamma_local = gamma_dot_max_surface t_eff (the local strain in the middle of the shear zone)" if self._use_local else f"gamma_nominal = |Omega| R_p t_eff / H (H = {run.H} m, {run.H_source})",
+            "M_inf_Nm": _q(raw.M_inf, raw.M_inf_err, "N m", method=raw.method, sign="axial torque the motor applies, along +z"),
+            "tau_int": _tau_json(raw),
+            "curve": {"strain": _list(raw.gamma), "M_Nm": _list(raw.M), "M_tilde": _list(raw.Mt)},
+            "samples": {"rows": len(raw.t), "plateau_rows": int(np.sum(raw.gamma >= raw.plateau_from))},
         }
-        if cur.win.note:
-            out["samples"]["note"] = cur.win.note
+        if "corrected" in self.curves:
+            c = self.curves["corrected"]
+            out["M_inf_corrected_Nm"] = _q(c.M_inf, c.M_inf_err, "N m", method=c.method, sign="M - dL_z/dt: the grains' torque on the static walls, along +z")
+            out["curve"]["M_corrected_Nm"] = _list(c.M)
+            out["curve"]["M_tilde_corrected"] = _list(c.Mt)
         return out
 
     def compute(self) -> "Torque":
         self._strain_axis()
         self._curves()
-        if self.curve is None:
+        if not self.curves:
             self._json = {"note": "not fitted: no driven drive_torque rows in /series"}
             return self
         out = self._head()
@@ -1166,6 +1341,54 @@ def orientation_section(run: Run, sz: ShearZone | None, tr: Tracers) -> dict:
     return Orientation(run, sz, tr).compute().to_json()
 
 
+def _surface_optical(run: Run, win: Window, sz, tr: "Tracers") -> dict:
+    """The paper's optical measurement: theta_av of the surface tracers (depth < surface_depth)
+    in the shear zone R_c +- W over the steady window, the centre of a Gaussian fitted to their
+    theta histogram (fit_theta). Error: the larger of the fit covariance (every tracer sample
+    counted as independent) and the standard error of the per-sample axial-mean theta from its
+    integrated autocorrelation time (the same grains are seen sample after sample)."""
+    if sz is not None and sz.ok:
+        lo, hi, zone = sz.R_c - sz.W, sz.R_c + sz.W, "R_c - W to R_c + W of the surface erf fit"
+    else:
+        why = "shear_zone not measured" if sz is None else f"erf fit failed: {sz.reason}"
+        lo, hi, zone = run.R_p - 2 * run.d, run.R_p + 2 * run.d, f"R_p - 2 d to R_p + 2 d ({why})"
+    sel = (tr.block >= 0) & (tr.r >= lo) & (tr.r <= hi)
+    out: dict = {"method": "optical: Gaussian + constant fitted to the theta histogram of the surface tracers (fit_theta)",
+                 "zone": {"r_min_m": _f(lo), "r_max_m": _f(hi), "definition": zone}, "samples": int(sel.sum())}
+    f = fit_theta(tr.theta[sel], tr.grain[sel]) if sel.any() else {"ok": False, "reason": "no tracers in the zone"}
+    if not f["ok"]:
+        out["theta_av_deg"] = _not_fitted("deg", f["reason"])
+        return out
+    per = []
+    for smp in np.unique(tr.sample[sel]):
+        m = sel & (tr.sample == smp)
+        th2 = np.radians(2.0 * tr.theta[m])
+        mu = 0.5 * math.degrees(math.atan2(np.sum(np.sin(th2)), np.sum(np.cos(th2))))
+        per.append(f["theta"] + float(wrap_deg(mu - f["theta"])))
+    e_tau, meth_tau, tau = _tau_error(per, _row_strain_spacing(run, win, sz))
+    err = _max_err(f["theta_err"], e_tau)
+    out["theta_av_deg"] = _q(f["theta"], err, "deg", error_fit=_f(f["theta_err"]), error_tau=_f(e_tau), tau_int=tau,
+                             method="larger of the Gaussian-fit covariance and the per-sample axial mean's " + meth_tau,
+                             chi2_red=_f(f["chi2_red"]))
+    out["width_deg"] = _q(f["width"], f["width_err"], "deg", method="Gaussian sigma; fit covariance")
+    o = order_from_axes(tr.l[sel])
+    out["S_tracers"] = _q(o["S"], None, "1", definition="largest eigenvalue of T of the tracers' l_local (no error: see surface.S)")
+    return out
+
+
+def _bulk_xray(bulk: dict) -> dict:
+    """The paper's X-ray measurement: the order tensor of the bulk layer (section bulk), theta_av
+    the angle of its director."""
+    out = {"method": "X-ray: order tensor T of every grain in the bulk layer over the shear zone; theta_av the angle of its director",
+           "layer": bulk.get("layer"), "zone": bulk.get("zone")}
+    for k in ("theta_av_deg", "S", "D"):
+        if k in bulk:
+            out[k] = bulk[k]
+    if "note" in bulk:
+        out["note"] = bulk["note"]
+    return out
+
+
 # --------------------------------------------------------------------------- analyze_run
 
 
@@ -1262,6 +1485,16 @@ def analyze(
                     res[sec]["samples"]["warning"] = warn
             if "order_samples" in res:
                 res["order_samples"]["warning"] = warn
+    orient: dict = {}
+    if m.get("tracers"):
+        orient["surface_optical"] = _surface_optical(run, win, sz, tr) if tr is not None else {"note": "not measured: /measure/tracers is missing"}
+    if m.get("order"):
+        orient["bulk_xray"] = _bulk_xray(res["bulk"])
+    if orient:
+        orient["note"] = ("like with like: surface_optical is the paper's optical measurement (tracers at the surface, Gaussian "
+                          "fit), bulk_xray its X-ray one (the bulk order tensor's director); surface.theta_av_deg is the "
+                          "surface layer's order-tensor director, not the optical value")
+        res["orientation"] = orient
     if m.get("torque_transient"):
         ref, note = _resolve_reference(run, reference)
         res["torque"] = Torque(run, sz, ref, note).compute().to_json()
@@ -1271,6 +1504,8 @@ def analyze(
         else:
             res["orientation_evolution"] = {"note": "not measured: /measure/tracers is missing"}
     s = run.summary
+    res["preparation"] = s.get("preparation") if "preparation" in s else {"note": "not recorded: summary.json has no preparation (a run from before it)"}
+    res["drive_start"] = s.get("drive_start") if s.get("drive_start") is not None else {"note": "not recorded: summary.json has no drive_start (a run from before it, or no order record)"}
     res["cost"] = {
         "wall_s": _q(s.get("wall_s"), None, "s"),
         "sphere_steps": _q(s.get("sphere_steps"), None, "1"),
