@@ -69,12 +69,16 @@ def erf_field(r, z):
 
 
 def write_run(path, scene, *, seed=0, n_samples=40, duration=4.0, fields=None, omega_noise=0.05,
-              order=None, tracers=None, torque=None, n_series=200, torque_noise=0.02, with_rows=True):
+              order=None, tracers=None, torque=None, n_series=200, torque_noise=0.02, with_rows=True, lz=None,
+              summary_extra=None):
     """Write RUN_DIR/run.h5 and summary.json.
 
     fields(r, z) -> omega/Omega (nr, nz) on the field bin centres; order: {"zone": (lo, hi),
     0: (theta, s_phi, s_psi), 1: (...)} for the two layers (isotropic outside the zone);
-    tracers: (theta, s_phi, s_psi, count, r_lo, r_hi); torque(gamma_nominal) -> M (N m)."""
+    tracers: (theta, s_phi, s_psi, count, r_lo, r_hi); torque(gamma_nominal) -> M (N m), the
+    torque on the static walls; lz(t) -> the grains' L_z (kg m^2/s): then the series gets
+    angular_momentum_z and drive_torque = torque + (L[i] - L[i-1]) / (t[i] - t[i-1]) (the interval
+    mean of dL_z/dt, the first row without)."""
     rng = np.random.default_rng(seed)
     path.mkdir(parents=True, exist_ok=True)
     omega = scene["drive"]["omega"]
@@ -89,12 +93,18 @@ def write_run(path, scene, *, seed=0, n_samples=40, duration=4.0, fields=None, o
     if torque is not None:
         M = torque(g_nom) * (1 + torque_noise * rng.standard_normal(len(ts)))
         M[phase == 0] = 0.0
+    M_wall = M.copy()
+    if lz is not None:
+        L = np.asarray(lz(ts), float)
+        M[1:] += np.diff(L) / np.diff(ts)
     t_s = t_drive + duration * np.arange(1, n_samples + 1) / n_samples
     steps = np.round(t_s / dt_step).astype(np.int64)
     with h5py.File(path / "run.h5", "w") as f:
         f.create_group("provenance").attrs.update({"scene_yaml": yaml.safe_dump(scene), "device": "cpu (fake)"})
         s = f.create_group("series")
         s["time"], s["phase"], s["drive_torque"] = ts, phase, M
+        if lz is not None:
+            s["angular_momentum_z"] = L
         s["disc_omega"] = np.where(phase > 0, omega, 0.0)
         s["kinetic_energy"] = np.zeros_like(ts)
         s["step"] = np.round(ts / dt_step).astype(np.int64)
@@ -163,7 +173,8 @@ def write_run(path, scene, *, seed=0, n_samples=40, duration=4.0, fields=None, o
                     tg[k] = np.concatenate(v)
     (path / "summary.json").write_text(json.dumps({
         "scene": scene["name"], "device": "cpu (fake)", "wall_s": 12.5, "sphere_steps": 123456,
-        "drive_start_s": t_drive, "end_time_s": float(ts[-1])}))
+        "drive_start_s": t_drive, "end_time_s": float(ts[-1]), **(summary_extra or {})}))
+    write_run.M_wall = M_wall  # the wall torque per series row, for the tests
     return path
 
 
@@ -265,7 +276,8 @@ def test_erf_fit_phi_and_borders(oriented_runs):
     plot = p / "plots"
     assert_drawn(plot / "shear_zone.png", (11, 4.2), 120, colours=("tab:blue", "tab:orange", "tab:green"))
     assert_drawn(plot / "bands.png", (9, 3.8), 120, black_marks=2 * 13, ms=4)
-    assert_drawn(plot / "torque.png", (10, 3.8), 120, colours=("red",))
+    img = assert_drawn(plot / "torque.png", (11, 4.0), 120, colours=("red", "tab:grey"))
+    assert count_colour(img, "tab:orange", 0.08) > 20  # the measured M_max marker
     img = assert_drawn(plot / "orientation_evolution.png", (6.4, 6.0), 120)
     assert sum(count_colour(img, c, 0.06) for c in ("#440154", "#21918c", "#fde725", "#3b528b", "#5ec962")) > 0.01 * img[..., 0].size
     assert res["cost"]["wall_s"]["value"] == 12.5 and res["cost"]["sphere_steps"]["value"] == 123456

@@ -146,3 +146,127 @@ def compare_runs(run_dirs, out_dir: str | Path) -> dict:
     files.update(plot_comparison(rows, out))
     table["files"] = files
     return table
+
+
+# --------------------------------------------------------------------------- seed ensembles
+
+ENSEMBLE_VALUES = [  # (name, section path, key): scalars combined over seeds
+    ("M_inf_Nm", ("torque",), "M_inf_Nm"),
+    ("M_inf_corrected_Nm", ("torque",), "M_inf_corrected_Nm"),
+    ("gamma_trans", ("torque",), "gamma_trans"),
+    ("M_max_over_M_inf", ("torque",), "M_max_over_M_inf"),
+    ("M_max_measured", ("torque",), "M_max_measured"),
+    ("gamma_trans_raw", ("torque", "raw"), "gamma_trans"),
+    ("M_max_fit_raw", ("torque", "raw"), "M_max_fit"),
+    ("surface_optical_theta_av_deg", ("orientation", "surface_optical"), "theta_av_deg"),
+    ("bulk_xray_theta_av_deg", ("orientation", "bulk_xray"), "theta_av_deg"),
+    ("surface_S", ("surface",), "S"),
+    ("surface_D", ("surface",), "D"),
+    ("surface_theta_av_deg", ("surface",), "theta_av_deg"),
+    ("bulk_S", ("bulk",), "S"),
+    ("bulk_D", ("bulk",), "D"),
+    ("bulk_theta_av_deg", ("bulk",), "theta_av_deg"),
+    ("R_c_m", ("shear_zone",), "R_c_m"),
+    ("W_m", ("shear_zone",), "W_m"),
+]
+
+
+def _get_q(res: dict, path: tuple, key: str) -> dict | None:
+    sec = res
+    for p in path:
+        sec = sec.get(p) if isinstance(sec, dict) else None
+    q = sec.get(key) if isinstance(sec, dict) else None
+    return q if isinstance(q, dict) and "value" in q else None
+
+
+def _scene_without_seed(run_dir: Path) -> dict:
+    from .cells.split_bottom_analysis import load_run as _lr
+
+    sc = json.loads(json.dumps(_lr(run_dir).scene, default=str))
+    (sc.get("fill") or {}).pop("seed", None)
+    sc.pop("name", None)
+    (sc.get("output") or {}).pop("dir", None)
+    return sc
+
+
+def _diff_keys(a, b, prefix="") -> list[str]:
+    if isinstance(a, dict) and isinstance(b, dict):
+        out = []
+        for k in sorted(set(a) | set(b)):
+            out += _diff_keys(a.get(k), b.get(k), f"{prefix}{k}.")
+        return out
+    return [] if a == b else [prefix.rstrip(".")]
+
+
+def ensemble_runs(run_dirs, out_dir: str | Path | None = None) -> dict:
+    """Combine runs that differ only in the fill seed (fill.seed; the name and output dir may differ
+    too): the ensemble mean torque curve (the headline: M - dL_z/dt where every run has it, else the
+    raw M~) with its standard error over seeds, and every scalar of ENSEMBLE_VALUES as mean +-
+    standard error over seeds with N stated (transient.ensemble_curve, ensemble_value). Runs whose
+    scenes differ otherwise are refused (AnalysisError naming the keys). Writes ensemble.json and
+    ensemble_torque.png in out_dir when given; returns the dict."""
+    from .transient import ensemble_curve, ensemble_value
+
+    dirs = [Path(d) for d in run_dirs]
+    if len(dirs) < 2:
+        raise AnalysisError(f"ensemble: {len(dirs)} run folder(s); give at least 2 runs that differ only in fill.seed")
+    base = _scene_without_seed(dirs[0])
+    for d in dirs[1:]:
+        diff = _diff_keys(base, _scene_without_seed(d))
+        if diff:
+            raise AnalysisError(f"ensemble: {d} differs from {dirs[0]} in more than fill.seed: {', '.join(diff[:8])}; "
+                                "combine only the seeds of one point (compare the others with `splitcell compare`)")
+    results = []
+    for d in dirs:
+        rj = d / "results.json"
+        results.append(json.loads(rj.read_text()) if rj.exists() else analyze_run(d, plots=False))
+    seeds = []
+    for d in dirs:
+        from .cells.split_bottom_analysis import load_run as _lr
+
+        seeds.append((_lr(d).scene.get("fill") or {}).get("seed"))
+    out: dict = {"runs": [str(d) for d in dirs], "seeds": seeds, "n": len(dirs),
+                 "error": "standard error over the seeds (sample sd / sqrt(N)); +-se is a Student-t interval of N - 1 degrees of freedom",
+                 "values": {}}
+    for name, path, key in ENSEMBLE_VALUES:
+        qs = [_get_q(r, path, key) for r in results]
+        vals = [q.get("value") if q else None for q in qs]
+        if all(v is None for v in vals):
+            continue
+        ev = ensemble_value(vals)
+        unit = next((q.get("unit") for q in qs if q), "1")
+        out["values"][name] = {"value": ev.mean, "error": ev.se, "unit": unit, "spread": ev.spread, "n": ev.n,
+                               "per_run": vals, "text": ev.describe(unit)}
+    curves, kinds = [], []
+    for r in results:
+        cv = (r.get("torque") or {}).get("curve") or {}
+        kinds.append("corrected" if cv.get("M_tilde_corrected") else "raw")
+    kind = "corrected" if all(k == "corrected" for k in kinds) else "raw"
+    for r in results:
+        cv = (r.get("torque") or {}).get("curve") or {}
+        y = cv.get("M_tilde_corrected") if kind == "corrected" else cv.get("M_tilde")
+        if cv.get("strain") and y:
+            x, yy = np.array([np.nan if v is None else v for v in cv["strain"]], float), np.array([np.nan if v is None else v for v in y], float)
+            ok = np.isfinite(x) & np.isfinite(yy)
+            x, yy = x[ok], yy[ok]
+            keep = np.concatenate([[True], np.diff(x) > 0]) if len(x) else np.zeros(0, bool)
+            curves.append((x[keep], yy[keep]))
+    if len(curves) >= 2:
+        ec = ensemble_curve(curves)
+        out["torque_curve"] = {"curve": kind, "quantity": "M~ - dL_z/dt over its M_inf" if kind == "corrected" else "M~ = M / M_inf (raw disc torque)",
+                               "strain": _list(ec.strain), "mean": _list(ec.mean), "se": _list(ec.se), "spread": _list(ec.spread),
+                               "n": [int(v) for v in ec.n], "strain_axis": (results[0].get("torque") or {}).get("strain")}
+        if kind == "raw" and any(k == "corrected" for k in kinds):
+            out["torque_curve"]["note"] = "not every run has angular_momentum_z: the raw curves are combined"
+    else:
+        out["torque_curve"] = {"note": f"{len(curves)} run(s) with a torque curve: no ensemble curve"}
+    out = _clean(json.loads(json.dumps(out, default=_json_default)))
+    if out_dir is not None:
+        od = Path(out_dir)
+        od.mkdir(parents=True, exist_ok=True)
+        (od / "ensemble.json").write_text(json.dumps(out, indent=1))
+        from .plots import plot_ensemble_torque
+
+        p = plot_ensemble_torque(out, od / "ensemble_torque.png")
+        out["files"] = {"json": str(od / "ensemble.json"), **({"torque": p} if p else {})}
+    return out

@@ -603,10 +603,11 @@ def _wait(client, futures: dict, results: dict, *, progress: bool, poll_s: float
 
 VALUE_COLUMNS = [  # (column, error column): every value of the table carries its error; the cells' first
     *(col for cell in CELLS.values() for col in cell.report_columns),
-    ("M_inf_Nm", "M_inf_err"), ("gamma_trans", "gamma_trans_err"), ("M_max_over_M_inf", "M_max_over_M_inf_err"),
+    ("M_inf_Nm", "M_inf_err"), ("M_inf_corrected_Nm", "M_inf_corrected_err"), ("gamma_trans", "gamma_trans_err"),
+    ("M_max_over_M_inf", "M_max_over_M_inf_err"), ("M_max_measured", "M_max_measured_err"),
     ("drive_torque_Nm", "drive_torque_err"),
 ]
-UNITS = {"theta_av_deg": "deg", "S": "1", "D": "1", "inertial_number": "1", "mu_wall": "1", "M_inf_Nm": "N m",
+UNITS = {"theta_av_deg": "deg", "S": "1", "D": "1", "inertial_number": "1", "mu_wall": "1", "M_inf_Nm": "N m", "M_inf_corrected_Nm": "N m", "M_max_measured": "1",
          "gamma_trans": "1 (strain)", "M_max_over_M_inf": "1", "drive_torque_Nm": "N m", "aspect_ratio": "1 (L/d)", "wall_s": "s"}
 
 
@@ -645,6 +646,8 @@ def run_row(run_dir: Path) -> dict:
         row["M_inf_Nm"], row["M_inf_err"] = _q(tq, "M_inf_Nm")
         row["gamma_trans"], row["gamma_trans_err"] = _q(tq, "gamma_trans")
         row["M_max_over_M_inf"], row["M_max_over_M_inf_err"] = _q(tq, "M_max_over_M_inf")
+        row["M_inf_corrected_Nm"], row["M_inf_corrected_err"] = _q(tq, "M_inf_corrected_Nm")
+        row["M_max_measured"], row["M_max_measured_err"] = _q(tq, "M_max_measured")
     if row.get("aspect_ratio") is None and (d / "scene.yaml").is_file():
         sc = yaml.safe_load((d / "scene.yaml").read_text()) or {}
         row["aspect_ratio"] = (sc.get("particles") or {}).get("aspect_ratio") or (1.0 if (sc.get("particles") or {}).get("shape", "sphere") == "sphere" else None)
@@ -657,9 +660,13 @@ def _group_key(row: dict) -> tuple:
 
 
 def aggregate(rows: list[dict]) -> list[dict]:
-    """Rows averaged over seeds (same scene and overrides): inverse-variance weighted mean, error
-    the larger of the internal error and the seed-to-seed scatter / sqrt(n) (analysis._wmean)."""
+    """Rows averaged over seeds (same scene and overrides). Where the group's runs are distinct
+    seeds of one point (two or more): mean +- standard error over the seeds (transient.ensemble_value,
+    the same as `splitcell ensemble`), <column>_n the number of seeds with a value. Otherwise (one
+    run, or runs without distinct seeds): inverse-variance weighted mean, error the larger of the
+    internal error and the scatter / sqrt(n) (analysis._wmean)."""
     from .analysis import _wmean
+    from .transient import ensemble_value
 
     groups: dict[tuple, list[dict]] = {}
     for r in rows:
@@ -670,14 +677,24 @@ def aggregate(rows: list[dict]) -> list[dict]:
         a: dict[str, Any] = {"scene": scene, "overrides": {k: v for k, v in rs[0]["overrides"].items() if k != "fill.seed"},
                              "seeds": [r["overrides"].get("fill.seed") for r in rs], "runs": [r["run"] for r in rs],
                              "aspect_ratio": rs[0].get("aspect_ratio"), "reference": rs[0].get("reference")}
+        seeds = [r["overrides"].get("fill.seed") for r in rs]
+        of_seeds = len(rs) >= 2 and len(set(map(str, seeds))) == len(rs)  # the seeds of one point
         for v, e in VALUE_COLUMNS:
-            m, err, n = _wmean([(r.get(v), r.get(e)) for r in rs])
-            if n == 0:  # values without errors: their mean, the error the scatter / sqrt(n) (unknown for one)
-                vals = [float(r[v]) for r in rs if r.get(v) is not None]
-                m = sum(vals) / len(vals) if vals else None
-                err = math.sqrt(sum((x - m) ** 2 for x in vals) / (len(vals) - 1) / len(vals)) if len(vals) >= 2 else None
+            if of_seeds:  # mean +- standard error over the seeds (transient.ensemble_value), N stated
+                ev = ensemble_value([r.get(v) for r in rs])
+                m, err = ev.mean, ev.se
+                if ev.n == 1:  # one seed with a value: its own error
+                    err = next((r.get(e) for r in rs if r.get(v) is not None), None)
+                a[f"{v}_n"] = ev.n
+            else:
+                m, err, n = _wmean([(r.get(v), r.get(e)) for r in rs])
+                if n == 0:  # values without errors: their mean, the error the scatter / sqrt(n) (unknown for one)
+                    vals = [float(r[v]) for r in rs if r.get(v) is not None]
+                    m = sum(vals) / len(vals) if vals else None
+                    err = math.sqrt(sum((x - m) ** 2 for x in vals) / (len(vals) - 1) / len(vals)) if len(vals) >= 2 else None
             a[v], a[e] = m, err
         a["n_seeds"] = len(rs)
+        a["average"] = "mean +- standard error over seeds (ensemble_value)" if of_seeds else "inverse-variance weighted mean (one run or repeated seeds)"
         a["wall_s"] = sum((r.get("wall_s") or 0.0) for r in rs)
         out.append(a)
     return out
@@ -728,10 +745,11 @@ def report(out_dir: str | Path, report_dir: str | Path | None = None) -> dict:
         raise CampaignError(out, [f"no run folders (*/{RUN_INFO} or */summary.json) in {out}"])
     rows = [run_row(d) for d in dirs]
     rep.mkdir(parents=True, exist_ok=True)
-    _write_table(rows, rep / "campaign_runs", "one row per run folder; *_err is the block error of the run's steady window")
+    _write_table(rows, rep / "campaign_runs", "one row per run folder; *_err is the run's own error (results.json: the autocorrelation-time error for the torque, S, D, theta_av)")
     agg = aggregate(rows)
-    _write_table(agg, rep / "campaign", "averaged over seeds: inverse-variance weighted mean; *_err the larger of the "
-                 "internal error and the scatter between seeds / sqrt(n)")
+    _write_table(agg, rep / "campaign", "averaged over seeds: mean +- standard error over the seeds (*_n seeds with a value) "
+                 "where the runs are distinct seeds of one point; else inverse-variance weighted mean, *_err the larger of the "
+                 "internal error and the scatter / sqrt(n) (column average says which)")
     figs = plot_campaign(agg, rep)
     figs.update(plot_torque_transients(rows, out, rep))
     done = sum(r["status"] == "done" for r in rows)

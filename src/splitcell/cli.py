@@ -130,6 +130,20 @@ def cmd_compare(args: argparse.Namespace) -> int:
     return 0 if out else 1
 
 
+def cmd_ensemble(args: argparse.Namespace) -> int:
+    from .analysis import AnalysisError, ensemble_runs
+
+    try:
+        ens = ensemble_runs([Path(r) for r in args.run_dirs], Path(args.out))
+    except (AnalysisError, OSError, KeyError) as exc:
+        return _err(str(exc))
+    print(f"ensemble of N = {ens['n']} seeds ({', '.join(str(s) for s in ens['seeds'])}): mean +- standard error over seeds")
+    for name, v in ens["values"].items():
+        print(f"  {name:32s} {v['text']}")
+    print(f"wrote {Path(args.out) / 'ensemble.json'}")
+    return 0
+
+
 def cmd_converge(args: argparse.Namespace) -> int:
     from .converge import contact_ladder, observable_ladder, write_tables
     from .runner import RunError, resolve_device
@@ -261,6 +275,11 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("run_dirs", nargs="+")
     c.add_argument("--out", default="comparison", help="output folder")
     c.set_defaults(func=cmd_compare)
+
+    en = sub.add_parser("ensemble", help="combine runs that differ only in fill.seed: mean torque curve and values +- standard error over seeds")
+    en.add_argument("run_dirs", nargs="+")
+    en.add_argument("--out", default="ensemble", help="output folder (ensemble.json, ensemble_torque.png)")
+    en.set_defaults(func=cmd_ensemble)
 
     g = sub.add_parser("converge", help="error against run time: contact level and the scene's observables")
     g.add_argument("scene")

@@ -91,8 +91,25 @@ def plot_shear_zone(res: dict, path: Path) -> str | None:
     return str(path)
 
 
-def plot_bands(res: dict, path: Path) -> str | None:
-    """theta_av and S of the tracers against the band shear rate (log x), as the paper's Fig. 2."""
+def log_axis(axis, lo: float, hi: float) -> None:
+    """A log axis (the x or y Axis object) whose tick labels do not overlap: labels only on the
+    major ticks, 1-2-5 per decade over up to 2 decades, every decade up to 6, every few beyond,
+    plain numbers (%g); minor ticks unlabelled (issue 18 item 5)."""
+    from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
+
+    decades = math.log10(hi / lo) if lo > 0 and hi > lo else 1.0
+    if decades <= 2.0:
+        subs = (1.0, 2.0, 5.0)
+    else:
+        subs = (1.0,)
+    numdecs = max(1, int(math.ceil(decades / 6.0)))
+    axis.set_major_locator(LogLocator(base=10.0 ** numdecs if decades > 6 else 10.0, subs=subs))
+    axis.set_major_formatter(FormatStrFormatter("%g"))
+    axis.set_minor_locator(LogLocator(base=10.0, subs=np.arange(2, 10) * 1.0))
+    axis.set_minor_formatter(NullFormatter())
+
+
+def _bands_fig(res: dict):
     bl = (res.get("bands") or {}).get("bands") or []
     pts = []
     for b in bl:
@@ -104,47 +121,86 @@ def plot_bands(res: dict, path: Path) -> str | None:
         return None
     p = np.array(pts, float)
     fig, ax = _fig(9, 3.8, 1, 2)
+    lo, hi = float(np.min(p[:, 0])), float(np.max(p[:, 0]))
     for a, col, lab in ((ax[0][0], 2, r"$\theta_{av}$ (deg)"), (ax[0][1], 4, "S")):
         a.errorbar(p[:, 0], p[:, col], yerr=p[:, col + 1], xerr=p[:, 1], fmt="o", ms=4, color="k", capsize=2)
         a.set_xscale("log")
+        a.set_xlim(lo / 1.3, hi * 1.3)
+        log_axis(a.xaxis, lo / 1.3, hi * 1.3)
         a.set_xlabel(r"$\dot\gamma$ (1/s)")
         a.set_ylabel(lab)
     ax[0][0].axhline(0, color="grey", lw=0.5)
+    return fig
+
+
+def plot_bands(res: dict, path: Path) -> str | None:
+    """theta_av and S of the tracers against the band shear rate (log x), as the paper's Fig. 2."""
+    fig = _bands_fig(res)
+    if fig is None:
+        return None
     fig.savefig(path, dpi=120)
     return str(path)
 
 
-def plot_torque(res: dict, path: Path) -> str | None:
-    """M~ against strain (and the reference's), and the fitted excess torque on a log-lin scale."""
+def _torque_fig(res: dict):
     tq = res.get("torque") or {}
     cv = tq.get("curve")
     if not cv:
         return None
-    g, mt = _arr(cv["strain"]), _arr(cv["M_tilde"])
-    ref = _arr(cv.get("reference_M_tilde")) if cv.get("reference_M_tilde") else None
-    fig, ax = _fig(10, 3.8, 1, 2)
+    g = _arr(cv["strain"])
+    raw = _arr(cv.get("M_Nm")) if cv.get("M_Nm") else _arr(cv["M_tilde"])
+    unit = "N m" if cv.get("M_Nm") else "1"
+    cor = _arr(cv["M_corrected_Nm"]) if cv.get("M_corrected_Nm") else None
+    head = tq.get("headline", "raw")
+    fig, ax = _fig(11, 4.0, 1, 2)
     a, b = ax[0]
-    a.plot(g, mt, "-", color="k", lw=1, label="run")
-    if ref is not None:
-        a.plot(g, ref, "-", color="tab:green", lw=1, label="reference")
-    a.axhline(1, color="grey", lw=0.5)
+    a.plot(g, raw, "-", color="tab:grey", lw=1, label="raw disc torque M")
+    m_inf = _val(tq.get("M_inf_Nm"))
+    if np.isfinite(m_inf) and unit == "N m":
+        a.axhline(m_inf, color="tab:grey", ls="--", lw=0.8)
+    if cor is not None:
+        a.plot(g, cor, "-", color="tab:blue", lw=1, label=r"corrected $M - dL_z/dt$ (on the walls)")
+        mc = _val(tq.get("M_inf_corrected_Nm"))
+        if np.isfinite(mc):
+            a.axhline(mc, color="tab:blue", ls="--", lw=0.8, label=r"$M_\infty$ (plateau)")
+    else:
+        a.text(0.98, 0.02, "no angular_momentum_z: raw torque only", transform=a.transAxes, ha="right", va="bottom", fontsize=7)
     a.set_xlabel(f"strain ({tq.get('strain')})")
-    a.set_ylabel(r"$\widetilde M = M/M_\infty$")
+    a.set_ylabel(f"torque ({unit})")
     a.legend(fontsize=7)
+    # the headline's excess over the reference (or over 1), log scale, with the fit and the measured M_max
+    mt = _arr(cv["M_tilde_corrected"]) if head == "corrected" and cv.get("M_tilde_corrected") else _arr(cv["M_tilde"])
+    rk = "reference_M_tilde_corrected" if head == "corrected" and cv.get("reference_M_tilde_corrected") else "reference_M_tilde"
+    ref = _arr(cv.get(rk)) if cv.get(rk) else None
     y = mt - ref if ref is not None else mt - 1.0
     ok = np.isfinite(y) & (y > 0)
-    b.semilogy(g[ok], y[ok], ".", ms=3, color="k", label="excess" + (" over the reference" if ref is not None else " over 1"))
+    b.semilogy(g[ok], y[ok], ".", ms=3, color="tab:blue" if head == "corrected" else "k",
+               label=f"{head} excess" + (" over the reference" if ref is not None else " over 1"))
     mm, gt = _val(tq.get("M_max_over_M_inf")), _val(tq.get("gamma_trans"))
     if np.isfinite(mm) and np.isfinite(gt) and mm > 1:
         gg = np.linspace(0, np.nanmax(g), 200)
-        fit = (mm - 1) * np.exp(-gg / gt)
-        b.semilogy(gg, fit, "r-", label=rf"fit $\gamma_{{trans}}$={gt:.3g}, $\widetilde M_{{max}}$={mm:.3g}")
-        a.plot(gg, fit + (1.0 if ref is None else np.interp(gg, g[np.isfinite(ref)], ref[np.isfinite(ref)])), "r-", lw=1)
+        b.semilogy(gg, (mm - 1) * np.exp(-gg / gt), "r-", lw=1.5,
+                   label=rf"fit $\gamma_{{trans}}$={gt:.3g}$\pm${_err(tq.get('gamma_trans')):.2g}, $\widetilde M_{{max}}$={mm:.3g}")
+    mq = tq.get("M_max_measured") or {}
+    mv, me, at = _val(mq), _err(mq), mq.get("at_strain") if isinstance(mq, dict) else None
+    if np.isfinite(mv) and mv > 1 and at is not None:
+        b.errorbar([at], [mv - 1], yerr=[[min(me, 0.9 * (mv - 1)) if np.isfinite(me) else 0], [me if np.isfinite(me) else 0]],
+                   fmt="D", ms=7, color="tab:orange", mec="k", capsize=3, label=rf"measured $\widetilde M_{{max}}$={mv:.3g}")
     if np.any(ok):
-        b.set_ylim(0.5 * np.nanmin(y[ok]), 2.0 * np.nanmax(y[ok]))
+        b.set_ylim(0.5 * np.nanmin(y[ok]), 2.0 * max(np.nanmax(y[ok]), mm - 1 if np.isfinite(mm) else 0))
     b.set_xlabel(f"strain ({tq.get('strain')})")
-    b.set_ylabel("excess torque")
+    b.set_ylabel(r"$\widetilde M - \widetilde M_{ref}$" if ref is not None else r"$\widetilde M - 1$")
     b.legend(fontsize=7)
+    return fig
+
+
+def plot_torque(res: dict, path: Path) -> str | None:
+    """The raw disc torque and the torque less dL_z/dt against strain with their plateaus (left),
+    and the headline curve's excess torque on a log scale with the fitted line and the measured
+    M~_max (right)."""
+    fig = _torque_fig(res)
+    if fig is None:
+        return None
     fig.savefig(path, dpi=120)
     return str(path)
 
@@ -221,3 +277,21 @@ def plot_comparison(rows: list[dict], out_dir: str | Path) -> dict:
     fig.savefig(out / "theta_vs_S.png", dpi=120)
     files["theta_vs_S"] = str(out / "theta_vs_S.png")
     return files
+
+
+def plot_ensemble_torque(ens: dict, path: Path) -> str | None:
+    """The seed-ensemble mean torque curve with its standard error band (analysis.ensemble_runs)."""
+    tc = ens.get("torque_curve") or {}
+    if not tc.get("strain"):
+        return None
+    g, m, e = _arr(tc["strain"]), _arr(tc["mean"]), _arr(tc["se"])
+    fig, ax = _fig(6.4, 4.0)
+    a = ax[0][0]
+    a.fill_between(g, m - e, m + e, color="tab:blue", alpha=0.3, lw=0, label="standard error over seeds")
+    a.plot(g, m, "-", color="tab:blue", lw=1.2, label=f"mean of N = {ens.get('n')} seeds ({tc.get('curve')})")
+    a.axhline(1, color="grey", lw=0.5)
+    a.set_xlabel(f"strain ({tc.get('strain_axis')})")
+    a.set_ylabel(r"$\widetilde M$")
+    a.legend(fontsize=7)
+    fig.savefig(path, dpi=120)
+    return str(path)

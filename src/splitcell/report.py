@@ -30,9 +30,13 @@ ROWS = [
     ("bulk", "theta_av_deg", "bulk theta_av"),
     ("bulk", "S", "bulk S"),
     ("bulk", "D", "bulk D"),
-    ("torque", "M_inf_Nm", "stationary torque M_inf"),
+    ("orientation.surface_optical", "theta_av_deg", "surface theta_av (optical)"),
+    ("orientation.bulk_xray", "theta_av_deg", "bulk theta_av (X-ray)"),
+    ("torque", "M_inf_Nm", "stationary torque M_inf (raw)"),
+    ("torque", "M_inf_corrected_Nm", "M_inf of M - dL_z/dt"),
     ("torque", "gamma_trans", "transient strain gamma_trans"),
-    ("torque", "M_max_over_M_inf", "M_max / M_inf"),
+    ("torque", "M_max_over_M_inf", "M_max / M_inf (fitted)"),
+    ("torque", "M_max_measured", "M_max / M_inf (measured)"),
     ("strain", "nominal_reached", "nominal strain reached"),
 ]
 ROWS[-1:-1] = [row for cell in CELLS.values() for row in cell.report_rows]  # each cell's own sections
@@ -41,7 +45,10 @@ ROWS[-1:-1] = [row for cell in CELLS.values() for row in cell.report_rows]  # ea
 def format_results(res: dict) -> str:
     lines = [f"results of {res.get('scene', '?')} ({res.get('device', '?')})"]
     for section, key, label in ROWS:
-        q = res.get(section, {}).get(key) if isinstance(res.get(section), dict) else None
+        sec = res
+        for part in section.split("."):
+            sec = sec.get(part) if isinstance(sec, dict) else None
+        q = sec.get(key) if isinstance(sec, dict) else None
         if q is not None:
             lines.append(f"  {label:32s} {_fmt(q)}")
     bands = res.get("bands", {}).get("bands") if isinstance(res.get("bands"), dict) else None
@@ -54,6 +61,10 @@ def format_results(res: dict) -> str:
                 "n/f" if not tr.get(k) or tr[k].get("value") is None else f"{tr[k]['value']:.4g}" for k in ("theta_av_deg", "S")
             ]
             lines.append("    " + "  ".join(f"{c:>9s}" for c in cells) + f"  {tr.get('samples', '-')}")
+    tq = res.get("torque") if isinstance(res.get("torque"), dict) else {}
+    if tq.get("headline"):
+        lines.append(f"  torque fit on the {tq['headline']} curve" + ("" if tq["headline"] == "corrected" else " (no angular_momentum_z: raw only)")
+                     + ("" if (tq.get(tq["headline"]) or {}).get("plateau", {}).get("found", True) else "; NO plateau passes the drift test"))
     cost = res.get("cost", {})
     if cost:
         lines.append(f"  cost: {_fmt(cost.get('wall_s'))} wall, {_fmt(cost.get('sphere_steps'))} sphere-steps")

@@ -962,13 +962,17 @@ def _plateau_of(t, gamma, M, frac: float, kind: str, win: Window) -> TorqueCurve
     Mp = M[sel]
     m_inf = float(np.mean(Mp))
     tau, m_err, spacing = None, None, math.nan
+    err_txt = "standard error sqrt(sigma^2 2 tau_int / N) from the integrated autocorrelation time (tau_int floored at 1/2)"
     if len(Mp) >= 8:
         tau = autocorr_time(Mp)
-        m_err = tau.se if math.isfinite(tau.se) else None
+        m_err = _max_err(tau.se if math.isfinite(tau.se) else None, float(np.std(Mp, ddof=1) / math.sqrt(len(Mp))))
         spacing = float(np.median(np.diff(gamma[sel])))
+    elif len(Mp) >= 2:
+        m_err = float(np.std(Mp, ddof=1) / math.sqrt(len(Mp)))
+        err_txt = f"standard error of {len(Mp)} rows taken as independent (fewer than 8: no autocorrelation time)"
     method = (f"mean of {'drive_torque - dL_z/dt' if kind == 'corrected' else 'drive_torque'} over the plateau "
               f"({'passes the drift test' if plat is not None and plat.found else 'NO plateau passes the drift test: the last rows'}, "
-              f"{len(Mp)} rows); standard error sqrt(sigma^2 2 tau_int / N) from the integrated autocorrelation time")
+              f"{len(Mp)} rows); {err_txt}")
     with np.errstate(invalid="ignore", divide="ignore"):
         Mt = M / m_inf
     sig = float(np.std(Mt[sel], ddof=1)) if len(Mp) >= 2 else math.nan

@@ -1,0 +1,185 @@
+"""The torque transient of issue 15 through analyze_run on synthetic run folders (no simulation):
+the inertial correction M - dL_z/dt, the plateau's drift test, the paper's fit (gamma_trans,
+M~_max fitted and measured), the surface optical and bulk X-ray orientation, seed ensembles and
+the campaign's seed averages, and the bands plot's log axis. Every number is recovered from
+data generated with it."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from splitcell.analysis import AnalysisError, analyze_run, ensemble_runs
+from test_analysis import BULK, D, RC_TRUE, SURF, W_TRUE, erf_field, scene_dict, within, write_run
+
+M_INF, AMP, GT = 0.3, 0.5, 0.5  # wall torque M_w = M_INF (1 + AMP exp(-gamma / GT)), nominal strain
+T_DRIVE = 0.5  # write_run's drive start, s
+
+
+def wall(g):
+    return M_INF * (1 + AMP * np.exp(-g / GT))
+
+
+def spin_up(t, L0=0.02, tau=0.3):
+    """The grains' L_z spinning up after the drive start (kg m^2/s): its dL_z/dt is up to
+    L0 / tau = 0.067 N m, a fifth of the plateau torque, in the raw disc torque."""
+    s = np.clip(np.asarray(t) - T_DRIVE, 0, None)
+    return L0 * (1 - np.exp(-s / tau))
+
+
+def test_spin_up_corrected_curve_is_the_wall_torque(tmp_path):
+    """drive_torque = wall torque + dL_z/dt (the interval mean the runner writes): the corrected
+    curve equals the wall torque row by row, the fit of the corrected curve (the headline)
+    recovers gamma_trans and M~_max within its errors, and the raw fit, with the spin-up inside,
+    does not."""
+    p = write_run(tmp_path / "run", scene_dict(torque=True), seed=21, torque=wall, n_series=400, torque_noise=0.01,
+                  with_rows=False, lz=spin_up)
+    m_wall = write_run.M_wall[20:]  # the driven rows (write_run: 20 settling rows)
+    res = analyze_run(p, plots=True)
+    tq = res["torque"]
+    assert tq["headline"] == "corrected" and tq["gamma_trans"]["curve"] == "corrected"
+    cor = np.array(tq["curve"]["M_corrected_Nm"], float)
+    raw = np.array(tq["curve"]["M_Nm"], float)
+    assert np.allclose(cor, m_wall, rtol=1e-6, atol=1e-9)
+    assert np.max(raw - cor) > 0.15 * M_INF  # the spin-up is in the raw torque
+    within(tq["M_inf_corrected_Nm"], M_INF)
+    within(tq["gamma_trans"], GT)
+    within(tq["M_max_over_M_inf"], 1 + AMP)
+    assert tq["gamma_trans"]["error"] < 0.1 * GT
+    assert 0.5 < tq["fit"]["chi2_red"] < 2.0
+    # the measured M~_max: a smoothed maximum near the start, below the fitted 1.5 (it averages the decay)
+    mm = tq["M_max_measured"]
+    assert mm["at_strain"] < GT and 1 + 0.5 * AMP < mm["value"] < 1 + AMP + 3 * mm["error"]
+    # the raw fit carries the spin-up: its M~_max is high by many errors
+    rw = tq["raw"]["M_max_fit"]
+    assert rw["value"] - (1 + AMP) > 3 * rw["error"]
+    assert tq["corrected"]["plateau"]["found"] and tq["tau_int"]["strain"]["value"] > 0
+    assert (p / "plots" / "torque.png").exists()
+
+
+def test_run_without_angular_momentum_reports_raw_only(tmp_path):
+    p = write_run(tmp_path / "run", scene_dict(torque=True), seed=22, torque=wall, n_series=400, with_rows=False)
+    tq = analyze_run(p, plots=False)["torque"]
+    assert tq["headline"] == "raw" and "M_corrected_Nm" not in tq["curve"]
+    assert "angular_momentum_z" in tq["corrected"]["note"] and "M_inf_corrected_Nm" not in tq
+    within(tq["gamma_trans"], GT)
+    within(tq["M_max_over_M_inf"], 1 + AMP)
+    within(tq["M_inf_Nm"], M_INF)
+
+
+def test_no_plateau_is_said(tmp_path):
+    """A torque that keeps rising (10% across the drive) has no plateau: results.json says so and
+    the fit carries a warning."""
+    p = write_run(tmp_path / "run", scene_dict(torque=True), seed=23, torque=lambda g: M_INF * (1 + 0.015 * g),
+                  n_series=400, torque_noise=0.005, with_rows=False)
+    tq = analyze_run(p, plots=False)["torque"]
+    pl = tq["raw"]["plateau"]
+    assert pl["found"] is False and "drift" in pl["reason"] and "no plateau" in pl["note"].lower()
+    assert "NO plateau" in tq["M_inf_Nm"]["method"]
+
+
+def test_flat_torque_has_a_plateau_from_near_the_start(tmp_path):
+    p = write_run(tmp_path / "run", scene_dict(torque=True), seed=24, torque=lambda g: M_INF + 0 * g, n_series=400,
+                  with_rows=False)
+    tq = analyze_run(p, plots=False)["torque"]
+    assert tq["raw"]["plateau"]["found"] and tq["raw"]["plateau"]["start_strain"] < 0.5 * tq["curve"]["strain"][-1]
+    within(tq["M_inf_Nm"], M_INF)
+
+
+def test_surface_optical_and_bulk_xray_orientation(tmp_path):
+    """orientation.surface_optical: the tracers' Gaussian centre; bulk_xray: the bulk order
+    tensor's director; each with its error, tau_int and label; preparation and drive_start copied."""
+    prep = {"orientation": "poured", "settle_energy": 1e-6}
+    ds = {"S": 0.21, "D": 0.03, "l_z2": 0.3}
+    sc = scene_dict(shear_zone=True, tracers=0.06, order=True)
+    p = write_run(tmp_path / "run", sc, seed=25, fields=erf_field,
+                  order={"zone": (RC_TRUE - W_TRUE, RC_TRUE + W_TRUE), 0: SURF, 1: BULK},
+                  tracers=SURF + (600, RC_TRUE - 8 * D, RC_TRUE + 8 * D), summary_extra={"preparation": prep, "drive_start": ds})
+    res = analyze_run(p, plots=False)
+    o = res["orientation"]
+    assert "optical" in o["surface_optical"]["method"] and "X-ray" in o["bulk_xray"]["method"]
+    within(o["surface_optical"]["theta_av_deg"], SURF[0])
+    within(o["bulk_xray"]["theta_av_deg"], BULK[0])
+    q = o["surface_optical"]["theta_av_deg"]
+    assert q["error"] >= q["error_fit"] and q["tau_int"]["samples"] > 0
+    assert o["bulk_xray"]["theta_av_deg"] == res["bulk"]["theta_av_deg"]
+    for layer in ("surface", "bulk"):
+        for k in ("S", "D", "theta_av_deg"):
+            assert "autocorrelation" in res[layer][k]["method"] and res[layer][k]["tau_int"]["strain"]["value"] is not None
+    assert res["preparation"] == prep and res["drive_start"] == ds
+    old = write_run(tmp_path / "old", sc, seed=25, fields=erf_field)
+    r_old = analyze_run(old, plots=False)
+    assert "not recorded" in r_old["preparation"]["note"] and "not recorded" in r_old["drive_start"]["note"]
+
+
+def _seed_runs(tmp_path, seeds=(31, 32, 33)):
+    dirs = []
+    for s in seeds:
+        sc = scene_dict(torque=True)
+        sc["fill"]["seed"] = s
+        dirs.append(write_run(tmp_path / f"seed{s}", sc, seed=s, torque=wall, n_series=400, torque_noise=0.01,
+                              with_rows=False, lz=spin_up))
+    return dirs
+
+
+def test_ensemble_of_three_seeds(tmp_path):
+    from splitcell.cli import main
+
+    dirs = _seed_runs(tmp_path)
+    ens = ensemble_runs(dirs, tmp_path / "ens")
+    assert ens["n"] == 3 and ens["seeds"] == [31, 32, 33]
+    res = [json.loads((d / "results.json").read_text()) for d in dirs]
+    g = [r["torque"]["gamma_trans"]["value"] for r in res]
+    v = ens["values"]["gamma_trans"]
+    assert v["n"] == 3 and v["value"] == pytest.approx(np.mean(g)) and v["error"] == pytest.approx(np.std(g, ddof=1) / math.sqrt(3))
+    assert abs(v["value"] - GT) < 4.3 * v["error"]  # Student t, 2 dof, 95%
+    tc = ens["torque_curve"]
+    assert tc["curve"] == "corrected" and set(tc["n"]) == {3}
+    x = np.array(tc["strain"])
+    curves = [np.interp(x, r["torque"]["curve"]["strain"], r["torque"]["curve"]["M_tilde_corrected"]) for r in res]
+    assert np.allclose(tc["mean"], np.mean(curves, axis=0), rtol=1e-5)
+    assert np.allclose(tc["se"], np.std(curves, axis=0, ddof=1) / math.sqrt(3), rtol=1e-4, atol=1e-7)
+    assert (tmp_path / "ens" / "ensemble.json").exists() and (tmp_path / "ens" / "ensemble_torque.png").exists()
+    assert main(["ensemble", *map(str, dirs), "--out", str(tmp_path / "ens2")]) == 0
+    # a run of another point is refused, naming the key
+    sc = scene_dict(torque=True, omega=2.0)
+    other = write_run(tmp_path / "other", sc, seed=9, torque=wall, n_series=100, with_rows=False)
+    with pytest.raises(AnalysisError, match="drive.omega"):
+        ensemble_runs([dirs[0], other])
+
+
+def test_campaign_seed_average_is_the_ensemble_value():
+    from splitcell.campaign import aggregate
+    from splitcell.transient import ensemble_value
+
+    rows = [{"run": f"r{s}", "scene": "x", "status": "done", "overrides": {"fill.seed": s}, "gamma_trans": v, "gamma_trans_err": 0.01}
+            for s, v in ((1, 0.40), (2, 0.55), (3, 0.47))]
+    a = aggregate(rows)[0]
+    ev = ensemble_value([0.40, 0.55, 0.47])
+    assert a["gamma_trans"] == pytest.approx(ev.mean) and a["gamma_trans_err"] == pytest.approx(ev.se) and a["gamma_trans_n"] == 3
+    one = aggregate(rows[:1])[0]
+    assert one["gamma_trans"] == 0.40 and one["gamma_trans_err"] == 0.01
+
+
+@pytest.mark.parametrize("lo,hi", [(3.0, 20.0), (0.5, 1.6), (0.01, 40.0), (1e-3, 1e4)])
+def test_bands_log_axis_tick_labels_do_not_overlap(lo, hi):
+    from splitcell.plots import _bands_fig
+
+    gd = np.geomspace(lo, hi, 13)
+    bands = [{"gamma_dot_per_s": {"value": g, "error": 0.05 * g},
+              "tracers": {"theta_av_deg": {"value": 10.0, "error": 1.0}, "S": {"value": 0.5, "error": 0.02}}} for g in gd]
+    fig = _bands_fig({"bands": {"bands": bands}})
+    canvas = fig.canvas
+    canvas.draw()
+    rend = canvas.get_renderer()
+    for ax in fig.axes:
+        x0, x1 = ax.get_xlim()
+        labels = [t for t in ax.get_xticklabels(which="both") if t.get_visible() and t.get_text()
+                  and x0 <= t.get_position()[0] <= x1]
+        assert len(labels) >= 2, [t.get_text() for t in labels]
+        boxes = sorted((t.get_window_extent(rend) for t in labels), key=lambda b: b.x0)
+        for b1, b2 in zip(boxes, boxes[1:]):
+            assert b1.x1 <= b2.x0, f"overlapping tick labels over {lo}..{hi} 1/s"
