@@ -35,6 +35,10 @@ Conventions
   consecutive samples (at least 8 when the window has 8 samples or more). Means: standard
   error of the block means. Fits and eigen-decompositions: the larger of the fit covariance
   and the leave-one-block-out jackknife over the same blocks, as each entry says.
+- Torque and the order tensor's S, D, theta_av (surface, bulk): the standard error from the
+  integrated autocorrelation time of the per-row / per-sample values (stats.autocorr_time),
+  tau_int reported in samples and strain next to each; the torque's M_inf over the plateau that
+  passes transient.find_plateau's drift test (issue 15).
 """
 
 from __future__ import annotations
