@@ -390,6 +390,8 @@ def test_compare_runs_table(oriented_runs, tmp_path):
     assert float(rows[1]["surface_theta_av_deg"]) == pytest.approx(-12, abs=2)
     assert float(rows[0]["bands_theta_av_deg"]) == pytest.approx(12, abs=1.5)
     assert float(rows[1]["bulk_S"]) == pytest.approx(true_order(*BULK)["S"], abs=0.02)
+    assert float(rows[0]["surface_optical_theta_av_deg"]) == pytest.approx(12, abs=2)  # the tracers' Gaussian centre
+    assert float(rows[1]["bulk_xray_theta_av_deg"]) == pytest.approx(-BULK[0], abs=2)  # the bulk director
     js = json.loads((tmp_path / "cmp" / "comparison.json").read_text())
     assert len(js["rows"]) == 2
     for name in ("theta_vs_aspect.png", "theta_vs_S.png"):  # surface, bulk and bands points: blue, red, green marks

@@ -183,3 +183,29 @@ def test_bands_log_axis_tick_labels_do_not_overlap(lo, hi):
         boxes = sorted((t.get_window_extent(rend) for t in labels), key=lambda b: b.x0)
         for b1, b2 in zip(boxes, boxes[1:]):
             assert b1.x1 <= b2.x0, f"overlapping tick labels over {lo}..{hi} 1/s"
+
+
+def test_reference_subtracted_on_the_local_strain_axis(tmp_path):
+    """The paper's fit M~ - M~_ref = (M~_max - 1) exp(-gamma / gamma_trans) with both curves
+    corrected for dL_z/dt, on the local strain (gamma_dot_max t_eff of each run's own fit), the
+    reference interpolated: gamma_trans comes back in local strain units."""
+    from test_analysis import H, R_P
+
+    ref = lambda g: 1 + 0.3 * np.exp(-g / 0.2)  # noqa: E731  (the reference's own transient, nominal strain)
+    sc_ref = scene_dict(shear_zone=True, torque=True)
+    write_run(tmp_path / "ref", sc_ref, seed=41, fields=erf_field, torque=lambda g: 0.1 * ref(g), n_series=400,
+              torque_noise=0.005, lz=lambda t: 0.5 * spin_up(t))
+    sc = scene_dict(shear_zone=True, torque=True, reference="../ref")
+    write_run(tmp_path / "run", sc, seed=42, fields=erf_field, torque=lambda g: 0.25 * (ref(g) + AMP * np.exp(-g / 0.8)),
+              n_series=400, torque_noise=0.005, lz=spin_up)
+    res = analyze_run(tmp_path / "run", plots=False)
+    tq = res["torque"]
+    assert tq["strain"] == "local" and tq["headline"] == "corrected" and tq["fitted"].startswith("M~ - M~_ref")
+    assert "reference_M_tilde_corrected" in tq["curve"]
+    gd = res["shear_zone"]["gamma_dot_max_surface_per_s"]
+    k = gd["value"] * H / (abs(1.0) * R_P)  # local strain per nominal strain
+    gt, e = tq["gamma_trans"]["value"], tq["gamma_trans"]["error"]
+    e_tot = math.hypot(e, 0.8 * k * gd["error"] / gd["value"])
+    assert abs(gt - 0.8 * k) < 3 * e_tot, (gt, 0.8 * k, e_tot)
+    print(f"local gamma_trans {gt:.4g} +- {e:.2g} (true {0.8 * k:.4g}), M_max {tq['M_max_over_M_inf']['value']:.4g} +- {tq['M_max_over_M_inf']['error']:.2g}, chi2_red {tq['fit']['chi2_red']:.3g}")
+    within(tq["M_max_over_M_inf"], 1 + AMP)  # M~ - M~_ref = AMP exp(-g / 0.8) exactly

@@ -96,6 +96,7 @@ COMPARE_COLUMNS = [
     "surface_theta_av_deg", "surface_theta_av_err", "surface_S", "surface_S_err",
     "bulk_theta_av_deg", "bulk_theta_av_err", "bulk_S", "bulk_S_err",
     "bands_theta_av_deg", "bands_theta_av_err", "bands_S", "bands_S_err", "bands_used",
+    "surface_optical_theta_av_deg", "surface_optical_theta_av_err", "bulk_xray_theta_av_deg", "bulk_xray_theta_av_err",
 ]
 
 
@@ -114,6 +115,9 @@ def _compare_row(res: dict, run_dir: Path) -> dict:
     mt, et, nt = _wmean([(x.get("value"), x.get("error")) for x in th])
     ms, es, _ = _wmean([(x.get("value"), x.get("error")) for x in ss])
     row.update(bands_theta_av_deg=mt, bands_theta_av_err=et, bands_S=ms, bands_S_err=es, bands_used=nt)
+    for name in ("surface_optical", "bulk_xray"):  # the paper's optical surface and X-ray bulk values
+        q = _get_q(res, ("orientation", name), "theta_av_deg") or {}
+        row[f"{name}_theta_av_deg"], row[f"{name}_theta_av_err"] = q.get("value"), q.get("error")
     return row
 
 
