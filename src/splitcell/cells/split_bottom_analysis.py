@@ -675,9 +675,27 @@ def _tracers(run: Run, win: Window) -> Tracers:
                    np.asarray(t["l_local"], float).reshape(-1, 3), np.asarray(t["grain"]), sidx, win.block_of(sidx))
 
 
-def _tracer_stats(tr: Tracers, sel: np.ndarray, nb: int) -> dict:
-    """theta_av, width, S and mean in-plane length of the selected tracer rows, errors from the
-    fit and from the leave-one-block-out jackknife (the larger is the error)."""
+def _per_sample_theta_S(tr: Tracers, sel: np.ndarray, centre: float | None) -> tuple[list, list]:
+    """Per sample of the selected tracer rows: the axial-mean theta (unwrapped about `centre`,
+    deg) and S of their l_local, for the autocorrelation-time errors."""
+    th, ss = [], []
+    for smp in np.unique(tr.sample[sel]):
+        m = sel & (tr.sample == smp)
+        if m.sum() < 2:
+            continue
+        th2 = np.radians(2.0 * tr.theta[m])
+        mu = 0.5 * math.degrees(math.atan2(np.sum(np.sin(th2)), np.sum(np.cos(th2))))
+        th.append(mu if centre is None else centre + float(wrap_deg(mu - centre)))
+        ss.append(order_from_axes(tr.l[m])["S"])
+    return th, ss
+
+
+def _tracer_stats(tr: Tracers, sel: np.ndarray, nb: int, spacing: float = math.nan) -> dict:
+    """theta_av, width, S and mean in-plane length of the selected tracer rows. theta_av: the
+    larger of the Gaussian-fit error and the standard error of the per-sample axial-mean theta
+    from its integrated autocorrelation time; S: that of the per-sample S (issue 15, tau_int in
+    samples and strain beside each); width and in-plane length: the larger of the fit error and
+    the leave-one-block-out jackknife (the fixed blocks)."""
     out: dict = {}
     n = int(sel.sum())
     out["samples"] = n
@@ -685,28 +703,29 @@ def _tracer_stats(tr: Tracers, sel: np.ndarray, nb: int) -> dict:
         out["theta_av_deg"] = _not_fitted("deg", "no tracers")
         return out
     full = fit_theta(tr.theta[sel], tr.grain[sel])
-    jk_t, jk_w, jk_s, jk_l = [], [], [], []
+    jk_w, jk_l = [], []
     for b in range(nb):
         sb = sel & (tr.block != b)
         if nb < 2 or sb.sum() == 0:
             continue
         fb = fit_theta(tr.theta[sb], tr.grain[sb])
-        jk_t.append(fb["theta"] if fb["ok"] and full["ok"] else np.nan)
         jk_w.append(fb["width"] if fb["ok"] else np.nan)
-        jk_s.append(order_from_axes(tr.l[sb])["S"])
         jk_l.append(float(np.mean(tr.inplane[sb])))
-    method = f"larger of the Gaussian-fit covariance and the leave-one-block-out jackknife over {nb} blocks"
+    per_th, per_s = _per_sample_theta_S(tr, sel, full["theta"] if full["ok"] else None)
     if full["ok"]:
-        jt = [full["theta"] + float(wrap_deg(v - full["theta"])) for v in jk_t if np.isfinite(v)]
-        et = _jackknife(jt)
+        et, meth_t, tau_t = _tau_error(per_th, spacing)
         ew = _jackknife(jk_w)
-        out["theta_av_deg"] = _q(full["theta"], _max_err(full["theta_err"], et), "deg", error_fit=_f(full["theta_err"]), error_blocks=_f(et), method=method, chi2_red=_f(full["chi2_red"]))
-        out["width_deg"] = _q(full["width"], _max_err(full["width_err"], ew), "deg", error_fit=_f(full["width_err"]), error_blocks=_f(ew), method=method + " (Gaussian sigma)")
+        out["theta_av_deg"] = _q(full["theta"], _max_err(full["theta_err"], et), "deg", error_fit=_f(full["theta_err"]), error_tau=_f(et),
+                                 tau_int=tau_t, method="larger of the Gaussian-fit covariance and the per-sample axial mean's " + meth_t,
+                                 chi2_red=_f(full["chi2_red"]))
+        out["width_deg"] = _q(full["width"], _max_err(full["width_err"], ew), "deg", error_fit=_f(full["width_err"]), error_blocks=_f(ew),
+                              method=f"larger of the Gaussian-fit covariance and the leave-one-block-out jackknife over {nb} blocks (Gaussian sigma)")
     else:
         out["theta_av_deg"] = _not_fitted("deg", full["reason"])
         out["width_deg"] = _not_fitted("deg", full["reason"])
     o = order_from_axes(tr.l[sel])
-    out["S"] = _q(o["S"], _jackknife(jk_s), "1", method=f"largest eigenvalue of T of the tracers' l_local; leave-one-block-out jackknife over {nb} blocks")
+    es, meth_s, tau_s = _tau_error(per_s, spacing)
+    out["S"] = _q(o["S"], es, "1", tau_int=tau_s, method="largest eigenvalue of T of the tracers' l_local; per-sample S: " + meth_s)
     out["inplane_length"] = _q(float(np.mean(tr.inplane[sel])), _jackknife(jk_l), "1 (projected length / L)", method="mean; jackknife over blocks")
     return out
 
@@ -786,6 +805,7 @@ class Bands(Measurement):
             "gamma_dot_method": "|band average of r d omega/dr|, from finite differences of the measured surface profile (linear interpolant between bin midpoints); error: the larger of the standard error of the block values and the propagation of the per-bin errors",
             "bands": [],
         }
+        spacing = _row_strain_spacing(run, win, sz)
         for k in range(count):
             rc = centre + (k - 0.5 * (count - 1)) * width
             a, b = rc - 0.5 * width, rc + 0.5 * width
@@ -810,7 +830,7 @@ class Bands(Measurement):
             band["samples"] = int(surf.count[inb].sum())
             if tr is not None:
                 sel = (tr.block >= 0) & (tr.r >= a) & (tr.r < b)
-                band["tracers"] = _tracer_stats(tr, sel, win.nb)
+                band["tracers"] = _tracer_stats(tr, sel, win.nb, spacing)
             out["bands"].append(band)
         out["samples"] = {"rows": win.n - win.i0, "blocks": win.nb, "grain_samples": int(sum(bd["samples"] for bd in out["bands"]))}
         self._json = out
@@ -1367,12 +1387,7 @@ def _surface_optical(run: Run, win: Window, sz, tr: "Tracers") -> dict:
     if not f["ok"]:
         out["theta_av_deg"] = _not_fitted("deg", f["reason"])
         return out
-    per = []
-    for smp in np.unique(tr.sample[sel]):
-        m = sel & (tr.sample == smp)
-        th2 = np.radians(2.0 * tr.theta[m])
-        mu = 0.5 * math.degrees(math.atan2(np.sum(np.sin(th2)), np.sum(np.cos(th2))))
-        per.append(f["theta"] + float(wrap_deg(mu - f["theta"])))
+    per, _ = _per_sample_theta_S(tr, sel, f["theta"])
     e_tau, meth_tau, tau = _tau_error(per, _row_strain_spacing(run, win, sz))
     err = _max_err(f["theta_err"], e_tau)
     out["theta_av_deg"] = _q(f["theta"], err, "deg", error_fit=_f(f["theta_err"]), error_tau=_f(e_tau), tau_int=tau,
