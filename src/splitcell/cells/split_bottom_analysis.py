@@ -1003,6 +1003,26 @@ def _plateau_of(t, gamma, M, frac: float, kind: str, win: Window) -> TorqueCurve
     return TorqueCurve(t, gamma, M, Mt, m_inf, m_err, sig, win, kind, plat, p_from, tau, spacing, method)
 
 
+PLATEAU_GAMMA_TRANS = 5.0  # the plateau starts no earlier than fit_from + this many gamma_trans (Torque._refine_plateaus)
+
+
+def _renormalised(cur: TorqueCurve, start: float, why: str) -> TorqueCurve:
+    """The curve with its plateau (M_inf, its error, tau_int, M~) taken from strain `start` on."""
+    sel = np.isfinite(cur.M) & np.isfinite(cur.gamma) & (cur.gamma >= start)
+    Mp = cur.M[sel]
+    m_inf = float(np.mean(Mp))
+    tau, m_err, spacing = cur.tau, cur.M_inf_err, cur.spacing
+    if len(Mp) >= 8:
+        tau = autocorr_time(Mp)
+        m_err = _max_err(tau.se if math.isfinite(tau.se) else None, float(np.std(Mp, ddof=1) / math.sqrt(len(Mp))))
+        spacing = float(np.median(np.diff(cur.gamma[sel])))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        Mt = cur.M / m_inf
+    sig = float(np.std(Mt[sel], ddof=1)) if len(Mp) >= 2 else math.nan
+    method = cur.method + f"; {why}, {len(Mp)} rows"
+    return TorqueCurve(cur.t, cur.gamma, cur.M, Mt, m_inf, m_err, sig, cur.win, cur.kind, cur.plateau, float(start), tau, spacing, method)
+
+
 def _torque_curves(run: Run, gd_max: float | None) -> dict[str, TorqueCurve] | None:
     """{"raw": ..., "corrected": ... (only with /series/angular_momentum_z)} over the driven rows."""
     s = run.series
@@ -1058,6 +1078,9 @@ def _plateau_json(cur: TorqueCurve) -> dict:
         out.update(start_strain=_f(p.start), end_strain=_f(p.end))
         if p.drift is not None:
             out["drift"] = _q(p.drift.change, p.drift.change_err, "N m", definition="linear trend across the plateau (slope x length)")
+        if cur.plateau_from > p.start:
+            out["used_from_note"] = (f"M_inf is taken from strain {cur.plateau_from:.4g}, fit_from + {PLATEAU_GAMMA_TRANS:g} gamma_trans of a "
+                                     "first fit, later than the drift test's start (its tail is below exp(-5) of the excess there)")
     else:
         out["note"] = ("no plateau passes the drift test: M_inf is the mean of the last steady_fraction of the rows, "
                        "which still drift; M_inf and the fit normalised by it are not a stationary value")
@@ -1178,33 +1201,55 @@ class Torque(Measurement):
         y, sig, _ = self._excess_of[self.headline]
         self.excess, self.excess_sigma = y, sig
 
-    def _fit_one(self, kind: str) -> dict:
-        """transient.fit_transient of one curve (raw or corrected) and its results.json section."""
-        run, cur = self.run, self.curves[kind]
-        rc = self._excess_of[kind][2]
-        t_ramp = run.t_drive + run.ramp
+    def _run_fit(self, cur: TorqueCurve, rc: TorqueCurve | None):
+        """transient.fit_transient of one curve from the end of the ramp: (TransientFit, None) or
+        (None, the reason)."""
+        t_ramp = self.run.t_drive + self.run.ramp
         ok = np.isfinite(cur.gamma) & np.isfinite(cur.M)
         after = ok & (cur.t >= t_ramp - 1e-12)
+        if not np.any(after):
+            return None, "no driven rows after the ramp"
+        kw = {}
+        if rc is not None:
+            rok = np.isfinite(rc.gamma) & np.isfinite(rc.M)
+            kw = dict(ref_strain=rc.gamma[rok], ref_M=rc.M[rok], ref_M_inf=rc.M_inf, ref_plateau_from=rc.plateau_from)
+        try:
+            return fit_transient(cur.gamma[ok], cur.M[ok], M_inf=cur.M_inf, plateau_from=cur.plateau_from,
+                                 fit_from=float(cur.gamma[after][0]), **kw), None
+        except ValueError as exc:
+            return None, str(exc)
+
+    def _refine_plateaus(self) -> None:
+        """The drift test passes a plateau that may still hold the transient's tail (a drift
+        smaller than the mean's error per window, which biases M_inf, and through M~ the fit, by
+        about that error). After a first fit, a plateau starting before fit_from +
+        PLATEAU_GAMMA_TRANS gamma_trans (where the fitted excess has fallen below
+        exp(-PLATEAU_GAMMA_TRANS) of its amplitude) is moved there, when at least a third of the
+        driven strain is left after it; M_inf, its error and M~ follow."""
+        for kind, cur in list(self.curves.items()):
+            rc = self.reference_curves.get(kind, self.reference_curves.get("raw")) if self.reference_curves else None
+            f, _ = self._run_fit(cur, rc)
+            if f is None or not f.ok or f.gamma_trans is None:
+                continue
+            start = float(f.fit_from + PLATEAU_GAMMA_TRANS * f.gamma_trans)
+            g_ok = cur.gamma[np.isfinite(cur.gamma)]
+            if start <= cur.plateau_from or g_ok[-1] - start < (g_ok[-1] - g_ok[0]) / 3.0:
+                continue
+            self.curves[kind] = _renormalised(cur, start, f"the plateau's start moved to fit_from + {PLATEAU_GAMMA_TRANS:g} gamma_trans "
+                                                         f"of a first fit (gamma_trans {f.gamma_trans:.3g}): strain {start:.4g}")
+        self.curve = self.curves[self.headline]
+
+    def _fit_one(self, kind: str) -> dict:
+        """transient.fit_transient of one curve (raw or corrected) and its results.json section."""
+        cur = self.curves[kind]
+        rc = self._excess_of[kind][2]
         sec: dict = {
             "M_inf_Nm": _q(cur.M_inf, cur.M_inf_err, "N m", method=cur.method,
                            sign="axial torque along +z: the motor's on the grains" + ("; less dL_z/dt: the grains' on the static walls" if kind == "corrected" else "")),
             "tau_int": _tau_json(cur),
             "plateau": _plateau_json(cur),
         }
-        if not np.any(after):
-            sec["gamma_trans"] = _not_fitted("1", "no driven rows after the ramp")
-            sec["M_max_fit"] = sec["M_max_measured"] = _not_fitted("1", "no driven rows after the ramp")
-            return sec
-        fit_from = float(cur.gamma[after][0])
-        kw = {}
-        if rc is not None:
-            rok = np.isfinite(rc.gamma) & np.isfinite(rc.M)
-            kw = dict(ref_strain=rc.gamma[rok], ref_M=rc.M[rok], ref_M_inf=rc.M_inf, ref_plateau_from=rc.plateau_from)
-        try:
-            f = fit_transient(cur.gamma[ok], cur.M[ok], M_inf=cur.M_inf, plateau_from=cur.plateau_from, fit_from=fit_from, **kw)
-        except ValueError as exc:
-            f = None
-            reason = str(exc)
+        f, reason = self._run_fit(cur, rc)
         self.fits[kind] = f
         if f is None or not f.ok:
             reason = reason if f is None else f.reason
@@ -1267,6 +1312,7 @@ class Torque(Measurement):
         if not self.curves:
             self._json = {"note": "not fitted: no driven drive_torque rows in /series"}
             return self
+        self._refine_plateaus()
         out = self._head()
         self._excess(out)
         self._fit_transient(out)
