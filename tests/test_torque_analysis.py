@@ -46,6 +46,8 @@ def test_spin_up_corrected_curve_is_the_wall_torque(tmp_path):
     assert np.allclose(cor, m_wall, rtol=1e-6, atol=1e-9)
     assert np.max(raw - cor) > 0.15 * M_INF  # the spin-up is in the raw torque
     within(tq["M_inf_corrected_Nm"], M_INF)
+    q = tq["M_inf_corrected_Nm"]  # the block cross-check (>= 10 tau_int blocks) agrees with the tau_int error
+    assert q["error_blocks"] is not None and 0.5 < q["error_blocks"] / q["error"] < 2.0
     within(tq["gamma_trans"], GT)
     within(tq["M_max_over_M_inf"], 1 + AMP)
     assert tq["gamma_trans"]["error"] < 0.1 * GT

@@ -969,6 +969,17 @@ class TorqueCurve:
     tau: object = None
     spacing: float = math.nan
     method: str = ""
+    block: object = None  # stats.BlockError over the plateau (blocks of >= 10 tau_int), the cross-check
+
+
+def _block_json(cur: TorqueCurve) -> dict:
+    """error_blocks (the cross-check of the tau_int error: blocks of >= 10 tau_int) for a quantity."""
+    b = cur.block
+    if b is None:
+        return {}
+    if b.se is None:
+        return {"error_blocks": None, "error_blocks_note": b.note}
+    return {"error_blocks": _f(b.se), "error_blocks_note": f"{b.blocks} blocks of {b.block_length} rows (>= 10 tau_int)"}
 
 
 def _plateau_of(t, gamma, M, frac: float, kind: str, win: Window) -> TorqueCurve:
@@ -1000,7 +1011,8 @@ def _plateau_of(t, gamma, M, frac: float, kind: str, win: Window) -> TorqueCurve
     with np.errstate(invalid="ignore", divide="ignore"):
         Mt = M / m_inf
     sig = float(np.std(Mt[sel], ddof=1)) if len(Mp) >= 2 else math.nan
-    return TorqueCurve(t, gamma, M, Mt, m_inf, m_err, sig, win, kind, plat, p_from, tau, spacing, method)
+    block = block_error_tau(Mp, tau.tau_int) if tau is not None else None
+    return TorqueCurve(t, gamma, M, Mt, m_inf, m_err, sig, win, kind, plat, p_from, tau, spacing, method, block)
 
 
 PLATEAU_GAMMA_TRANS = 5.0  # the plateau starts no earlier than fit_from + this many gamma_trans (Torque._refine_plateaus)
@@ -1020,7 +1032,8 @@ def _renormalised(cur: TorqueCurve, start: float, why: str) -> TorqueCurve:
         Mt = cur.M / m_inf
     sig = float(np.std(Mt[sel], ddof=1)) if len(Mp) >= 2 else math.nan
     method = cur.method + f"; {why}, {len(Mp)} rows"
-    return TorqueCurve(cur.t, cur.gamma, cur.M, Mt, m_inf, m_err, sig, cur.win, cur.kind, cur.plateau, float(start), tau, spacing, method)
+    block = block_error_tau(Mp, tau.tau_int) if tau is not None and len(Mp) >= 8 else None
+    return TorqueCurve(cur.t, cur.gamma, cur.M, Mt, m_inf, m_err, sig, cur.win, cur.kind, cur.plateau, float(start), tau, spacing, method, block)
 
 
 def _torque_curves(run: Run, gd_max: float | None) -> dict[str, TorqueCurve] | None:
@@ -1244,7 +1257,7 @@ class Torque(Measurement):
         cur = self.curves[kind]
         rc = self._excess_of[kind][2]
         sec: dict = {
-            "M_inf_Nm": _q(cur.M_inf, cur.M_inf_err, "N m", method=cur.method,
+            "M_inf_Nm": _q(cur.M_inf, cur.M_inf_err, "N m", method=cur.method, **_block_json(cur),
                            sign="axial torque along +z: the motor's on the grains" + ("; less dL_z/dt: the grains' on the static walls" if kind == "corrected" else "")),
             "tau_int": _tau_json(cur),
             "plateau": _plateau_json(cur),
@@ -1294,14 +1307,14 @@ class Torque(Measurement):
         out: dict = {
             "strain": self.strain,
             "strain_definition": "gamma_local = gamma_dot_max_surface t_eff (the local strain in the middle of the shear zone)" if self._use_local else f"gamma_nominal = |Omega| R_p t_eff / H (H = {run.H} m, {run.H_source})",
-            "M_inf_Nm": _q(raw.M_inf, raw.M_inf_err, "N m", method=raw.method, sign="axial torque the motor applies, along +z"),
+            "M_inf_Nm": _q(raw.M_inf, raw.M_inf_err, "N m", method=raw.method, sign="axial torque the motor applies, along +z", **_block_json(raw)),
             "tau_int": _tau_json(raw),
             "curve": {"strain": _list(raw.gamma), "M_Nm": _list(raw.M), "M_tilde": _list(raw.Mt)},
             "samples": {"rows": len(raw.t), "plateau_rows": int(np.sum(raw.gamma >= raw.plateau_from))},
         }
         if "corrected" in self.curves:
             c = self.curves["corrected"]
-            out["M_inf_corrected_Nm"] = _q(c.M_inf, c.M_inf_err, "N m", method=c.method, sign="M - dL_z/dt: the grains' torque on the static walls, along +z")
+            out["M_inf_corrected_Nm"] = _q(c.M_inf, c.M_inf_err, "N m", method=c.method, sign="M - dL_z/dt: the grains' torque on the static walls, along +z", **_block_json(c))
             out["curve"]["M_corrected_Nm"] = _list(c.M)
             out["curve"]["M_tilde_corrected"] = _list(c.Mt)
         return out
