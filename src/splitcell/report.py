@@ -64,7 +64,7 @@ def format_results(res: dict) -> str:
     tq = res.get("torque") if isinstance(res.get("torque"), dict) else {}
     if tq.get("headline"):
         lines.append(f"  torque fit on the {tq['headline']} curve" + ("" if tq["headline"] == "corrected" else " (no angular_momentum_z: raw only)")
-                     + ("" if (tq.get(tq["headline"]) or {}).get("plateau", {}).get("found", True) else "; NO plateau passes the drift test"))
+                     + ("" if (tq.get(tq["headline"]) or {}).get("plateau", {}).get("found", True) else "; NO plateau found by the drift test"))
     cost = res.get("cost", {})
     if cost:
         lines.append(f"  cost: {_fmt(cost.get('wall_s'))} wall, {_fmt(cost.get('sphere_steps'))} sphere-steps")

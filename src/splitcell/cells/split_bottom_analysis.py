@@ -1006,7 +1006,7 @@ def _plateau_of(t, gamma, M, frac: float, kind: str, win: Window) -> TorqueCurve
         m_err = float(np.std(Mp, ddof=1) / math.sqrt(len(Mp)))
         err_txt = f"standard error of {len(Mp)} rows taken as independent (fewer than 8: no autocorrelation time)"
     method = (f"mean of {'drive_torque - dL_z/dt' if kind == 'corrected' else 'drive_torque'} over the plateau "
-              f"({'passes the drift test' if plat is not None and plat.found else 'NO plateau passes the drift test: the last rows'}, "
+              f"({'passes the drift test' if plat is not None and plat.found else 'NO plateau found by the drift test: the last rows'}, "
               f"{len(Mp)} rows); {err_txt}")
     with np.errstate(invalid="ignore", divide="ignore"):
         Mt = M / m_inf
@@ -1095,8 +1095,9 @@ def _plateau_json(cur: TorqueCurve) -> dict:
             out["used_from_note"] = (f"M_inf is taken from strain {cur.plateau_from:.4g}, fit_from + {PLATEAU_GAMMA_TRANS:g} gamma_trans of a "
                                      "first fit, later than the drift test's start (its tail is below exp(-5) of the excess there)")
     else:
-        out["note"] = ("no plateau passes the drift test: M_inf is the mean of the last steady_fraction of the rows, "
-                       "which still drift; M_inf and the fit normalised by it are not a stationary value")
+        out["note"] = ("no plateau found by the drift test (reason above: a drift, or too few rows to test): M_inf is the "
+                       "mean of the last steady_fraction of the rows, not a tested stationary value, and the fit normalised "
+                       "by it inherits that")
     return out
 
 
@@ -1282,7 +1283,7 @@ class Torque(Measurement):
         if f.notes:
             sec["fit"]["notes"] = list(f.notes)
         if cur.plateau is None or not cur.plateau.found:
-            sec["fit"]["warning"] = "no plateau passes the drift test: M_inf, the point errors and the fit rest on a drifting tail"
+            sec["fit"]["warning"] = "no plateau found by the drift test: M_inf, the point errors and the fit rest on an untested (or drifting) tail"
         return sec
 
     def _fit_transient(self, out: dict) -> None:
