@@ -180,14 +180,19 @@ def _torque_fig(res: dict):
     if np.isfinite(mm) and np.isfinite(gt) and mm > 1:
         gg = np.linspace(0, np.nanmax(g), 200)
         b.semilogy(gg, (mm - 1) * np.exp(-gg / gt), "r-", lw=1.5,
-                   label=rf"fit $\gamma_{{trans}}$={gt:.3g}$\pm${_err(tq.get('gamma_trans')):.2g}, $\widetilde M_{{max}}$={mm:.3g}")
+                   label=rf"fit $\gamma_{{trans}}$={gt:.3g}$\pm${_err(tq.get('gamma_trans')):.2g}, $\widetilde M_{{max}}$={mm:.3g}$\pm${_err(tq.get('M_max_over_M_inf')):.2g}")
     mq = tq.get("M_max_measured") or {}
     mv, me, at = _val(mq), _err(mq), mq.get("at_strain") if isinstance(mq, dict) else None
     if np.isfinite(mv) and mv > 1 and at is not None:
         b.errorbar([at], [mv - 1], yerr=[[min(me, 0.9 * (mv - 1)) if np.isfinite(me) else 0], [me if np.isfinite(me) else 0]],
-                   fmt="D", ms=7, color="tab:orange", mec="k", capsize=3, label=rf"measured $\widetilde M_{{max}}$={mv:.3g}")
-    if np.any(ok):
-        b.set_ylim(0.5 * np.nanmin(y[ok]), 2.0 * max(np.nanmax(y[ok]), mm - 1 if np.isfinite(mm) else 0))
+                   fmt="D", ms=7, color="tab:orange", mec="k", capsize=3, label=rf"measured $\widetilde M_{{max}}$={mv:.3g}$\pm${me:.2g}")
+    x_hi = float(np.nanmax(g)) if len(g) else 1.0
+    if np.isfinite(gt) and gt > 0:  # the transient and a little plateau: 8 gamma_trans (the noise floor beyond says nothing more)
+        x_hi = min(x_hi, 8.0 * gt)
+        b.set_xlim(0.0, x_hi)
+    vis = ok & (g <= x_hi)
+    if np.any(vis):
+        b.set_ylim(0.5 * np.nanmin(y[vis]), 2.0 * max(np.nanmax(y[vis]), mm - 1 if np.isfinite(mm) else 0))
     b.set_xlabel(f"strain ({tq.get('strain')})")
     b.set_ylabel(r"$\widetilde M - \widetilde M_{ref}$" if ref is not None else r"$\widetilde M - 1$")
     b.legend(fontsize=7)
