@@ -47,6 +47,108 @@ def mean_volume(p: Particles, rng_seed: int = 12345) -> float:
     return float(np.mean(math.pi / 6 * d**3))
 
 
+class _Placed:
+    """Spheres placed so far (centres, radii), for the insertion's overlap test against them.
+
+    The k-d trees are kept between rounds: each round's new spheres get a tree of their own,
+    and the last two trees are merged (rebuilt as one) while the newer is at least half the
+    older one, so there are O(log N) trees and each sphere is rebuilt O(log N) times (one tree
+    over all placed spheres each round cost O(N log N) per round). blocked() gives the same
+    answer as one query of one tree over all spheres: per pair the same distance, and the k
+    nearest within the bound are counted over all trees (module docstring of _rsa)."""
+
+    def __init__(self, boxsize=None):
+        self.boxsize = boxsize
+        self.parts: list[tuple[np.ndarray, np.ndarray, cKDTree]] = []
+
+    def __len__(self) -> int:
+        return sum(len(r) for _, r, _ in self.parts)
+
+    def _tree(self, x: np.ndarray) -> cKDTree:
+        return cKDTree(x, boxsize=self.boxsize) if self.boxsize is not None else cKDTree(x)
+
+    def add(self, x: np.ndarray, r: np.ndarray) -> None:
+        if len(r) == 0:
+            return
+        self.parts.append((x, r, self._tree(x)))
+        while len(self.parts) > 1 and 2 * len(self.parts[-1][1]) >= len(self.parts[-2][1]):
+            (xa, ra, _), (xb, rb, _) = self.parts[-2], self.parts[-1]
+            x2, r2 = np.vstack([xa, xb]), np.concatenate([ra, rb])
+            self.parts[-2:] = [(x2, r2, self._tree(x2))]
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        if not self.parts:
+            return np.empty((0, 3)), np.empty(0)
+        return np.vstack([x for x, _, _ in self.parts]), np.concatenate([r for _, r, _ in self.parts])
+
+    def _nearest(self, p: np.ndarray, rr: np.ndarray, bound: float, k: int):
+        """(any of the k nearest placed spheres within bound of each of p overlaps it, how many of
+        them are within bound), summed over the trees."""
+        bad = np.zeros(len(p), bool)
+        count = np.zeros(len(p), np.int64)
+        for _, r_t, tree in self.parts:
+            n = len(r_t)
+            dist, idx = tree.query(p, k=min(k, n), distance_upper_bound=bound, workers=1)
+            dist = dist.reshape(len(p), -1)
+            idx = idx.reshape(len(p), -1)
+            hit = idx < n
+            other = np.where(hit, r_t[np.minimum(idx, n - 1)], 0.0)
+            bad |= np.any(hit & (dist < rr[:, None] + other), axis=1)
+            count += hit.sum(axis=1)
+        return bad, count
+
+    def blocked(self, p: np.ndarray, rr: np.ndarray, bound: float, group=None, k: int = 16) -> np.ndarray:
+        """Spheres (p, rr; radii <= bound / 2) that overlap a placed sphere, or have k or more placed
+        spheres closer than `bound` (more neighbours than a k-nearest query examines: rejected to
+        stay safe). That is what one k-nearest query of one tree over all placed spheres decides:
+        an overlapping sphere lies within bound, so it is among the k nearest unless k others
+        are closer.
+
+        group (non-decreasing ints, one per sphere, e.g. its clump): a group with a blocked sphere
+        is rejected whole, so its spheres are only reported as far as the cheaper passes find:
+        first every fourth sphere of each group against the nearest placed sphere of each tree,
+        then the other spheres of the groups still clear, then the k nearest for the spheres of
+        the groups still clear. Exact for each group (blocked or not)."""
+        n = len(p)
+        bad = np.zeros(n, bool)
+        if group is None:
+            passes = [np.arange(n)]
+        else:
+            first = np.searchsorted(group, group, side="left")
+            sub = (np.arange(n) - first) % 4 == 0
+            passes = [np.flatnonzero(sub), np.flatnonzero(~sub)]
+        dead = None
+        for idx in passes:
+            if dead is not None:
+                idx = idx[~dead[group[idx]]]
+            if len(idx):
+                bad[idx], _ = self._nearest(p[idx], rr[idx], bound, 1)
+            if group is not None:
+                dead = np.bincount(group[bad], minlength=int(group[-1]) + 1) > 0
+        live = np.flatnonzero(~bad) if group is None else np.flatnonzero(~dead[group])
+        if len(live):
+            b2, count = self._nearest(p[live], rr[live], bound, k)
+            bad[live] = b2 | (count >= k)
+        return bad
+
+
+def _drop_clashes(keep: np.ndarray, ca: np.ndarray, cb: np.ndarray) -> None:
+    """For the clashing pairs (ca[i], cb[i]) in their order: where both are still kept, drop the
+    larger index (in place). Pairs whose two ends are in no other pair are independent (both
+    ends are kept when they come, so the larger is dropped) and are done at once; the order of
+    the rest is kept in a loop."""
+    if len(ca) == 0:
+        return
+    ends = np.concatenate([ca, cb])
+    uniq, inv, cnt = np.unique(ends, return_inverse=True, return_counts=True)
+    deg = cnt[inv]
+    lone = (deg[: len(ca)] == 1) & (deg[len(ca):] == 1)
+    keep[np.maximum(ca[lone], cb[lone])] = False
+    for a, b in zip(ca[~lone].tolist(), cb[~lone].tolist()):
+        if keep[a] and keep[b]:
+            keep[max(a, b)] = False
+
+
 def _rsa(radii: np.ndarray, sample, max_rounds: int = 2000, reject=None) -> tuple[np.ndarray, np.ndarray]:
     """Random sequential addition: uniform candidates, each accepted if it overlaps nothing placed.
 
@@ -57,28 +159,17 @@ def _rsa(radii: np.ndarray, sample, max_rounds: int = 2000, reject=None) -> tupl
     `reject(centres, radii)`, if given, returns a mask of candidates that a wall blocks.
     Returns (centres, radii) in the order of placement.
     """
-    placed = np.empty((0, 3))
-    placed_r = np.empty(0)
+    placed = _Placed()
     todo = np.asarray(radii, float)
     r_max = float(todo.max())
-    k_nb = 16
     for _ in range(max_rounds):
         if len(todo) == 0:
-            return placed, placed_r
+            return placed.arrays()
         m = min(max(len(todo), 4096), 400_000)
         owner = np.arange(m) % len(todo)
         br = todo[owner]
         batch = sample(m)
-        ok = np.ones(m, bool)
-        if len(placed):
-            dist, idx = cKDTree(placed).query(batch, k=min(k_nb, len(placed)), distance_upper_bound=2 * r_max)
-            dist = dist.reshape(m, -1)
-            idx = idx.reshape(m, -1)
-            hit = idx < len(placed)
-            rr = np.where(hit, placed_r[np.minimum(idx, len(placed) - 1)], 0.0)
-            ok = ~np.any(hit & (dist < br[:, None] + rr), axis=1)
-            if dist.shape[1] == k_nb:
-                ok &= ~hit[:, -1]  # more neighbours than were examined: reject to stay safe
+        ok = ~placed.blocked(batch, br, 2 * r_max) if len(placed) else np.ones(m, bool)
         if reject is not None:
             ok &= ~reject(batch, br)
         cand = np.flatnonzero(ok)
@@ -90,12 +181,9 @@ def _rsa(radii: np.ndarray, sample, max_rounds: int = 2000, reject=None) -> tupl
             if len(pairs):
                 a, b = cand[pairs[:, 0]], cand[pairs[:, 1]]
                 bad = np.linalg.norm(batch[a] - batch[b], axis=1) < br[a] + br[b]
-                for p, q in zip(pairs[bad, 0], pairs[bad, 1]):
-                    if keep[p] and keep[q]:
-                        keep[max(p, q)] = False
+                _drop_clashes(keep, pairs[bad, 0], pairs[bad, 1])
             cand = cand[keep]
-        placed = np.vstack([placed, batch[cand]])
-        placed_r = np.concatenate([placed_r, br[cand]])
+        placed.add(batch[cand], br[cand])
         taken = np.zeros(len(todo), bool)
         taken[owner[cand]] = True
         todo = todo[~taken]
@@ -253,25 +341,20 @@ def glued_layer(
     return np.asarray(pos).reshape(-1, 3), np.asarray(dia)
 
 
-def accept_clumps(p, rr, bad, cand, owner, m, members, members_r, r_mem, boxsize=None):
+def accept_clumps(p, rr, bad, cand, owner, m, placed: _Placed, r_mem):
     """One round of random clump insertion. Of m candidate clumps (member centres p, radii rr,
     candidate index cand per member, grain owner per candidate; bad: members already out of
-    bounds), keep at most one candidate per grain whose members touch no placed member and no
-    member of a kept candidate of another clump. boxsize: the periodic box (scipy cKDTree
-    boxsize; x and y by minimum image), or None. Returns (keep per candidate, sel per member)."""
+    bounds), keep at most one candidate per grain whose members touch no placed member (placed,
+    a _Placed whose boxsize is the periodic box: x and y by minimum image, or None) and no
+    member of a kept candidate of another clump. Returns (keep per candidate, sel per member)."""
+    boxsize = placed.boxsize
     periodic = boxsize is not None
-    if len(members):
-        tree = cKDTree(members, boxsize=boxsize) if periodic else cKDTree(members)
-        dist, idx = tree.query(p, k=min(16, len(members)), distance_upper_bound=2 * r_mem)
-        dist = dist.reshape(len(p), -1)
-        idx = idx.reshape(len(p), -1)
-        hit = idx < len(members)
-        other = np.where(hit, members_r[np.minimum(idx, len(members) - 1)], 0.0)
-        bad = bad | np.any(hit & (dist < rr[:, None] + other), axis=1)
-        if dist.shape[1] == 16:
-            bad |= hit[:, -1]
-    ok = np.ones(m, bool)
-    np.logical_and.at(ok, cand, ~bad)
+    ok = np.bincount(cand[bad], minlength=m) == 0
+    if len(placed):
+        live = np.flatnonzero(ok[cand])  # members of candidates that no wall rejects
+        if len(live):
+            blk = placed.blocked(p[live], rr[live], 2 * r_mem, group=cand[live])
+            ok &= np.bincount(cand[live[blk]], minlength=m) == 0
     alive = np.flatnonzero(ok)
     _, first = np.unique(owner[alive], return_index=True)
     alive = alive[np.sort(first)]
@@ -288,9 +371,7 @@ def accept_clumps(p, rr, bad, cand, owner, m, members, members_r, r_mem, boxsize
                 per = np.asarray(boxsize, float)
                 dv[:, :2] -= per[:2] * np.round(dv[:, :2] / per[:2])
             clash = (cs[a] != cs[b]) & (np.linalg.norm(dv, axis=1) < rs[a] + rs[b])
-            for ca, cb in zip(cs[a[clash]], cs[b[clash]]):
-                if keep[ca] and keep[cb]:
-                    keep[max(ca, cb)] = False
+            _drop_clashes(keep, cs[a[clash]], cs[b[clash]])
         sel = keep[cand]
     return keep, sel
 
@@ -318,35 +399,43 @@ def insert_clumps(
     template_id = np.asarray(template_id)
     nb = len(template_id)
     r_mem = max(float(t.radii.max()) for t in templates)
+    # the templates' members as flat arrays: template t's are start[t] .. start[t] + size[t]
+    size = np.array([len(t.radii) for t in templates], np.int64)
+    start = np.concatenate([[0], np.cumsum(size)[:-1]])
+    all_offs = np.vstack([np.asarray(t.offsets, float).reshape(-1, 3) for t in templates])
+    all_r = np.concatenate([np.asarray(t.radii, float) for t in templates])
     placed_x = np.zeros((nb, 3))
     placed_q = np.tile([0.0, 0.0, 0.0, 1.0], (nb, 1))
-    members = np.empty((0, 3))
-    members_r = np.empty(0)
+    placed = _Placed(boxsize)
     todo = np.arange(nb)
     for _ in range(max_rounds):
         if len(todo) == 0:
+            members, members_r = placed.arrays()
             top = float(np.max(members[:, 2] + members_r)) if len(members) else z_empty
             return placed_x, placed_q, top
         m = min(max(len(todo), 2048), 100_000)
         owner = todo[np.arange(m) % len(todo)]
         cx, cq = sample(m)
-        counts = np.array([len(templates[template_id[o]].radii) for o in owner])
+        tpl = template_id[owner]
+        counts = size[tpl]
         cand = np.repeat(np.arange(m), counts)
-        offs = np.vstack([templates[template_id[o]].offsets for o in owner])
-        rr = np.concatenate([templates[template_id[o]].radii for o in owner])
+        # member j of candidate c: template member start[tpl[c]] + j
+        first = np.cumsum(counts) - counts
+        flat = start[tpl][cand] + (np.arange(len(cand)) - first[cand])
+        offs = all_offs[flat]
+        rr = all_r[flat]
         p = cx[cand] + rotate(cq[cand], offs)
         bad = out_of_bounds(p, rr)
         if wrap is not None:
             p, cx = wrap(p), wrap(cx)
-        keep, sel = accept_clumps(p, rr, bad, cand, owner, m, members, members_r, r_mem, boxsize=boxsize)
+        keep, sel = accept_clumps(p, rr, bad, cand, owner, m, placed, r_mem)
         done = np.flatnonzero(keep)
         placed_x[owner[done]] = cx[done]
         placed_q[owner[done]] = cq[done]
-        members = np.vstack([members, p[sel]])
-        members_r = np.concatenate([members_r, rr[sel]])
-        placed = np.zeros(nb, bool)
-        placed[owner[done]] = True
-        todo = todo[~placed[todo]]
+        placed.add(p[sel], rr[sel])
+        done_mask = np.zeros(nb, bool)
+        done_mask[owner[done]] = True
+        todo = todo[~done_mask[todo]]
     raise FillError(
         f"random insertion placed only {nb - len(todo)} of {nb} grains{where}: lower "
         f"fill.insert_packing_fraction (a looser, taller cloud){hint}"
