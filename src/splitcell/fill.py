@@ -302,43 +302,63 @@ def glued_layer(
     area = math.pi * (r_out**2 - r_in**2)
     d_mean = float(np.mean(diameters_fn(1000)))
     target = max(1, int(area_fraction * area / (math.pi * d_mean**2 / 4)))
-    cand_d = diameters_fn(20 * target + 1000)
-    pos = []
-    dia = []
-    tree_pts: list[np.ndarray] = []
-    cell = {}
+    cand_d = np.asarray(diameters_fn(20 * target + 1000), float)
+    # Sequential RSA over the candidates in order: candidate k (if its band lo..hi is not empty)
+    # draws its radius^2 and its angle (two doubles, in this order) and is kept when it overlaps
+    # no kept grain; stop at `target` grains. The draws of all candidates are made at once and
+    # the generator is then left where the candidates actually used would have left it.
+    rk = 0.5 * cand_d
+    lo, hi = r_in + rk, r_out - rk
+    valid = np.flatnonzero(hi > lo)
+    state = rng.bit_generator.state
+    u = rng.random(2 * len(valid))
+    lo2, hi2 = lo[valid] * lo[valid], hi[valid] * hi[valid]
+    rad = np.sqrt(lo2 + (hi2 - lo2) * u[0::2])  # Generator.uniform(a, b) = a + (b - a) u
+    phi = (2 * math.pi) * u[1::2]
+    # math.cos / math.sin (libm), as one call per grain did: numpy's vector cos may round differently
+    x = rad * np.array([math.cos(f) for f in phi.tolist()])
+    y = rad * np.array([math.sin(f) for f in phi.tolist()])
+    z, rv, dv = rk[valid], rk[valid], cand_d[valid]
+    pts = np.column_stack([x, y, z])
     h = float(cand_d.max())
-    tries = 0
-    for dk in cand_d:
-        tries += 1
-        rk = 0.5 * dk
-        lo, hi = r_in + rk, r_out - rk
-        if hi <= lo:
-            continue
-        rad = math.sqrt(rng.uniform(lo * lo, hi * hi))
-        phi = rng.uniform(0, 2 * math.pi)
-        p = np.array([rad * math.cos(phi), rad * math.sin(phi), rk])
-        key = (int(math.floor(p[0] / h)), int(math.floor(p[1] / h)))
-        clash = False
-        for ix in (-1, 0, 1):
-            for iy in (-1, 0, 1):
-                for q, rq in cell.get((key[0] + ix, key[1] + iy), ()):
-                    if (p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2 + (p[2] - q[2]) ** 2 < (rk + rq) ** 2:
-                        clash = True
-                        break
-                if clash:
-                    break
-            if clash:
+    kept: list[int] = []
+    used = len(valid)
+    chunk = 4096
+    for s in range(0, len(valid), chunk):
+        e = min(s + chunk, len(valid))
+        c = pts[s:e]
+        blocked = np.zeros(e - s, bool)
+        if kept:
+            ki = np.asarray(kept)
+            sd = cKDTree(c).sparse_distance_matrix(cKDTree(pts[ki]), 1.01 * h, output_type="ndarray")
+            i, j = sd["i"], ki[sd["j"]]
+            d = pts[s + i] - pts[j]
+            clash = d[:, 0] ** 2 + d[:, 1] ** 2 + d[:, 2] ** 2 < (rv[s + i] + rv[j]) ** 2
+            blocked[i[clash]] = True
+        pr = cKDTree(c).query_pairs(1.01 * h, output_type="ndarray")
+        later: dict[int, list[int]] = {}
+        if len(pr):
+            a, b = pr.min(axis=1), pr.max(axis=1)
+            d = c[a] - c[b]
+            clash = d[:, 0] ** 2 + d[:, 1] ** 2 + d[:, 2] ** 2 < (rv[s + a] + rv[s + b]) ** 2
+            for p_, q_ in zip(a[clash].tolist(), b[clash].tolist()):
+                later.setdefault(q_, []).append(p_)
+        taken = np.zeros(e - s, bool)
+        done = False
+        for k in np.flatnonzero(~blocked).tolist():
+            if any(taken[i_] for i_ in later.get(k, ())):
+                continue
+            taken[k] = True
+            kept.append(s + k)
+            if len(kept) >= target:
+                used, done = s + k + 1, True
                 break
-        if clash:
-            continue
-        cell.setdefault(key, []).append((p, rk))
-        pos.append(p)
-        dia.append(dk)
-        tree_pts.append(p)
-        if len(pos) >= target:
+        if done:
             break
-    return np.asarray(pos).reshape(-1, 3), np.asarray(dia)
+    rng.bit_generator.state = state
+    rng.random(2 * used)
+    ki = np.asarray(kept, np.int64)
+    return pts[ki].reshape(-1, 3), dv[ki]
 
 
 def accept_clumps(p, rr, bad, cand, owner, m, placed: _Placed, r_mem):

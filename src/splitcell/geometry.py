@@ -28,6 +28,20 @@ class Wall:
     centre: tuple[float, float] = (0.0, 0.0)
 
 
+
+def _band_faces(rows: int, segments: int, cylinder: bool) -> np.ndarray:
+    """Faces of `rows` bands between rings of `segments` vertices (ring k starts at k segments):
+    per band k and segment s two triangles, in the order k, s (the loops this replaces)."""
+    k, s = np.meshgrid(np.arange(rows), np.arange(segments), indexing="ij")
+    a, b = (k * segments + s).ravel(), ((k + 1) * segments + s).ravel()
+    s1 = ((s + 1) % segments).ravel()
+    a1, b1 = (k * segments).ravel() + s1, ((k + 1) * segments).ravel() + s1
+    if cylinder:
+        t1, t2 = np.stack([a, a1, b1], 1), np.stack([a, b1, b], 1)
+    else:
+        t1, t2 = np.stack([a, b, b1], 1), np.stack([a, b1, a1], 1)
+    return np.stack([t1, t2], 1).reshape(-1, 3)
+
 def _circle(radius: float, segments: int, z: float) -> np.ndarray:
     a = np.linspace(0.0, 2 * np.pi, segments, endpoint=False)
     return np.column_stack([radius * np.cos(a), radius * np.sin(a), np.full(segments, z)])
@@ -58,28 +72,14 @@ def annulus_mesh(r_in: float, r_out: float, segments: int) -> trimesh.Trimesh:
     """Flat annulus at z = 0 (normal +z)."""
     rings = max(1, int(round((r_out - r_in) / (2 * np.pi * r_out / segments))))
     verts = np.vstack([_circle(r_in + (r_out - r_in) * k / rings, segments, 0.0) for k in range(rings + 1)])
-    faces = []
-    for k in range(rings):
-        a0, b0 = k * segments, (k + 1) * segments
-        for s in range(segments):
-            s1 = (s + 1) % segments
-            faces.append([a0 + s, b0 + s, b0 + s1])
-            faces.append([a0 + s, b0 + s1, a0 + s1])
-    return trimesh.Trimesh(verts, np.asarray(faces), process=False)
+    return trimesh.Trimesh(verts, _band_faces(rings, segments, False), process=False)
 
 
 def cylinder_side_mesh(radius: float, height: float, segments: int) -> trimesh.Trimesh:
     """Open cylinder side from z = 0 to height, split along z into near-square faces."""
     rows = max(1, int(round(height / (2 * np.pi * radius / segments))))
     verts = np.vstack([_circle(radius, segments, height * k / rows) for k in range(rows + 1)])
-    faces = []
-    for k in range(rows):
-        a0, b0 = k * segments, (k + 1) * segments
-        for s in range(segments):
-            s1 = (s + 1) % segments
-            faces.append([a0 + s, a0 + s1, b0 + s1])
-            faces.append([a0 + s, b0 + s1, b0 + s])
-    return trimesh.Trimesh(verts, np.asarray(faces), process=False)
+    return trimesh.Trimesh(verts, _band_faces(rows, segments, True), process=False)
 
 
 def split_bottom_walls(

@@ -69,7 +69,7 @@ def layout(scene: Scene) -> Layout:
         xs.append(p), rs.append(0.5 * d), ks.append(np.full(len(p), KIND_STATIC, np.int32))
     z_bottom = float(max((2 * r.max() for r in rs), default=0.0))
     n = particle_count(scene)
-    extra = [w for w in walls(scene, 1.0) if w.name.startswith("extra_")]
+    extra = [w for w in walls(scene, 1.0) if w.name.startswith("extra_")] if g.extra_walls else []
     reject = wall_blocker(extra) if extra else None
     bodies = None
     try:
