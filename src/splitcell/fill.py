@@ -88,7 +88,7 @@ class _Placed:
         count = np.zeros(len(p), np.int64)
         for _, r_t, tree in self.parts:
             n = len(r_t)
-            dist, idx = tree.query(p, k=min(k, n), distance_upper_bound=bound, workers=1)
+            dist, idx = tree.query(p, k=min(k, n), distance_upper_bound=bound, workers=-1)  # all cores: the same answer
             dist = dist.reshape(len(p), -1)
             idx = idx.reshape(len(p), -1)
             hit = idx < n
