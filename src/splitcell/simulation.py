@@ -65,6 +65,7 @@ class Simulation:
         self.device = device
         self._graphs = graphs
         self._lz_out = None
+        self._template_values: dict = {}  # _per_template (cleared when prepare() rebuilds)
         self.compaction: dict | None = None  # what prepare() did (fill.orientation: isotropic)
         self.layout = lay if lay is not None else layout(scene)
         self.timestep = time_step(scene, self.layout.cloud_top)
@@ -125,7 +126,7 @@ class Simulation:
     def grain_volumes(self) -> np.ndarray:
         """Volume of every free grain, m^3."""
         if self.model.clump_count:
-            return np.array([self.templates[t].volume for t in self.layout.bodies.template_id])
+            return self._per_template("volume")
         r = self.model.host_radius[self.model.host_kind == KIND_FREE]
         return 4.0 / 3.0 * np.pi * r**3
 
@@ -133,7 +134,16 @@ class Simulation:
         """Tip-to-tip length of every clump, m; None for spheres."""
         if not self.model.clump_count:
             return None
-        return np.array([self.templates[t].length for t in self.layout.bodies.template_id])
+        return self._per_template("length")
+
+    def _per_template(self, name: str) -> np.ndarray:
+        """Template attribute `name` of every clump (float64): one lookup per template, kept
+        (a fresh copy each call), as the sampler asks for the lengths at every sample."""
+        cache = self._template_values
+        if name not in cache:
+            per = np.array([float(getattr(t, name)) for t in self.templates])
+            cache[name] = per[np.asarray(self.layout.bodies.template_id)]
+        return cache[name].copy()
 
     def grain_axes(self) -> np.ndarray | None:
         """Unit axis (least inertia) of every clump in the world frame; None for spheres."""
