@@ -332,26 +332,34 @@ def make_wall_contacts(audit: bool):
     return wall_contacts
 
 
-@wp.kernel
-def mesh_blocked(
-    mesh: wp.uint64,
-    points: wp.array(dtype=wp.vec3),
-    radius: wp.array(dtype=float),
-    closed: int,
-    blocked: wp.array(dtype=wp.int32),
-):
-    """blocked[i] = 1 if sphere i touches the mesh, or lies inside it when the mesh is closed."""
-    i = wp.tid()
-    p = points[i]
-    if closed != 0:
-        q = wp.mesh_query_point_sign_winding_number(mesh, p, 1.0e6)
-        if q.result:
-            cp = wp.mesh_eval_position(mesh, q.face, q.u, q.v)
-            if q.sign < 0.0 or wp.length(p - cp) < radius[i]:
-                blocked[i] = 1
-    else:
-        q = wp.mesh_query_point_no_sign(mesh, p, radius[i])
-        if q.result:
-            cp = wp.mesh_eval_position(mesh, q.face, q.u, q.v)
-            if wp.length(p - cp) < radius[i]:
-                blocked[i] = 1
+@functools.cache
+def make_mesh_blocked():
+    """The insertion's wall test (cells/split_bottom.wall_blocker, scenes with extra walls, on the
+    CPU) in a module of its own: the walls module every wall scene loads on the GPU does not
+    compile it (mesh winding-number queries)."""
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def mesh_blocked(
+        mesh: wp.uint64,
+        points: wp.array(dtype=wp.vec3),
+        radius: wp.array(dtype=float),
+        closed: int,
+        blocked: wp.array(dtype=wp.int32),
+    ):
+        """blocked[i] = 1 if sphere i touches the mesh, or lies inside it when the mesh is closed."""
+        i = wp.tid()
+        p = points[i]
+        if closed != 0:
+            q = wp.mesh_query_point_sign_winding_number(mesh, p, 1.0e6)
+            if q.result:
+                cp = wp.mesh_eval_position(mesh, q.face, q.u, q.v)
+                if q.sign < 0.0 or wp.length(p - cp) < radius[i]:
+                    blocked[i] = 1
+        else:
+            q = wp.mesh_query_point_no_sign(mesh, p, radius[i])
+            if q.result:
+                cp = wp.mesh_eval_position(mesh, q.face, q.u, q.v)
+                if wp.length(p - cp) < radius[i]:
+                    blocked[i] = 1
+
+    return mesh_blocked

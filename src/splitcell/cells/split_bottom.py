@@ -119,7 +119,9 @@ def wall_blocker(walls: list[Wall]):
     """reject(centres, radii) -> mask of spheres touching (or inside closed) walls; Warp on the CPU."""
     import warp as wp
 
-    from ..kernels.walls import mesh_blocked
+    from ..kernels.walls import make_mesh_blocked
+
+    mesh_blocked = make_mesh_blocked()
 
     meshes = [
         (
