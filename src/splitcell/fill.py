@@ -48,6 +48,7 @@ def mean_volume(p: Particles, rng_seed: int = 12345) -> float:
 
 
 class _Placed:
+    merge = 8
     """Spheres placed so far (centres, radii), for the insertion's overlap test against them.
 
     The k-d trees are kept between rounds: each round's new spheres get a tree of their own,
@@ -71,7 +72,7 @@ class _Placed:
         if len(r) == 0:
             return
         self.parts.append((x, r, self._tree(x)))
-        while len(self.parts) > 1 and 2 * len(self.parts[-1][1]) >= len(self.parts[-2][1]):
+        while len(self.parts) > 1 and self.merge * len(self.parts[-1][1]) >= len(self.parts[-2][1]):
             (xa, ra, _), (xb, rb, _) = self.parts[-2], self.parts[-1]
             x2, r2 = np.vstack([xa, xb]), np.concatenate([ra, rb])
             self.parts[-2:] = [(x2, r2, self._tree(x2))]
@@ -115,8 +116,11 @@ class _Placed:
             passes = [np.arange(n)]
         else:
             first = np.searchsorted(group, group, side="left")
-            sub = (np.arange(n) - first) % 4 == 0
-            passes = [np.flatnonzero(sub), np.flatnonzero(~sub)]
+            size = np.searchsorted(group, group, side="right") - first
+            local = np.arange(n) - first
+            mid = local == size // 2
+            sub = (local % 4 == 0) & ~mid
+            passes = [np.flatnonzero(mid), np.flatnonzero(sub), np.flatnonzero(~(mid | sub))]
         dead = None
         for idx in passes:
             if dead is not None:
