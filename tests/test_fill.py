@@ -120,3 +120,110 @@ def test_isotropic_preparation_keeps_axes_isotropic_and_poured_lies_flat(tmp_pat
         t = np.asarray(rec["T"])
         assert abs(np.trace(t)) < 1e-12 and rec["S"] == pytest.approx(np.linalg.eigvalsh(t)[-1], abs=1e-12)
         assert rec["lz2"] == pytest.approx((2 * t[2, 2] + 1) / 3, abs=1e-12)
+
+
+# ---- issue 19: the faster insertion gives what the plain algorithms give (bit for bit)
+
+
+def _glued_layer_reference(diameters_fn, *, r_in, r_out, area_fraction, rng):
+    """The plain sequential RSA of glued_layer: one candidate at a time, two scalar draws each,
+    tested against every kept grain."""
+    area = math.pi * (r_out**2 - r_in**2)
+    d_mean = float(np.mean(diameters_fn(1000)))
+    target = max(1, int(area_fraction * area / (math.pi * d_mean**2 / 4)))
+    pos, dia = [], []
+    for dk in diameters_fn(20 * target + 1000):
+        rk = 0.5 * dk
+        lo, hi = r_in + rk, r_out - rk
+        if hi <= lo:
+            continue
+        rad = math.sqrt(rng.uniform(lo * lo, hi * hi))
+        phi = rng.uniform(0, 2 * math.pi)
+        p = np.array([rad * math.cos(phi), rad * math.sin(phi), rk])
+        if any((p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2 + (p[2] - q[2]) ** 2 < (rk + 0.5 * dq) ** 2 for q, dq in zip(pos, dia)):
+            continue
+        pos.append(p)
+        dia.append(dk)
+        if len(pos) >= target:
+            break
+    return np.asarray(pos).reshape(-1, 3), np.asarray(dia)
+
+
+@pytest.mark.parametrize("asked, spread", [(0.3, 0.0), (0.5, 0.0), (0.4, 0.2)])
+def test_glued_layer_equals_the_plain_sequential_insertion(asked, spread):
+    """Same grains in the same order, and the generator left in the same state (the next
+    draw equal), for mono and polydisperse layers, below and at the jamming limit."""
+    d, r_in, r_out = 0.004, 0.01, 0.04
+    out = []
+    for fn in (glued_layer, _glued_layer_reference):
+        rng = np.random.default_rng(7)
+        size = np.random.default_rng(8)
+        draw = (lambda n: np.full(n, d)) if spread == 0 else (lambda n: size.uniform(d * (1 - spread), d * (1 + spread), n))
+        p, dia = fn(draw, r_in=r_in, r_out=r_out, area_fraction=asked, rng=rng)
+        out.append((p, dia, rng.random()))
+    assert len(out[0][0]) > 20
+    assert out[0][0].tobytes() == out[1][0].tobytes() and out[0][1].tobytes() == out[1][1].tobytes()
+    assert out[0][2] == out[1][2]
+
+
+@pytest.mark.parametrize("periodic", [False, True])
+def test_placed_spheres_block_as_one_k_nearest_query_does(periodic):
+    """_Placed (trees kept between rounds, several trees) against one tree over all placed
+    spheres queried for the 16 nearest: the same spheres blocked, and the same groups (clumps)
+    blocked when the passes stop early for groups already blocked."""
+    from splitcell.fill import _Placed
+
+    rng = np.random.default_rng(5)
+    box = np.array([0.05, 0.05, 1.0]) if periodic else None
+    placed = _Placed(box)
+    xs, rs = [], []
+    for n in (4000, 900, 500, 120, 40, 7):  # several merges and leftover trees
+        x = rng.uniform(0, 0.05, (n, 3)) * [1, 1, 0.4]
+        r = rng.uniform(0.0005, 0.001, n)
+        placed.add(x, r)
+        xs.append(x), rs.append(r)
+    assert len(placed.parts) > 1
+    allx, allr = np.vstack(xs), np.concatenate(rs)
+    p = rng.uniform(0, 0.05, (3000, 3)) * [1, 1, 0.5]  # some above the placed ones (z > 0.02)
+    rr = rng.uniform(0.0005, 0.001, 3000)
+    bound = 0.003  # about 18 placed spheres within it on average, inside the placed layer
+    tree = cKDTree(allx, boxsize=box) if periodic else cKDTree(allx)
+    dist, idx = tree.query(p, k=16, distance_upper_bound=bound)
+    hit = idx < len(allx)
+    other = np.where(hit, allr[np.minimum(idx, len(allx) - 1)], 0.0)
+    want = np.any(hit & (dist < rr[:, None] + other), axis=1) | hit[:, -1]
+    crowded = hit[:, -1]
+    overlap = np.any(hit & (dist < rr[:, None] + other), axis=1)
+    # every case occurs: clear, blocked by an overlap only, by the count of neighbours only
+    assert (~want).sum() > 100 and (overlap & ~crowded).sum() > 50 and (crowded & ~overlap).sum() > 20
+    got = placed.blocked(p, rr, bound)
+    assert np.array_equal(got, want)
+    group = np.sort(rng.integers(0, 400, len(p)))
+    want_g = np.bincount(group[want], minlength=400) > 0
+    got_g = np.bincount(group[placed.blocked(p, rr, bound, group=group)], minlength=400) > 0
+    assert np.array_equal(got_g, want_g)
+
+
+def test_drop_clashes_equals_the_ordered_loop():
+    """Pairs whose ends appear in no other pair are done at once: the result is the loop's over
+    all pairs in their order (which matters: (1, 2) then (2, 3) keeps 3, the reverse drops it)."""
+    from splitcell.fill import _drop_clashes
+
+    rng = np.random.default_rng(2)
+    for trial in range(50):
+        n = 200
+        m = int(rng.integers(0, 150))
+        a, b = rng.integers(0, n, m), rng.integers(0, n, m)
+        ok = a != b
+        a, b = a[ok], b[ok]
+        want = np.ones(n, bool)
+        for x, y in zip(a, b):
+            if want[x] and want[y]:
+                want[max(x, y)] = False
+        got = np.ones(n, bool)
+        _drop_clashes(got, a, b)
+        assert np.array_equal(got, want)
+    for order, kept3 in (([1, 2], [2, 3]), True), (([2, 1], [3, 2]), False):
+        keep = np.ones(4, bool)
+        _drop_clashes(keep, np.array(order[0]), np.array(order[1]))
+        assert keep[3] == kept3
