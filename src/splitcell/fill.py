@@ -390,11 +390,13 @@ def accept_clumps(p, rr, bad, cand, owner, m, placed: _Placed, r_mem):
         pairs = (cKDTree(ps, boxsize=boxsize) if periodic else cKDTree(ps)).query_pairs(2 * r_mem, output_type="ndarray")
         if len(pairs):
             a, b = pairs[:, 0], pairs[:, 1]
+            other = cs[a] != cs[b]  # members of one clump overlap by design: most pairs
+            a, b = a[other], b[other]
             dv = ps[a] - ps[b]
             if periodic:
                 per = np.asarray(boxsize, float)
                 dv[:, :2] -= per[:2] * np.round(dv[:, :2] / per[:2])
-            clash = (cs[a] != cs[b]) & (np.linalg.norm(dv, axis=1) < rs[a] + rs[b])
+            clash = np.linalg.norm(dv, axis=1) < rs[a] + rs[b]
             _drop_clashes(keep, cs[a[clash]], cs[b[clash]])
         sel = keep[cand]
     return keep, sel
