@@ -52,11 +52,12 @@ class _Placed:
     """Spheres placed so far (centres, radii), for the insertion's overlap test against them.
 
     The k-d trees are kept between rounds: each round's new spheres get a tree of their own,
-    and the last two trees are merged (rebuilt as one) while the newer is at least half the
-    older one, so there are O(log N) trees and each sphere is rebuilt O(log N) times (one tree
-    over all placed spheres each round cost O(N log N) per round). blocked() gives the same
-    answer as one query of one tree over all spheres: per pair the same distance, and the k
-    nearest within the bound are counted over all trees (module docstring of _rsa)."""
+    and the last two trees are merged (rebuilt as one) while the newer holds at least 1/merge
+    of the older one, so there are O(log N) trees and each sphere is rebuilt O(log N) times
+    (one tree over all placed spheres each round cost O(N log N) per round; merge = 8 was the
+    fastest of 2, 4, 8, 16, 32 for rice34's 720,000 member spheres, 36 rounds). blocked() gives
+    the same answer as one query of one tree over all spheres: per pair the same distance, and
+    the k nearest within the bound are counted over all trees."""
 
     def __init__(self, boxsize=None):
         self.boxsize = boxsize
