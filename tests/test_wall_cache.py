@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 import trimesh
 
+from splitcell.kernels.walls import WALL_POOL_PER_SPHERE
 from splitcell.model import Contacts
 from splitcell.scene import load_scene
 from splitcell.simulation import Simulation
@@ -22,11 +23,14 @@ DATA = Path(__file__).parent / "data"
 
 def _pair(n_steps: int = 0, pool: float | None = None):
     """Two copies of the tiny scene: a with the face cache (a fixed pool of `pool` entries per
-    sphere if given), b with none (every query a BVH one)."""
+    sphere if given, else the growing pool of WALL_POOL_PER_SPHERE), b with none (every query a
+    BVH one, the default)."""
     scene = load_scene(DATA / "tiny.yaml")
     a = Simulation(scene, "cpu", graphs=True)
     if pool is not None:
         a.contacts = Contacts(a.model, capacity=a.contacts.capacity, wall_cache=pool, wall_grow=False)
+    else:
+        a.contacts = Contacts(a.model, capacity=a.contacts.capacity, wall_cache=WALL_POOL_PER_SPHERE)
     b = Simulation(scene, "cpu", a.layout, graphs=True)
     b.contacts = Contacts(b.model, capacity=a.contacts.capacity, wall_cache=0)
     for s in (a, b):
@@ -136,3 +140,18 @@ def test_scene_without_walls_compiles_no_wall_cache():
     assert out.returncode == 0, out.stderr
     line = [ln for ln in out.stdout.splitlines() if ln.startswith("wall_cache")][0]
     assert line == "wall_cache 0 1"
+
+
+def test_wall_cache_default_is_the_bvh_unless_asked(monkeypatch):
+    """The cache is off by default (it measured slower on a GPU, BENCHMARKS.md issue 19 session 5);
+    SPLITCELL_WALL_CACHE turns it on with a pool size, and a bad value names the variable and the fix."""
+    from splitcell.model import wall_cache_default
+
+    monkeypatch.delenv("SPLITCELL_WALL_CACHE", raising=False)
+    assert wall_cache_default() == 0.0
+    monkeypatch.setenv("SPLITCELL_WALL_CACHE", "4")
+    assert wall_cache_default() == 4.0
+    for bad in ("four", "-1", "nan"):
+        monkeypatch.setenv("SPLITCELL_WALL_CACHE", bad)
+        with pytest.raises(ValueError, match="SPLITCELL_WALL_CACHE.*number >= 0"):
+            wall_cache_default()

@@ -6,6 +6,7 @@
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -277,13 +278,31 @@ class State:
         return self.body_q.numpy().astype(np.float64) + self.body_q_lo.numpy()
 
 
+def wall_cache_default() -> float:
+    """Cached wall faces per sphere when a caller does not choose: SPLITCELL_WALL_CACHE
+    (a number >= 0, e.g. 4 = kernels/walls.py WALL_POOL_PER_SPHERE), else 0 (the BVH query)."""
+    raw = os.environ.get("SPLITCELL_WALL_CACHE", "").strip()
+    if not raw:
+        return 0.0
+    try:
+        v = float(raw)
+    except ValueError:
+        v = -1.0
+    if not (v >= 0.0 and math.isfinite(v)):
+        raise ValueError(
+            f"SPLITCELL_WALL_CACHE={raw!r}: expected cached wall faces per sphere, a number >= 0 "
+            f"(e.g. {WALL_POOL_PER_SPHERE}; 0 or unset: the BVH query)"
+        )
+    return v
+
+
 class Contacts:
     """Neighbour lists with per-slot tangential springs, per-wall springs, diagnostics.
 
     Slot s of sphere i is entry s * n + i of idx, hist and live (kernels/neighbors.py)."""
 
     def __init__(
-        self, model: Model, capacity: int = 16, *, audit: bool = False, wall_cache: float = WALL_POOL_PER_SPHERE,
+        self, model: Model, capacity: int = 16, *, audit: bool = False, wall_cache: float | None = None,
         wall_grow: bool = True,
     ):
         n = model.sphere_count
@@ -302,7 +321,12 @@ class Contacts:
             # when a build asked for more (wall_fill[0]); -1: none gathered or they did not fit:
             # the wall kernel queries the BVH. Not checkpointed: a restored run queries the BVH
             # until its next build, with the same result. wall_cache = 0: the BVH for every
-            # sphere that has a face within reach (the reference in the tests).
+            # sphere that has a face within reach (the reference in the tests). None: the
+            # environment's SPLITCELL_WALL_CACHE (entries per sphere, e.g. 4), else 0: the cache is
+            # off by default because it measured slower on a GPU (BENCHMARKS.md, issue 19 session 5:
+            # wall_contacts 0.264 ms/step on an H200 against the BVH's 0.129 on an H100, bed_1M).
+            if wall_cache is None:
+                wall_cache = wall_cache_default()
             self.wall_grow = bool(wall_grow) and wall_cache > 0
             self.wall_pool = int(math.ceil(wall_cache * n)) if model.wall_count else 0
             self.wall_tri = wp.zeros(max(self.wall_pool, 1), dtype=wp.int32)
