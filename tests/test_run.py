@@ -310,3 +310,50 @@ def test_isotropic_preparation_resumes_like_uninterrupted(tmp_path):
         for key in ("position", "velocity", "angular_velocity"):
             np.testing.assert_array_equal(a[f"snapshots/final/{key}"][...], b[f"snapshots/final/{key}"][...])
         np.testing.assert_array_equal(a["series/angular_momentum_z"][...], b["series/angular_momentum_z"][...])
+
+
+def test_drive_start_records_bulk_packing_fraction(tmp_path, monkeypatch):
+    """summary.json drive_start.packing_fraction_bulk (the bed at the start of the drive, on
+    results.json shear_zone.packing_fraction_bulk's bins and bulk layer) equals a recomputation,
+    written out here without the package's binning, from the grains captured at that moment: the
+    grains with centres in r from 2 d to the last d/2 edge at or below R - d and z from dz to the
+    last dz edge at or below z_s - d/2 (z_s the median of the 2d x 2d column tops), their volumes
+    4/3 pi r^3 summed, over the annulus volume pi (r_hi^2 - r_lo^2)(z_hi - z_lo)."""
+    text = TINY.read_text().replace("particle_count: 150", "particle_count: 400")
+    text = text.replace("    every: 0.01\n", "    every: null\n").replace("    time: 0.02\n", "    time: 0.004\n")
+    p = tmp_path / "deep.yaml"
+    p.write_text(text)
+    scene = load_scene(p)
+    seen = {}
+    original = Runner._drive_start_record
+
+    def capture(self, row):
+        seen["x"] = self.sim.grains()[0].copy()
+        seen["radius"] = self.sim.model.host_radius[self.sim.model.host_kind == KIND_FREE].astype(np.float64)
+        return original(self, row)
+
+    monkeypatch.setattr(Runner, "_drive_start_record", capture)
+    s = Runner(scene, tmp_path / "run", device="cpu", progress=False).run()
+    rec = s["drive_start"]["packing_fraction_bulk"]
+    assert json.loads((tmp_path / "run" / "summary.json").read_text())["drive_start"]["packing_fraction_bulk"] == rec
+    assert rec["unit"] == "1" and "0.5 d below the surface" in rec["definition"]
+    assert 0.3 < rec["value"] < 0.74, rec
+
+    x, rad = seen["x"], seen["radius"]
+    d, R = scene.particles.diameter, 0.5 * scene.geometry.container_diameter
+    tops: dict = {}
+    for (cx, cy), z in zip(np.floor(x[:, :2] / (2 * d)).astype(int).tolist(), x[:, 2].tolist()):
+        tops[(cx, cy)] = max(tops.get((cx, cy), -math.inf), z)
+    z_s = float(np.median(list(tops.values())))
+    assert rec["surface_height_m"] == z_s
+    dr, dz = 0.5 * d, d
+    r_lo = 2 * d
+    r_hi = max((k + 1) * dr for k in range(1000) if (k + 1) * dr <= R - d)
+    z_lo, z_hi = dz, max((j + 1) * dz for j in range(1000) if (j + 1) * dz <= z_s - 0.5 * d)
+    assert z_hi > z_lo, "the bed is deep enough for a bulk layer above the first bin"
+    r = np.hypot(x[:, 0], x[:, 1])
+    inside = (r >= r_lo) & (r < r_hi) & (x[:, 2] >= z_lo) & (x[:, 2] < z_hi)
+    phi = float(np.sum(4.0 / 3.0 * np.pi * rad[inside] ** 3)) / (math.pi * (r_hi**2 - r_lo**2) * (z_hi - z_lo))
+    # a sum of N positive terms and a few products: relative rounding below N eps
+    assert abs(rec["value"] - phi) <= len(x) * np.finfo(float).eps * phi, (rec["value"], phi)
+    assert inside.sum() > 50

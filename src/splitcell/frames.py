@@ -1,6 +1,9 @@
 """Frames and surfaces shared by cells, samplers, pictures and analyses (numpy only).
 
 - surface_height: the free-surface height of a heap of grains (median of column tops);
+- bulk_region / bulk_packing_fraction: the split-bottom cell's bulk layer on the sampler's
+  (r, z) field bins and its packing fraction (results.json shear_zone.packing_fraction_bulk,
+  summary.json drive_start.packing_fraction_bulk);
 - the split-bottom cell's local frame of a grain at (x, y): e_flow = sign(Omega) e_phi (the
   streamline), e_in = -e_r (toward the axis), e_z; the angle of a grain axis to the streamline
   has one spelling, inplane_angle of the local axis components (local_axes): the sampler uses
@@ -21,6 +24,53 @@ def surface_height(x: np.ndarray, d: float) -> float:
     top = np.full(int(flat.max()) + 1, -np.inf)
     np.maximum.at(top, flat, x[:, 2])  # the highest centre of each column (no sort: 3x faster)
     return float(np.median(top[np.bincount(flat, minlength=len(top)) > 0]))
+
+
+BULK_DEFINITION = (
+    "sum of the free grains' volumes (clump template volumes; spheres 4/3 pi r^3), each in the field bin of its "
+    "centre (r bins of width d/2, z bins of width d), over the bins with r from 2 d to R_container - d and z from "
+    "dz to 0.5 d below the surface height (frames.surface_height), over the volume of those bins"
+)
+
+
+def bulk_region(nr: int, nz: int, dr: float, dz: float, d: float, r_container: float, z_s: float):
+    """The bulk layer on the (r, z) field bins: (ring, sel, vol): the bin volumes per r bin
+    (m^3, [k dr, (k+1) dr) x dz), the selected bins (nr, nz) and their total volume (m^3; 0 when
+    none): r from 2 d to R_container - d, z from the second bin to 0.5 d below z_s (to z_s when the
+    layer is too shallow for that)."""
+    ring = np.pi * ((np.arange(nr) + 1) ** 2 - np.arange(nr) ** 2) * dr * dr * dz  # bin volume, m^3
+    kr = np.arange(nr)
+    jz = np.arange(nz)
+    sel_r = (kr * dr >= 2 * d) & ((kr + 1) * dr <= r_container - d)
+    sel_z = (jz >= 1) & ((jz + 1) * dz <= z_s - 0.5 * d)
+    if not np.any(sel_z):
+        sel_z = (jz + 1) * dz <= z_s
+    sel = sel_r[:, None] & sel_z[None, :]
+    vol = float(np.sum(ring[:, None] * np.ones(nz)[None, :] * sel)) if np.any(sel) else 0.0
+    return ring, sel, vol
+
+
+def bin_volumes(x: np.ndarray, volume, nr: int, nz: int, dr: float, dz: float) -> np.ndarray:
+    """Grain volume per (r, z) field bin, (nr, nz), each grain in the bin of its centre (the
+    sampler's binning: r bins clamped to the last, grains outside 0 <= z < nz dz left out)."""
+    x = np.asarray(x, np.float64)
+    r = np.hypot(x[:, 0], x[:, 1])
+    ir = np.minimum((r / dr).astype(int), nr - 1)
+    iz = (x[:, 2] / dz).astype(int)
+    inside = (iz >= 0) & (iz < nz)
+    vol = np.broadcast_to(np.asarray(volume, np.float64), len(x))[inside]
+    return np.bincount((ir * nz + iz)[inside], vol, minlength=nr * nz).reshape(nr, nz)
+
+
+def bulk_packing_fraction(x: np.ndarray, volume, d: float, r_container: float, nr: int, nz: int, dr: float, dz: float) -> dict:
+    """The bulk packing fraction of one configuration (BULK_DEFINITION), with the surface height
+    and the region it used: {"value", "surface_height_m", "bins", "region_volume_m3"}; value None
+    when the layer has no bulk bins."""
+    z_s = surface_height(np.asarray(x, np.float64), d)
+    _, sel, vol = bulk_region(nr, nz, dr, dz, d, r_container, z_s)
+    v = bin_volumes(x, volume, nr, nz, dr, dz)
+    phi = float(np.sum(v[sel]) / vol) if vol > 0 else None
+    return {"value": phi, "surface_height_m": z_s, "bins": int(sel.sum()), "region_volume_m3": vol}
 
 
 def local_axes(x: np.ndarray, axes: np.ndarray, omega_sign: float) -> np.ndarray:

@@ -31,6 +31,12 @@ from .frames import inplane_angle, local_axes  # noqa: F401 (the old place)
 from .scene import Scene
 
 
+def field_layout(d: float, r_container: float, fill_height: float) -> tuple[float, float, int, int]:
+    """The fields table's bins: (dr, dz, nr, nz): r bins of width d/2 out to the container wall,
+    z bins of width d up to H + 4 d."""
+    return 0.5 * d, d, int(math.ceil(r_container / (0.5 * d))), int(math.ceil((fill_height + 4 * d) / d))
+
+
 class Sampler:
     """Accumulates the measurements a scene asks for, one sample at a time."""
 
@@ -44,8 +50,7 @@ class Sampler:
         self.grain_volume = grain_volume
         self.fields = m.shear_zone
         self.order = m.order
-        self.nr_f = int(math.ceil(self.r_c / (0.5 * self.d)))
-        self.nz_f = int(math.ceil((fill_height + 4 * self.d) / self.d))  # grains above are not binned
+        _, _, self.nr_f, self.nz_f = field_layout(self.d, self.r_c, fill_height)  # grains above nz_f d are not binned
         self.nr_o = int(math.ceil(self.r_c / self.d))
         self.tracer_ids = None
         if m.tracers:

@@ -505,7 +505,7 @@ class Runner:
     def _drive_start_record(self, row: dict) -> dict:
         """The state the drive starts from (the first series row at or after the disc's start):
         time, the free grains' L_z and, for clumps, their order (Simulation.orientation: T, S, D,
-        <l_z^2>)."""
+        <l_z^2>), and the cell's record (Cell.drive_start: the split-bottom bed's bulk packing fraction)."""
         sim = self.sim
         out = {"time_s": sim.state.time, "kinetic_energy_J": row["kinetic_energy"]}
         if "angular_momentum_z" in row:
@@ -513,6 +513,7 @@ class Runner:
         order = sim.orientation()
         if order is not None:
             out["order"] = order
+        out.update(self.cell.drive_start(sim))  # split-bottom: the bed's bulk packing fraction
         return out
 
     def _op_outputs(self, lp: _Loop, step: int) -> None:
@@ -850,6 +851,9 @@ def format_summary(s: dict) -> str:
         o = ds["order"]
         lines.append(f"  order at the drive's start ({s.get('preparation', {}).get('orientation', '?')} fill): "
                      f"<l_z^2> = {o['lz2']:.3f} +- {o['lz2_error'] or 0:.3f} (isotropic 1/3), S = {o['S']:.3f}, D = {o['D']:.3f}")
+    pf = ds.get("packing_fraction_bulk") or {}
+    if pf.get("value") is not None:
+        lines.append(f"  bulk packing fraction at the drive's start: {pf['value']:.4f} (surface height {pf['surface_height_m']:.4g} m)")
     for cell in CELLS.values():  # each cell's own part of the summary
         lines += cell.summary_lines(s)
     lines.append(f"  max overlap / d = {s['max_overlap_ratio']:.2e}; neighbour builds {s['neighbour_builds']}")

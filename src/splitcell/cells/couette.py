@@ -611,6 +611,10 @@ class Couette:
     series_row = staticmethod(series_row)
 
     @staticmethod
+    def drive_start(sim) -> dict:
+        return {}  # the gap is in summary["couette"]; no free surface, no bulk-layer packing
+
+    @staticmethod
     def sampler(scene: Scene, sim):
         return Sampler(scene, sim)
 

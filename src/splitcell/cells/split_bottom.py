@@ -245,6 +245,21 @@ class SplitBottom:
         return {"angular_momentum_z": sim.angular_momentum_z()}
 
     @staticmethod
+    def drive_start(sim) -> dict:
+        """The cell's part of summary.json drive_start: the bed's bulk packing fraction at the start of the
+        drive, on the same bins and bulk layer as results.json shear_zone.packing_fraction_bulk
+        (frames.BULK_DEFINITION; one configuration here, the steady window's samples there)."""
+        from ..frames import BULK_DEFINITION, bulk_packing_fraction
+        from ..measure import field_layout
+
+        sc = sim.scene
+        d, r_c = sc.particles.diameter, 0.5 * sc.geometry.container_diameter
+        dr, dz, nr, nz = field_layout(d, r_c, sim.fill_height)
+        x, _ = sim.grains()
+        rec = bulk_packing_fraction(x, sim.grain_volumes(), d, r_c, nr, nz, dr, dz)
+        return {"packing_fraction_bulk": {**rec, "unit": "1", "definition": BULK_DEFINITION}}
+
+    @staticmethod
     def sampler(scene: Scene, sim):
         from ..measure import Sampler
 

@@ -55,6 +55,7 @@ from scipy.optimize import brentq, curve_fit
 from scipy.special import erf
 
 from ..drive import effective_time
+from ..frames import bulk_region
 from ..order import moment_from_sums as _moment_from_sum
 from ..order import order_from_axes, order_parameters, order_tensor, wrap_deg
 from ..quantities import clean as _clean
@@ -556,18 +557,10 @@ class ShearZone(Measurement):
         res["depths"] = depths
 
         # packing fraction field and its bulk value
-        ring = np.pi * ((np.arange(nr) + 1) ** 2 - np.arange(nr) ** 2) * dr * dr * dz  # bin volume, m^3
+        ring, sel, vol = bulk_region(nr, nz, dr, dz, run.d, run.R_cont, z_s)  # frames.BULK_DEFINITION
         with np.errstate(invalid="ignore", divide="ignore"):
             phi = v_b.sum(0) / (ring[:, None] * max(n_st, 1))
-        kr = np.arange(nr)
-        jz = np.arange(nz)
-        sel_r = (kr * dr >= 2 * run.d) & ((kr + 1) * dr <= run.R_cont - run.d)
-        sel_z = (jz >= 1) & ((jz + 1) * dz <= z_s - 0.5 * run.d)
-        if not np.any(sel_z):
-            sel_z = (jz + 1) * dz <= z_s
-        sel = sel_r[:, None] & sel_z[None, :]
         if np.any(sel):
-            vol = float(np.sum(ring[:, None] * np.ones(nz)[None, :] * sel))
             phi_b = [float(np.sum(v_b[b][sel]) / (vol * len(win.blocks[b]))) for b in range(nb)]
             phi_bulk = float(np.sum(v_b.sum(0)[sel]) / (vol * n_st))
             phi_err = _se(phi_b)
