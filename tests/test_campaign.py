@@ -171,3 +171,15 @@ out: runs
     assert len(starts) == 2 and starts[0]["resume"] is False and starts[1]["resume"] is True
     assert [e["status"] for e in ev if e["event"] == "end"] == ["done"]
     assert (d / "summary.json").exists()
+
+
+@pytest.mark.parametrize("command", ["campaign", "run"])
+@pytest.mark.parametrize("value", ["0", "-3", "many"])
+def test_max_steps_below_one_is_refused_alike(command, value, tmp_path, capsys):
+    """`campaign --max-steps` refuses what `run --max-steps` refuses (argparse: exit 2, before any
+    file is read), naming the option, the value and the allowed range."""
+    with pytest.raises(SystemExit) as exc:
+        main([command, str(tmp_path / "never_read.yaml"), "--max-steps", value])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert f"argument --max-steps: got {value if value != 'many' else repr(value)}; allowed: a whole number of steps, 1 or more" in err

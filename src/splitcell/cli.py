@@ -222,9 +222,9 @@ def _positive_int(text: str) -> int:
     try:
         v = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number of steps") from None
+        raise argparse.ArgumentTypeError(f"got {text!r}; allowed: a whole number of steps, 1 or more") from None
     if v < 1:
-        raise argparse.ArgumentTypeError(f"{v}: give at least 1 step")
+        raise argparse.ArgumentTypeError(f"got {v}; allowed: a whole number of steps, 1 or more")
     return v
 
 
@@ -278,7 +278,7 @@ def main(argv: list[str] | None = None) -> int:
     m.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://host:8786 (default: a local cluster)")
     m.add_argument("--workers", type=int, help="worker processes of the local CPU cluster (default: one per core, at most one per run)")
     m.add_argument("--device", help="cpu, cuda or cuda:N for every run (default: each scene's)")
-    m.add_argument("--max-steps", type=int, help="stop each run after this many steps, leaving a checkpoint (continue by running again)")
+    m.add_argument("--max-steps", type=_positive_int, help="stop each run after this many steps, leaving a checkpoint (continue by running again)")
     m.add_argument("--rerun", action="store_true", help="run again from the start, also the finished runs")
     m.add_argument("--validate", action="store_true", help="only check every combination and list the runs")
     m.add_argument("--quiet", action="store_true", help="no progress bar")
