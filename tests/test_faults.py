@@ -175,3 +175,63 @@ def test_unreadable_scene_file(tmp_path, monkeypatch, capsys):
     assert main(["validate", str(p)]) == 2
     err = capsys.readouterr().err
     assert "scene.yaml" in err and "cannot read the scene file: Permission denied" in err and "chmod" in err
+
+
+def _model_arrays(n: int = 4):
+    """A State- and Contacts-like pair (the attributes restore uses) of n spheres on the CPU."""
+    import types
+
+    import warp as wp
+
+    st = types.SimpleNamespace(arrays=["x", "x_lo", "v"], step=0, time=0.0)
+    for k in st.arrays:
+        setattr(st, k, wp.zeros(n, dtype=wp.vec3, device="cpu"))
+    ct = types.SimpleNamespace(arrays=["count"], device="cpu", count=wp.zeros(n, dtype=wp.int32, device="cpu"),
+                               wall_ntri=wp.zeros(n, dtype=wp.int32, device="cpu"))
+    return st, ct
+
+
+def _checkpoint_data(n: int = 4) -> dict:
+    rng = np.random.default_rng(5)
+    data = {"state.x": rng.random((n, 3)).astype(np.float32), "state.x_lo": np.zeros((n, 3), np.float32),
+            "state.v": rng.random((n, 3)).astype(np.float32), "contacts.count": np.arange(n, dtype=np.int32)}
+    data.update({k: np.asarray(7) for k in ("scalar.step", "scalar.capacity", "scalar.builds", "scalar.torque_steps")})
+    data["scalar.time"] = np.asarray(0.25)
+    return data
+
+
+@pytest.mark.parametrize("damage, named", [
+    ("drop contacts.count", "lacks contacts.count"),
+    ("drop state.v", "lacks state.v"),
+    ("short state.x", "state.x (3 rows, the model has 4)"),
+    ("scalar state.v", "state.v (no rows, the model has 4)"),
+])
+def test_checkpoint_that_does_not_fit_the_model_is_a_checkpoint_error(damage, named):
+    """restore on a checkpoint missing an array or with other sphere counts: CheckpointError naming
+    the array and the fix (not a bare ValueError)."""
+    data = _checkpoint_data()
+    what, key = damage.split(" ")
+    if what == "drop":
+        del data[key]
+    elif what == "short":
+        data[key] = data[key][:3]
+    else:
+        data[key] = np.asarray(1.0)
+    st, ct = _model_arrays()
+    with pytest.raises(checkpoint.CheckpointError) as exc:
+        checkpoint.restore(data, state=st, contacts=ct)
+    assert named in str(exc.value) and "without --resume" in str(exc.value)
+
+
+def test_checkpoint_without_the_low_position_parts_restores():
+    """A checkpoint written before positions had a low part (no state.x_lo) restores with x_lo = 0
+    (exact) instead of being refused as a model mismatch."""
+    data = _checkpoint_data()
+    del data["state.x_lo"]
+    st, ct = _model_arrays()
+    st.x_lo.fill_(1.0)
+    checkpoint.restore(data, state=st, contacts=ct)
+    np.testing.assert_array_equal(st.x.numpy(), data["state.x"])
+    np.testing.assert_array_equal(st.x_lo.numpy(), np.zeros((4, 3), np.float32))
+    np.testing.assert_array_equal(ct.count.numpy(), data["contacts.count"])
+    assert (st.step, st.time, ct.capacity, ct.wall_ntri.numpy().tolist()) == (7, 0.25, 7, [-1] * 4)

@@ -80,20 +80,28 @@ def load(path: Path) -> dict:
 
 
 def restore(data: dict, *, state: State, contacts: Contacts) -> None:
-    """Put a checkpoint's arrays into freshly built State and Contacts of the same model."""
-    missing = [k for k in contacts.arrays if f"contacts.{k}" not in data]
+    """Put a checkpoint's arrays into freshly built State and Contacts of the same model;
+    CheckpointError (with what to do) when the checkpoint does not fit them."""
+    fix = ("it cannot be resumed from: start the run again without --resume (the run's other files are rewritten), "
+           "or resume with the scene and the splitcell version that wrote it")
+    missing = [f"contacts.{k}" for k in contacts.arrays if f"contacts.{k}" not in data]
     if missing:
-        raise ValueError(
+        raise CheckpointError(
             f"the checkpoint lacks {', '.join(missing)}: it was written by an older splitcell whose "
-            "neighbour-list layout differs; rerun the scene from the start (delete the checkpoint)"
+            f"neighbour-list layout differs; {fix}"
         )
+    # the low parts of the positions (x_lo, body_x_lo, body_q_lo) may be absent: written before them, 0 is exact
+    missing = [f"state.{k}" for k in state.arrays if f"state.{k}" not in data and not k.endswith("_lo")]
+    if missing:
+        raise CheckpointError(f"the checkpoint lacks {', '.join(missing)}: not a complete splitcell checkpoint; {fix}")
+    bad = [f"state.{k} ({np.shape(data[f'state.{k}'])[0] if np.ndim(data[f'state.{k}']) else 'no'} rows, the model has "
+           f"{getattr(state, k).shape[0]})" for k in state.arrays
+           if f"state.{k}" in data and np.shape(data[f"state.{k}"])[:1] != (getattr(state, k).shape[0],)]
+    if bad:
+        raise CheckpointError(f"its state arrays {', '.join(bad)} do not match this scene's model (sphere or clump counts "
+                              f"differ); {fix}")
     import warp as wp
 
-    bad = [k for k in state.arrays if data[f"state.{k}"].shape[0] != getattr(state, k).shape[0]] if all(
-        f"state.{k}" in data for k in state.arrays) else list(state.arrays)
-    if bad:
-        raise ValueError(f"its state arrays ({', '.join(bad)}) do not match this scene's model (sphere counts differ); "
-                         "rerun the scene from the start without --resume")
     contacts.capacity = int(data["scalar.capacity"])
     dev = contacts.device
     for k in contacts.arrays:
