@@ -39,7 +39,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # (id, file, old, new, test files, what it breaks)
 MUTATIONS = [
-    ("e_in_sign", "src/splitcell/frames.py", "    e_in = -np.column_stack(", "    e_in = np.column_stack(",
+    ("e_in_sign", "src/splitcell/frames.py", "    out[:, 1] = (0.0 + a0 * -cx) + a1 * -cy", "    out[:, 1] = (0.0 + a0 * cx) + a1 * cy",
      ["tests/test_frames.py::test_order_and_tracers_recover_theta_S_and_sign[10.0-2.0]"], "split-bottom frame: e_in points away from the axis (theta_av sign)"),
     ("omega_sign_ignored", "src/splitcell/measure.py", "self.omega_sign = 1.0 if scene.drive.omega >= 0 else -1.0",
      "self.omega_sign = 1.0", ["tests/test_frames.py::test_order_and_tracers_recover_theta_S_and_sign[10.0--2.0]"], "split-bottom frame: e_flow = e_phi even for Omega < 0"),
