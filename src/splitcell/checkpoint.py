@@ -3,6 +3,15 @@
 The file is written to a temporary name and renamed over the old one, so a process killed at
 any moment leaves either the previous checkpoint or the new one, never a mix; a write that fails
 (disk full, read-only folder) removes its temporary file and leaves the previous checkpoint.
+
+`save` writes in the caller's thread. `CheckpointWriter` (the runner's, issue 19) copies the
+arrays to host buffers in the caller's thread (on a GPU the device-to-host copy, into pinned
+buffers kept for the run) and writes the file in a background thread: the stepping goes on
+while the ~300 MB of a paper-sized state are written. The rename waits for `after` tickets (the
+run.h5 backup and the VTK frames queued before the checkpoint, io/background.py), so the new
+checkpoint appears only once every row and frame up to its step is on disk; if one of those
+writes failed, the checkpoint is not renamed (the failed writer raises its own error). At most
+one checkpoint is pending: the next one, and close, wait for it.
 """
 
 from __future__ import annotations
@@ -10,10 +19,12 @@ from __future__ import annotations
 import os
 import zipfile
 from pathlib import Path
+from typing import Callable, Iterable
 
 import numpy as np
 
 from . import chaos
+from .io.background import Background, Ticket
 from .model import Contacts, State
 
 REQUIRED = ("scalar.step", "scalar.time", "scalar.capacity", "scalar.builds", "scalar.torque_steps", "scalar.scene_yaml",
@@ -36,11 +47,11 @@ def write_text_atomic(path: Path, text: str) -> None:
         raise
 
 
-def save(path: Path, *, state: State, contacts: Contacts, arrays: dict, extra: dict) -> None:
-    """Write arrays and scalars; a crash during the write leaves the previous checkpoint intact."""
-    data = {f"state.{k}": getattr(state, k).numpy() for k in state.arrays}
-    data.update({f"contacts.{k}": getattr(contacts, k).numpy() for k in contacts.arrays})
-    data.update(arrays)  # host arrays under their full names ("layout.x", "profile.sum", ...)
+def collect(host: dict, contacts: Contacts, state: State, arrays: dict, extra: dict) -> dict:
+    """A checkpoint's named arrays: the host copies of State and Contacts (`host`, by full name),
+    the host arrays (copied: the caller may change them later) and the scalars."""
+    data = dict(host)
+    data.update({k: np.array(v, copy=True) for k, v in arrays.items()})  # "layout.x", "profile.sum", ...
     scalars = dict(
         step=state.step,
         time=state.time,
@@ -51,14 +62,116 @@ def save(path: Path, *, state: State, contacts: Contacts, arrays: dict, extra: d
     scalars.update(extra)
     for k, v in scalars.items():
         data[f"scalar.{k}"] = np.asarray(v)
+    return data
+
+
+def _device_arrays(state: State, contacts: Contacts) -> list[tuple[str, object]]:
+    return [(f"state.{k}", getattr(state, k)) for k in state.arrays] + [
+        (f"contacts.{k}", getattr(contacts, k)) for k in contacts.arrays
+    ]
+
+
+def host_copy(state: State, contacts: Contacts) -> dict:
+    """Fresh host copies of every State and Contacts array a checkpoint holds."""
+    return {k: np.array(a.numpy(), copy=True) if a.device.is_cpu else a.numpy() for k, a in _device_arrays(state, contacts)}
+
+
+def _write_member(zf: zipfile.ZipFile, name: str, a: np.ndarray) -> None:
+    """One array as NAME.npy in the archive, as np.savez stores it (no compression), written
+    from the array's memory (np.savez copies it chunk by chunk with tobytes first)."""
+    if not a.flags.c_contiguous:
+        a = a.copy(order="C")  # (np.ascontiguousarray would make a 0-d array 1-d)
+    with zf.open(name + ".npy", "w", force_zip64=True) as f:
+        np.lib.format.write_array_header_2_0(f, np.lib.format.header_data_from_array_1_0(a))
+        if a.dtype.hasobject:
+            raise ValueError(f"checkpoint array {name} holds Python objects")
+        mem = memoryview(a.reshape(-1).view(np.uint8)) if a.size else b""
+        step = 64 << 20
+        for i in range(0, len(mem), step):
+            f.write(mem[i:i + step])
+
+
+def write_npz(path: Path, data: dict, *, before_rename: Callable[[], bool] | None = None) -> bool:
+    """Write `data` (name -> array) as an .npz at a temporary name and rename it over `path`;
+    a failed or interrupted write removes the temporary and leaves the previous file.
+    `before_rename` (the background writer's wait for the backup) returning False: not renamed.
+    Returns whether the file was renamed."""
+    path = Path(path)
     tmp = path.with_name(path.name + ".tmp.npz")
     try:
-        np.savez(tmp, **data)
+        with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_STORED, allowZip64=True) as zf:
+            for k, v in data.items():
+                _write_member(zf, k, np.asarray(v))
         chaos.point("checkpoint.written")
+        if before_rename is not None and not before_rename():
+            tmp.unlink(missing_ok=True)
+            return False
         os.replace(tmp, path)
+        return True
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+def save(path: Path, *, state: State, contacts: Contacts, arrays: dict, extra: dict) -> None:
+    """Write arrays and scalars now; a crash during the write leaves the previous checkpoint intact."""
+    write_npz(path, collect(host_copy(state, contacts), contacts, state, arrays, extra))
+
+
+class CheckpointWriter:
+    """Checkpoints written in a background thread after a synchronous host copy (module docstring).
+
+    submit(): wait for the previous checkpoint (re-raising its error), copy State and Contacts
+    into the host buffers, queue the write; the file is renamed once every `after` ticket
+    (run.h5's backup, the VTK queue) reports its writes done. drain() waits for the pending one;
+    close() drains and stops the thread. Errors of a write are raised at the next submit, drain
+    or close. asynchronous=False: submit writes before it returns (the same file)."""
+
+    def __init__(self, *, asynchronous: bool = True) -> None:
+        self._bg = Background("checkpoint", depth=1) if asynchronous else None
+        self._buf: dict[str, object] = {}  # full name -> host wp.array (pinned for a CUDA source)
+        self.written = 0  # checkpoints renamed into place
+        self.dropped = 0  # not renamed: a write they wait for failed
+
+    def _copy(self, state: State, contacts: Contacts) -> dict:
+        import warp as wp
+
+        out, dev = {}, None
+        for k, a in _device_arrays(state, contacts):
+            b = self._buf.get(k)
+            if b is None or b.shape != a.shape or b.dtype != a.dtype:
+                b = wp.empty(a.shape, dtype=a.dtype, device="cpu", pinned=a.device.is_cuda)
+                self._buf[k] = b
+            wp.copy(b, a)
+            dev = a.device if a.device.is_cuda else dev
+            out[k] = b.numpy()  # a view of the buffer: the write reads it before the next copy
+        if dev is not None:
+            wp.synchronize_device(dev)  # the device-to-host copies are done
+        return out
+
+    def submit(self, path: Path, *, state: State, contacts: Contacts, arrays: dict, extra: dict,
+               after: Iterable[Ticket] = ()) -> None:
+        self.drain()  # the buffers are free again, and memory holds one pending checkpoint at most
+        if self._bg is None:
+            data = collect(host_copy(state, contacts), contacts, state, arrays, extra)
+            self._write(path, data, list(after))
+            return
+        data = collect(self._copy(state, contacts), contacts, state, arrays, extra)
+        self._bg.submit(self._write, Path(path), data, list(after))
+
+    def _write(self, path: Path, data: dict, after: list[Ticket]) -> None:
+        if write_npz(path, data, before_rename=lambda: all([t.wait() for t in after])):
+            self.written += 1
+        else:
+            self.dropped += 1
+
+    def drain(self) -> None:
+        if self._bg is not None:
+            self._bg.drain()
+
+    def close(self) -> None:
+        if self._bg is not None:
+            self._bg.close()
 
 
 def load(path: Path) -> dict:

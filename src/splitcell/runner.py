@@ -140,6 +140,7 @@ class _Loop:
     torque_rows: list = field(default_factory=list)
     h5: object = None
     vtk: object = None
+    ckpt: object = None  # checkpoint.CheckpointWriter: checkpoints written in the background
     bar: object = None
     t0: float = 0.0
     first_call: bool = True
@@ -392,6 +393,7 @@ class Runner:
         else:
             lp.h5 = HDF5Writer(self.h5_path, static=self._static(), provenance=self._provenance(), series=self.series, asynchronous=True)
             lp.vtk = self._vtk_writer(None) if sched.vtk_every else None
+        lp.ckpt = checkpoint.CheckpointWriter(asynchronous=True)
         if lp.phase >= PHASE_DRIVE:
             self._set_drive_end(lp)
         if self.resume_data is None:
@@ -408,14 +410,18 @@ class Runner:
         lp.t_end = int(round(lp.t_drive / self.sim.dt)) + lp.drive_total
 
     def _save(self, lp: _Loop) -> None:
+        """Checkpoint: the state copied to host buffers here, the file written in the background
+        (checkpoint.CheckpointWriter) and renamed only once the VTK frames queued so far are on
+        disk and run.h5.bak (queued behind the rows so far, io/hdf5.py backup_ticket) holds every
+        row up to this step: a kill at any moment leaves a checkpoint whose rows and frames are on disk."""
         sim = self.sim
-        if lp.vtk is not None:
-            lp.vtk.drain()  # frames are written in the background (io/background.py): on disk before the checkpoint
-        lp.h5.backup()  # (drains its queue first) run.h5.bak: what resuming falls back to if run.h5 is left unreadable
-        checkpoint.save(
+        after = [lp.vtk.ticket()] if lp.vtk is not None else []
+        after.append(lp.h5.backup_ticket())  # run.h5.bak: what resuming falls back to if run.h5 is left unreadable
+        lp.ckpt.submit(
             self.ckpt_path,
             state=sim.state,
             contacts=sim.contacts,
+            after=after,
             arrays={
                 **self._layout_arrays(),
                 "profile.sum": lp.prof.sum,
@@ -567,20 +573,25 @@ class Runner:
             lp.bar = None
 
     def _close(self, lp: _Loop, final: bool = False) -> None:
-        """The one close-out of the writers; `final` adds the final snapshot and VTK frame."""
+        """The one close-out of the writers; `final` adds the final snapshot and VTK frame and
+        leaves the checkpoint writer open for the final checkpoint (_finish closes it)."""
         self._close_bar(lp)
         try:
-            if final:
-                self._snapshot(lp.h5, "final")
-            lp.h5.close()  # drains the background writes; a failed one raises here
-        except BaseException:
+            try:
+                if final:
+                    self._snapshot(lp.h5, "final")
+                lp.h5.close()  # drains the background writes; a failed one raises here
+            except BaseException:
+                if lp.vtk is not None:
+                    lp.vtk.close()  # its queued frames still written, then the error goes on
+                raise
             if lp.vtk is not None:
-                lp.vtk.close()  # its queued frames still written, then the error goes on
-            raise
-        if lp.vtk is not None:
-            if final and lp.sched.vtk_every and self.sim.state.step % lp.sched.vtk_every != 0:
-                self._vtk_frame(lp.vtk)
-            lp.vtk.close()
+                if final and lp.sched.vtk_every and self.sim.state.step % lp.sched.vtk_every != 0:
+                    self._vtk_frame(lp.vtk)
+                lp.vtk.close()
+        finally:
+            if not final:
+                lp.ckpt.close()  # waits for the pending checkpoint (its tickets are done: the writers closed)
 
     def _finish(self, lp: _Loop) -> dict:
         """Final outputs, checkpoint, summary.json, picture and analysis."""
@@ -589,7 +600,7 @@ class Runner:
         loop_s = time.perf_counter() - lp.t0
         t_end_wall = time.perf_counter()
         self._close(lp, final=True)
-        self._save(lp)
+        self._save(lp)  # written in the background while the summary is computed
         self.timings.add("final outputs", time.perf_counter() - t_end_wall)
         summary = self._summary(wall, lp.settle_time, lp.t_drive, lp.drive_steps, lp.torque_rows, lp.prof)
         t_drive = lp.t_drive
@@ -610,6 +621,8 @@ class Runner:
                     summary["picture"] = str(self.cell.picture(self.out))
             except RuntimeError as exc:  # no pyvista or no OpenGL here: the data are all saved
                 summary["picture"] = f"not rendered: {exc}"
+        with self.timings("final outputs"):
+            lp.ckpt.close()  # the final checkpoint is in place before summary.json says the run is done
         summary["timings_s"] = self._timings(loop_s)
         checkpoint.write_text_atomic(self.out / "summary.json", json.dumps(summary, indent=2))
         if sc.measurements.any:

@@ -11,7 +11,10 @@ and runs in one worker thread per writer, in the order submitted. Guarantees:
   submit, drain or close, and the writes queued after it are skipped (nothing is written out
   of order after a failure);
 - exit: a writer not closed is drained at interpreter exit (atexit);
-- memory: at most `depth` writes wait in the queue; a further submit blocks until one is done.
+- memory: at most `depth` writes wait in the queue; a further submit blocks until one is done;
+- tickets: `ticket(fn)` queues fn like submit and returns a Ticket whose wait() returns True
+  once fn (and so every write queued before it) has run without error, False when it failed or
+  was skipped after an earlier failure; another thread (the checkpoint writer) can wait on it.
 
 A kill -9 loses at most the queued writes, all of them after the last checkpoint (a resume
 truncates those rows and writes them again).
@@ -25,6 +28,24 @@ import threading
 import weakref
 
 _LIVE: "weakref.WeakSet[Background]" = weakref.WeakSet()
+
+
+class Ticket:
+    """Done-flag of one queued write: wait() blocks until it ran (True) or failed or was skipped (False)."""
+
+    def __init__(self, done: bool = False) -> None:
+        self._event = threading.Event()
+        self.ok = done
+        if done:
+            self._event.set()
+
+    def _finish(self, ok: bool) -> None:
+        self.ok = ok
+        self._event.set()
+
+    def wait(self, timeout: float | None = None) -> bool:
+        self._event.wait(timeout)
+        return self.ok
 
 
 class Background:
@@ -43,13 +64,19 @@ class Background:
             try:
                 if item is None:
                     return
-                fn, args, kwargs = item
-                if not self._failed:
-                    try:
-                        fn(*args, **kwargs)
-                    except BaseException as exc:  # noqa: BLE001 - re-raised in the caller's thread
-                        self._error = exc
-                        self._failed = True
+                fn, args, kwargs, ticket = item
+                ok = False
+                try:
+                    if not self._failed:
+                        try:
+                            fn(*args, **kwargs)
+                            ok = True
+                        except BaseException as exc:  # noqa: BLE001 - re-raised in the caller's thread
+                            self._error = exc
+                            self._failed = True
+                finally:
+                    if ticket is not None:
+                        ticket._finish(ok)
             finally:
                 self._q.task_done()
 
@@ -63,7 +90,16 @@ class Background:
         self.check()
         if self._closed:
             raise RuntimeError("background writer is closed")
-        self._q.put((fn, args, kwargs))
+        self._q.put((fn, args, kwargs, None))
+
+    def ticket(self, fn=None, *args) -> Ticket:
+        """Queue fn(*args) (None: nothing, a mark in the queue) and return its Ticket."""
+        self.check()
+        if self._closed:
+            raise RuntimeError("background writer is closed")
+        t = Ticket()
+        self._q.put((fn if fn is not None else _nothing, args, {}, t))
+        return t
 
     def drain(self) -> None:
         """Wait for every queued write; re-raise a write's error."""
@@ -79,6 +115,10 @@ class Background:
             self._thread.join()
             self._closed = True
         self.check()
+
+
+def _nothing() -> None:
+    pass
 
 
 @atexit.register

@@ -24,7 +24,7 @@ import h5py
 import numpy as np
 
 from .. import chaos
-from .background import Background
+from .background import Background, Ticket
 
 STEP_SERIES = "step"
 """Name of the always-present int64 step series."""
@@ -155,6 +155,18 @@ class HDF5Writer:
         taken with every checkpoint: resuming falls back to it if the file was left unreadable.
         Drains the queued writes first, so the copy holds every row appended before the call."""
         self.drain()
+        self._backup_now()
+
+    def backup_ticket(self) -> Ticket:
+        """backup() queued behind the writes submitted so far (asynchronous; else done now): the
+        Ticket reports when the copy, which holds every row appended before the call, is in place.
+        The checkpoint writer renames its file only after it (checkpoint.CheckpointWriter)."""
+        if self._bg is None or self._bg._closed:
+            self.backup()
+            return Ticket(done=True)
+        return self._bg.ticket(self._backup_now)
+
+    def _backup_now(self) -> None:
         if self._file is not None:
             self._file.flush()
         tmp = self.path.with_name(self.path.name + ".bak.tmp")

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from .background import Background
+from .background import Background, Ticket
 
 PVD_NAME = "cell.pvd"
 """File name of the time-series collection inside ``out_dir``."""
@@ -165,6 +165,13 @@ class VTKWriter:
         """Wait for the queued frames (asynchronous); re-raise a failed write's error."""
         if self._bg is not None:
             self._bg.drain()
+
+    def ticket(self) -> Ticket:
+        """A mark behind the frames queued so far: its Ticket reports when they are all on disk
+        (asynchronous; else done now). The checkpoint writer renames its file only after it."""
+        if self._bg is None or self._bg._closed:
+            return Ticket(done=True)
+        return self._bg.ticket()
 
     # ------------------------------------------------------------------ public API
 
