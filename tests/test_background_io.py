@@ -126,3 +126,100 @@ def test_async_vtk_writes_the_same_frames(tmp_path):
         assert np.isfinite(b.points).all()
         for k in a.point_data:
             np.testing.assert_array_equal(a.point_data[k], b.point_data[k])
+
+
+# ---------------------------------------------------------------- checkpoints (checkpoint.CheckpointWriter)
+
+
+def test_checkpoint_npz_reads_back_like_np_savez(tmp_path):
+    """checkpoint.write_npz (arrays written from their memory) reads back with np.load exactly as
+    np.savez's file does: every dtype and shape a checkpoint holds (0-d text and numbers, empty,
+    strided, the vec3 and uint8 device arrays)."""
+    from splitcell import checkpoint
+
+    rng = np.random.default_rng(3)
+    data = {
+        "scalar.scene_yaml": np.asarray("name: x\nseed: 1\n"), "scalar.step": np.asarray(12),
+        "scalar.time": np.asarray(0.125), "profile.torque_rows": np.zeros((0, 2)),
+        "layout.x": rng.normal(size=(6, 3)), "strided": rng.normal(size=(4, 6))[:, ::2],
+        "contacts.hist": rng.normal(size=(10, 3)).astype(np.float32), "contacts.live": rng.integers(0, 2, 10, dtype=np.uint8),
+        "state.body_q": rng.normal(size=(3, 4)).astype(np.float32), "contacts.idx": rng.integers(-1, 9, 10, dtype=np.int32),
+    }
+    checkpoint.write_npz(tmp_path / "a.npz", data)
+    np.savez(tmp_path / "b.npz", **data)
+    a, b = dict(np.load(tmp_path / "a.npz")), dict(np.load(tmp_path / "b.npz"))
+    assert sorted(a) == sorted(b) == sorted(data)
+    for k in data:
+        assert a[k].dtype == b[k].dtype and a[k].shape == b[k].shape and np.array_equal(a[k], b[k]), k
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["a.npz", "b.npz"]  # no temporary left
+
+
+class _Dev:
+    """A State/Contacts stand-in: warp arrays on the CPU under `arrays`."""
+
+    def __init__(self, **arrays):
+        import warp as wp
+
+        self.arrays = list(arrays)
+        for k, v in arrays.items():
+            setattr(self, k, wp.array(v, dtype=wp.vec3 if v.ndim == 2 else wp.int32, device="cpu"))
+        self.step, self.time, self.capacity, self.builds, self.torque_steps = 7, 0.5, 16, 3, 0
+
+
+def test_background_checkpoint_waits_for_the_backup_and_holds_the_submitted_state(tmp_path):
+    """CheckpointWriter: the state is copied at submit (later changes are not in the file), and the
+    file is renamed only after run.h5.bak (queued behind the rows so far) is in place."""
+    from splitcell import checkpoint
+
+    h5 = _fill(tmp_path / "run.h5", True, rows=5)
+    gate = threading.Event()
+    h5._bg.submit(gate.wait, 10.0)  # hold the HDF5 worker: the backup cannot run yet
+    h5.append(60, {"x": 6.0, "y": 0.0})
+    x = np.arange(12.0).reshape(4, 3)
+    st, co = _Dev(x=x), _Dev(count=np.array([1, 2, 3, 4]))
+    backup = h5.backup_ticket()
+    reached = threading.Event()
+
+    class Spy:  # the writer's wait for the backup, seen from here
+        def wait(self):
+            reached.set()
+            return backup.wait()
+
+    w = checkpoint.CheckpointWriter()
+    w.submit(tmp_path / "checkpoint.npz", state=st, contacts=co, arrays={"layout.x": x}, extra={"phase": 1}, after=[Spy()])
+    st.x.zero_()  # the stepping goes on: the checkpoint holds the state at submit
+    h5.append(70, {"x": 7.0, "y": 0.0})  # after the checkpoint: not in the backup
+    assert reached.wait(10.0), "the writer did not wait for the backup before the rename"
+    assert (tmp_path / "checkpoint.npz.tmp.npz").exists() and not (tmp_path / "checkpoint.npz").exists()
+    assert not h5.backup_path.exists()
+    gate.set()
+    w.close()
+    h5.close()
+    d = np.load(tmp_path / "checkpoint.npz")
+    assert np.array_equal(d["state.x"], x.astype(np.float32)) and list(d["contacts.count"]) == [1, 2, 3, 4]
+    assert int(d["scalar.step"]) == 7 and w.written == 1
+    with h5py.File(h5.backup_path, "r") as f:
+        assert list(f["series/step"][-2:]) == [50, 60]
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["checkpoint.npz", "run.h5", "run.h5.bak"]
+
+
+def test_background_checkpoint_is_not_renamed_after_a_failed_hdf5_write(tmp_path):
+    """A run.h5 write that fails before the backup: the new checkpoint is dropped (the previous one
+    stays byte for byte, no temporary), and the HDF5 writer raises the error."""
+    from splitcell import checkpoint
+
+    p = tmp_path / "checkpoint.npz"
+    p.write_bytes(b"previous checkpoint")
+    h5 = HDF5Writer(tmp_path / "run.h5", static={}, provenance={}, series={"x": "m"}, asynchronous=True)
+    gate = threading.Event()
+    h5._bg.submit(gate.wait, 10.0)  # the failure comes after the backup was asked for
+    h5.append_table("t", 1, {"v": np.zeros((3, 2))}, {})
+    h5.append_table("t", 2, {"v": np.zeros((3, 5))}, {})  # wrong row shape: fails in the worker
+    w = checkpoint.CheckpointWriter()
+    w.submit(p, state=_Dev(x=np.ones((2, 3))), contacts=_Dev(), arrays={}, extra={}, after=[h5.backup_ticket()])
+    gate.set()
+    w.close()
+    assert p.read_bytes() == b"previous checkpoint" and w.dropped == 1 and w.written == 0
+    with pytest.raises((TypeError, ValueError, OSError)):
+        h5.close()
+    assert not h5.backup_path.exists() and sorted(x.name for x in tmp_path.iterdir()) == ["checkpoint.npz", "run.h5"]
