@@ -13,10 +13,11 @@ the series and measurement tables written up to a mid-run checkpoint. Times (wal
 - host copy: every State/Contacts array copied to host memory (on a GPU this is the
   device-to-host copy; here a memcpy, what the background checkpoint's synchronous part costs);
 - backup: run.h5 copied to run.h5.bak (flush, copyfile, rename);
-- write: the .npz written to its temporary name and renamed (checkpoint.write_npz, what
-  checkpoint.save does; `--savez` also times numpy's np.savez for the same arrays);
-- the whole save as the stepping thread sees it: synchronous (checkpoint.save then the backup)
-  and background (CheckpointWriter.submit: the host copy; the write overlaps the next steps).
+- write: the .npz written to its temporary name by np.savez (stored, not compressed) and
+  renamed (checkpoint.write_npz);
+- the whole save as the stepping thread sees it: before (backup, np.savez, rename) and now
+  (CheckpointWriter.submit: the tickets, the host copy and the queue; the write and the backup
+  overlap the next steps), and now from submit to the file in place.
 """
 
 import argparse
@@ -42,7 +43,6 @@ def main() -> None:
     ap.add_argument("--out", default="/tmp/ckpt_cost")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--h5-mb", type=float, default=40.0)
-    ap.add_argument("--savez", action="store_true", help="also time numpy's np.savez (the writer before issue 19)")
     a = ap.parse_args()
     import warp as wp
 
@@ -50,8 +50,7 @@ def main() -> None:
     from splitcell import checkpoint, simulation
     from splitcell.io.hdf5 import HDF5Writer
     from splitcell.scene import load_scene
-    from splitcell.simulation import Layout
-    from splitcell.fill import Bodies
+    from splitcell.grains import Bodies, Layout
 
     out = pathlib.Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -89,42 +88,41 @@ def main() -> None:
     h5 = HDF5Writer(out / "run.h5", static=_static(sim), provenance={}, series={"t": "s"}, asynchronous=True)
     h5._require_open().create_dataset("measure_stand_in", data=np.random.default_rng(0).integers(
         0, 255, int(a.h5_mb * 1e6), dtype=np.uint8))
-    h5.drain()
     h5._file.flush()
     h5_mb = os.path.getsize(out / "run.h5") / 1e6
     ext = dict(step=1, time=0.1, capacity=co.capacity, builds=0, torque_steps=0, scene_yaml="x", phase=1)
     arrays = {**layout_arrays, "profile.sum": np.zeros(40), "profile.count": np.zeros(40),
               "profile.torque_rows": np.zeros((0, 2))}
-
-    def host_copy():
-        return checkpoint.host_copy(st, co)
-
-    t_copy = best(host_copy, a.repeat)
-    data = checkpoint.collect(host_copy(), co, st, arrays, ext)
     path = out / "checkpoint.npz"
-    t_write = best(lambda: checkpoint.write_npz(path, data), a.repeat)
-    t_backup = best(h5.backup, a.repeat)
-    print(f"\nrun.h5 {h5_mb:.1f} MB; checkpoint.npz {os.path.getsize(path) / 1e6:.1f} MB")
-    print(f"host copy of the arrays (GPU: device->host)   {t_copy:7.3f} s")
-    print(f"write .npz + rename (checkpoint.write_npz)    {t_write:7.3f} s")
-    if a.savez:
-        tmp = out / "savez.npz"
-        t_savez = best(lambda: np.savez(tmp, **data), a.repeat)
-        print(f"np.savez of the same arrays                   {t_savez:7.3f} s")
-    print(f"run.h5 -> run.h5.bak (HDF5Writer.backup)      {t_backup:7.3f} s")
-    t_sync = best(lambda: (h5.backup(), checkpoint.save(path, state=st, contacts=co, arrays=arrays, extra=ext)), a.repeat)
-    print(f"synchronous save (backup + checkpoint.save)   {t_sync:7.3f} s")
     w = checkpoint.CheckpointWriter()
-    w.submit(path, state=st, contacts=co, arrays=arrays, extra=ext, after=h5.backup_async())
-    w.drain()
+    t_copy = best(lambda: w._copy(st, co), a.repeat)
+    data = checkpoint.collect(checkpoint.host_arrays(st, co), co, st, arrays, ext)
+    t_write = best(lambda: checkpoint.write_npz(path, data), a.repeat)
+    tmp = out / "checkpoint.npz.tmp.npz"
+    t_backup = best(h5.backup, a.repeat)
+    # before issue 19 (runner._save): run.h5 backup, then np.savez of the arrays and the rename, all in the stepping thread
+    t_before = best(lambda: (h5.backup(), np.savez(tmp, **checkpoint.collect(checkpoint.host_arrays(st, co), co, st,
+                                                                            arrays, ext)), os.replace(tmp, path)), a.repeat)
 
-    def background():
-        w.submit(path, state=st, contacts=co, arrays=arrays, extra=ext, after=h5.backup_async())
+    def background():  # what the stepping thread does now (runner._save): tickets, host copy, queue
+        w.submit(path, state=st, contacts=co, arrays=arrays, extra=ext, after=[h5.backup_ticket()])
 
-    t_bg = best(lambda: (w.drain(), background()), a.repeat)  # the drain waits for the previous one
+    ts_part, ts_all = [], []
+    for _ in range(a.repeat):
+        t = time.perf_counter()
+        background()
+        ts_part.append(time.perf_counter() - t)
+        w.drain()
+        ts_all.append(time.perf_counter() - t)
     w.close()
-    print(f"background save, stepping thread's part       {t_bg:7.3f} s (the write runs meanwhile)")
     h5.close()
+    print(f"\nrun.h5 {h5_mb:.1f} MB; checkpoint.npz {os.path.getsize(path) / 1e6:.1f} MB (best of {a.repeat}, wall s)")
+    print(f"host copy into the writer's buffers (GPU: device->host)   {t_copy:7.3f}")
+    print(f"np.savez + rename (checkpoint.write_npz)                   {t_write:7.3f}")
+    print(f"run.h5 -> run.h5.bak (HDF5Writer.backup)                   {t_backup:7.3f}")
+    print(f"before: backup + np.savez + rename, in the stepping thread {t_before:7.3f}")
+    print(f"now: the stepping thread's part (copy, queue)              {min(ts_part):7.3f}")
+    print(f"now: submit to the file in place (the background's whole)  {min(ts_all):7.3f}")
 
 
 def _static(sim) -> dict:

@@ -131,29 +131,6 @@ def test_async_vtk_writes_the_same_frames(tmp_path):
 # ---------------------------------------------------------------- checkpoints (checkpoint.CheckpointWriter)
 
 
-def test_checkpoint_npz_reads_back_like_np_savez(tmp_path):
-    """checkpoint.write_npz (arrays written from their memory) reads back with np.load exactly as
-    np.savez's file does: every dtype and shape a checkpoint holds (0-d text and numbers, empty,
-    strided, the vec3 and uint8 device arrays)."""
-    from splitcell import checkpoint
-
-    rng = np.random.default_rng(3)
-    data = {
-        "scalar.scene_yaml": np.asarray("name: x\nseed: 1\n"), "scalar.step": np.asarray(12),
-        "scalar.time": np.asarray(0.125), "profile.torque_rows": np.zeros((0, 2)),
-        "layout.x": rng.normal(size=(6, 3)), "strided": rng.normal(size=(4, 6))[:, ::2],
-        "contacts.hist": rng.normal(size=(10, 3)).astype(np.float32), "contacts.live": rng.integers(0, 2, 10, dtype=np.uint8),
-        "state.body_q": rng.normal(size=(3, 4)).astype(np.float32), "contacts.idx": rng.integers(-1, 9, 10, dtype=np.int32),
-    }
-    checkpoint.write_npz(tmp_path / "a.npz", data)
-    np.savez(tmp_path / "b.npz", **data)
-    a, b = dict(np.load(tmp_path / "a.npz")), dict(np.load(tmp_path / "b.npz"))
-    assert sorted(a) == sorted(b) == sorted(data)
-    for k in data:
-        assert a[k].dtype == b[k].dtype and a[k].shape == b[k].shape and np.array_equal(a[k], b[k]), k
-    assert sorted(x.name for x in tmp_path.iterdir()) == ["a.npz", "b.npz"]  # no temporary left
-
-
 class _Dev:
     """A State/Contacts stand-in: warp arrays on the CPU under `arrays`."""
 

@@ -87,12 +87,11 @@ def test_failed_checkpoint_write_keeps_the_previous_one(tmp_path, monkeypatch):
     p = tmp_path / "checkpoint.npz"
     p.write_bytes(b"previous checkpoint")
 
-    def full(zf, name, a):  # the first array half written, then the disk is full
-        with zf.open(name + ".npy", "w") as f:
-            f.write(b"half")
-        raise OSError(errno.ENOSPC, "No space left on device", zf.filename)
+    def full(path, **data):
+        Path(path).write_bytes(b"half")
+        raise OSError(errno.ENOSPC, "No space left on device", str(path))
 
-    monkeypatch.setattr(checkpoint, "_write_member", full)
+    monkeypatch.setattr(np, "savez", full)
 
     class Empty:
         arrays = ()

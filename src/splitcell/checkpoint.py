@@ -71,24 +71,10 @@ def _device_arrays(state: State, contacts: Contacts) -> list[tuple[str, object]]
     ]
 
 
-def host_copy(state: State, contacts: Contacts) -> dict:
-    """Fresh host copies of every State and Contacts array a checkpoint holds."""
-    return {k: np.array(a.numpy(), copy=True) if a.device.is_cpu else a.numpy() for k, a in _device_arrays(state, contacts)}
-
-
-def _write_member(zf: zipfile.ZipFile, name: str, a: np.ndarray) -> None:
-    """One array as NAME.npy in the archive, as np.savez stores it (no compression), written
-    from the array's memory (np.savez copies it chunk by chunk with tobytes first)."""
-    if not a.flags.c_contiguous:
-        a = a.copy(order="C")  # (np.ascontiguousarray would make a 0-d array 1-d)
-    with zf.open(name + ".npy", "w", force_zip64=True) as f:
-        np.lib.format.write_array_header_2_0(f, np.lib.format.header_data_from_array_1_0(a))
-        if a.dtype.hasobject:
-            raise ValueError(f"checkpoint array {name} holds Python objects")
-        mem = memoryview(a.reshape(-1).view(np.uint8)) if a.size else b""
-        step = 64 << 20
-        for i in range(0, len(mem), step):
-            f.write(mem[i:i + step])
+def host_arrays(state: State, contacts: Contacts) -> dict:
+    """Every State and Contacts array a checkpoint holds, on the host (on the CPU device: views
+    of the arrays, valid until the next step changes them)."""
+    return {k: a.numpy() for k, a in _device_arrays(state, contacts)}
 
 
 def write_npz(path: Path, data: dict, *, before_rename: Callable[[], bool] | None = None) -> bool:
@@ -99,9 +85,7 @@ def write_npz(path: Path, data: dict, *, before_rename: Callable[[], bool] | Non
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp.npz")
     try:
-        with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_STORED, allowZip64=True) as zf:
-            for k, v in data.items():
-                _write_member(zf, k, np.asarray(v))
+        np.savez(tmp, **data)  # stored, not compressed (a .npz of its own measured slower: BENCHMARKS.md, issue 19)
         chaos.point("checkpoint.written")
         if before_rename is not None and not before_rename():
             tmp.unlink(missing_ok=True)
@@ -115,7 +99,7 @@ def write_npz(path: Path, data: dict, *, before_rename: Callable[[], bool] | Non
 
 def save(path: Path, *, state: State, contacts: Contacts, arrays: dict, extra: dict) -> None:
     """Write arrays and scalars now; a crash during the write leaves the previous checkpoint intact."""
-    write_npz(path, collect(host_copy(state, contacts), contacts, state, arrays, extra))
+    write_npz(path, collect(host_arrays(state, contacts), contacts, state, arrays, extra))
 
 
 class CheckpointWriter:
@@ -153,7 +137,7 @@ class CheckpointWriter:
                after: Iterable[Ticket] = ()) -> None:
         self.drain()  # the buffers are free again, and memory holds one pending checkpoint at most
         if self._bg is None:
-            data = collect(host_copy(state, contacts), contacts, state, arrays, extra)
+            data = collect(host_arrays(state, contacts), contacts, state, arrays, extra)
             self._write(path, data, list(after))
             return
         data = collect(self._copy(state, contacts), contacts, state, arrays, extra)
