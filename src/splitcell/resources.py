@@ -11,7 +11,8 @@ allocates (model.py: Model, State, Contacts; solver.py: the hash grid):
 - neighbour slots: `SLOTS` per sphere (the capacity grows from 16 to what dense packings need,
   measured 20 to 30), each 17 bytes (index 4, spring 12, live flag 1), twice (the next build
   writes spare buffers);
-- host: the same arrays pass through host memory (layout, model build, checkpoint copies), plus
+- host: the same arrays pass through host memory (layout, model build, the checkpoint writer's
+  host buffers, kept for the run), plus
   the fill's working arrays: the device figure again plus 300 bytes per sphere.
 On the CPU device and host are the same memory, so both figures count against it.
 
