@@ -85,7 +85,7 @@ def write_npz(path: Path, data: dict, *, before_rename: Callable[[], bool] | Non
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp.npz")
     try:
-        np.savez(tmp, **data)  # stored, not compressed (a .npz of its own measured slower: BENCHMARKS.md, issue 19)
+        np.savez(tmp, **data)  # stored, not compressed (a writer of its own measured slower: benchmarks/HISTORY.md, issue 19)
         chaos.point("checkpoint.written")
         if before_rename is not None and not before_rename():
             tmp.unlink(missing_ok=True)
