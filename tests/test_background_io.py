@@ -200,3 +200,20 @@ def test_background_checkpoint_is_not_renamed_after_a_failed_hdf5_write(tmp_path
     with pytest.raises((TypeError, ValueError, OSError)):
         h5.close()
     assert not h5.backup_path.exists() and sorted(x.name for x in tmp_path.iterdir()) == ["checkpoint.npz", "run.h5"]
+
+
+def test_a_write_queued_after_a_failure_is_refused_loudly():
+    """After a failed write, drain raises once; a later submit raises again rather than queue a
+    write the worker would skip (no silent loss), while a second drain or close is quiet."""
+    bg = Background("test-sticky")
+
+    def boom():
+        raise OSError(28, "No space left on device")
+
+    bg.submit(boom)
+    with pytest.raises(OSError):
+        bg.drain()
+    with pytest.raises(OSError):
+        bg.submit(print, "never written")
+    bg.drain()
+    bg.close()

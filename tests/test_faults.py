@@ -235,3 +235,32 @@ def test_checkpoint_without_the_low_position_parts_restores():
     np.testing.assert_array_equal(st.x_lo.numpy(), np.zeros((4, 3), np.float32))
     np.testing.assert_array_equal(ct.count.numpy(), data["contacts.count"])
     assert (st.step, st.time, ct.capacity, ct.wall_ntri.numpy().tolist()) == (7, 0.25, 7, [-1] * 4)
+
+
+def test_an_error_mid_run_closes_the_writers(tmp_path, monkeypatch):
+    """An exception other than Ctrl-C or a guard stop (here an OSError from a sample) still closes
+    run.h5 and stops every background writer, so the file is readable at once and no worker
+    thread outlives the run (a Dask worker or a test process goes on)."""
+    import threading
+
+    from splitcell.io import background
+    from splitcell.runner import Runner
+
+    scene = load_scene(Path(__file__).parent / "data" / "tiny.yaml")
+    r = Runner(scene, tmp_path / "out", device="cpu", progress=False)
+    calls = {"n": 0}
+    real = Runner._op_series
+
+    def failing(self, lp, step):
+        calls["n"] += 1
+        if calls["n"] == 5:
+            raise OSError(errno.EIO, "Input/output error")
+        return real(self, lp, step)
+
+    monkeypatch.setattr(Runner, "_op_series", failing)
+    with pytest.raises(OSError, match="Input/output"):
+        r.run()
+    with h5py.File(tmp_path / "out" / "run.h5", "r") as f:  # closed by the runner: opens, holds rows
+        assert len(f["series/step"]) >= 1
+    alive = [t for t in threading.enumerate() if any(t is bg._thread for bg in list(background._LIVE))]
+    assert not alive, alive

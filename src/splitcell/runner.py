@@ -346,6 +346,15 @@ class Runner:
             raise RunError(
                 f"interrupted at step {self.sim.state.step}; continue with --resume from the last checkpoint in {self.out}"
             ) from None
+        except BaseException:
+            # any other exit (a guard stop, a full disk, a bug): the writers are closed too, so
+            # run.h5 is flushed and closed and no worker thread outlives the run; a second error
+            # from closing does not hide the first
+            try:
+                self._close(lp)
+            except BaseException:  # noqa: BLE001
+                pass
+            raise
         return self._finish(lp)
 
     # ------------------------------------------------------------------ the loop's parts
@@ -578,9 +587,11 @@ class Runner:
         self._close_bar(lp)
         try:
             try:
-                if final:
-                    self._snapshot(lp.h5, "final")
-                lp.h5.close()  # drains the background writes; a failed one raises here
+                try:
+                    if final:
+                        self._snapshot(lp.h5, "final")
+                finally:
+                    lp.h5.close()  # drains the background writes; a failed one raises here
             except BaseException:
                 if lp.vtk is not None:
                     lp.vtk.close()  # its queued frames still written, then the error goes on

@@ -51,8 +51,9 @@ class Ticket:
 class Background:
     def __init__(self, name: str, depth: int = 16) -> None:
         self._q: queue.Queue = queue.Queue(maxsize=depth)
-        self._error: BaseException | None = None  # raised once in the caller's thread
+        self._error: BaseException | None = None  # raised in the caller's thread (sticky)
         self._failed = False  # a write failed: the later ones are skipped
+        self._reported = False  # its error was raised in the caller's thread
         self._closed = False
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
         self._thread.start()
@@ -80,23 +81,25 @@ class Background:
             finally:
                 self._q.task_done()
 
-    def check(self) -> None:
-        """Re-raise (once) the error of a failed write."""
-        if self._error is not None:
-            exc, self._error = self._error, None
-            raise exc
+    def check(self, *, again: bool = True) -> None:
+        """Raise the error of a failed write. It stays for submit and ticket (again=True): a write
+        queued after a failure would be dropped, so it is refused loudly instead; drain and close
+        (again=False) raise it only if no call has raised it yet."""
+        if self._error is not None and (again or not self._reported):
+            self._reported = True
+            raise self._error
 
     def submit(self, fn, *args, **kwargs) -> None:
-        self.check()
         if self._closed:
             raise RuntimeError("background writer is closed")
+        self.check()
         self._q.put((fn, args, kwargs, None))
 
     def ticket(self, fn=None, *args) -> Ticket:
         """Queue fn(*args) (None: nothing, a mark in the queue) and return its Ticket."""
-        self.check()
         if self._closed:
             raise RuntimeError("background writer is closed")
+        self.check()
         t = Ticket()
         self._q.put((fn if fn is not None else _nothing, args, {}, t))
         return t
@@ -105,16 +108,18 @@ class Background:
         """Wait for every queued write; re-raise a write's error."""
         if not self._closed:
             self._q.join()
-        self.check()
+        self.check(again=False)
 
     def close(self) -> None:
-        """Drain, stop the thread, re-raise a write's error. Idempotent."""
-        if not self._closed:
-            self._q.join()
-            self._q.put(None)
-            self._thread.join()
-            self._closed = True
-        self.check()
+        """Drain, stop the thread, re-raise a write's error unless it was raised already.
+        Idempotent."""
+        if self._closed:
+            return
+        self._q.join()
+        self._q.put(None)
+        self._thread.join()
+        self._closed = True
+        self.check(again=False)
 
 
 def _nothing() -> None:
