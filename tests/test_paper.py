@@ -85,7 +85,8 @@ def test_rate_independence_and_combined_errors(tmp_path):
     pts = paper.point_table(runs)
     p = next(p for p in pts if p["aspect_ratio"] == 3.4 and p["omega_rad_s"] == 4.2)
     assert p["bulk_theta"]["n_runs"] == 3
-    assert p["bulk_theta"]["error"] == pytest.approx(0.2 / math.sqrt(3))  # se over the seeds, not the runs' 0.3
+    # seed se 0.2/sqrt(3) is below the runs' own 0.3/sqrt(3): the larger counts
+    assert p["bulk_theta"]["error"] == pytest.approx(0.3 / math.sqrt(3))
     rows = paper.claims(runs, pts)
     assert _claim(rows, "theta_rate_independent[rice 3.4 bulk]")["verdict"] == "agree"
     assert _claim(rows, "theta_rate_independent[rice 3.4 surface]")["verdict"] == "agree"
@@ -93,6 +94,17 @@ def test_rate_independence_and_combined_errors(tmp_path):
     runs = _rice_set(tmp_path / "rate", lambda ar, om: 30.0 - 4.0 * ar + 3.0 * math.log10(om), omegas=(4.2, 0.52))
     r = _claim(paper.claims(runs, paper.point_table(runs)), "theta_rate_independent[rice 3.4 bulk]")
     assert r["verdict"] == "disagree" and r["statistic"]["p"] < 1e-6 and r["note"]
+
+
+def test_combine_seeds_that_agree_keep_own_errors():
+    """Three seeds that agree exactly, each with its own error of 1 deg: the combined error is
+    1/sqrt(3), not the seed standard error 0 (which the z and chi2 tests would take as known)."""
+    v = paper.combine([(20.0, 1.0), (20.0, 1.0), (20.0, 1.0)])
+    assert v.value == 20.0 and v.n == 3 and v.error == pytest.approx(1 / math.sqrt(3))
+    # a seed scatter larger than the own errors counts: values 19, 20, 21 (sd 1) with own errors 0.1
+    v = paper.combine([(19.0, 0.1), (20.0, 0.1), (21.0, 0.1)])
+    assert v.error == pytest.approx(1 / math.sqrt(3))
+    assert paper.z_compare(paper.combine([(20.0, 1.0)] * 3), (21.0, 0.0))["z"] == pytest.approx(-math.sqrt(3))
 
 
 def test_missing_data_not_measured(tmp_path):

@@ -14,8 +14,9 @@ writes into OUT:
   window against k alignment strains) and what the slow ones would cost;
 - budget.json: the wall time each figure point would need for +-0.5 deg in theta_av.
 
-Seeds of one point (same sample, same Omega) are combined with transient.ensemble_value: mean
-+- standard error over the N seeds (N stated); one seed keeps its run's own error.
+Seeds of one point (same sample, same Omega) are combined with transient.ensemble_value: the
+mean over the N seeds (N stated), its error the larger of the standard error over the seeds and
+the runs' mean own error / sqrt(N); one seed keeps its run's own error.
 
 results.json is read through a small adapter (`_q`, `KEYS`) that takes the current keys and the
 names the analysis is expected to add (inertia-corrected torque, M_inf plateau, measured M_max,
@@ -294,15 +295,23 @@ class Value:
 
 
 def combine(pairs: list[tuple[float | None, float | None]]) -> Value:
-    """Seeds of one point: mean +- standard error over N >= 2 seeds (ensemble_value); one seed
-    keeps its run's own error."""
+    """Seeds of one point: the mean over N >= 2 seeds (ensemble_value), its error the larger of
+    the standard error over the seeds and the runs' mean own error / sqrt(N) (two or three seeds
+    that agree by chance would otherwise give a tiny error, then taken as a known sigma in the z
+    and chi2 tests); one seed keeps its run's own error."""
     pairs = [(v, e) for v, e in pairs if v is not None]
     if not pairs:
         return Value(None, None, 0, "no run has the value")
     if len(pairs) == 1:
         return Value(pairs[0][0], pairs[0][1], 1, "one run: its own error")
     ev = ensemble_value([v for v, _ in pairs])
-    return Value(ev.mean, ev.se, ev.n, f"mean +- standard error over N = {ev.n} seeds")
+    own = [e for _, e in pairs if e is not None and math.isfinite(e)]
+    own_se = float(np.mean(own)) / math.sqrt(ev.n) if own else None
+    if own_se is not None and own_se > ev.se:
+        return Value(ev.mean, own_se, ev.n, f"mean over N = {ev.n} seeds +- the runs' mean own error / sqrt(N) "
+                     "(larger than the seed standard error)")
+    return Value(ev.mean, ev.se, ev.n, f"mean +- standard error over N = {ev.n} seeds"
+                 + ("" if own else " (the runs carry no own error)"))
 
 
 def group(runs: list[Run]) -> dict[tuple, list[Run]]:
@@ -481,9 +490,12 @@ def time_budget(runs: list[Run], target: float = TARGET_DEG) -> list[dict]:
 NOT_MEASURED = "not measured"
 
 
+SEED_ERROR_RULE = "seed-combined errors: the larger of the seed standard error and the runs' mean own error / sqrt(N)"
+
+
 def _row(cid: str, claim: str, paper: str, rule: str) -> dict:
     return {"id": cid, "claim": claim, "paper": paper, "ours": None, "ours_error": None, "n_runs": None,
-            "rule": rule, "statistic": None, "verdict": NOT_MEASURED, "note": ""}
+            "rule": f"{rule} ({SEED_ERROR_RULE})", "statistic": None, "verdict": NOT_MEASURED, "note": ""}
 
 
 def _missing(row: dict, what: str) -> dict:
