@@ -155,3 +155,34 @@ def test_wall_cache_default_is_the_bvh_unless_asked(monkeypatch):
         monkeypatch.setenv("SPLITCELL_WALL_CACHE", bad)
         with pytest.raises(ValueError, match="SPLITCELL_WALL_CACHE.*number >= 0"):
             wall_cache_default()
+
+
+@pytest.mark.parametrize("graphs", [False, True])
+def test_pool_zero_launches_no_gather(monkeypatch, graphs):
+    """With the face cache off (wall_cache = 0, the default) a neighbour build launches neither
+    the gather kernel nor the pool reset, eager or in a captured graph; with a pool it does."""
+    import warp as wp
+
+    from splitcell.kernels.walls import make_wall_cache, wall_pool_reset
+
+    launched = []
+    real = wp.launch
+
+    def counting(kernel, *args, **kwargs):
+        launched.append(kernel)
+        return real(kernel, *args, **kwargs)
+
+    monkeypatch.setattr(wp, "launch", counting)
+    scene = load_scene(DATA / "tiny.yaml")
+    for pool, expect in ((0, False), (WALL_POOL_PER_SPHERE, True)):
+        sim = Simulation(scene, "cpu", graphs=graphs)
+        sim.contacts = Contacts(sim.model, capacity=sim.contacts.capacity, wall_cache=pool)
+        sim.start_drive(0.0)
+        launched.clear()
+        sim.stepper.rebuild(sim.state, sim.contacts)
+        sim.stepper.step(sim.state, sim.contacts, 50)
+        assert sim.model.wall_count and len(launched) > 10
+        gathered = [k for k in launched if k is make_wall_cache() or k is wall_pool_reset]
+        assert bool(gathered) is expect, (pool, len(gathered))
+        if pool == 0:
+            assert (sim.contacts.wall_ntri.numpy() == -1).all()

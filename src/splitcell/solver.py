@@ -127,6 +127,7 @@ class Stepper:
             raise ValueError(f"graph_mode {self.graph_mode!r}: use one of {GRAPH_MODES}")
         self._graphs: dict = {}
         self._loaded = False
+        self._cache_loaded = False
         with wp.ScopedDevice(model.device):
             # disc (cos, sin, omega, angle) at the start of each step of a chunk, and at its end
             self.poses = wp.zeros(CHUNK + 1, dtype=wp.vec4)
@@ -181,6 +182,9 @@ class Stepper:
                 ],
                 device=m.device,
             )
+        if m.wall_count and contacts.wall_pool > 0:
+            # the face cache (off with a pool of 0, the default: wall_ntri stays -1 from
+            # construction and restore, every wall query a BVH one, and nothing is gathered here)
             wp.launch(wall_pool_reset, dim=1, inputs=[contacts.wall_fill], device=m.device)
             wp.launch(
                 make_wall_cache(),
@@ -400,14 +404,16 @@ class Stepper:
         self.grow_wall_pool(contacts)
         return done
 
-    def _load_modules(self) -> None:
-        """Every module a graph launches must be loaded before capture (capture cannot compile)."""
+    def _load_modules(self, contacts: Contacts) -> None:
+        """Every module a graph launches must be loaded before capture (capture cannot compile);
+        the wall face cache's gather kernel only where the contacts have a pool (wall_pool > 0)."""
+        cache = bool(self.model.wall_count and contacts.wall_pool > 0)
         if not self._loaded:
             # commit_neighbors: the plain kernels of kernels/neighbors.py (one module); sphere_series:
             # kernels/observe.py, launched between replays (loaded here so its compile counts as
             # the first step's)
             kernels = [self.build_neighbors, commit_neighbors, self.sphere_contacts, self.integrate, sphere_series]
-            kernels += [self.wall_contacts, make_wall_cache(), wall_pool_reset] if self.model.wall_count else []
+            kernels += [self.wall_contacts, wall_pool_reset] if self.model.wall_count else []
             kernels += [self.clump_step, self.clump_members] if self.model.clump_count else []
             if self.model.plates is not None:
                 from splitcell.kernels.plates import plate_step
@@ -416,16 +422,19 @@ class Stepper:
             for kern in kernels:
                 wp.load_module(kern.module, device=self.model.device)
             self._loaded = True
+        if cache and not self._cache_loaded:
+            wp.load_module(make_wall_cache().module, device=self.model.device)
+            self._cache_loaded = True
 
     def _graph(self, state: State, contacts: Contacts, k: int):
         """The captured graph of k steps for the current buffers (recaptured when any changes)."""
-        self._load_modules()
+        self._load_modules(contacts)
         self._ensure_spare(contacts)  # buffers exist before capture
         names = [getattr(state, a).ptr for a in state.arrays]
         names += [getattr(contacts, a).ptr for a in contacts.arrays]
         names += [a.ptr for a in contacts.spare[1:]]
         names += [contacts.wall_tri.ptr, contacts.wall_off.ptr, contacts.wall_ntri.ptr, contacts.wall_pose.ptr, contacts.wall_fill.ptr]
-        key = (k, self.graph_mode, contacts.capacity, tuple(names))
+        key = (k, self.graph_mode, contacts.capacity, contacts.wall_pool > 0, tuple(names))
         graph = self._graphs.get(key)
         if graph is None:
             full = self.graph_mode == "full"
