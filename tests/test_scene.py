@@ -183,3 +183,35 @@ def test_paper_scenes_share_one_preparation():
     assert first is not None and all(b == first for b in blocks.values()), blocks
     assert first["orientation"] == "isotropic" and len(angles) == 1
     assert {"mustard", "mustard_052", "mustard_026", "rice34_052", "rice34_026"} <= set(blocks)
+
+
+def test_isotropic_needs_gravity():
+    """fill.orientation: isotropic compacts under gravity: |run.gravity| below the stated bound is
+    refused at validation, naming the orientation, run.gravity and the fix (else the default
+    compaction of 2 free-fall times, sqrt(2 h / g), would never end)."""
+    from splitcell.scene import ISOTROPIC_GRAVITY_MIN
+
+    iso = tiny_text().replace("  seed: 3\n", "  seed: 3\n  orientation: isotropic\n")
+    for g in (0.0, -0.5 * ISOTROPIC_GRAVITY_MIN):
+        (msg,) = _problems(iso.replace("  dt_fraction: 0.1\n", f"  dt_fraction: 0.1\n  gravity: {g}\n"))
+        assert "fill.orientation: isotropic" in msg and "run.gravity" in msg and f"below {ISOTROPIC_GRAVITY_MIN} m/s^2" in msg
+        assert "give run.gravity" in msg and "orientation: poured" in msg
+    prep = _tiny_prep("preparation:\n  orientation: isotropic\n").replace("  dt_fraction: 0.1\n", "  dt_fraction: 0.1\n  gravity: 0.0\n")
+    (msg,) = _problems(prep)
+    assert "preparation.orientation: isotropic" in msg and "run.gravity" in msg
+    # at the bound it validates, and a poured fill without gravity is not this check's business
+    parse_scene(iso.replace("  dt_fraction: 0.1\n", f"  dt_fraction: 0.1\n  gravity: {ISOTROPIC_GRAVITY_MIN}\n"), "x.yaml")
+    parse_scene(tiny_text().replace("  dt_fraction: 0.1\n", "  dt_fraction: 0.1\n  gravity: 0.0\n"), "x.yaml")
+
+
+def test_isotropic_default_compaction_capped_at_settle_max_time():
+    """The default compaction length, 2 free-fall times of the cloud (~0.17 s for the tiny cell),
+    is capped at fill.settle_max_time (here 0.004 s)."""
+    from splitcell.simulation import compact_isotropic, layout
+
+    sc = parse_scene(tiny_text().replace("  seed: 3\n  settle_max_time: 0.06\n",
+                                         "  seed: 3\n  settle_max_time: 0.004\n  orientation: isotropic\n"), "x.yaml")
+    lay = layout(sc)
+    _, rec = compact_isotropic(sc, lay, "cpu", graphs=False)
+    assert 2 * rec["free_fall_time_s"] > 10 * 0.004
+    assert rec["time_s"] == pytest.approx(0.004, rel=0.01) and not rec["settled"]

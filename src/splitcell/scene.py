@@ -261,6 +261,9 @@ class FillMethod(str, enum.Enum):
     random = "random"  # random sequential addition (uniform random positions, no overlaps)
 
 
+ISOTROPIC_GRAVITY_MIN = 0.1  # m/s^2: fill.orientation: isotropic needs |run.gravity| at least this (1% of Earth's)
+
+
 class Fill(_Strict):
     """Random non-overlapping insertion, then settling under gravity."""
 
@@ -292,8 +295,9 @@ class Fill(_Strict):
     )
     compaction_time: PositiveFloat | None = Field(
         None, description="orientation: isotropic: length of the frictionless compaction, s (default 2 x the free-fall "
-        "time of the inserted cloud: the fall, then as long again for the frictionless bed to pack); it ends earlier "
-        "when the kinetic energy meets the settle criterion"
+        "time of the inserted cloud: the fall, then as long again for the frictionless bed to pack, at most "
+        "fill.settle_max_time); it ends earlier when the kinetic energy meets the settle criterion. Isotropic needs "
+        f"abs(run.gravity) >= {ISOTROPIC_GRAVITY_MIN} m/s^2"
     )
 
     @model_validator(mode="after")
@@ -545,6 +549,14 @@ class Scene(_Strict):
             raise ValueError("drive.omega is 0: give run.duration.time, since turns and strain never elapse")
         if self.preparation is not None:
             self._apply_preparation()
+        if self.fill.orientation == "isotropic" and abs(self.run.gravity) < ISOTROPIC_GRAVITY_MIN:
+            src = "preparation.orientation" if self.preparation is not None else "fill.orientation"
+            raise ValueError(
+                f"{src}: isotropic compacts the inserted cloud under gravity, but run.gravity = {self.run.gravity} m/s^2 "
+                f"is below {ISOTROPIC_GRAVITY_MIN} m/s^2 in magnitude (the cloud's free-fall time sqrt(2 z_top / g) "
+                "would be unbounded and the bed would never compact); give run.gravity (9.81 m/s^2 on Earth) or "
+                "orientation: poured"
+            )
         return self
 
     def _apply_preparation(self) -> None:

@@ -228,7 +228,7 @@ def compact_isotropic(scene: Scene, lay: Layout, device: str, *, graphs: bool | 
     clump's inertia multiplied by FREEZE, so contacts push the clumps but cannot turn them: the
     orientations stay the inserted ones while the bed compacts. It ends by the settle rule
     (kinetic energy below fill.settle_energy x m g d per grain, after the cloud's free-fall time
-    t_fall) or after fill.compaction_time (default 2 t_fall): a frictionless bed creeps on, denser,
+    t_fall) or after fill.compaction_time (default 2 t_fall, at most fill.settle_max_time): a frictionless bed creeps on, denser,
     long after it has landed (tiny rice cell, 150 clumps: its mean height fell 11% between 1 and 3
     t_fall with the kinetic energy still 30 to 130 x the settle limit), so the criterion alone would run
     to settle_max_time. Returns the layout of the compacted clumps (the inserted
@@ -246,7 +246,9 @@ def compact_isotropic(scene: Scene, lay: Layout, device: str, *, graphs: bool | 
     dt = sim.dt
     every = max(1, int(round(scene.outputs.hdf5.series_every / dt)))
     n_min = int(math.ceil(t_fall / dt))
-    t_max = scene.fill.compaction_time if scene.fill.compaction_time is not None else 2.0 * t_fall
+    # the default length is capped at fill.settle_max_time (a weak gravity would make 2 t_fall unbounded;
+    # validation refuses abs(run.gravity) < scene.ISOTROPIC_GRAVITY_MIN for this preparation)
+    t_max = scene.fill.compaction_time if scene.fill.compaction_time is not None else min(2.0 * t_fall, scene.fill.settle_max_time)
     n_max = max(1, int(round(t_max / dt)))
     ke = math.inf
     settled = False
