@@ -215,3 +215,26 @@ def test_isotropic_default_compaction_capped_at_settle_max_time():
     _, rec = compact_isotropic(sc, lay, "cpu", graphs=False)
     assert 2 * rec["free_fall_time_s"] > 10 * 0.004
     assert rec["time_s"] == pytest.approx(0.004, rel=0.01) and not rec["settled"]
+
+
+def test_preparation_isotropic_accepts_fill_compaction_time_and_errors_point_at_the_key():
+    """preparation.orientation: isotropic with fill.compaction_time: the preparation's orientation
+    counts (the Fill alone would read its default, poured); a cross-section error names the line
+    of the offending key, not line 1 (top level)."""
+    text = _tiny_prep("preparation:\n  orientation: isotropic\n").replace("  seed: 3\n", "  seed: 3\n  compaction_time: 0.05\n")
+    sc = parse_scene(text, "x.yaml")
+    assert sc.fill.orientation == "isotropic" and sc.fill.compaction_time == 0.05
+    assert parse_scene(scene_to_yaml(sc)) == sc
+    # given in both places, they must agree
+    (msg,) = _problems(text.replace("  orientation: isotropic\n", "  orientation: isotropic\n  compaction_time: 0.1\n"))
+    assert "fill.compaction_time = 0.05 disagrees with preparation.compaction_time" in msg
+    lines = text.splitlines()
+    want = next(i for i, ln in enumerate(lines, 1) if ln.startswith("  compaction_time"))
+    assert msg.startswith(f"line {want}: fill.compaction_time")
+    # a poured preparation refuses it, at its line too (the preparation block comes after fill)
+    (msg,) = _problems(text.replace("  orientation: isotropic\n", ""))
+    assert msg.startswith(f"line {want}: fill.compaction_time = 0.05 s applies to fill.orientation: isotropic only")
+    text = _tiny_prep().replace("fill:\n", "fill:\n  insert_packing_fraction: 0.2\n")
+    (msg,) = _problems(text)
+    want = next(i for i, ln in enumerate(text.splitlines(), 1) if "insert_packing_fraction: 0.2" in ln)
+    assert msg.startswith(f"line {want}: fill.insert_packing_fraction = 0.2 disagrees")

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import enum
 import math
+import re
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -302,9 +303,7 @@ class Fill(_Strict):
 
     @model_validator(mode="after")
     def _check(self) -> Fill:
-        if self.compaction_time is not None and self.orientation != "isotropic":
-            raise ValueError(f"fill.compaction_time = {self.compaction_time} s applies to fill.orientation: isotropic only "
-                             "(a poured fill is not compacted); remove it or set the orientation to isotropic")
+        # fill.compaction_time against the orientation: checked by Scene (a preparation block may set it)
         if self.initial_overlap > 0 and self.method != FillMethod.lattice:
             raise ValueError(
                 f"fill.initial_overlap = {self.initial_overlap} needs fill.method: lattice (the random fill never overlaps)"
@@ -321,7 +320,8 @@ class Preparation(_Strict):
     disc's rate expressed as the disc angle (or the nominal strain) it covers, so that every rate
     and every sample reaches Omega after the same displacement. Given, it sets fill.orientation,
     fill.compaction_time, fill.insert_packing_fraction, fill.settle_energy, fill.settle_max_time, drive.start and
-    drive.ramp (those keys may then be left out; given, they must agree). Split-bottom cell only."""
+    drive.ramp (those keys may then be left out; given, they must agree; fill.compaction_time may give
+    the compaction's length where preparation.compaction_time is left out). Split-bottom cell only."""
 
     orientation: Literal["poured", "isotropic"] = Field(
         "poured", description="poured (grains fall with friction: rods lie flat) or isotropic (a frictionless compaction "
@@ -528,6 +528,11 @@ class Scene(_Strict):
     def _check(self) -> Scene:
         d = self.particles.diameter
         g = self.geometry
+        orientation = self.preparation.orientation if self.preparation is not None else self.fill.orientation
+        if self.fill.compaction_time is not None and orientation != "isotropic":
+            raise ValueError(f"fill.compaction_time = {self.fill.compaction_time} s applies to fill.orientation: isotropic "
+                             "only (a poured fill is not compacted); remove it or set the orientation to isotropic "
+                             "(fill.orientation, or preparation.orientation where a preparation block is given)")
         if g.cell == "couette":
             return self._check_couette()
         if self.measurements.couette:
@@ -582,6 +587,9 @@ class Scene(_Strict):
             (self.drive, "drive", "start", p.rest, "rest"),
             (self.drive, "drive", "ramp", ramp, "ramp_angle / ramp_strain"),
         ]
+        if p.compaction_time is None and self.fill.compaction_time is not None:
+            # the preparation leaves the compaction's length at its default: fill.compaction_time may give it
+            wanted = [w for w in wanted if w[2] != "compaction_time"]
         for model, sec, key, value, src in wanted:
             if key in model.model_fields_set and getattr(model, key) != value:
                 raise ValueError(
@@ -800,12 +808,24 @@ def _looks_numeric(v: str) -> bool:
     return True
 
 
+_KEY_AT_START = re.compile(r"([a-z_]+(?:\.[a-z_0-9]+)+)\b")
+
+
 def _describe(err: dict, data: Any) -> str:
     loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and ("[" in p or p.startswith("function-"))))
     path = ".".join(str(p) for p in loc) or "(top level)"
     line = _line_of(data, loc)
     where = f"line {line}: " if line else ""
     kind = err["type"]
+    if not loc and kind == "value_error":
+        # a check across sections (Scene's own validator) has no location; its message starts with the
+        # offending key's path (fill.compaction_time = ..., preparation.orientation: ...): that key's line
+        msg = err["msg"].removeprefix("Value error, ")
+        key = _KEY_AT_START.match(msg)
+        if key:
+            parts = tuple(key.group(1).split("."))
+            if _value_at(data, parts)[0]:
+                return f"line {_line_of(data, parts)}: {msg}"
     found, value = _value_at(data, loc)
     if kind == "extra_forbidden":
         parent = _model_at(loc[:-1])
