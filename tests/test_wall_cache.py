@@ -157,6 +157,19 @@ def test_wall_cache_default_is_the_bvh_unless_asked(monkeypatch):
             wall_cache_default()
 
 
+def test_bad_wall_cache_env_is_a_setup_error_through_the_cli(monkeypatch, tmp_path, capsys):
+    """`splitcell run` with a bad SPLITCELL_WALL_CACHE exits 2 with the message (a setup error
+    naming the variable and the fix), not 3 (internal error)."""
+    from splitcell.cli import main
+
+    monkeypatch.setenv("SPLITCELL_WALL_CACHE", "four")
+    rc = main(["run", str(DATA / "tiny.yaml"), "--out", str(tmp_path / "run"), "--max-steps", "1", "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    assert "SPLITCELL_WALL_CACHE='four'" in err and "number >= 0" in err and "unset it" in err
+    assert "internal error" not in err
+
+
 @pytest.mark.parametrize("graphs", [False, True])
 def test_pool_zero_launches_no_gather(monkeypatch, graphs):
     """With the face cache off (wall_cache = 0, the default) a neighbour build launches neither

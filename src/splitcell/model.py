@@ -289,9 +289,11 @@ def wall_cache_default() -> float:
     except ValueError:
         v = -1.0
     if not (v >= 0.0 and math.isfinite(v)):
-        raise ValueError(
-            f"SPLITCELL_WALL_CACHE={raw!r}: expected cached wall faces per sphere, a number >= 0 "
-            f"(e.g. {WALL_POOL_PER_SPHERE}; 0 or unset: the BVH query)"
+        from .grains import SetupError  # (grains imports this module) the CLI's exit 2 with the message
+
+        raise SetupError(
+            f"environment variable SPLITCELL_WALL_CACHE={raw!r}: expected cached wall faces per sphere, a number >= 0 "
+            f"(e.g. {WALL_POOL_PER_SPHERE}; 0 or unset: the BVH query); unset it or give such a number"
         )
     return v
 
