@@ -212,3 +212,14 @@ def test_one_block_has_no_error_and_zero_denominator_no_value():
     assert R == 1.5 and e is None
     R, e = ratio_of_means([1.0, 2.0], [1.0, -1.0], [np.arange(2)])
     assert math.isnan(R) and e is None
+
+
+def test_anticorrelated_error_floored_at_independent_samples():
+    """An alternating series (rho(1) = -1): tau_int's estimate falls below 1/2 (here 0), but the
+    error is floored at tau_int = 1/2, the independent-sample sigma / sqrt(N), not 0; the note says so."""
+    x = np.array([1.0, -1.0] * 50) + 3.0
+    a = autocorr_time(x)
+    assert a.tau_int < 0.5
+    assert a.se == pytest.approx(np.std(x, ddof=1) / math.sqrt(len(x)), rel=1e-12)
+    assert math.isfinite(a.se_err) and a.se_err > 0
+    assert "anticorrelated" in a.note and "floored at tau_int = 1/2" in a.note

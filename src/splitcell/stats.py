@@ -165,11 +165,18 @@ def autocorr_time(x, c: float = SOKAL_C, trend_terms: int = 1) -> AutocorrTime:
         notes.append(f"no window W >= {c:g} tau_int(W) below N = {n}: the series is shorter than its correlation")
     elif w >= n / 4:
         notes.append(f"the window W = {w} is not below N/4 = {n / 4:g}: the series is too short for its correlation")
-    if tau < 0.5:  # anticorrelated: keep the estimate, it is still what the variance of the mean says
-        notes.append(f"tau_int = {tau:.3g} < 1/2: anticorrelated samples")
+    if tau < 0.5:
+        # anticorrelated: tau_int keeps its estimate, but the error is floored at tau_int = 1/2, the
+        # independent-sample error sigma / sqrt(N) (an alternating series would otherwise give se = 0,
+        # a known sigma of 0 in any test downstream)
+        se_ind = math.sqrt(var / (n - trend_terms)) if var > 0 else 0.0
+        if math.isfinite(se) and se < se_ind:
+            se = se_ind
+        notes.append(f"tau_int = {tau:.3g} < 1/2: anticorrelated samples; the error is floored at tau_int = 1/2 "
+                     "(the independent-sample error sigma / sqrt(N))")
     if n < 50 * max(tau, 0.5) and np.any(ok):
-        notes.append(f"N = {n} is fewer than 50 tau_int = {50 * tau:.0f} samples: tau_int and the error are rough")
-    se_err = 0.5 * se * tau_err / abs(tau) if tau != 0 else math.nan
+        notes.append(f"N = {n} is fewer than 50 tau_int = {50 * max(tau, 0.5):.0f} samples: tau_int and the error are rough")
+    se_err = 0.5 * se * math.sqrt(2.0 * (2 * w + 1) / n)  # half tau's relative error (also where tau is floored)
     return AutocorrTime(tau, tau_err, w, n, var, se, se_err, converged, "; ".join(notes) or None)
 
 
