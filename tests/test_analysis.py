@@ -396,3 +396,29 @@ def test_compare_runs_table(oriented_runs, tmp_path):
     assert len(js["rows"]) == 2
     for name in ("theta_vs_aspect.png", "theta_vs_S.png"):  # surface, bulk and bands points: blue, red, green marks
         assert_drawn(tmp_path / "cmp" / name, (5.5, 4.0), 120, colours=("tab:blue", "tab:red", "tab:green"))
+
+
+def test_missing_tensor_error_is_null_and_torque_without_strain_is_no_curve():
+    """A per-sample order-tensor component without an error (fewer than 2 finite samples) is
+    written as null, not 0.0; a torque series whose every strain is NaN (no run.H for the nominal
+    strain, no shear zone) gives the no-curve note instead of an internal error."""
+    from types import SimpleNamespace
+
+    from splitcell.cells.split_bottom_analysis import Torque, _component_errors, _torque_curves
+    from splitcell.quantities import rounded_list
+
+    tt = np.random.default_rng(3).normal(size=(12, 3, 3))
+    tt[:, 0, 2] = np.nan
+    tt[1:, 1, 1] = np.nan  # one finite sample
+    e = _component_errors(tt)
+    assert np.isnan(e[0, 2]) and np.isnan(e[1, 1])
+    assert np.all(np.isfinite(np.delete(e.ravel(), [2, 4]))) and np.all(np.delete(e.ravel(), [2, 4]) > 0)
+    listed = rounded_list(e)
+    assert listed[0][2] is None and listed[1][1] is None
+
+    t = np.linspace(0.0, 1.0, 50)
+    run = SimpleNamespace(series={"time": t, "drive_torque": np.ones_like(t), "phase": np.ones_like(t)}, t_drive=0.0,
+                          meas={}, H=None, nominal_strain=lambda x: np.full(np.shape(x), np.nan), t_eff=lambda x: x)
+    assert _torque_curves(run, None) is None
+    tq = Torque(run, None, None, None).compute()
+    assert tq.M_inf is None and "not fitted" in tq.to_json()["note"] and "run.H" in tq.to_json()["note"]

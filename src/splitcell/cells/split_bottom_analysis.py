@@ -254,6 +254,19 @@ def _tau_error(values, spacing: float = math.nan) -> tuple[float | None, str, di
     return _max_err(a.se if math.isfinite(a.se) else None, naive), meth, tau
 
 
+def _component_errors(tt) -> np.ndarray:
+    """Per-component standard error (_tau_error) of a series of 3x3 tensors (samples, 3, 3); a
+    component without an error (fewer than 2 finite samples) is NaN, written as null (never 0)."""
+    tt = np.asarray(tt, float)
+    out = np.full((3, 3), np.nan)
+    for a in range(3):
+        for b in range(3):
+            e = _tau_error(tt[:, a, b])[0]
+            if e is not None:
+                out[a, b] = e
+    return out
+
+
 # --------------------------------------------------------------------------- 1. shear zone
 
 
@@ -902,7 +915,7 @@ class Order(Measurement):
             t_err = None
             if len(per) >= 2:
                 tt = np.array([x[0] for x in per])
-                t_err = np.array([[_tau_error(tt[:, a, b])[0] or 0.0 for b in range(3)] for a in range(3)])
+                t_err = _component_errors(tt)
             S_e, S_m, S_tau = _tau_error([x[1] for x in per], spacing)
             D_e, D_m, D_tau = _tau_error([x[2] for x in per], spacing)
             th_e, th_m, th_tau = _tau_error([x[3] for x in per], spacing)
@@ -975,10 +988,12 @@ def _block_json(cur: TorqueCurve) -> dict:
     return {"error_blocks": _f(b.se), "error_blocks_note": f"{b.blocks} blocks of {b.block_length} rows (>= 10 tau_int)"}
 
 
-def _plateau_of(t, gamma, M, frac: float, kind: str, win: Window) -> TorqueCurve:
+def _plateau_of(t, gamma, M, frac: float, kind: str, win: Window) -> TorqueCurve | None:
     """M_inf over the drift-tested plateau (transient.find_plateau, windows of the last `frac`
     of the strain), its error from the integrated autocorrelation time."""
     ok = np.isfinite(M) & np.isfinite(gamma)
+    if ok.sum() < 2:
+        return None  # no curve: no strain (run.H missing for the nominal strain) or no finite torque
     g_ok, M_ok = gamma[ok], M[ok]
     span = float(g_ok[-1] - g_ok[0]) if len(g_ok) >= 2 else 0.0
     plat = find_plateau(g_ok, M_ok, frac * span) if span > 0 else None
@@ -1042,11 +1057,16 @@ def _torque_curves(run: Run, gd_max: float | None) -> dict[str, TorqueCurve] | N
     win = steady_window(len(t), float(run.meas.get("steady_fraction") or 0.5))
     frac = float(run.meas.get("steady_fraction") or 0.5)
     gamma = gd_max * run.t_eff(t) if gd_max is not None else run.nominal_strain(t)
-    out = {"raw": _plateau_of(t, gamma, M, frac, "raw", win)}
+    raw = _plateau_of(t, gamma, M, frac, "raw", win)
+    if raw is None:
+        return None
+    out = {"raw": raw}
     if "angular_momentum_z" in s and len(t_all) >= 3 and np.all(np.diff(t_all) > 0):
         ic = inertial_correction(t_all, M_all, np.asarray(s["angular_momentum_z"], float))
-        out["corrected"] = _plateau_of(t, gamma, ic.corrected[sel], frac, "corrected", win)
-        out["corrected"].method += f"; dL_z/dt: {ic.method}"
+        cor = _plateau_of(t, gamma, ic.corrected[sel], frac, "corrected", win)
+        if cor is not None:
+            cor.method += f"; dL_z/dt: {ic.method}"
+            out["corrected"] = cor
     return out
 
 
@@ -1317,7 +1337,9 @@ class Torque(Measurement):
         self._strain_axis()
         self._curves()
         if not self.curves:
-            self._json = {"note": "not fitted: no driven drive_torque rows in /series"}
+            self._json = {"note": "not fitted: no driven drive_torque rows in /series"
+                          + ("" if self.run.H else " with a strain (the nominal strain needs the fill height, run.H, "
+                             "which this run lacks)")}
             return self
         self._refine_plateaus()
         out = self._head()
