@@ -1063,10 +1063,11 @@ def _torque_curves(run: Run, gd_max: float | None) -> dict[str, TorqueCurve] | N
     out = {"raw": raw}
     if "angular_momentum_z" in s and len(t_all) >= 3 and np.all(np.diff(t_all) > 0):
         ic = inertial_correction(t_all, M_all, np.asarray(s["angular_momentum_z"], float))
-        cor = _plateau_of(t, gamma, ic.corrected[sel], frac, "corrected", win)
-        if cor is not None:
-            cor.method += f"; dL_z/dt: {ic.method}"
-            out["corrected"] = cor
+        out["corrected"] = _plateau_of(t, gamma, ic.corrected[sel], frac, "corrected", win)
+        if out["corrected"] is None:  # no finite corrected rows: the raw curve alone
+            del out["corrected"]
+        else:
+            out["corrected"].method += f"; dL_z/dt: {ic.method}"
     return out
 
 
