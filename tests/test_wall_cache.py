@@ -155,3 +155,47 @@ def test_wall_cache_default_is_the_bvh_unless_asked(monkeypatch):
         monkeypatch.setenv("SPLITCELL_WALL_CACHE", bad)
         with pytest.raises(ValueError, match="SPLITCELL_WALL_CACHE.*number >= 0"):
             wall_cache_default()
+
+
+def test_bad_wall_cache_env_is_a_setup_error_through_the_cli(monkeypatch, tmp_path, capsys):
+    """`splitcell run` with a bad SPLITCELL_WALL_CACHE exits 2 with the message (a setup error
+    naming the variable and the fix), not 3 (internal error)."""
+    from splitcell.cli import main
+
+    monkeypatch.setenv("SPLITCELL_WALL_CACHE", "four")
+    rc = main(["run", str(DATA / "tiny.yaml"), "--out", str(tmp_path / "run"), "--max-steps", "1", "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    assert "SPLITCELL_WALL_CACHE='four'" in err and "number >= 0" in err and "unset it" in err
+    assert "internal error" not in err
+
+
+@pytest.mark.parametrize("graphs", [False, True])
+def test_pool_zero_launches_no_gather(monkeypatch, graphs):
+    """With the face cache off (wall_cache = 0, the default) a neighbour build launches neither
+    the gather kernel nor the pool reset, eager or in a captured graph; with a pool it does."""
+    import warp as wp
+
+    from splitcell.kernels.walls import make_wall_cache, wall_pool_reset
+
+    launched = []
+    real = wp.launch
+
+    def counting(kernel, *args, **kwargs):
+        launched.append(kernel)
+        return real(kernel, *args, **kwargs)
+
+    monkeypatch.setattr(wp, "launch", counting)
+    scene = load_scene(DATA / "tiny.yaml")
+    for pool, expect in ((0, False), (WALL_POOL_PER_SPHERE, True)):
+        sim = Simulation(scene, "cpu", graphs=graphs)
+        sim.contacts = Contacts(sim.model, capacity=sim.contacts.capacity, wall_cache=pool)
+        sim.start_drive(0.0)
+        launched.clear()
+        sim.stepper.rebuild(sim.state, sim.contacts)
+        sim.stepper.step(sim.state, sim.contacts, 50)
+        assert sim.model.wall_count and len(launched) > 10
+        gathered = [k for k in launched if k is make_wall_cache() or k is wall_pool_reset]
+        assert bool(gathered) is expect, (pool, len(gathered))
+        if pool == 0:
+            assert (sim.contacts.wall_ntri.numpy() == -1).all()
