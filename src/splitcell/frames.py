@@ -13,6 +13,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -133,3 +135,9 @@ def streamline_angle(centres: np.ndarray, axes: np.ndarray, omega_sign: float = 
 def minimum_image(dv: np.ndarray, period: np.ndarray) -> np.ndarray:
     """Separations dv (..., k) folded into [-period/2, period/2] per axis (minimum image)."""
     return dv - period * np.round(dv / period)
+
+
+def field_layout(d: float, r_container: float, fill_height: float) -> tuple[float, float, int, int]:
+    """The fields table's bins: (dr, dz, nr, nz): r bins of width d/2 out to the container wall,
+    z bins of width d up to H + 4 d."""
+    return 0.5 * d, d, int(math.ceil(r_container / (0.5 * d))), int(math.ceil((fill_height + 4 * d) / d))

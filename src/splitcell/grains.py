@@ -11,12 +11,10 @@ from functools import lru_cache
 import numpy as np
 
 from . import contact, fill, shapes
-from .model import KIND_FREE, Material
+from .model import KIND_FREE, Material, SetupError  # noqa: F401 (SetupError: defined in model, re-exported here)
 from .scene import Scene, Shape
 
 
-class SetupError(ValueError):
-    """A scene that validates but cannot be built (e.g. the cloud does not fit the container)."""
 
 
 @dataclass

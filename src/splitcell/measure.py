@@ -27,14 +27,8 @@ import math
 
 import numpy as np
 
-from .frames import inplane_angle, local_axes  # noqa: F401 (the old place)
+from .frames import field_layout, inplane_angle, local_axes  # noqa: F401 (the old place)
 from .scene import Scene
-
-
-def field_layout(d: float, r_container: float, fill_height: float) -> tuple[float, float, int, int]:
-    """The fields table's bins: (dr, dz, nr, nz): r bins of width d/2 out to the container wall,
-    z bins of width d up to H + 4 d."""
-    return 0.5 * d, d, int(math.ceil(r_container / (0.5 * d))), int(math.ceil((fill_height + 4 * d) / d))
 
 
 class Sampler:

@@ -278,6 +278,11 @@ class State:
         return self.body_q.numpy().astype(np.float64) + self.body_q_lo.numpy()
 
 
+class SetupError(ValueError):
+    """A scene that validates but cannot be built (e.g. the cloud does not fit the container).
+    Defined here, the lowest module that raises it; grains (and simulation) re-export it."""
+
+
 def wall_cache_default() -> float:
     """Cached wall faces per sphere when a caller does not choose: SPLITCELL_WALL_CACHE
     (a number >= 0, e.g. 4 = kernels/walls.py WALL_POOL_PER_SPHERE), else 0 (the BVH query)."""
@@ -289,8 +294,6 @@ def wall_cache_default() -> float:
     except ValueError:
         v = -1.0
     if not (v >= 0.0 and math.isfinite(v)):
-        from .grains import SetupError  # (grains imports this module) the CLI's exit 2 with the message
-
         raise SetupError(
             f"environment variable SPLITCELL_WALL_CACHE={raw!r}: expected cached wall faces per sphere, a number >= 0 "
             f"(e.g. {WALL_POOL_PER_SPHERE}; 0 or unset: the BVH query); unset it or give such a number"

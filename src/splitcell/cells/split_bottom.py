@@ -249,8 +249,7 @@ class SplitBottom:
         """The cell's part of summary.json drive_start: the bed's bulk packing fraction at the start of the
         drive, on the same bins and bulk layer as results.json shear_zone.packing_fraction_bulk
         (frames.BULK_DEFINITION; one configuration here, the steady window's samples there)."""
-        from ..frames import BULK_DEFINITION, bulk_packing_fraction
-        from ..measure import field_layout
+        from ..frames import BULK_DEFINITION, bulk_packing_fraction, field_layout
 
         sc = sim.scene
         d, r_c = sc.particles.diameter, 0.5 * sc.geometry.container_diameter
