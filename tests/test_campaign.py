@@ -183,3 +183,15 @@ def test_max_steps_below_one_is_refused_alike(command, value, tmp_path, capsys):
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert f"argument --max-steps: got {value if value != 'many' else repr(value)}; allowed: a whole number of steps, 1 or more" in err
+
+
+@pytest.mark.parametrize("value", ["0", "-2", "few"])
+def test_workers_below_one_is_refused(value, tmp_path, capsys):
+    """`campaign --workers 0` used to be taken as "the default" (and a negative count reached
+    LocalCluster): it is refused like --max-steps (argparse: exit 2, before any file is read),
+    naming the option, the value and the allowed range."""
+    with pytest.raises(SystemExit) as exc:
+        main(["campaign", str(tmp_path / "never_read.yaml"), "--workers", value])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert f"argument --workers: got {value if value != 'few' else repr(value)}; allowed: a whole number of worker processes, 1 or more" in err

@@ -218,14 +218,20 @@ def cmd_keys(args: argparse.Namespace) -> int:
     return 0
 
 
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"got {text!r}; allowed: a whole number of steps, 1 or more") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"got {v}; allowed: a whole number of steps, 1 or more")
-    return v
+def _whole_at_least_one(what: str):
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"got {text!r}; allowed: a whole number of {what}, 1 or more") from None
+        if v < 1:
+            raise argparse.ArgumentTypeError(f"got {v}; allowed: a whole number of {what}, 1 or more")
+        return v
+    return parse
+
+
+_positive_int = _whole_at_least_one("steps")
+_worker_count = _whole_at_least_one("worker processes")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -276,7 +282,7 @@ def main(argv: list[str] | None = None) -> int:
     m.add_argument("--report", metavar="DIR", help="only regenerate the table and figures from the run folders in DIR")
     m.add_argument("--out", help="folder of the run folders (default: the file's out:, else runs/<name>)")
     m.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://host:8786 (default: a local cluster)")
-    m.add_argument("--workers", type=int, help="worker processes of the local CPU cluster (default: one per core, at most one per run)")
+    m.add_argument("--workers", type=_worker_count, help="worker processes of the local CPU cluster (default: one per core, at most one per run)")
     m.add_argument("--device", help="cpu, cuda or cuda:N for every run (default: each scene's)")
     m.add_argument("--max-steps", type=_positive_int, help="stop each run after this many steps, leaving a checkpoint (continue by running again)")
     m.add_argument("--rerun", action="store_true", help="run again from the start, also the finished runs")
