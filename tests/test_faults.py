@@ -264,3 +264,63 @@ def test_an_error_mid_run_closes_the_writers(tmp_path, monkeypatch):
         assert len(f["series/step"]) >= 1
     alive = [t for t in threading.enumerate() if any(t is bg._thread for bg in list(background._LIVE))]
     assert not alive, alive
+
+
+# every scalar and array Runner reads on --resume (runner.py: __init__ and _start), none optional
+RESUME_READS = ("scalar.scene_yaml", "scalar.cloud_top", "scalar.container_height", "scalar.phase", "scalar.t_drive",
+                "scalar.settle_time", "scalar.wall_s", "scalar.drive_steps", "profile.sum", "profile.count",
+                "profile.torque_rows", "layout.x", "layout.radius", "layout.kind")
+
+
+@pytest.fixture(scope="module")
+def tiny_checkpoint(tmp_path_factory):
+    """A real checkpoint of the tiny cell, stopped after a few steps (vtk off: no pyvista needed)."""
+    from splitcell.runner import Runner
+
+    out = tmp_path_factory.mktemp("ckpt") / "run"
+    scene = load_scene(TINY).model_copy(deep=True)
+    scene.outputs.vtk.every = None
+    assert Runner(scene, out, device="cpu", progress=False).run(max_steps=20) == {"stopped_at_step": 20}
+    with np.load(out / "checkpoint.npz") as f:
+        data = {k: f[k] for k in f.files}
+    return scene, out, data
+
+
+@pytest.mark.parametrize("key", RESUME_READS)
+def test_checkpoint_missing_what_resume_reads_is_a_checkpoint_error(tiny_checkpoint, key, tmp_path):
+    """A checkpoint lacking any value the runner reads on resume used to end in a KeyError traceback
+    (setup or the loop's start): load refuses it, naming the key and the fix."""
+    _, _, data = tiny_checkpoint
+    assert key in data  # the runner writes it
+    p = tmp_path / "checkpoint.npz"
+    np.savez(p, **{k: v for k, v in data.items() if k != key})
+    with pytest.raises(checkpoint.CheckpointError) as exc:
+        checkpoint.load(p)
+    msg = str(exc.value)
+    assert f"lacks {key}:" in msg and "without --resume" in msg and "a copy of the checkpoint" in msg
+
+
+def test_resume_from_a_checkpoint_missing_a_scalar_is_refused_at_setup(tiny_checkpoint, tmp_path, capsys):
+    """Through the runner: --resume with scalar.t_drive gone is a RunError (the CLI: exit 2) at setup, not a KeyError."""
+    import shutil
+
+    from splitcell.runner import RunError, Runner
+
+    scene, out0, data = tiny_checkpoint
+    out = tmp_path / "run"
+    shutil.copytree(out0, out)
+    np.savez(out / "checkpoint.npz", **{k: v for k, v in data.items() if k != "scalar.t_drive"})
+    with pytest.raises(RunError, match=r"--resume: the checkpoint .* lacks scalar.t_drive: .*without --resume"):
+        Runner(scene, out, device="cpu", resume=True, progress=False).run()
+
+
+def test_checkpoint_with_part_of_a_clump_layout_is_a_checkpoint_error(tiny_checkpoint, tmp_path):
+    """layout.body_x without body_q and body_template (a clump scene's layout cut short) is refused
+    by load, naming both, instead of a KeyError while the layout is rebuilt."""
+    _, _, data = tiny_checkpoint
+    p = tmp_path / "checkpoint.npz"
+    np.savez(p, **data, **{"layout.body_x": np.zeros((2, 3))})
+    with pytest.raises(checkpoint.CheckpointError, match="lacks layout.body_q, layout.body_template: .*without --resume"):
+        checkpoint.load(p)
+    np.savez(p, **data)  # a sphere scene's checkpoint: no body layout at all, loads
+    assert set(checkpoint.load(p)) == set(data)

@@ -27,8 +27,14 @@ from . import chaos
 from .io.background import Background, Ticket
 from .model import Contacts, State
 
+# everything restore and the runner read on --resume (runner.py: Runner.__init__ and _start), checked
+# by load so that a checkpoint lacking one is a CheckpointError, not a KeyError mid-setup
 REQUIRED = ("scalar.step", "scalar.time", "scalar.capacity", "scalar.builds", "scalar.torque_steps", "scalar.scene_yaml",
-            "scalar.phase", "layout.x", "layout.radius", "layout.kind")
+            "scalar.phase", "scalar.t_drive", "scalar.settle_time", "scalar.wall_s", "scalar.drive_steps",
+            "scalar.cloud_top", "scalar.container_height", "profile.sum", "profile.count", "profile.torque_rows",
+            "layout.x", "layout.radius", "layout.kind")
+# a clump scene's layout: all three or none (the runner reads the others when layout.body_x is present)
+BODY_LAYOUT = ("layout.body_x", "layout.body_q", "layout.body_template")
 
 
 class CheckpointError(ValueError):
@@ -171,6 +177,8 @@ def load(path: Path) -> dict:
         why = "not an .npz archive" if "pickled" in str(exc) else f"{type(exc).__name__}: {exc}"
         raise CheckpointError(f"the checkpoint {path} is truncated or corrupt ({why}); {fix}") from None
     missing = [k for k in REQUIRED if k not in data]
+    if any(k in data for k in BODY_LAYOUT):
+        missing += [k for k in BODY_LAYOUT if k not in data]
     if missing:
         raise CheckpointError(f"the checkpoint {path} lacks {', '.join(missing)}: not a complete splitcell checkpoint; {fix}")
     return data
