@@ -227,3 +227,48 @@ def test_drop_clashes_equals_the_ordered_loop():
         keep = np.ones(4, bool)
         _drop_clashes(keep, np.array(order[0]), np.array(order[1]))
         assert keep[3] == kept3
+
+
+def test_isotropic_preparation_holds_one_simulation_on_the_device_at_a_time(monkeypatch):
+    """Simulation.prepare (fill.orientation: isotropic) used to build the compaction's Simulation
+    while the inserted cloud's was alive, and the rebuilt one while the compaction's was, so the
+    peak memory was ~2x resources.estimate. Every device array of Model, State, Contacts and
+    Stepper is tracked by a weak reference: when a Model is built, none of an earlier build's
+    arrays may be alive (three builds: the inserted cloud, the compaction, the rebuilt bed)."""
+    import weakref
+    from pathlib import Path
+
+    import warp as wp
+
+    from splitcell import model as model_mod, simulation as sim_mod
+    from splitcell.scene import parse_scene
+
+    builds: list[list] = []  # weak references to the device arrays of each build
+    alive_at_build: list[int] = []
+
+    def track(obj):
+        refs = [weakref.ref(a) for a in vars(obj).values() if isinstance(a, wp.array)]
+        assert refs, type(obj).__name__
+        builds[-1].extend(refs)
+        return obj
+
+    finalize = model_mod.ModelBuilder.finalize
+
+    def finalize_tracked(self, device):
+        alive_at_build.append(sum(r() is not None for b in builds for r in b))
+        builds.append([])
+        return track(finalize(self, device))
+
+    def wrap(cls):
+        return lambda *a, **k: track(cls(*a, **k))
+
+    monkeypatch.setattr(model_mod.ModelBuilder, "finalize", finalize_tracked)
+    for name in ("State", "Contacts", "Stepper"):
+        monkeypatch.setattr(sim_mod, name, wrap(getattr(sim_mod, name)))
+    rice = Path(__file__).resolve().parent / "data" / "tiny_rice.yaml"
+    text = rice.read_text().replace("  seed: 5\n", "  seed: 5\n  orientation: isotropic\n  compaction_time: 0.002\n")
+    sim = sim_mod.Simulation(parse_scene(text, rice), "cpu", graphs=False)
+    sim.prepare()
+    assert sim.compaction["time_s"] == pytest.approx(0.002, rel=0.05)
+    assert alive_at_build == [0, 0, 0]
+    assert sum(r() is not None for r in builds[2]) == len(builds[2])  # the rebuilt bed's arrays are the live ones

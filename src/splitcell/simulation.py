@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import math
 
 import numpy as np
@@ -198,11 +199,17 @@ class Simulation:
         """The preparation before settling (fill.orientation): isotropic compacts the inserted
         cloud without friction and with the clumps' rotation frozen (compact_isotropic), then
         rebuilds this Simulation from the compacted layout (friction and rotation on, t = 0);
-        poured does nothing. Returns the compaction's record (also in self.compaction)."""
+        poured does nothing. Returns the compaction's record (also in self.compaction).
+        One Simulation's arrays are on the device at a time (the peak resources.estimate
+        counts): this one's are released before the compaction's are built (the compaction
+        reads only the host layout), and the compaction's before the rebuild. If the compaction
+        fails (SetupError), this Simulation is left without its device arrays."""
         if self.scene.fill.orientation != "isotropic" or self.compaction is not None:
             return None
         before = self.orientation()
+        self._release_device()
         lay, rec = compact_isotropic(self.scene, self.layout, self.device, graphs=self._graphs)
+        gc.collect()  # the compaction's arrays, should a reference cycle still hold them
         self.__init__(self.scene, self.device, lay, graphs=self._graphs)
         how = "clump rotation frozen" if self.model.clump_count else "spheres"
         rec = {"method": f"frictionless compaction under gravity ({how})", **rec}
@@ -210,6 +217,14 @@ class Simulation:
             rec.update({"inserted": before, "compacted": self.orientation()})
         self.compaction = rec
         return rec
+
+    def _release_device(self) -> None:
+        """Drop the Model, State, Contacts and Stepper (every device array and captured graph
+        of this Simulation) so their memory is free before another Simulation is built;
+        __init__ builds them again. The host layout, scene and time step stay."""
+        self.model = self.state = self.contacts = self.stepper = self._lz_out = None
+        self._template_values = {}
+        gc.collect()
 
     def _schedule(self, t_start: float = math.inf) -> DriveSchedule:
         """The cell's drive (the disc's angular velocity, or the shear plates' speed)."""
