@@ -357,3 +357,50 @@ def test_drive_start_records_bulk_packing_fraction(tmp_path, monkeypatch):
     # a sum of N positive terms and a few products: relative rounding below N eps
     assert abs(rec["value"] - phi) <= len(x) * np.finfo(float).eps * phi, (rec["value"], phi)
     assert inside.sum() > 50
+
+
+@pytest.mark.parametrize("orientation, checks", [("poured", 1), ("isotropic", 2)])
+def test_isotropic_compacted_bed_is_preflighted_again(orientation, checks, tmp_path, monkeypatch, capsys):
+    """The preflight (stability checks of the built layout) ran on the inserted cloud only; the
+    isotropic compaction's bed, which is what settles and is driven, is checked again on the
+    rebuilt Simulation: the second check sees the compacted layout (its grains lower than the
+    inserted ones), a warning printed by the first is not repeated, and a refusal of the
+    compacted bed names it and is refused like the first (SetupError: the CLI exits 2)."""
+    from splitcell import stability
+    from splitcell.scene import parse_scene
+
+    seen = []
+    check = stability.check_simulation
+
+    def counting(sim):
+        seen.append(float(np.mean(sim.layout.bodies.x[:, 2])))
+        rep = check(sim)
+        rep.findings.append(stability.Finding("guard", stability.WARN, "run.guard.every", 1, 1, "steps", "test warning"))
+        return rep
+
+    monkeypatch.setattr(stability, "check_simulation", counting)
+    rice = Path(__file__).resolve().parent / "data" / "tiny_rice.yaml"
+    text = rice.read_text().replace("  seed: 5\n", f"  seed: 5\n  orientation: {orientation}\n"
+                                    + ("  compaction_time: 0.01\n" if orientation == "isotropic" else ""))
+    sc = parse_scene(text.replace("    every: 0.01\n", "    every: null\n"), rice)
+    Runner(sc, tmp_path / "ok", device="cpu", progress=False)
+    assert len(seen) == checks
+    if checks == 2:
+        assert seen[1] < seen[0]  # the compacted bed, not the inserted cloud again
+    assert capsys.readouterr().out.count("warning: guard: test warning") == 1
+    if orientation == "isotropic":
+        calls = []
+
+        def refuse_second(sim):
+            calls.append(1)
+            rep = check(sim)
+            if len(calls) == 2:
+                rep.findings.append(stability.Finding("initial", stability.REFUSE, "fill.initial_overlap", 1, 0, "of d", "test refusal"))
+            return rep
+
+        monkeypatch.setattr(stability, "check_simulation", refuse_second)
+        with pytest.raises(stability.StabilityError) as exc:
+            Runner(sc, tmp_path / "refused", device="cpu", progress=False)
+        assert str(exc.value).startswith("the compacted bed (fill.orientation: isotropic): refused before the start (1 stability problem(s)):")
+        assert "- initial: test refusal" in str(exc.value)
+        assert not (tmp_path / "refused").exists()  # refused before anything is written

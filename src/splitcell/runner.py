@@ -32,7 +32,7 @@ from .drive import effective_time
 from .io.hdf5 import HDF5Writer
 from .scene import Scene, driven_time, nominal_strain_rate, scene_to_yaml
 from .order import order_parameters, order_tensor
-from .simulation import Bodies, Layout, Simulation
+from .simulation import Bodies, Layout, SetupError, Simulation
 from .solver import energy_terms, potential_energy
 from .stability import guard_speed
 from .frames import surface_height  # noqa: F401 (re-exported: the old place)
@@ -225,14 +225,16 @@ class Runner:
         self.stability = None
         self.cell = self.sim.cell  # what differs between cells (cells/)
         if self.resume_data is None:  # refuse an unstable scene before the first step (docs/stability.md)
-            with self.timings("preflight"):
-                self.stability = self.cell.preflight(self.sim)
+            printed: set[str] = set()
+            self.stability = self._preflight(printed)
             if scene.fill.orientation == "isotropic":  # the frictionless, rotation-frozen compaction (t restarts at 0)
                 with self.timings("compaction (fill.orientation: isotropic)"):
                     rec = self.sim.prepare()
                 if rec is not None and progress:
                     lz = f", <l_z^2> {rec['compacted']['lz2']:.4f} (inserted {rec['inserted']['lz2']:.4f})" if "compacted" in rec else ""
                     print(f"isotropic compaction (frictionless, rotation frozen): {rec['time_s']:.4g} s, {rec['steps']} steps{lz}")
+                # the compacted bed is what settles and is driven: checked again (its overlaps, its elastic energy)
+                self.stability = self._preflight(printed, where="the compacted bed (fill.orientation: isotropic)")
         self.out.mkdir(parents=True, exist_ok=True)  # only once the scene is known to be runnable
         self._sampled = False
         self._members = len(self.sim.model.host_clumps["owner"]) if self.sim.model.clump_count else 0
@@ -254,6 +256,26 @@ class Runner:
                     setattr(self, key, json.loads(str(self.resume_data[f"scalar.{key}_json"])) or None)
 
     # ------------------------------------------------------------------ setup
+
+    def _preflight(self, printed: set[str], where: str | None = None):
+        """The cell's preflight of self.sim (a stability.Report or None; SetupError refuses).
+        Its warning lines already printed by an earlier preflight of this run are not printed
+        again; `where` (the compacted bed) prefixes the new ones and a refusal."""
+        import io
+
+        buf = io.StringIO()
+        try:
+            with self.timings("preflight"), contextlib.redirect_stdout(buf):
+                return self.cell.preflight(self.sim)
+        except SetupError as exc:
+            if where is not None:
+                exc.args = (f"{where}: {exc}",)
+            raise
+        finally:
+            for line in buf.getvalue().splitlines():
+                if line not in printed:
+                    print(line if where is None else f"{where}: {line}")
+                    printed.add(line)
 
     def _provenance(self) -> dict[str, str]:
         return {
