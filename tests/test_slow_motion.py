@@ -276,8 +276,10 @@ def test_checkpoint_keeps_the_low_parts(device, tmp_path):
     path = tmp_path / "ck.npz"
     # what checkpoint.load requires of a run's checkpoint besides the state (the layout, the phase,
     # the scene); this test only needs the state back
-    lay = {"layout.x": np.zeros((0, 3)), "layout.radius": np.zeros(0), "layout.kind": np.zeros(0, np.int32)}
-    checkpoint.save(path, state=a, contacts=ca, arrays=lay, extra={"phase": 0, "scene_yaml": ""})
+    lay = {"layout.x": np.zeros((0, 3)), "layout.radius": np.zeros(0), "layout.kind": np.zeros(0, np.int32),
+           "profile.sum": np.zeros(0), "profile.count": np.zeros(0), "profile.torque_rows": np.zeros(0)}
+    run_scalars = {k: 0.0 for k in ("t_drive", "settle_time", "wall_s", "drive_steps", "cloud_top", "container_height")}
+    checkpoint.save(path, state=a, contacts=ca, arrays=lay, extra={"phase": 0, "scene_yaml": "", **run_scalars})
     assert np.any(a.body_x_lo.numpy() != 0) and np.any(a.body_q_lo.numpy() != 0)
     sa.step(a, ca, 300)
     r, cr, sr = start()
