@@ -1,9 +1,10 @@
 """Copy a run.h5 without its large per-sphere static arrays, to move results off a GPU machine.
 
-    python benchmarks/slim_h5.py SRC DST [--max-mb 4]
+    python benchmarks/slim_h5.py SRC DST [--max-mb 4] [--drop snapshots ...]
 
-Every group, attribute and dataset is copied except datasets above --max-mb (uncompressed);
-each skipped one is listed in the root attribute "skipped_datasets".
+Every group, attribute and dataset is copied except datasets above --max-mb (uncompressed) outside
+measure/, series/ and snapshots/, and every dataset under a --drop prefix (the final snapshot of a
+full paper cell is ~50 MB); each skipped one is listed in the root attribute "skipped_datasets".
 """
 
 import argparse
@@ -16,6 +17,7 @@ def main() -> None:
     ap.add_argument("src")
     ap.add_argument("dst")
     ap.add_argument("--max-mb", type=float, default=4.0)
+    ap.add_argument("--drop", action="append", default=[], help="skip every dataset under this prefix (repeatable)")
     a = ap.parse_args()
     skipped = []
     with h5py.File(a.src, "r") as s, h5py.File(a.dst, "w") as d:
@@ -24,6 +26,8 @@ def main() -> None:
         def visit(name, obj):
             if isinstance(obj, h5py.Group):
                 d.require_group(name).attrs.update(obj.attrs)
+            elif any(name.startswith(p) for p in a.drop):
+                skipped.append(name)
             elif obj.nbytes > a.max_mb * 2**20 and not name.startswith(("measure", "series", "snapshots")):
                 skipped.append(name)
             else:
