@@ -136,3 +136,21 @@ def test_no_cell_word_outside_its_files():
     analysis, campaign and sweep ask the Cell (issue 14)."""
     found = cell_word_lines({"src/splitcell": ROOT / "src" / "splitcell", "kernels": ROOT / "kernels"}, CELL_WORD, CELL_WORD_ALLOWED)
     assert not found, "the cell's word outside its files:\n" + "\n".join(found)
+
+
+def test_python_dash_m_runs_the_cli(tmp_path):
+    """`python -m splitcell` is the CLI: a valid scene validates (exit 0), a bad key is refused
+    with the key named and exit status 2 (no traceback)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    ok = subprocess.run([sys.executable, "-m", "splitcell", "validate", str(root / "scenes" / "quick.yaml")],
+                        capture_output=True, text=True, check=False)
+    assert ok.returncode == 0, ok.stderr
+    bad = tmp_path / "bad.yaml"
+    bad.write_text((root / "scenes" / "quick.yaml").read_text().replace("drive:", "drive:\n  omegaa: 1.0", 1))
+    r = subprocess.run([sys.executable, "-m", "splitcell", "validate", str(bad)], capture_output=True, text=True, check=False)
+    assert r.returncode == 2
+    assert "omegaa" in r.stdout + r.stderr and "Traceback" not in r.stderr
