@@ -203,10 +203,22 @@ def cmd_paper(args: argparse.Namespace) -> int:
 
     command = f"splitcell paper {' '.join(args.runs)} --out {args.out}" + "".join(
         f" --{name} {v:g}" for name, v, d in (("k", args.k, 3.0), ("neighbour-strain", args.neighbour_strain, 1.0),
-                                              ("target", args.target, 0.5)) if v != d)
+                                              ("target", args.target, 0.5), ("check-sigmas", args.check_sigmas, 2.0)) if v != d)
+    ref = {}
+    for item in args.check_reference or []:
+        key, sep, val = item.partition("=")
+        try:
+            ref[key] = float(val)
+        except ValueError:
+            return _err(f"--check-reference {item!r}: give KEY=VALUE with a number, e.g. run.dt_fraction=0.1 or "
+                        "material.youngs_modulus=5e6 (Pa)")
+        if not sep:
+            return _err(f"--check-reference {item!r}: give KEY=VALUE, e.g. run.dt_fraction=0.1")
+        command += f" --check-reference {item}"
     try:
         return main_paper(args.runs, args.out, k=args.k, neighbour_strain=args.neighbour_strain, target=args.target,
-                          label=args.label, command=command + (' --label "..."' if args.label else ""))
+                          label=args.label, command=command + (' --label "..."' if args.label else ""),
+                          check_sigmas=args.check_sigmas, check_reference=ref)
     except PaperError as exc:
         return _err(str(exc))
 
@@ -316,6 +328,10 @@ def main(argv: list[str] | None = None) -> int:
     pp.add_argument("--neighbour-strain", type=float, default=1.0, help="strain per neighbour passed (default 1: displacement d between layers d apart)")
     pp.add_argument("--target", type=float, default=0.5, help="theta_av error (deg) the run-time table aims for (default 0.5)")
     pp.add_argument("--label", help="a line for the README saying where the runs came from")
+    pp.add_argument("--check-sigmas", type=float, default=2.0,
+                    help="checks of dt and stiffness: insensitive when |variant - reference| <= this many combined standard errors (default 2)")
+    pp.add_argument("--check-reference", action="append", metavar="KEY=VALUE",
+                    help="the reference run of the checks (default run.dt_fraction=0.1 and material.youngs_modulus=5e6, the paper scenes')")
     pp.set_defaults(func=cmd_paper)
 
     k = sub.add_parser("keys", help="print the reference of every scene key (Markdown)")

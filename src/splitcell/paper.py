@@ -26,10 +26,11 @@ docs/paper.md describes the rules.
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -97,6 +98,12 @@ KEYS = {
     "steps": ["summary:steps"],
     "dt_s": ["summary:dt_s"],
     "device": ["summary:device", "cost.device", "device"],
+    "time_to_result": ["summary:timings_s.total_s"],  # the whole invocation: setup, preparation, drive, analysis
+    "max_overlap": ["summary:max_overlap_ratio"],
+    # the torque plateau (M_inf's window): rows and the strain per row, its autocorrelation strain
+    "M_inf.tau": ["torque.tau_int.strain"],
+    "M_inf.rows": ["torque.samples.plateau_rows"],
+    "M_inf.strain_per_row": ["torque.tau_int.strain.strain_per_row"],
 }
 
 MATERIAL = {"rice": "rice", "cylinder": "cylinders", "peg": "pegs", "sphere": "spheres"}
@@ -165,6 +172,7 @@ class Run:
     aspect: float | None
     omega: float | None
     seed: Any
+    scene: dict = field(default_factory=dict)  # scene.yaml (a campaign's resolved scene) or scene_as_run.yaml
 
     @property
     def sample(self) -> str:
@@ -193,7 +201,7 @@ class Run:
     def tau(self, name: str, what: str) -> float | None:
         lay = self.layer(name)
         q = _get(lay, KEYS[f"layer.{what}"][0]) if isinstance(lay, dict) else None
-        return _num(_first(q, KEYS["tau"])) if isinstance(q, dict) else None
+        return _tau_value(_first(q, KEYS["tau"])) if isinstance(q, dict) else None
 
     @property
     def torque_subtracted(self) -> bool:
@@ -217,6 +225,11 @@ class Run:
     def device(self) -> str:
         d = _first({"s": self.summ, "r": self.res}, ["s.device", "r.cost.device", "r.device"])
         return str(d) if d else "unknown device"
+
+
+def _tau_value(x: Any) -> float | None:
+    """An autocorrelation strain: a number or a {value, error} mapping (results.json's tau_int.strain)."""
+    return _num(x.get("value")) if isinstance(x, dict) else _num(x)
 
 
 def _yaml(path: Path) -> dict:
@@ -247,7 +260,7 @@ def load_run(d: Path) -> Run:
     omega = _num(_get(res, "run.omega_rad_s")) or _num(ov.get("drive.omega")) or _num(_get(scene, "drive.omega"))
     seed = ov.get("fill.seed", _get(scene, "fill.seed"))
     return Run(d, info.get("id") or d.name, res, summ, info, str(shape), MATERIAL.get(str(shape), str(shape)), aspect,
-               omega, seed)
+               omega, seed, scene if isinstance(scene, dict) else {})
 
 
 def find_runs(paths: list[str | Path]) -> list[Run]:
@@ -484,6 +497,330 @@ def time_budget(runs: list[Run], target: float = TARGET_DEG) -> list[dict]:
     return rows
 
 
+# ----------------------------------------------------------------------------- checks of the cost-saving choices
+
+
+# Runs that differ from a reference only in one of these keys are checks of that choice (campaigns/paper_checks.yaml).
+CHECK_KEYS = {"run.dt_fraction": "dt", "material.youngs_modulus": "stiffness"}
+CHECK_REFERENCE = {"run.dt_fraction": 0.1, "material.youngs_modulus": 5.0e6}  # the paper scenes' values (test_paper checks them)
+CHECK_SIGMAS = 2.0  # a quantity is insensitive when |variant - reference| <= CHECK_SIGMAS combined standard errors
+CHECK_IGNORED = ("name", "description", "assumptions", "device", "fill.seed")  # not compared (the seeds are combined)
+MIN_WINDOW_TAU = 10.0  # error ~ 1/sqrt(window) is drawn solid from a window of this many autocorrelation strains
+# (id, label, layer, what, unit): the quantities of the checks and of the error-against-time curves
+CHECK_QUANTITIES = (("theta_surface", "surface theta_av", "surface", "theta", "deg"),
+                    ("theta_bulk", "bulk theta_av", "bulk", "theta", "deg"),
+                    ("S_surface", "surface S", "surface", "S", "1"),
+                    ("S_bulk", "bulk S", "bulk", "S", "1"),
+                    ("M_inf", "M_inf (torque plateau)", None, "M_inf", "N m"))
+
+
+def _quantity(run: Run, layer: str | None, what: str) -> tuple[float | None, float | None]:
+    return run.layer_value(layer, what) if layer else run.value(what)
+
+
+def _drop(d: dict, path: str) -> None:
+    parts = path.split(".")
+    for p in parts[:-1]:
+        d = d.get(p) if isinstance(d, dict) else None
+        if d is None:
+            return
+    if isinstance(d, dict):
+        d.pop(parts[-1], None)
+
+
+def check_scene_key(scene: dict) -> str | None:
+    """The run's scene without the checked keys and the ignored ones (name, seed, ...): two runs with
+    the same key differ only in run.dt_fraction, material.youngs_modulus and the seed. None without a scene."""
+    if not scene:
+        return None
+    s = copy.deepcopy(scene)
+    for k in (*CHECK_IGNORED, *CHECK_KEYS):
+        _drop(s, k)
+    return json.dumps(s, sort_keys=True, default=str)
+
+
+def check_values(run: Run) -> tuple | None:
+    """(run.dt_fraction, material.youngs_modulus) of the run's scene, None where one is missing."""
+    vals = tuple(_num(_get(run.scene, k)) for k in CHECK_KEYS)
+    return None if None in vals else vals
+
+
+def _same(a: tuple, b: tuple) -> bool:
+    return all(math.isclose(x, y, rel_tol=1e-9) for x, y in zip(a, b))
+
+
+@dataclass
+class CheckGroup:
+    """Runs of one scene that differ only in the checked keys (and the seed): variant -> runs."""
+
+    runs: list[Run]
+    variants: dict[tuple, list[Run]]
+    reference: tuple | None  # the variant with the reference values, None where no run has them
+
+    @property
+    def sample(self) -> str:
+        r = self.runs[0]
+        return f"{r.sample}, {r.omega:g} rad/s" if r.omega is not None else r.sample
+
+
+def find_checks(runs: list[Run], reference: dict | None = None) -> list[CheckGroup]:
+    """Groups of runs with equal scenes apart from run.dt_fraction, material.youngs_modulus (and the
+    seed, name, description, assumptions, device), with two or more distinct (dt_fraction, E); the
+    reference variant is the one with `reference`'s values (default CHECK_REFERENCE, the paper scenes')."""
+    ref = tuple(float((reference or CHECK_REFERENCE)[k]) for k in CHECK_KEYS)
+    by_key: dict[str, list[Run]] = {}
+    for r in runs:
+        key = check_scene_key(r.scene)
+        if key is not None and check_values(r) is not None:
+            by_key.setdefault(key, []).append(r)
+    groups = []
+    for rs in by_key.values():
+        variants: dict[tuple, list[Run]] = {}
+        for r in rs:
+            v = check_values(r)
+            k = next((k for k in variants if _same(k, v)), v)
+            variants.setdefault(k, []).append(r)
+        if len(variants) < 2:
+            continue
+        rk = next((k for k in variants if _same(k, ref)), None)
+        groups.append(CheckGroup(rs, dict(sorted(variants.items())), rk))
+    return groups
+
+
+def split_checks(runs: list[Run], groups: list[CheckGroup]) -> tuple[list[Run], set[str]]:
+    """(the runs of the figures, the folders of the runs used by the checks only). A check's variant runs
+    never enter the figures; its reference runs do, unless their figure point (material, L/d, Omega)
+    holds other runs too (the checks then ran with their own, shorter protocol: two protocols are not
+    combined as seeds)."""
+    out: set[str] = set()
+    for g in groups:
+        out |= {id(r) for k, rs in g.variants.items() if k != g.reference for r in rs}
+    for g in groups:
+        if g.reference is None:
+            continue
+        refs = g.variants[g.reference]
+        pt = {(r.material, r.aspect, r.omega) for r in refs}
+        mine = {id(r) for r in g.runs}
+        if any((r.material, r.aspect, r.omega) in pt and id(r) not in mine and id(r) not in out for r in runs):
+            out |= {id(r) for r in refs}
+    return [r for r in runs if id(r) not in out], {str(r.dir) for r in runs if id(r) in out}
+
+
+def _cost_row(r: Run) -> dict:
+    dtf, E = check_values(r) or (None, None)
+    return {"run": r.id, "seed": r.seed, "dt_fraction": dtf, "youngs_modulus_Pa": E, "dt_s": r.value("dt_s")[0],
+            "steps": r.value("steps")[0], "wall_s": r.value("wall_s")[0], "time_to_result_s": r.value("time_to_result")[0],
+            "wall_per_sim_s": r.wall_per_sim_s, "max_overlap_ratio": r.value("max_overlap")[0], "device": r.device}
+
+
+def _variant_label(v: tuple) -> str:
+    return f"dt_fraction {v[0]:g}, E {v[1] / 1e6:g} MPa"
+
+
+def check_table(groups: list[CheckGroup], sigmas: float = CHECK_SIGMAS) -> list[dict]:
+    """Per group: every variant against the reference, for surface and bulk theta_av, S and M_inf:
+    value +- error of each (seeds combined), the difference and its combined error, z and the verdict
+    (insensitive when |z| <= sigmas), and the cost of every run."""
+    out = []
+    keys = list(CHECK_KEYS)
+    for g in groups:
+        row: dict[str, Any] = {"sample": g.sample, "material": g.runs[0].material, "aspect_ratio": g.runs[0].aspect,
+                               "omega_rad_s": g.runs[0].omega, "sigmas": sigmas,
+                               "variants": [{"dt_fraction": k[0], "youngs_modulus_Pa": k[1], "runs": [r.id for r in rs]}
+                                            for k, rs in g.variants.items()],
+                               "costs": [_cost_row(r) for rs in g.variants.values() for r in rs], "comparisons": []}
+        if g.reference is None:
+            row["reference"] = None
+            row["note"] = ("no run has the reference values (" + ", ".join(f"{k} = {CHECK_REFERENCE[k]:g}" for k in keys)
+                           + "): no comparison (give the reference with --check-reference KEY=VALUE)")
+            out.append(row)
+            continue
+        ref_runs = g.variants[g.reference]
+        row["reference"] = {"dt_fraction": g.reference[0], "youngs_modulus_Pa": g.reference[1], "runs": [r.id for r in ref_runs]}
+        for v, rs in g.variants.items():
+            if v == g.reference:
+                continue
+            diff_keys = [k for k, a, b in zip(keys, v, g.reference) if not math.isclose(a, b, rel_tol=1e-9)]
+            check = " and ".join(CHECK_KEYS[k] for k in diff_keys)
+            comp: dict[str, Any] = {"check": check, "keys": diff_keys, "variant": _variant_label(v), "reference": _variant_label(g.reference),
+                                    "values": {k: v[keys.index(k)] for k in diff_keys},
+                                    "reference_values": {k: g.reference[keys.index(k)] for k in diff_keys},
+                                    "runs": [r.id for r in rs], "quantities": {}}
+            for qid, label, layer, what, unit in CHECK_QUANTITIES:
+                a = combine([_quantity(r, layer, what) for r in ref_runs])
+                b = combine([_quantity(r, layer, what) for r in rs])
+                q: dict[str, Any] = {"label": label, "unit": unit, "reference": a.as_dict(), "variant": b.as_dict()}
+                if a.value is None or b.value is None:
+                    q["verdict"] = NOT_MEASURED
+                elif not a.error or not b.error:
+                    q.update(difference=b.value - a.value, verdict="no error")
+                else:
+                    d, e = b.value - a.value, math.hypot(a.error, b.error)
+                    q.update(difference=d, error=e, z=d / e, bound=abs(d) + sigmas * e,
+                             verdict="two keys differ: no verdict" if len(diff_keys) > 1
+                             else ("insensitive" if abs(d) <= sigmas * e else "sensitive"))
+                comp["quantities"][qid] = q
+            row["comparisons"].append(comp)
+        out.append(row)
+    return out
+
+
+def _check_claim(checks: list[dict], check: str, key: str, sigmas: float) -> dict:
+    from scipy.stats import norm
+
+    what = {"dt": "the time step (run.dt_fraction)", "stiffness": "the softened stiffness (material.youngs_modulus)"}[check]
+    row = _row(f"theta_insensitive_{check}", f"theta_av insensitive to {what}",
+               f"- (a cost-saving choice of the simulation: the scenes' {key} = {CHECK_REFERENCE[key]:g})",
+               f"every surface and bulk theta_av of a run differing from the reference only in {key} within {sigmas:g} combined "
+               f"sigma of the reference's; with n such differences a chance 'disagree' has probability 1 - {norm.cdf(sigmas) - norm.sf(sigmas):.3f}^n")
+    zs = []
+    for g in checks:
+        for c in g["comparisons"]:
+            if c["check"] != check:
+                continue
+            for qid in ("theta_surface", "theta_bulk"):
+                q = c["quantities"][qid]
+                if q.get("z") is not None:
+                    zs.append((q, c, qid))
+    if not zs:
+        return _missing(row, f"theta_av of runs differing from a reference only in {key} (campaigns/paper_checks.yaml)")
+    q, c, qid = max(zs, key=lambda t: abs(t[0]["z"]))
+    ok = all(abs(t[0]["z"]) <= sigmas for t in zs)
+    row.update(ours=q["difference"], ours_error=q["error"], n_runs=len({r for g in checks for c_ in g["comparisons"] for r in c_["runs"]}),
+               ours_label=f"largest |z|: {qid.replace('_', ' ')} ({c['variant']}) - ({c['reference']}), deg; {len(zs)} difference(s)",
+               statistic={"z": q["z"], "p": float(2 * norm.sf(abs(q["z"]))), "comparisons": len(zs)},
+               verdict="agree" if ok else "disagree")
+    if not ok:
+        row["note"] = (f"theta_av changes with {key} beyond {sigmas:g} combined sigma: the scenes' choice shifts the result "
+                       "(or the errors are underestimated); the figure set inherits the shift")
+    return row
+
+
+# ----------------------------------------------------------------------------- error against wall time
+
+
+def _window(run: Run, layer: str | None) -> dict:
+    """The averaging window of a quantity: the steady window for the layers, the torque plateau for
+    M_inf (its rows x strain per row, in s through the steady window's strain rate)."""
+    T = run.steady_time
+    strain = run.value("steady.strain")[0]
+    if layer is None:
+        rows, spr = run.value("M_inf.rows")[0], run.value("M_inf.strain_per_row")[0]
+        tau = _tau_value(_first(run.res, KEYS["M_inf.tau"]))
+        if rows and spr and T and strain:
+            g = rows * spr
+            return {"window_s": g / (strain / T), "window_strain": g, "tau_strain": tau, "window": "torque plateau"}
+        return {"window_s": T, "window_strain": strain, "tau_strain": tau, "window": "steady window (no plateau record)"}
+    return {"window_s": T, "window_strain": strain, "tau_strain": None, "window": "steady window"}
+
+
+def error_curve(runs: list[Run], layer: str | None, what: str, target: float | None = None) -> dict:
+    """Error of a point (its runs' seeds combined) against the wall time to result when each run's
+    window grows by a factor f: error(f) = e / sqrt(f) (valid once the window is long against the
+    autocorrelation strain), wall(f) = sum over runs of (time to result - window x c) + f x window x c,
+    c the run's wall seconds per simulated second. With target: f and the wall time for +-target."""
+    val = combine([_quantity(r, layer, what) for r in runs])
+    out: dict[str, Any] = {"value": val.as_dict(), "n_runs": val.n, "devices": sorted({r.device for r in runs})}
+    per = []
+    for r in runs:
+        w = _window(r, layer)
+        if layer is not None:
+            w["tau_strain"] = r.tau(layer, what)
+        total = r.value("time_to_result")[0]
+        w.update(run=r.id, wall_per_sim_s=r.wall_per_sim_s, time_to_result_s=total if total is not None else r.value("wall_s")[0],
+                 time_to_result_source="summary timings_s.total_s" if total is not None else "summary wall_s (the loop only)",
+                 device=r.device)
+        w["window_over_tau"] = w["window_strain"] / w["tau_strain"] if w["window_strain"] and w["tau_strain"] else None
+        per.append(w)
+    out["runs"] = per
+    if val.value is None or not val.error or any(p["window_s"] is None or p["wall_per_sim_s"] is None or p["time_to_result_s"] is None for p in per):
+        out["status"] = "no error, window or cost record"
+        return out
+    win_wall = sum(p["window_s"] * p["wall_per_sim_s"] for p in per)
+    fixed = sum(p["time_to_result_s"] for p in per) - win_wall
+    ratios = [p["window_over_tau"] for p in per if p["window_over_tau"]]
+    f_valid = MIN_WINDOW_TAU / min(ratios) if len(ratios) == len(per) else None
+    f_t = (val.error / target) ** 2 if target else None
+    f_hi = max(100.0, 2 * (f_t or 0), 2 * (f_valid or 0))
+    f_lo = min(0.25, 0.5 * (f_valid or 1.0))
+    f = np.geomspace(f_lo, f_hi, 60)
+    out.update(status="ok", error_now=val.error, wall_s_now=fixed + win_wall, fixed_wall_s=fixed, window_wall_s=win_wall,
+               valid_from_factor=f_valid,
+               curve={"window_factor": f.tolist(), "wall_s": (fixed + f * win_wall).tolist(), "error": (val.error / np.sqrt(f)).tolist()})
+    if f_t is not None:  # a window shorter than MIN_WINDOW_TAU tau_int is not trusted: the cost is that of the longer one
+        f_use = max(f_t, f_valid or 0.0)
+        out["target"] = {"error": target, "window_factor": f_t, "window_factor_used": f_use, "wall_s": fixed + f_use * win_wall,
+                         "met": val.error <= target, "set_by": "the target" if f_use == f_t else f"the window of {MIN_WINDOW_TAU:g} tau_int"}
+    return out
+
+
+def error_vs_time(fig_runs: list[Run], groups: list[CheckGroup], target: float = TARGET_DEG) -> list[dict]:
+    """One series per figure point (seeds combined) and per check variant, each with a curve per quantity."""
+    series = []
+    for (mat, ar, om), rs in group(fig_runs).items():
+        series.append(({"kind": "figure point", "label": f"{mat} L/d {ar:g}, {om:g} rad/s (N = {len(rs)})" if ar is not None else mat,
+                        "material": mat, "aspect_ratio": ar, "omega_rad_s": om}, rs))
+    for g in groups:
+        for v, rs in g.variants.items():
+            series.append(({"kind": "check", "label": f"{g.sample}, {_variant_label(v)}" + (" (reference)" if v == g.reference else ""),
+                            "material": g.runs[0].material, "aspect_ratio": g.runs[0].aspect, "omega_rad_s": g.runs[0].omega,
+                            "dt_fraction": v[0], "youngs_modulus_Pa": v[1]}, rs))
+    out = []
+    for head, rs in series:
+        qs = {}
+        for qid, label, layer, what, unit in CHECK_QUANTITIES:
+            c = error_curve(rs, layer, what, target if what == "theta" else None)
+            if c["value"]["value"] is not None:
+                qs[qid] = {"label": label, "unit": unit, **c}
+        if qs:
+            out.append({**head, "runs": [r.id for r in rs], "quantities": qs})
+    return out
+
+
+def plot_error_vs_time(series: list[dict], path: Path, target: float) -> str | None:
+    """Log-log error against the wall time to result, one panel per quantity, one line per series
+    (solid where the window is >= MIN_WINDOW_TAU autocorrelation strains, dotted below or where tau
+    is unknown), the measured point marked, +-target on the theta_av panels."""
+    drawn = [s for s in series if any(q.get("status") == "ok" for q in s["quantities"].values())]
+    if not drawn:
+        return None
+    fig, ax = _fig(13, 7.6, 2, 3)
+    panels = dict(zip([q[0] for q in CHECK_QUANTITIES], [ax[0][0], ax[0][1], ax[1][0], ax[1][1], ax[0][2]]))
+    leg = ax[1][2]
+    leg.axis("off")
+    devices = set()
+    for i, s in enumerate(drawn):
+        c = f"C{i % 10}"
+        for qid, q in s["quantities"].items():
+            if q.get("status") != "ok":
+                continue
+            a = panels[qid]
+            w, e, f = (np.asarray(q["curve"][k]) for k in ("wall_s", "error", "window_factor"))
+            fv = q.get("valid_from_factor")
+            ok = f >= fv if fv is not None else np.zeros(len(f), bool)
+            a.loglog(w, e, ":", color=c, lw=1)
+            if ok.any():
+                a.loglog(w[ok], e[ok], "-", color=c, lw=1.6)
+            a.loglog([q["wall_s_now"]], [q["error_now"]], "os^Dv<>p*h"[i % 10], color=c, ms=6)
+            devices |= set(q["devices"])
+    for qid, label, _, what, unit in CHECK_QUANTITIES:
+        a = panels[qid]
+        if what == "theta":
+            a.axhline(target, color="k", ls="--", lw=1)
+            a.text(0.02, target, f"+-{target:g} deg", transform=a.get_yaxis_transform(), fontsize=8, va="bottom")
+        a.set_title(label, fontsize=10)
+        a.set_xlabel("wall time to result (s)")
+        a.set_ylabel(f"standard error ({unit})")
+        a.grid(alpha=0.3, which="both")
+    for i, s in enumerate(drawn):
+        leg.plot([], [], "-" + "os^Dv<>p*h"[i % 10], color=f"C{i % 10}", label=s["label"])
+    leg.plot([], [], "k:", label=f"window < {MIN_WINDOW_TAU:g} tau_int (or tau unknown)")
+    leg.legend(loc="upper left", fontsize=7, frameon=False)
+    fig.suptitle("Error against wall time: error ~ 1/sqrt(window), marker = the runs as made; costs measured on "
+                 + ", ".join(sorted(devices)), fontsize=10)
+    return _save(fig, path)
+
+
 # ----------------------------------------------------------------------------- the claims table
 
 
@@ -513,7 +850,12 @@ def _omega_ref(points: list[dict]) -> float | None:
     return max(oms) if oms else None
 
 
-def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour_strain: float = NEIGHBOUR_STRAIN) -> list[dict]:
+def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour_strain: float = NEIGHBOUR_STRAIN,
+           checks: list[dict] | None = None, check_sigmas: float = CHECK_SIGMAS) -> list[dict]:
+    """The claims table. `checks` (check_table) gives the rows of the cost-saving checks; None: found
+    among `runs` (find_checks with the paper scenes' reference)."""
+    if checks is None:
+        checks = check_table(find_checks(runs), check_sigmas)
     rows: list[dict] = []
     el = _elongated(points)
     om_ref = _omega_ref(el)
@@ -757,6 +1099,10 @@ def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour
             if row["verdict"] == "disagree":
                 row["note"] = "the simulated orientation settles after a different number of neighbour passes than the experiment's"
     rows.append(row if row["ours"] is not None else _missing(row, "an orientation transient (orientation_evolution) of an elongated sample"))
+
+    # 8. the cost-saving choices: theta_av insensitive to dt and to the stiffness (campaigns/paper_checks.yaml)
+    for check, key in (("dt", "run.dt_fraction"), ("stiffness", "material.youngs_modulus")):
+        rows.append(_check_claim(checks, check, key, check_sigmas))
     return rows
 
 
@@ -1110,11 +1456,21 @@ def claims_markdown(rows: list[dict]) -> str:
 
 
 def make_paper(paths: list[str | Path], out: str | Path, *, k: float = K_ALIGN, neighbour_strain: float = NEIGHBOUR_STRAIN,
-               target: float = TARGET_DEG, label: str | None = None, command: str | None = None) -> dict:
-    """Read the runs, write the figures, claims.json, bands.json, budget.json and README.md into out."""
-    if k <= 0 or neighbour_strain <= 0 or target <= 0:
-        raise PaperError("--k, --neighbour-strain and --target must be positive (strain units, strain units, deg)")
-    runs = find_runs(paths)
+               target: float = TARGET_DEG, label: str | None = None, command: str | None = None,
+               check_sigmas: float = CHECK_SIGMAS, check_reference: dict | None = None) -> dict:
+    """Read the runs, write the figures, claims.json, bands.json, budget.json, checks.json,
+    error_vs_time.json and README.md into out."""
+    if k <= 0 or neighbour_strain <= 0 or target <= 0 or check_sigmas <= 0:
+        raise PaperError("--k, --neighbour-strain, --target and --check-sigmas must be positive (strain units, strain units, deg, "
+                         "standard errors)")
+    ref = {**CHECK_REFERENCE, **(check_reference or {})}
+    bad = [k_ for k_ in ref if k_ not in CHECK_KEYS]
+    if bad:
+        raise PaperError(f"--check-reference {bad[0]}: not a checked key; allowed: {', '.join(CHECK_KEYS)} (e.g. run.dt_fraction=0.1)")
+    all_runs = find_runs(paths)
+    groups = find_checks(all_runs, ref)
+    runs, check_only = split_checks(all_runs, groups)
+    checks = check_table(groups, check_sigmas)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     points = point_table(runs)
@@ -1128,33 +1484,47 @@ def make_paper(paths: list[str | Path], out: str | Path, *, k: float = K_ALIGN, 
         "gamma_trans_vs_aspect.png": plot_gamma_trans(points, out / "gamma_trans_vs_aspect.png"),
         "M_max_ratio.png": plot_mmax(points, out / "M_max_ratio.png"),
     }
+    evt = error_vs_time(runs, groups, target)
+    figs["error_vs_time.png"] = plot_error_vs_time(evt, out / "error_vs_time.png", target)
     for name, p in figs.items():  # a figure without data this time: no stale file from an earlier set
         if p is None and (out / name).exists():
             (out / name).unlink()
-    rows = claims(runs, points, k=k, neighbour_strain=neighbour_strain)
+    rows = claims(runs, points, k=k, neighbour_strain=neighbour_strain, checks=checks, check_sigmas=check_sigmas)
     bands = [qualify_bands(r, k, neighbour_strain) for r in runs]
     budget = time_budget(runs, target)
+    in_checks = {str(r.dir) for g in groups for r in g.runs}
     inputs = [{"run": r.id, "dir": str(r.dir), "sample": r.sample, "omega_rad_s": r.omega, "seed": r.seed, "device": r.device,
-               "wall_s": r.value("wall_s")[0]} for r in runs]
+               "wall_s": r.value("wall_s")[0],
+               "use": "checks only" if str(r.dir) in check_only else ("figures and checks" if str(r.dir) in in_checks else "figures")}
+              for r in all_runs]
     meta = {"inputs": inputs, "k_alignment": k, "neighbour_strain": neighbour_strain, "target_deg": target,
-            "sigmas": SIGMAS, "p_trend": P_TREND, "label": label, "command": command}
+            "sigmas": SIGMAS, "p_trend": P_TREND, "label": label, "command": command, "check_sigmas": check_sigmas,
+            "check_reference": ref, "min_window_tau": MIN_WINDOW_TAU}
     (out / "claims.json").write_text(json.dumps({"meta": meta, "claims": rows}, indent=1, default=float))
     (out / "points.json").write_text(json.dumps(points, indent=1, default=float))
     (out / "bands.json").write_text(json.dumps(bands, indent=1, default=float))
     (out / "budget.json").write_text(json.dumps(budget, indent=1, default=float))
-    (out / "README.md").write_text(readme(meta, rows, points, bands, budget, figs))
-    return {"figures": {k_: v for k_, v in figs.items() if v}, "claims": rows, "bands": bands, "budget": budget, "points": points}
+    (out / "checks.json").write_text(json.dumps({"meta": {"reference": ref, "sigmas": check_sigmas, "keys": CHECK_KEYS,
+                                                          "ignored": CHECK_IGNORED}, "groups": checks}, indent=1, default=float))
+    (out / "error_vs_time.json").write_text(json.dumps({"meta": {"target_deg": target, "min_window_tau": MIN_WINDOW_TAU,
+                                                                 "model": "error(f) = error / sqrt(f), wall(f) = fixed + f x window wall; "
+                                                                          "f: every run's averaging window times f"},
+                                                        "series": evt}, indent=1, default=float))
+    (out / "README.md").write_text(readme(meta, rows, points, bands, budget, figs, checks, evt))
+    return {"figures": {k_: v for k_, v in figs.items() if v}, "claims": rows, "bands": bands, "budget": budget, "points": points,
+            "checks": checks, "error_vs_time": evt}
 
 
-def readme(meta: dict, rows: list[dict], points: list[dict], bands: list[dict], budget: list[dict], figs: dict) -> str:
+def readme(meta: dict, rows: list[dict], points: list[dict], bands: list[dict], budget: list[dict], figs: dict,
+           checks: list[dict] | None = None, evt: list[dict] | None = None) -> str:
     L = ["# The paper's figure set (generated: do not edit by hand)", ""]
     if meta.get("label"):
         L += [meta["label"], ""]
     L += [f"Regenerate: `{meta.get('command') or 'splitcell paper RUN_DIRS --out docs/paper'}` (from results.json, "
           "summary.json and campaign_run.json of the runs; docs/paper.md describes the rules).", "",
-          "## Inputs", "", "| run | sample | Omega (rad/s) | seed | device | wall (s) |", "| --- | --- | --- | --- | --- | --- |"]
-    L += [f"| {i['run']} | {i['sample']} | {_fmt(i['omega_rad_s'])} | {_fmt(i['seed'])} | {i['device']} | {_fmt(i['wall_s'], '.0f')} |"
-          for i in meta["inputs"]]
+          "## Inputs", "", "| run | sample | Omega (rad/s) | seed | device | wall (s) | used for |", "| --- | --- | --- | --- | --- | --- | --- |"]
+    L += [f"| {i['run']} | {i['sample']} | {_fmt(i['omega_rad_s'])} | {_fmt(i['seed'])} | {i['device']} | {_fmt(i['wall_s'], '.0f')} | "
+          f"{i.get('use', 'figures')} |" for i in meta["inputs"]]
     L += ["", "## The paper's statements", "",
           f"Agreement rules: values within {meta['sigmas']:g} combined standard errors (the paper's 'about' values carry one "
           f"unit of their last digit); trends one-sided with p < {meta['p_trend']:g}. Seeds of one point: mean +- standard "
@@ -1183,15 +1553,72 @@ def readme(meta: dict, rows: list[dict], points: list[dict], bands: list[dict], 
     for b in budget:
         L.append(f"| {b['material']} L/d {_fmt(b['aspect_ratio'])} | {_fmt(b['omega_rad_s'])} | {b['layer']} | {_V(b['theta_av_deg']).text()} | "
                  f"{b['n_runs']} | {_fmt(b.get('wall_s_now'), '.0f')} | {_fmt(b.get('wall_s_needed'), '.0f')} | {b.get('met', b['status'])} |")
+    L += checks_markdown(checks or [], meta) + evt_markdown(evt or [], meta)
     return "\n".join(L) + "\n"
 
 
-def main_paper(paths: list[str], out: str, *, k: float, neighbour_strain: float, target: float, label: str | None, command: str) -> int:
-    res = make_paper(paths, out, k=k, neighbour_strain=neighbour_strain, target=target, label=label, command=command)
+def checks_markdown(checks: list[dict], meta: dict) -> list[str]:
+    ref = meta.get("check_reference") or CHECK_REFERENCE
+    L = ["", f"## Checks of the cost-saving choices (insensitive: |difference| <= {meta.get('check_sigmas', CHECK_SIGMAS):g} combined sigma)", "",
+         "Runs that differ from a reference (" + ", ".join(f"{k} = {v:g}" for k, v in ref.items()) + ") only in one of these keys "
+         "and the seed (their scene.yaml compared); campaigns/paper_checks.yaml makes them. Errors: each variant's seeds combined "
+         "as the figure points'; combined error sqrt(e_ref^2 + e_var^2) (the runs are independent fills: same seed and "
+         "protocol, but the trajectories part with dt or E)."]
+    if not checks:
+        return L + ["", "No such runs among the inputs: not measured (`splitcell campaign campaigns/paper_checks.yaml`)."]
+    for g in checks:
+        L += ["", f"### {g['sample']}", ""]
+        if g.get("reference") is None:
+            L.append(g["note"])
+            continue
+        L += ["| check | variant | quantity | reference | variant | difference | z | verdict |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+        for c in g["comparisons"]:
+            for q in c["quantities"].values():
+                d = "-" if q.get("difference") is None else _fmt(q["difference"]) + (f" +- {_fmt(q['error'], '.2g')}" if q.get("error") else "")
+                L.append(f"| {c['check']} | {c['variant']} | {q['label']} ({q['unit']}) | {_V(q['reference']).text()} | "
+                         f"{_V(q['variant']).text()} | {d} | {_fmt(q.get('z'), '.2f')} | **{q['verdict']}** |")
+        L += ["", "| run | dt_fraction | E (Pa) | dt (s) | steps | loop wall (s) | time to result (s) | wall s per simulated s | max overlap / d | device |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+        for r in g["costs"]:
+            L.append(f"| {r['run']} | {_fmt(r['dt_fraction'])} | {_fmt(r['youngs_modulus_Pa'])} | {_fmt(r['dt_s'])} | {_fmt(r['steps'], '.0f')} | "
+                     f"{_fmt(r['wall_s'], '.0f')} | {_fmt(r['time_to_result_s'], '.0f')} | {_fmt(r['wall_per_sim_s'])} | "
+                     f"{_fmt(r['max_overlap_ratio'])} | {r['device']} |")
+    return L
+
+
+def evt_markdown(evt: list[dict], meta: dict) -> list[str]:
+    t = meta["target_deg"]
+    devs = sorted({d for s in evt for q in s["quantities"].values() for d in q["devices"]})
+    L = ["", "## Error against wall time (error_vs_time.png, error_vs_time.json)", "",
+         f"Each series' error scaled as 1/sqrt(window) (every run's averaging window times f), its wall time to result as "
+         f"the fixed part (setup, preparation, transient, analysis) plus f x the window's wall (window x the run's wall s per "
+         f"simulated s). Valid once the window is >= {meta.get('min_window_tau', MIN_WINDOW_TAU):g} autocorrelation strains "
+         "(the 'valid from f' column; '-' where tau is not recorded). **The costs are those of the cards the runs record: "
+         + (", ".join(devs) if devs else "none") + ".**", "",
+         f"| series | quantity | error now | wall now (s) | valid from f | f for +-{t:g} deg | wall for +-{t:g} deg (s), set by |",
+         "| --- | --- | --- | --- | --- | --- | --- |"]
+    for s in evt:
+        for q in s["quantities"].values():
+            tg = q.get("target") or {}
+            L.append(f"| {s['label']} | {q['label']} ({q['unit']}) | {_fmt(q.get('error_now'), '.2g')} | {_fmt(q.get('wall_s_now'), '.0f')} | "
+                     f"{_fmt(q.get('valid_from_factor'), '.2g')} | {_fmt(tg.get('window_factor'), '.2g')} | "
+                     + (f"{tg['wall_s']:.0f}, {tg['set_by']} |" if tg else "- |"))
+    return L
+
+
+def main_paper(paths: list[str], out: str, *, k: float, neighbour_strain: float, target: float, label: str | None, command: str,
+               check_sigmas: float = CHECK_SIGMAS, check_reference: dict | None = None) -> int:
+    res = make_paper(paths, out, k=k, neighbour_strain=neighbour_strain, target=target, label=label, command=command,
+                     check_sigmas=check_sigmas, check_reference=check_reference)
     for p in res["points"]:
         if p.get("warning"):
             print(f"warning: {p['material']} L/d {p['aspect_ratio']} at {p['omega_rad_s']} rad/s: {p['warning']}", file=sys.stderr)
     n = {v: sum(r["verdict"] == v for r in res["claims"]) for v in ("agree", "disagree", NOT_MEASURED)}
     print(f"{len(res['figures'])} figure(s), {len(res['claims'])} claims ({n['agree']} agree, {n['disagree']} disagree, "
           f"{n[NOT_MEASURED]} not measured) -> {out}/README.md")
+    for g in res["checks"]:
+        verdicts = [q["verdict"] for c in g["comparisons"] for q in c["quantities"].values()]
+        print(f"checks at {g['sample']}: {len(g['comparisons'])} variant(s) against the reference, "
+              f"{verdicts.count('insensitive')} insensitive, {verdicts.count('sensitive')} sensitive"
+              + (f"; {g['note']}" if g.get("note") else ""))
     return 0
