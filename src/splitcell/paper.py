@@ -757,7 +757,10 @@ def error_curve(runs: list[Run], layer: str | None, what: str, target: float | N
 def error_vs_time(fig_runs: list[Run], groups: list[CheckGroup], target: float = TARGET_DEG) -> list[dict]:
     """One series per figure point (seeds combined) and per check variant, each with a curve per quantity."""
     series = []
+    in_checks = {id(r) for g in groups for r in g.runs}
     for (mat, ar, om), rs in group(fig_runs).items():
+        if all(id(r) in in_checks for r in rs):  # a check's reference alone: drawn once, as that check's series
+            continue
         series.append(({"kind": "figure point", "label": f"{mat} L/d {ar:g}, {om:g} rad/s (N = {len(rs)})" if ar is not None else mat,
                         "material": mat, "aspect_ratio": ar, "omega_rad_s": om}, rs))
     for g in groups:

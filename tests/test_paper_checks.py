@@ -1,0 +1,210 @@
+"""`splitcell paper`: the checks of the cost-saving choices (dt ladder, softened stiffness) and the
+error against wall time, from synthetic run folders (CPU, no simulation). What is checked: runs
+that differ from the reference only in run.dt_fraction or material.youngs_modulus are found (and
+runs differing in anything else are not); differences, combined errors and verdicts against their
+closed forms, including a dt ladder that differs beyond its errors ('sensitive', claim 'disagree');
+the check runs stay out of the figure points; the error-against-time curve and the cost of
++-0.5 deg against the closed form; the committed campaign plans four runs that differ from the
+reference in one key each, and the default reference is the paper scenes' values."""
+
+import copy
+import json
+import math
+from pathlib import Path
+
+import pytest
+import yaml
+
+from plotcheck import assert_drawn
+from splitcell import paper
+from splitcell.cli import main
+from test_paper import _claim, _q, write_run
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENE = {"name": "rice34", "description": "x", "assumptions": ["a"], "device": "auto",
+         "material": {"density": 1450.0, "youngs_modulus": 5.0e6, "friction": 0.5},
+         "particles": {"shape": "rice", "diameter": 0.002, "aspect_ratio": 3.4}, "fill": {"seed": 1},
+         "drive": {"omega": 4.2}, "run": {"duration": {"strain": 8.0}, "dt_fraction": 0.1, "skin": 0.2}}
+
+
+def check_run(root: Path, name: str, *, dtf=0.1, E=5.0e6, theta=(15.0, 14.0), err=(0.1, 0.15), M=(0.078, 0.001), seed=1,
+              strain=8.0, wall=100.0, steps=20000, dt=1e-4, total=150.0, tau=0.5, span=10.0, **scene_changes):
+    """A run folder with a resolved scene.yaml (as a campaign writes it), layer errors, M_inf with its
+    plateau record and tau_int, and a summary with the timings."""
+    d = write_run(root, name, seed=seed, theta=theta, wall=wall, steps=steps, dt=dt, t_window=(1.0, 2.0),
+                  torque={"M_inf_Nm": _q(*M, "N m"), "samples": {"rows": 400, "plateau_rows": 200},
+                          "tau_int": {"samples": 4.0, "strain": {"value": 0.1, "strain_per_row": 0.025}}})
+    res = json.loads((d / "results.json").read_text())
+    for layer, e in zip(("surface", "bulk"), err):
+        res[layer]["theta_av_deg"]["error"] = e
+        res[layer]["theta_av_deg"]["tau_int"] = {"samples": 5.0, "strain": {"value": tau, "error": 0.1}}
+    res["steady_window"]["strain_span"] = _q(span)
+    (d / "results.json").write_text(json.dumps(res))
+    summ = json.loads((d / "summary.json").read_text())
+    summ.update(timings_s={"total_s": total}, max_overlap_ratio=0.03)
+    (d / "summary.json").write_text(json.dumps(summ))
+    sc = copy.deepcopy(SCENE)
+    sc["run"]["dt_fraction"], sc["material"]["youngs_modulus"], sc["fill"]["seed"] = dtf, E, seed
+    sc["run"]["duration"]["strain"] = strain
+    for k, v in scene_changes.items():
+        sec, key = k.split("__")
+        sc[sec][key] = v
+    (d / "scene.yaml").write_text(yaml.safe_dump(sc))
+    return d
+
+
+def _checks(root):
+    runs = paper.find_runs([root])
+    return runs, paper.check_table(paper.find_checks(runs))
+
+
+def test_insensitive_ladder_and_stiffness(tmp_path):
+    check_run(tmp_path, "ref")
+    check_run(tmp_path, "dt005", dtf=0.05, theta=(15.1, 13.9))
+    check_run(tmp_path, "dt02", dtf=0.2, theta=(14.9, 14.2), M=(0.079, 0.001))
+    check_run(tmp_path, "soft", E=1.25e6, theta=(15.2, 14.1))
+    check_run(tmp_path, "other_rate", dtf=0.2, drive__omega=0.52)  # differs in the rate too: no check
+    runs, checks = _checks(tmp_path)
+    (g,) = checks
+    assert g["reference"]["runs"] == ["ref"] and len(g["comparisons"]) == 3
+    by = {c["variant"]: c for c in g["comparisons"]}
+    c = by["dt_fraction 0.2, E 5 MPa"]
+    assert c["check"] == "dt" and c["keys"] == ["run.dt_fraction"] and c["runs"] == ["dt02"]
+    q = c["quantities"]["theta_bulk"]
+    assert q["difference"] == pytest.approx(0.2) and q["error"] == pytest.approx(math.hypot(0.15, 0.15))
+    assert q["z"] == pytest.approx(0.2 / math.hypot(0.15, 0.15)) and q["verdict"] == "insensitive"
+    assert c["quantities"]["M_inf"]["difference"] == pytest.approx(0.001) and c["quantities"]["M_inf"]["verdict"] == "insensitive"
+    assert by["dt_fraction 0.1, E 1.25 MPa"]["check"] == "stiffness"
+    rows = paper.claims(runs, paper.point_table(runs))
+    r = _claim(rows, "theta_insensitive_dt")
+    assert r["verdict"] == "agree" and r["statistic"]["comparisons"] == 4  # 2 dt x (surface, bulk)
+    assert r["ours"] == pytest.approx(0.2) and r["ours_error"] == pytest.approx(math.hypot(0.15, 0.15))  # the largest |z|
+    assert _claim(rows, "theta_insensitive_stiffness")["verdict"] == "agree"
+
+
+def test_sensitive_ladder_fails(tmp_path):
+    """dt_fraction 0.2 shifts the bulk theta_av by 1 deg at errors of 0.15: 4.7 combined sigma -> sensitive."""
+    check_run(tmp_path, "ref")
+    check_run(tmp_path, "dt005", dtf=0.05)
+    check_run(tmp_path, "dt02", dtf=0.2, theta=(15.0, 15.0))
+    runs, checks = _checks(tmp_path)
+    c = next(c for c in checks[0]["comparisons"] if c["runs"] == ["dt02"])
+    q = c["quantities"]["theta_bulk"]
+    assert q["z"] == pytest.approx(1.0 / math.hypot(0.15, 0.15)) and q["verdict"] == "sensitive"
+    assert c["quantities"]["theta_surface"]["verdict"] == "insensitive"
+    rows = paper.claims(runs, paper.point_table(runs))
+    r = _claim(rows, "theta_insensitive_dt")
+    assert r["verdict"] == "disagree" and r["ours"] == pytest.approx(1.0) and r["note"]
+    assert r["statistic"]["p"] == pytest.approx(math.erfc(1.0 / math.hypot(0.15, 0.15) / math.sqrt(2)))
+    s = _claim(rows, "theta_insensitive_stiffness")  # no E variant among the runs
+    assert s["verdict"] == "not measured" and s["ours"] is None and "youngs_modulus" in s["note"]
+    # a wider tolerance passes what 2 sigma does not: 4.7 sigma < 5
+    r5 = _claim(paper.claims(runs, [], checks=paper.check_table(paper.find_checks(runs), 5.0), check_sigmas=5.0), "theta_insensitive_dt")
+    assert r5["verdict"] == "agree"
+
+
+def test_no_reference_and_other_reference(tmp_path):
+    check_run(tmp_path, "a", dtf=0.05)
+    check_run(tmp_path, "b", dtf=0.2)
+    runs, checks = _checks(tmp_path)
+    assert checks[0]["reference"] is None and "--check-reference" in checks[0]["note"] and not checks[0]["comparisons"]
+    assert _claim(paper.claims(runs, []), "theta_insensitive_dt")["verdict"] == "not measured"
+    (g,) = paper.check_table(paper.find_checks(runs, {"run.dt_fraction": 0.2, "material.youngs_modulus": 5e6}))
+    assert g["reference"]["runs"] == ["b"] and g["comparisons"][0]["runs"] == ["a"]
+
+
+def test_check_runs_stay_out_of_the_figures(tmp_path):
+    """Figure runs (strain 15, seeds 1-3) and the strain-8 checks of the same point: the figure point
+    holds the three figure runs only (no duplicate seed 1); alone, the checks' reference is the point."""
+    for s in (1, 2, 3):
+        check_run(tmp_path / "figs", f"fig{s}", seed=s, strain=15.0, theta=(16.0, 15.0))
+    check_run(tmp_path / "checks", "ref")
+    check_run(tmp_path / "checks", "dt02", dtf=0.2)
+    runs = paper.find_runs([tmp_path])
+    groups = paper.find_checks(runs)
+    assert len(groups) == 1 and {r.id for r in groups[0].runs} == {"ref", "dt02"}  # the strain differs: fig* not grouped
+    fig, only = paper.split_checks(runs, groups)
+    assert sorted(r.id for r in fig) == ["fig1", "fig2", "fig3"] and len(only) == 2
+    (p,) = paper.point_table(fig)
+    assert "warning" not in p and p["bulk_theta"]["value"] == pytest.approx(15.0)
+    runs = paper.find_runs([tmp_path / "checks"])
+    fig, only = paper.split_checks(runs, paper.find_checks(runs))
+    assert [r.id for r in fig] == ["ref"] and len(only) == 1
+
+
+def test_error_against_time_closed_form(tmp_path):
+    # window 1 s (steady window t 1..2), 20000 steps of 1e-4 s in 100 s: c = 50 wall s per simulated s;
+    # time to result 150 s: fixed 100 s. bulk theta_av 0.15 deg at tau 0.5 in a window of strain 10 (20 tau)
+    d = check_run(tmp_path, "r", err=(0.1, 1.0))
+    (run,) = paper.find_runs([tmp_path])
+    c = paper.error_curve([run], "bulk", "theta", target=0.5)
+    assert c["status"] == "ok" and c["fixed_wall_s"] == pytest.approx(100.0) and c["window_wall_s"] == pytest.approx(50.0)
+    assert c["runs"][0]["window_over_tau"] == pytest.approx(20.0) and c["valid_from_factor"] == pytest.approx(0.5)
+    f = c["curve"]["window_factor"]
+    for fi, w, e in zip(f, c["curve"]["wall_s"], c["curve"]["error"]):
+        assert w == pytest.approx(100.0 + 50.0 * fi) and e == pytest.approx(1.0 / math.sqrt(fi))
+    assert c["target"]["window_factor"] == pytest.approx(4.0) and c["target"]["wall_s"] == pytest.approx(300.0)
+    assert c["target"]["met"] is False and c["target"]["set_by"] == "the target"
+    s = paper.error_curve([run], "surface", "theta", target=0.5)  # 0.1 deg: the target is met; the cost is that of 10 tau
+    assert s["target"]["met"] is True and s["target"]["wall_s"] == pytest.approx(100.0 + 0.5 * 50.0) and "tau_int" in s["target"]["set_by"]
+    # M_inf: plateau 200 rows x 0.025 strain = strain 5, at the steady window's 10 strain / 1 s: 0.5 s; tau 0.1 -> 50 tau
+    m = paper.error_curve([run], None, "M_inf")
+    assert m["runs"][0]["window_s"] == pytest.approx(0.5) and m["runs"][0]["window_over_tau"] == pytest.approx(50.0)
+    assert m["fixed_wall_s"] == pytest.approx(150.0 - 25.0) and "target" not in m
+    # two seeds: the walls add, the error is the combined one
+    check_run(tmp_path, "r2", seed=2, err=(0.1, 1.0))
+    c2 = paper.error_curve(paper.find_runs([tmp_path]), "bulk", "theta", target=0.5)
+    assert c2["error_now"] == pytest.approx(1.0 / math.sqrt(2)) and c2["wall_s_now"] == pytest.approx(300.0)
+    assert c2["target"]["wall_s"] == pytest.approx(200.0 + 2.0 * 100.0)  # f = (0.707/0.5)^2 = 2
+    assert d.is_dir()
+
+
+def test_paper_command_writes_checks(tmp_path, capsys):
+    runs = tmp_path / "runs"
+    check_run(runs, "ref")
+    check_run(runs, "dt02", dtf=0.2, theta=(15.0, 15.0))
+    check_run(runs, "soft", E=1.25e6)
+    out = tmp_path / "o"
+    assert main(["paper", str(runs), "--out", str(out)]) == 0
+    assert "1 sensitive" in capsys.readouterr().out
+    ch = json.loads((out / "checks.json").read_text())
+    assert ch["meta"]["sigmas"] == 2.0 and len(ch["groups"][0]["comparisons"]) == 2
+    ev = json.loads((out / "error_vs_time.json").read_text())
+    labels = [s["label"] for s in ev["series"]]
+    assert any("(reference)" in x for x in labels) and len(labels) == 3  # the three variants; no figure point besides the reference
+    readme = (out / "README.md").read_text()
+    assert "## Checks of the cost-saving choices" in readme and "**sensitive**" in readme and "cpu (test)" in readme
+    claims = json.loads((out / "claims.json").read_text())["claims"]
+    assert _claim(claims, "theta_insensitive_dt")["verdict"] == "disagree"
+    assert _claim(claims, "theta_insensitive_stiffness")["verdict"] == "agree"
+    assert_drawn(out / "error_vs_time.png", (13, 7.6), paper.DPI, colours=("C0", "C1", "C2"))
+    # bad reference: a clear refusal, exit 2
+    assert main(["paper", str(runs), "--out", str(out), "--check-reference", "run.dt_fraction"]) == 2
+    assert "KEY=VALUE" in capsys.readouterr().err
+    assert main(["paper", str(runs), "--out", str(out), "--check-reference", "run.skin=0.2"]) == 2
+    assert "not a checked key" in capsys.readouterr().err
+
+
+def test_paper_checks_campaign_plans():
+    """campaigns/paper_checks.yaml: four runs of rice34 at 4.2 rad/s, one seed, each differing from the
+    reference (the scenes' dt_fraction 0.1, E 5 MPa) in one key only, found as one check group."""
+    from splitcell.campaign import plan
+
+    pl = plan(ROOT / "campaigns" / "paper_checks.yaml")
+    assert len(pl.runs) == 4
+    scenes = [yaml.safe_load(r.yaml_text) for r in pl.runs]
+    assert len({paper.check_scene_key(s) for s in scenes}) == 1  # the same scene, seed, protocol apart from the keys
+    vals = sorted((s["run"]["dt_fraction"], s["material"]["youngs_modulus"]) for s in scenes)
+    assert vals == [(0.05, 5e6), (0.1, 1.25e6), (0.1, 5e6), (0.2, 5e6)]
+    assert {s["fill"]["seed"] for s in scenes} == {1} and {s["drive"]["omega"] for s in scenes} == {4.2}
+    assert all(s["measurements"]["torque_reference"] is None for s in scenes)
+    runs = [paper.Run(Path(r.id), r.id, {}, {}, {}, "rice", "rice", 3.4, 4.2, 1, s) for r, s in zip(pl.runs, scenes)]
+    (g,) = paper.check_table(paper.find_checks(runs))
+    assert sorted(c["check"] for c in g["comparisons"]) == ["dt", "dt", "stiffness"]
+
+
+def test_default_reference_is_the_paper_scenes():
+    for f in sorted((ROOT / "scenes" / "paper").glob("*.yaml")):
+        sc = yaml.safe_load(f.read_text())
+        assert float(sc["run"]["dt_fraction"]) == paper.CHECK_REFERENCE["run.dt_fraction"], f
+        assert float(sc["material"]["youngs_modulus"]) == paper.CHECK_REFERENCE["material.youngs_modulus"], f
