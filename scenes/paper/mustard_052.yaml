@@ -12,7 +12,9 @@ description: >
 assumptions:
   - mustard seeds are spheres of mean d = 2.0 mm with a uniform +-5% spread (seeds of 1.8-2.2 mm)
   - seed density 1200 kg/m^3 (single seed, not bulk)
-  - Young's modulus softened to 5 MPa (real seeds ~100 MPa) for a larger dt; overlaps stay near 1% of d
+  - Young's modulus softened to 5 MPa (real seeds ~100 MPa) for a larger dt; overlaps stay near 1% of d; checked at 1.25 MPa by campaigns/paper_checks.yaml (docs/paper.md)
+  - time step dt = 0.1 x the Rayleigh time (run.dt_fraction 0.1, about 1/22 of the contact time), for speed; checked against 0.05 and 0.2 by campaigns/paper_checks.yaml
+  - "neighbour-list skin 0.2 d (run.skin), for speed only: the list is rebuilt when any sphere moved more than skin/2, so no contact is missed"
   - Poisson ratio 0.3, restitution 0.5, sliding friction 0.5 (grain-grain and grain-wall); not measured in the paper
   - the settled packing fraction is 0.6, used to turn H = 22 mm into a particle count
   - the disc is made rough by a random layer of glued seeds covering 55% of its area; the ring is smooth

@@ -7,7 +7,10 @@ assumptions:
   - grain diameter d = 5 mm, L = 3.3 d; density 700 kg/m^3 (single grain)
   - pegs are rows of equal spheres with 0.7 d end spheres (chamfered ends)
   - grains are rigid clumps of overlapping spheres; mass and inertia of the union of the spheres
-  - Young's modulus softened to 5 MPa (real grains ~1-60 GPa) for a larger dt; overlaps stay near 1% of d
+  - Young's modulus softened to 5 MPa (real grains ~1-60 GPa) for a larger dt; overlaps stay near 1% of d; checked at 1.25 MPa by campaigns/paper_checks.yaml (docs/paper.md)
+  - time step dt = 0.1 x the Rayleigh time (run.dt_fraction 0.1, about 1/22 of the contact time), for speed; checked against 0.05 and 0.2 by campaigns/paper_checks.yaml
+  - "neighbour-list skin 0.2 d (run.skin), for speed only: the list is rebuilt when any sphere moved more than skin/2, so no contact is missed"
+  - "nominal strain 15 (Omega R_p t / H), the steady window its second half (strain 7.5-15): a short run, long enough for the orientation transient (at 5 theta_av was still falling: docs/examples/rice34_h200)"
   - Poisson ratio 0.3, restitution 0.5, sliding friction 0.5 grain-grain and grain-wall (not measured in the paper)
   - the settled packing fraction is 0.58, used to turn H into a grain count
   - D_p = 0.4 m and D_c = 0.7 m (80 d and 140 d)

@@ -11,7 +11,9 @@ assumptions:
   - grain diameter d = 2 mm, L = 3.4 d; density 1450 kg/m^3 (single grain)
   - rice grains are rows of spheres inscribed in a prolate spheroid (ends truncated at sphere radius d/4)
   - grains are rigid clumps of overlapping spheres; mass and inertia of the union of the spheres
-  - Young's modulus softened to 5 MPa (real grains ~1-60 GPa) for a larger dt; overlaps stay near 1% of d
+  - Young's modulus softened to 5 MPa (real grains ~1-60 GPa) for a larger dt; overlaps stay near 1% of d; checked at 1.25 MPa by campaigns/paper_checks.yaml (docs/paper.md)
+  - time step dt = 0.1 x the Rayleigh time (run.dt_fraction 0.1, about 1/22 of the contact time), for speed; checked against 0.05 and 0.2 by campaigns/paper_checks.yaml
+  - "neighbour-list skin 0.2 d (run.skin), for speed only: the list is rebuilt when any sphere moved more than skin/2, so no contact is missed"
   - Poisson ratio 0.3, restitution 0.5, sliding friction 0.5 grain-grain and grain-wall (not measured in the paper)
   - the settled packing fraction is 0.58, used to turn H into a grain count
   - D_p = 0.16 m and D_c = 0.28 m (80 d and 140 d)
