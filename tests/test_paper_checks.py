@@ -77,7 +77,7 @@ def test_insensitive_ladder_and_stiffness(tmp_path):
     assert by["dt_fraction 0.1, E 1.25 MPa"]["check"] == "stiffness"
     rows = paper.claims(runs, paper.point_table(runs))
     r = _claim(rows, "theta_insensitive_dt")
-    assert r["verdict"] == "agree" and r["statistic"]["comparisons"] == 4  # 2 dt x (surface, bulk)
+    assert r["verdict"] == "agree" and r["statistic"]["comparisons"] == 4 and r["n_runs"] == 3  # 2 dt x (surface, bulk); ref + 2
     assert r["ours"] == pytest.approx(0.2) and r["ours_error"] == pytest.approx(math.hypot(0.15, 0.15))  # the largest |z|
     assert _claim(rows, "theta_insensitive_stiffness")["verdict"] == "agree"
 

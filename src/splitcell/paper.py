@@ -686,7 +686,8 @@ def _check_claim(checks: list[dict], check: str, key: str, sigmas: float) -> dic
         return _missing(row, f"theta_av of runs differing from a reference only in {key} (campaigns/paper_checks.yaml)")
     q, c, qid = max(zs, key=lambda t: abs(t[0]["z"]))
     ok = all(abs(t[0]["z"]) <= sigmas for t in zs)
-    row.update(ours=q["difference"], ours_error=q["error"], n_runs=len({r for g in checks for c_ in g["comparisons"] for r in c_["runs"]}),
+    used = {r for g in checks for c_ in g["comparisons"] if c_["check"] == check for r in c_["runs"] + g["reference"]["runs"]}
+    row.update(ours=q["difference"], ours_error=q["error"], n_runs=len(used),
                ours_label=f"largest |z|: {qid.replace('_', ' ')} ({c['variant']}) - ({c['reference']}), deg; {len(zs)} difference(s)",
                statistic={"z": q["z"], "p": float(2 * norm.sf(abs(q["z"]))), "comparisons": len(zs)},
                verdict="agree" if ok else "disagree")
