@@ -122,8 +122,10 @@ def _seed_runs(tmp_path, seeds=(31, 32, 33)):
     for s in seeds:
         sc = scene_dict(torque=True)
         sc["fill"]["seed"] = s
+        ds = {"time_s": 0.2, "order": {"S": 0.01 * (s - 30), "lz2": 0.33},
+              "packing_fraction_bulk": {"value": 0.5 + 0.001 * (s - 30), "error": 1e-4, "unit": "1"}}
         dirs.append(write_run(tmp_path / f"seed{s}", sc, seed=s, torque=wall, n_series=400, torque_noise=0.01,
-                              with_rows=False, lz=spin_up))
+                              with_rows=False, lz=spin_up, summary_extra={"drive_start": ds}))
     return dirs
 
 
@@ -138,6 +140,10 @@ def test_ensemble_of_three_seeds(tmp_path):
     v = ens["values"]["gamma_trans"]
     assert v["n"] == 3 and v["value"] == pytest.approx(np.mean(g)) and v["error"] == pytest.approx(np.std(g, ddof=1) / math.sqrt(3))
     assert abs(v["value"] - GT) < 4.3 * v["error"]  # Student t, 2 dof, 95%
+    # the drive-start state: a {value} mapping (packing) and bare numbers (order S) alike
+    assert ens["values"]["drive_start_packing_fraction_bulk"]["value"] == pytest.approx(0.502)
+    assert ens["values"]["drive_start_S"]["per_run"] == pytest.approx([0.01, 0.02, 0.03])
+    assert ens["values"]["drive_start_S"]["error"] == pytest.approx(0.01 / math.sqrt(3))
     tc = ens["torque_curve"]
     assert tc["curve"] == "corrected" and set(tc["n"]) == {3}
     x = np.array(tc["strain"])

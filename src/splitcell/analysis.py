@@ -172,6 +172,11 @@ ENSEMBLE_VALUES = [  # (name, section path, key): scalars combined over seeds
     ("bulk_theta_av_deg", ("bulk",), "theta_av_deg"),
     ("R_c_m", ("shear_zone",), "R_c_m"),
     ("W_m", ("shear_zone",), "W_m"),
+    ("packing_fraction_bulk", ("shear_zone",), "packing_fraction_bulk"),  # over the steady window
+    # the state the drive starts from (summary.json drive_start, copied into results.json)
+    ("drive_start_packing_fraction_bulk", ("drive_start",), "packing_fraction_bulk"),
+    ("drive_start_S", ("drive_start", "order"), "S"),
+    ("drive_start_lz2", ("drive_start", "order"), "lz2"),
 ]
 
 
@@ -180,6 +185,8 @@ def _get_q(res: dict, path: tuple, key: str) -> dict | None:
     for p in path:
         sec = sec.get(p) if isinstance(sec, dict) else None
     q = sec.get(key) if isinstance(sec, dict) else None
+    if isinstance(q, (int, float)) and not isinstance(q, bool):  # a bare number (drive_start.order.S)
+        return {"value": float(q), "unit": "1"}
     return q if isinstance(q, dict) and "value" in q else None
 
 
