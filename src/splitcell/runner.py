@@ -749,7 +749,7 @@ class Runner:
         c = sim.contacts
         t = sim.state.time
         extra = self.cell.series_row(sim)  # before the reductions: it reads (and resets) the cell's own sums
-        sums = sim.stepper.series(sim.state, c)  # device reductions: a few numbers cross to the host
+        sums = sim.stepper.series(sim.state, c)  # one device reduction, one read (with the cell's series_sums)
         ov = sums["max_overlap"]
         row = {
             "time": t,
@@ -768,6 +768,7 @@ class Runner:
         if sim.model.clump_count:
             row["order_S"] = order_parameters(order_tensor(sums["ll"] / sums["clumps"]))["S"]
         row.update(extra)
+        row.update({k: sums[k] for k in self.cell.series_sums})
         if self.scene.measurements.energy_audit:
             w, dis, el = energy_terms(c)
             row.update({"wall_work": w, "dissipated": dis, "elastic_energy": el,

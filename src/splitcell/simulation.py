@@ -93,6 +93,7 @@ class Simulation:
             self.model, dt=self.timestep.dt, skin=scene.run.skin * scene.particles.diameter,
             drive=self._schedule(), audit=audit, graphs=graphs,
         )
+        self.stepper.series_sums = tuple(self.cell.series_sums)  # what the cell's columns take from a row's reduction
         self.fill_count = self.model.clump_count or int(np.sum(self.layout.free))
         self.fill_height = nominal_fill_height(scene, self.fill_count)
 

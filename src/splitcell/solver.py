@@ -33,7 +33,9 @@ from splitcell.kernels.integrate import guard_check, make_integrate
 from splitcell.kernels.neighbors import (
     commit_neighbors, finish_build, halt_on_rebuild, make_build_neighbors, wall_candidates,
 )
-from splitcell.kernels.observe import KE, LL, PAIRS, SERIES_SLOTS, SERIES_THREADS, TORQUE, WALLS, clump_series, sphere_series
+from splitcell.kernels.observe import (
+    KE, LL, LZ, OVERLAP, PAIRS, SERIES_SLOTS, SERIES_THREADS, TORQUE, WALLS, make_clump_series, make_sphere_series,
+)
 from splitcell.kernels.spheres import make_sphere_contacts
 from splitcell.kernels.walls import make_wall_cache, make_wall_contacts, wall_pool_reset
 
@@ -68,6 +70,9 @@ def default_graph_mode(device: str) -> str:
         return "full"
     env = os.environ.get("SPLITCELL_CUDA_GRAPHS", "")
     return env if env in GRAPH_MODES else "split"
+
+
+SERIES_SUMS = ("angular_momentum_z",)  # the optional sums of Stepper.series (a Cell.series_sums names them)
 
 
 class Stepper:
@@ -133,7 +138,10 @@ class Stepper:
             self.poses = wp.zeros(CHUNK + 1, dtype=wp.vec4)
         self._poses_host = wp.zeros(CHUNK + 1, dtype=wp.vec4, device="cpu", pinned=wp.get_device(model.device).is_cuda)
         self._no_plate = wp.zeros(1, dtype=wp.float64, device=model.device)  # placeholder argument
-        self._series = None  # (sums, largest overlap) of series(), made at its first call
+        self._series = None  # the sums of series() (SERIES_SLOTS float64), made at its first call
+        self._bad = None  # check()'s three first-offender ids, made at its first call
+        # device sums a series row adds (SERIES_SUMS; the cell's Cell.series_sums, set by Simulation)
+        self.series_sums: tuple[str, ...] = ()
 
     # ------------------------------------------------------------------ neighbour list
 
@@ -409,10 +417,11 @@ class Stepper:
         the wall face cache's gather kernel only where the contacts have a pool (wall_pool > 0)."""
         cache = bool(self.model.wall_count and contacts.wall_pool > 0)
         if not self._loaded:
-            # commit_neighbors: the plain kernels of kernels/neighbors.py (one module); sphere_series:
-            # kernels/observe.py, launched between replays (loaded here so its compile counts as
+            # commit_neighbors: the plain kernels of kernels/neighbors.py (one module); the series row's
+            # kernels (kernels/observe.py make_*_series), launched between replays (loaded here so its compile counts as
             # the first step's)
-            kernels = [self.build_neighbors, commit_neighbors, self.sphere_contacts, self.integrate, sphere_series]
+            kernels = [self.build_neighbors, commit_neighbors, self.sphere_contacts, self.integrate]
+            kernels += list(self._series_kernels(self.series_sums)[: 2 if self.model.clump_count else 1])
             kernels += [self.wall_contacts, wall_pool_reset] if self.model.wall_count else []
             kernels += [self.clump_step, self.clump_members] if self.model.clump_count else []
             if self.model.plates is not None:
@@ -459,7 +468,10 @@ class Stepper:
         sphere's diameter (at least 2 r_ref), speed above speed_limit (m/s)."""
         m = self.model
         n = m.sphere_count
-        bad = wp.full(3, n, dtype=wp.int32, device=m.device)
+        if self._bad is None:
+            self._bad = wp.empty(3, dtype=wp.int32, device=m.device)
+        bad = self._bad
+        bad.fill_(n)
         wp.launch(
             guard_check, dim=n,
             inputs=[state.x, state.v, m.radius, contacts.max_overlap, overlap_limit, r_ref, speed_limit, bad],
@@ -483,43 +495,59 @@ class Stepper:
             state.plate.assign(p)
         return out
 
-    def series(self, state: State, contacts: Contacts) -> dict:
-        """The time-series quantities from device reductions (kernels/observe.py), one read:
+    def _series_kernels(self, sums: tuple[str, ...]):
+        """The row's reduction kernels (sphere, clump) for the asked sums: L_z is compiled in only
+        where asked, and in the sphere kernel only where there are free spheres."""
+        unknown = set(sums) - set(SERIES_SUMS)
+        if unknown:
+            raise ValueError(f"Stepper.series: unknown sums {sorted(unknown)}; known: {', '.join(SERIES_SUMS)}")
+        lz = "angular_momentum_z" in sums
+        return make_sphere_series(lz and self.model.free_count > 0), make_clump_series(lz)
+
+    def series(self, state: State, contacts: Contacts, sums: tuple[str, ...] | None = None) -> dict:
+        """The time-series quantities from device reductions (kernels/observe.py): one launch for
+        the spheres, one for the clumps, one read of SERIES_SLOTS numbers (one sync per row):
         drive_torque_z (as disc_torque, and resetting it), kinetic_energy (J, as
-        kinetic_energy()), contacts (pairs), wall_contacts, max_overlap (m), and for clumps
-        ll, the 3x3 sum of l l over the clumps' axes, with clumps their number."""
+        kinetic_energy()), contacts (pairs), wall_contacts, max_overlap (m), for clumps
+        ll, the 3x3 sum of l l over the clumps' axes, with clumps their number, and the asked
+        `sums` (default self.series_sums): angular_momentum_z (kg m^2/s, as
+        Simulation.angular_momentum_z, bit for bit on the CPU)."""
         m = self.model
         dev = m.device
+        sums = self.series_sums if sums is None else tuple(sums)
+        sphere_k, clump_k = self._series_kernels(sums)
         if self._series is None:
-            self._series = (wp.zeros(SERIES_SLOTS, dtype=wp.float64, device=dev), wp.zeros(1, dtype=float, device=dev))
-        out, ov = self._series
+            self._series = wp.zeros(SERIES_SLOTS, dtype=wp.float64, device=dev)
+        out = self._series
         out.zero_()
-        ov.zero_()
         n = m.sphere_count
         threads = max(1, min(n, SERIES_THREADS))
         wp.launch(
-            sphere_series, dim=threads,
-            inputs=[n, threads, contacts.torque_acc, state.v, state.w, m.inv_mass, m.radius, m.kind,
-                    contacts.pair_count, contacts.wall_count, contacts.max_overlap, out, ov],
+            sphere_k, dim=threads,
+            inputs=[n, threads, contacts.torque_acc, state.x, state.x_lo, state.v, state.w, m.inv_mass, m.radius, m.kind,
+                    contacts.pair_count, contacts.wall_count, contacts.max_overlap, out],
             device=dev,
         )
         if m.clump_count:
             threads = min(m.clump_count, SERIES_THREADS)
             wp.launch(
-                clump_series, dim=threads,
-                inputs=[m.clump_count, threads, state.body_q, state.body_v, state.body_w, state.body_l, m.body_inv_mass, out],
+                clump_k, dim=threads,
+                inputs=[m.clump_count, threads, state.body_x, state.body_x_lo, state.body_q, state.body_v, state.body_w,
+                        state.body_l, m.body_inv_mass, out],
                 device=dev,
             )
-        h = out.numpy()
+        h = out.numpy()  # the row's one device->host copy (SERIES_SLOTS x 8 bytes)
         row = {
             "drive_torque_z": float(h[TORQUE]) / contacts.torque_steps if contacts.torque_steps else 0.0,
             "kinetic_energy": float(h[KE]), "contacts": float(h[PAIRS]) / 2, "wall_contacts": float(h[WALLS]),
-            "max_overlap": float(ov.numpy()[0]),
+            "max_overlap": float(h[OVERLAP]),
         }
         if m.clump_count:
             a = h[LL:LL + 6]
             row["ll"] = np.array([[a[0], a[1], a[2]], [a[1], a[3], a[4]], [a[2], a[4], a[5]]])
             row["clumps"] = m.clump_count
+        if "angular_momentum_z" in sums:
+            row["angular_momentum_z"] = float(h[LZ])
         contacts.torque_acc.zero_()
         contacts.torque_steps = 0
         return row

@@ -15,6 +15,7 @@ from . import couette, split_bottom
 class Cell(Protocol):
     name: str
     series: dict[str, str]  # extra series columns and their units
+    series_sums: tuple  # columns taken from the row's device reduction (solver.SERIES_SUMS: split bottom L_z)
     surface_profile: bool  # whether the runner's top-layer omega(r) profile applies
     report_rows: list  # (section, key, label) of its results in the printed table (report.py)
 
@@ -30,7 +31,7 @@ class Cell(Protocol):
     def settle_energy(self, sim, row: dict) -> float: ...  # J, compared with the limit
     def preflight(self, sim): ...  # stability.Report or None; raises SetupError to refuse
     def validate(self, scene, lay, timestep) -> tuple[list[str], str | None]: ...  # lines, refusal
-    def series_row(self, sim) -> dict[str, float]: ...
+    def series_row(self, sim) -> dict[str, float]: ...  # its other columns (host work, its own device reads)
     def drive_start(self, sim) -> dict: ...  # its keys of summary.json drive_start (split-bottom: packing_fraction_bulk)
     def sampler(self, scene, sim): ...  # writes /measure
     def profile_radius(self, scene) -> float: ...

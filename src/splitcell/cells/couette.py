@@ -530,6 +530,7 @@ class Couette:
                     inertial_number=sw["inertial_number"], inertial_number_err=sw["inertial_number_err"],
                     mu_wall=sw["mu_wall"], mu_wall_err=sw["mu_wall_err"])
     series = SERIES
+    series_sums = ()  # its columns come from the plate sums (series_row)
     report_rows = REPORT_ROWS
     surface_profile = False  # no free surface: the driven rows go to the summary instead
 

@@ -192,6 +192,7 @@ class SplitBottom:
     def report_row(res: dict) -> dict:
         return {}  # analysis._compare_row's columns are all
     series = SERIES
+    series_sums = ("angular_momentum_z",)  # from Stepper.series: one reduction, one read per row
     report_rows: list = []  # report.ROWS are the split-bottom rows
     surface_profile = True  # omega(r) of the top layer over the second half of the drive
 
@@ -241,8 +242,10 @@ class SplitBottom:
 
     @staticmethod
     def series_row(sim) -> dict[str, float]:
-        """L_z of the free grains about the z axis, kg m^2/s (Simulation.angular_momentum_z)."""
-        return {"angular_momentum_z": sim.angular_momentum_z()}
+        """Nothing of its own: its column, L_z of the free grains about the z axis (kg m^2/s),
+        comes from the row's one device reduction (series_sums; the sum of
+        Simulation.angular_momentum_z)."""
+        return {}
 
     @staticmethod
     def drive_start(sim) -> dict:
