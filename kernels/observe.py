@@ -24,7 +24,8 @@ SERIES_THREADS = 32768
 TORQUE, KE, PAIRS, WALLS, OVERLAP = 0, 1, 2, 3, 4  # OVERLAP: the largest overlap (atomic max of float32 values, exact)
 LL = 5  # six sums of l l over the clumps' axes: ff, fi, fz, ii, iz, zz (x, y, z here)
 LZ = 11  # the free grains' angular momentum about the z axis, kg m^2/s (make_*_series(lz=True) only)
-SERIES_SLOTS = 12
+BUILDS = 12  # the neighbour-build counter (Contacts.build_counter, exact in float64), make_sphere_series only
+SERIES_SLOTS = 13
 
 
 @wp.kernel
@@ -122,7 +123,8 @@ def clump_series(
 @functools.cache
 def make_sphere_series(lz: bool):
     """sphere_series for a series row in one launch (Stepper.series): the largest overlap goes
-    into out[OVERLAP] (float64 of a float32 max: exact), and with lz=True the free spheres' L_z
+    into out[OVERLAP] (float64 of a float32 max: exact), the neighbour-build counter into
+    out[BUILDS], and with lz=True the free spheres' L_z
     into out[LZ], each thread's partial sum taken in the order of sphere_angular_momentum_z with
     the same expressions, so on the CPU the sum is bit for bit Simulation.angular_momentum_z's.
     lz=False compiles none of it (a scene whose cell has no L_z column reads no positions)."""
@@ -142,9 +144,12 @@ def make_sphere_series(lz: bool):
         pair_count: wp.array(dtype=wp.int32),
         wall_count: wp.array(dtype=wp.int32),
         max_overlap: wp.array(dtype=float),
+        build_counter: wp.array(dtype=wp.int32),
         out: wp.array(dtype=wp.float64),
     ):
         t = wp.tid()
+        if t == 0:
+            out[BUILDS] = wp.float64(build_counter[0])
         stride = threads
         tq = wp.float64(0.0)
         ke = wp.float64(0.0)

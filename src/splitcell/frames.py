@@ -20,9 +20,16 @@ import numpy as np
 
 def surface_height(x: np.ndarray, d: float) -> float:
     """Median over 2d x 2d columns of the highest grain centre: the free-surface height, m."""
-    key = np.floor(x[:, :2] / (2 * d)).astype(np.int64)
-    key -= key.min(0)
-    flat = key[:, 0] * (int(key[:, 1].max()) + 1) + key[:, 1]
+    # column by column (x, then y): numpy's reductions over axis 0 of an (n, 2) array are ~10x
+    # slower than over a vector; the same keys as np.floor(x[:, :2] / (2 d)), so the same value
+    s = 2 * d
+    kx = np.floor(x[:, 0] / s).astype(np.int64)
+    ky = np.floor(x[:, 1] / s).astype(np.int64)
+    kx -= kx.min()
+    ky -= ky.min()
+    kx *= int(ky.max()) + 1
+    kx += ky
+    flat = kx
     top = np.full(int(flat.max()) + 1, -np.inf)
     np.maximum.at(top, flat, x[:, 2])  # the highest centre of each column (no sort: 3x faster)
     return float(np.median(top[np.bincount(flat, minlength=len(top)) > 0]))

@@ -66,12 +66,15 @@ class Sampler:
             "tracer_count": 0 if self.tracer_ids is None else len(self.tracer_ids),
         }
 
-    def sample(self, h5, step: int, time: float, strain: float, x: np.ndarray, v: np.ndarray, axes: np.ndarray | None, length: np.ndarray | None) -> None:
-        from .frames import surface_height
+    def sample(self, h5, step: int, time: float, strain: float, x: np.ndarray, v: np.ndarray, axes: np.ndarray | None,
+               length: np.ndarray | None, surface_height: float | None = None) -> None:
+        """One sample of the grains at x moving at v (read only); surface_height: frames.surface_height(x, d)
+        where the caller has it (the runner's profile row of the same step)."""
+        from .frames import surface_height as surface_height_of
 
-        x = x.astype(np.float64)
+        x = np.asarray(x, dtype=np.float64)  # no copy of float64 positions (State.positions)
         v = v.astype(np.float64)
-        z_s = surface_height(x, self.d)
+        z_s = surface_height_of(x, self.d) if surface_height is None else surface_height
         h5.append_table("rows", step, {"time": [time], "strain": [strain], "surface_height": [z_s]},
                         {"time": "s", "strain": "1", "surface_height": "m"})
         r = np.hypot(x[:, 0], x[:, 1])

@@ -156,8 +156,11 @@ class SurfaceProfile:
         self.count = np.zeros(len(self.edges) - 1)
         self.d = d
 
-    def observe(self, x: np.ndarray, v: np.ndarray) -> None:
-        z_top = surface_height(x, self.d)
+    def observe(self, x: np.ndarray, v: np.ndarray, z_top: float | None = None) -> None:
+        """Add the top layer of grains at x (float64) moving at v; z_top: surface_height(x, d),
+        where the caller has it."""
+        if z_top is None:
+            z_top = surface_height(x, self.d)
         sel = x[:, 2] > z_top - 2 * self.d
         r = np.hypot(x[sel, 0], x[sel, 1])
         ok = r > 0
@@ -237,6 +240,7 @@ class Runner:
                 self.stability = self._preflight(printed, where="the compacted bed (fill.orientation: isotropic)")
         self.out.mkdir(parents=True, exist_ok=True)  # only once the scene is known to be runnable
         self._sampled = False
+        self._at: dict = {}  # host copies of the current step, shared by its observers (_grains)
         self._members = len(self.sim.model.host_clumps["owner"]) if self.sim.model.clump_count else 0
         self.series = dict(SERIES)
         drive = self.sim.stepper.drive  # the cell's schedule names its units (plates: their shift m, speed m/s)
@@ -536,8 +540,23 @@ class Runner:
             lp.torque_rows.append(row["drive_torque"])
             self._driven_rows.append(row)
             if self.cell.surface_profile and step >= lp.t_end - lp.drive_total // 2:
-                lp.prof.observe(*sim.grains())
+                x, v = self._grains()
+                lp.prof.observe(x, v, z_top=self._surface_height(x))
         return row
+
+    def _grains(self) -> tuple[np.ndarray, np.ndarray]:
+        """sim.grains() (the host copy of the free grains' centres and velocities), made once per
+        step: the profile row and the sample of one step share it (read-only)."""
+        key = (id(self.sim.state), self.sim.state.step)
+        if self._at.get("grains_key") != key:
+            self._at = {"grains_key": key, "grains": self.sim.grains()}
+        return self._at["grains"]
+
+    def _surface_height(self, x: np.ndarray) -> float:
+        """frames.surface_height of the step's grains (x from _grains), once per step."""
+        if "surface_height" not in self._at:
+            self._at["surface_height"] = surface_height(x, self.scene.particles.diameter)
+        return self._at["surface_height"]
 
     def _drive_start_record(self, row: dict) -> dict:
         """The state the drive starts from (the first series row at or after the disc's start):
@@ -570,11 +589,13 @@ class Runner:
         if not self._sampled:
             lp.h5.set_attrs("measure", {**lp.sampler.attrs(), "fill_height": sim.fill_height, "drive_start_s": lp.t_drive})
             self._sampled = True
-        x, v = sim.grains()
+        x, v = self._grains()
         strain = float(effective_time(sim.state.time, lp.t_drive, sc.drive.ramp)) * nominal_strain_rate(sc, sim.fill_height)
         lengths = sim.grain_lengths()
+        # the surface height, where this step's profile row computed it already (the same x)
+        z = {"surface_height": self._at["surface_height"]} if "surface_height" in self._at else {}
         with self.timings("sampling (measurements)"):
-            lp.sampler.sample(lp.h5, step, sim.state.time, abs(strain), x, v, sim.grain_axes(), lengths)
+            lp.sampler.sample(lp.h5, step, sim.state.time, abs(strain), x, v, sim.grain_axes(), lengths, **z)
 
     def _op_settle_switch(self, lp: _Loop, step: int, row: dict | None) -> bool:
         """Settled (or out of settling time): start the drive and checkpoint; True ends the pass."""
@@ -762,7 +783,7 @@ class Runner:
             "wall_contacts": sums["wall_contacts"],
             "max_overlap": ov,
             "max_overlap_ratio": ov / self.scene.particles.diameter,
-            "neighbour_builds": float(c.builds),
+            "neighbour_builds": float(sums["neighbour_builds"]),
             "neighbour_capacity": float(c.capacity),
         }
         if sim.model.clump_count:

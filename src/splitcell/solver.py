@@ -34,7 +34,7 @@ from splitcell.kernels.neighbors import (
     commit_neighbors, finish_build, halt_on_rebuild, make_build_neighbors, wall_candidates,
 )
 from splitcell.kernels.observe import (
-    KE, LL, LZ, OVERLAP, PAIRS, SERIES_SLOTS, SERIES_THREADS, TORQUE, WALLS, make_clump_series, make_sphere_series,
+    BUILDS, KE, LL, LZ, OVERLAP, PAIRS, SERIES_SLOTS, SERIES_THREADS, TORQUE, WALLS, make_clump_series, make_sphere_series,
 )
 from splitcell.kernels.spheres import make_sphere_contacts
 from splitcell.kernels.walls import make_wall_cache, make_wall_contacts, wall_pool_reset
@@ -508,7 +508,8 @@ class Stepper:
         """The time-series quantities from device reductions (kernels/observe.py): one launch for
         the spheres, one for the clumps, one read of SERIES_SLOTS numbers (one sync per row):
         drive_torque_z (as disc_torque, and resetting it), kinetic_energy (J, as
-        kinetic_energy()), contacts (pairs), wall_contacts, max_overlap (m), for clumps
+        kinetic_energy()), contacts (pairs), wall_contacts, max_overlap (m), neighbour_builds
+        (as Contacts.builds), for clumps
         ll, the 3x3 sum of l l over the clumps' axes, with clumps their number, and the asked
         `sums` (default self.series_sums): angular_momentum_z (kg m^2/s, as
         Simulation.angular_momentum_z, bit for bit on the CPU)."""
@@ -525,7 +526,7 @@ class Stepper:
         wp.launch(
             sphere_k, dim=threads,
             inputs=[n, threads, contacts.torque_acc, state.x, state.x_lo, state.v, state.w, m.inv_mass, m.radius, m.kind,
-                    contacts.pair_count, contacts.wall_count, contacts.max_overlap, out],
+                    contacts.pair_count, contacts.wall_count, contacts.max_overlap, contacts.build_counter, out],
             device=dev,
         )
         if m.clump_count:
@@ -540,7 +541,7 @@ class Stepper:
         row = {
             "drive_torque_z": float(h[TORQUE]) / contacts.torque_steps if contacts.torque_steps else 0.0,
             "kinetic_energy": float(h[KE]), "contacts": float(h[PAIRS]) / 2, "wall_contacts": float(h[WALLS]),
-            "max_overlap": float(h[OVERLAP]),
+            "max_overlap": float(h[OVERLAP]), "neighbour_builds": int(h[BUILDS]),
         }
         if m.clump_count:
             a = h[LL:LL + 6]

@@ -348,7 +348,7 @@ class Sampler:
                 "wall_speed": self.wall_speed, "nominal_gap": self.h_nom, "cell": "couette",
                 "box_length": self.scene.geometry.couette.length, "box_width": self.scene.geometry.couette.width}
 
-    def sample(self, h5, step, time, strain, x, v, axes, length) -> None:
+    def sample(self, h5, step, time, strain, x, v, axes, length, surface_height=None) -> None:  # surface: the top plate
         zb, zt = plate_surfaces(self.sim)
         gap = zt - zb
         x = x.astype(np.float64)
