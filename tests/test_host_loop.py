@@ -1,0 +1,126 @@
+"""The drive loop's host work (issue 19): a series row is one device reduction and one read
+(L_z, the largest overlap and the build counter folded into make_sphere_series /
+make_clump_series), the profile row and the sample of a step share one host copy and one surface
+height, surface_height works column by column. Each is pinned against the computation it
+replaced (the separate reductions, the host arrays, the old formula)."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from splitcell.frames import surface_height
+from splitcell.kernels.observe import make_clump_series, make_sphere_series
+from splitcell.runner import Runner
+from splitcell.scene import load_scene
+from splitcell.simulation import Simulation
+
+DATA = Path(__file__).resolve().parent / "data"
+
+
+def _stirred(scene_file: str, steps: int = 20) -> Simulation:
+    """The scene's Simulation after a few steps, with random velocities and spins on every
+    grain (so L_z has terms of both signs) and the drive started (the glued grains move)."""
+    sim = Simulation(load_scene(DATA / scene_file), "cpu")
+    sim.start_drive(0.0)
+    sim.stepper.step(sim.state, sim.contacts, steps)
+    rng = np.random.default_rng(7)
+    st = sim.state
+    names = ("body_v", "body_w", "body_l") if sim.model.clump_count else ("v", "w")
+    for name in names:
+        a = getattr(st, name)
+        h = a.numpy()
+        a.assign((h + rng.normal(0, 0.05, h.shape)).astype(np.float32))
+    return sim
+
+
+def _host_lz(sim: Simulation) -> tuple[float, float]:
+    """L_z of the free grains from the host arrays (float64 products of the float32 state, as
+    documented in Simulation.angular_momentum_z), and the sum of the terms' magnitudes."""
+    m, st = sim.model, sim.state
+    if m.clump_count:
+        mass = (np.float32(1.0) / m.body_inv_mass.numpy()).astype(np.float64)
+        x = st.body_positions()
+        v = st.body_v.numpy().astype(np.float64)
+        terms = mass * (x[:, 0] * v[:, 1] - x[:, 1] * v[:, 0]) + st.body_l.numpy()[:, 2].astype(np.float64)
+    else:
+        free = m.host_kind == 0
+        mass = (np.float32(1.0) / m.inv_mass.numpy()[free]).astype(np.float64)
+        x = st.positions()[free]
+        v = st.v.numpy()[free].astype(np.float64)
+        r = m.radius.numpy()[free].astype(np.float64)
+        w = st.w.numpy()[free].astype(np.float64)
+        terms = mass * (x[:, 0] * v[:, 1] - x[:, 1] * v[:, 0]) + 0.4 * mass * r * r * w[:, 2]
+    return float(np.sum(terms)), float(np.sum(np.abs(terms)))
+
+
+@pytest.mark.parametrize("scene_file", ["tiny.yaml", "tiny_rice.yaml"])
+def test_series_row_folds_lz_overlap_and_builds_into_one_reduction(scene_file):
+    sim = _stirred(scene_file)
+    st, c = sim.stepper, sim.contacts
+    assert st.series_sums == ("angular_momentum_z",)  # the split-bottom cell asks for L_z
+    lz_separate = sim.angular_momentum_z()  # the separate kernels (sphere_/clump_angular_momentum_z)
+    lz_host, scale = _host_lz(sim)
+    ov = float(np.max(c.max_overlap.numpy()))
+    builds = c.builds
+    row = st.series(sim.state, c)
+    assert row["angular_momentum_z"] == lz_separate  # same per-thread sums, same atomic order on the CPU
+    assert abs(row["angular_momentum_z"] - lz_host) <= 1e-12 * scale  # float64 sums, another order
+    assert abs(lz_host) > 1e-3 * scale  # not a sum that cancels to rounding
+    assert row["max_overlap"] == ov > 0.0
+    assert row["neighbour_builds"] == builds >= 1
+    plain = st.series(sim.state, c, sums=())
+    assert "angular_momentum_z" not in plain and plain["kinetic_energy"] == row["kinetic_energy"]
+    with pytest.raises(ValueError, match="unknown sums"):
+        st.series(sim.state, c, sums=("angular_momentum_x",))
+
+
+def test_series_kernels_are_pay_for_use():
+    """L_z is compiled into the sphere kernel only where there are free spheres, into the clump
+    kernel only for clumps; the Couette cell asks for none."""
+    rice = Simulation(load_scene(DATA / "tiny_rice.yaml"), "cpu")
+    assert rice.model.free_count == 0
+    assert rice.stepper._series_kernels(rice.stepper.series_sums) == (make_sphere_series(False), make_clump_series(True))
+    spheres = Simulation(load_scene(DATA / "tiny.yaml"), "cpu")
+    assert spheres.stepper._series_kernels(spheres.stepper.series_sums)[0] is make_sphere_series(True)
+    couette = Simulation(load_scene(DATA / "tiny_couette.yaml"), "cpu")
+    assert couette.stepper.series_sums == ()
+    assert couette.stepper._series_kernels(())[0] is make_sphere_series(False)
+    assert "angular_momentum_z" not in couette.stepper.series(couette.state, couette.contacts)
+
+
+def _surface_height_2d(x, d):
+    """frames.surface_height as it was: keys of the (n, 2) array at once."""
+    key = np.floor(x[:, :2] / (2 * d)).astype(np.int64)
+    key -= key.min(0)
+    flat = key[:, 0] * (int(key[:, 1].max()) + 1) + key[:, 1]
+    top = np.full(int(flat.max()) + 1, -np.inf)
+    np.maximum.at(top, flat, x[:, 2])
+    return float(np.median(top[np.bincount(flat, minlength=len(top)) > 0]))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_surface_height_is_the_old_formula(seed):
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 5000))
+    d = float(rng.uniform(5e-4, 5e-3))
+    x = np.column_stack([rng.uniform(-0.14, 0.1, n), rng.uniform(-0.05, 0.14, n), rng.uniform(0, 0.03, n)])
+    x[: n // 3, :2] = np.round(x[: n // 3, :2] / (2 * d)) * 2 * d  # centres on the column edges
+    assert surface_height(x, d) == _surface_height_2d(x, d)
+    # a column's top is its highest centre: raising one grain above the rest of its column moves the median
+    assert surface_height(np.array([[0.0, 0.0, 0.01], [3e-3, 0.0, 0.02], [0.0, 0.0, 0.05]]), 1e-3) == 0.035
+
+
+def test_the_step_s_observers_share_one_host_copy(tmp_path):
+    r = Runner(load_scene(DATA / "tiny.yaml"), tmp_path / "run", device="cpu", progress=False)
+    sim = r.sim
+    x1, v1 = r._grains()
+    assert r._grains()[0] is x1  # the same step: the same copy
+    z1 = r._surface_height(x1)
+    assert z1 == surface_height(sim.grains()[0], r.scene.particles.diameter)
+    sim.stepper.step(sim.state, sim.contacts, 5)
+    x2, v2 = r._grains()
+    assert x2 is not x1 and not np.array_equal(x2, x1)  # a new step: a new copy
+    np.testing.assert_array_equal(x2, sim.grains()[0])
+    np.testing.assert_array_equal(v2, sim.grains()[1])
+    assert "surface_height" not in r._at  # and the surface height of the new positions, when asked
