@@ -124,3 +124,25 @@ def test_the_step_s_observers_share_one_host_copy(tmp_path):
     np.testing.assert_array_equal(x2, sim.grains()[0])
     np.testing.assert_array_equal(v2, sim.grains()[1])
     assert "surface_height" not in r._at  # and the surface height of the new positions, when asked
+
+
+def test_rotate_x_is_rotate_of_e_x_bit_for_bit():
+    """Simulation.grain_axes uses shapes.rotate_x: the same numbers as rotate(q, e_x), signed
+    zeros included (inplane_angle tells -0.0 from 0.0 before it folds), also for quaternions
+    that are not unit (float32 state)."""
+    from splitcell.shapes import random_quaternions, rotate, rotate_x
+
+    import itertools
+
+    rng = np.random.default_rng(3)
+    corners = list(itertools.product([0.0, -0.0, 1.0, -1.0, 0.5, -0.5], repeat=4))  # signed zeros in every slot
+    q = np.vstack([
+        random_quaternions(2000, rng).astype(np.float32).astype(np.float64),
+        rng.normal(size=(500, 4)),  # not unit
+        np.array(corners),
+    ])
+    want = rotate(q, np.tile([1.0, 0.0, 0.0], (len(q), 1)))
+    got = rotate_x(q)
+    np.testing.assert_array_equal(got, want)
+    np.testing.assert_array_equal(np.signbit(got), np.signbit(want))
+    assert np.signbit(want).any() and (want == 0).any()  # the special rows do reach signed zeros

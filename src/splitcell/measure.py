@@ -114,7 +114,8 @@ class Sampler:
             flat = ir[sel] * 2 + layer[sel]
             size = self.nr_o * 2
             comps = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)]
-            q = np.stack([np.bincount(flat, ll[sel, a] * ll[sel, b], minlength=size) for a, b in comps], -1)
+            cols = np.ascontiguousarray(ll[sel].T)  # the selected grains' components, each contiguous (one gather)
+            q = np.stack([np.bincount(flat, cols[a] * cols[b], minlength=size) for a, b in comps], -1)
             h5.append_table(
                 "order",
                 step,

@@ -199,3 +199,21 @@ def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     t = 2.0 * np.cross(u, v)
     return v + w * t + np.cross(u, t)
 
+
+def rotate_x(q: np.ndarray) -> np.ndarray:
+    """rotate(q, e_x) for quaternions q (N,4): the body x axis in the world frame, bit for bit
+    (signed zeros included) what rotate gives, from the same products and sums in the same order
+    (np.cross: c0 = a1 b2 - a2 b1, c1 = a2 b0 - a0 b2, c2 = a0 b1 - a1 b0) on contiguous columns
+    instead of (N,3) arrays: ~4x faster (a clump sample asks for it; tests/test_host_loop.py)."""
+    q = np.asarray(q, dtype=np.float64)
+    u0, u1, u2, w = (np.ascontiguousarray(q[:, k]) for k in range(4))
+    # t = 2 cross(u, e_x), e_x = (1.0, 0.0, 0.0)
+    t0 = 2.0 * (u1 * 0.0 - u2 * 0.0)
+    t1 = 2.0 * (u2 * 1.0 - u0 * 0.0)
+    t2 = 2.0 * (u0 * 0.0 - u1 * 1.0)
+    out = np.empty((len(q), 3))
+    out[:, 0] = (1.0 + w * t0) + (u1 * t2 - u2 * t1)
+    out[:, 1] = (0.0 + w * t1) + (u2 * t0 - u0 * t2)
+    out[:, 2] = (0.0 + w * t2) + (u0 * t1 - u1 * t0)
+    return out
+

@@ -152,7 +152,7 @@ class Simulation:
         if not self.model.clump_count:
             return None
         q = self.state.body_q.numpy().astype(np.float64)
-        return shapes.rotate(q, np.tile([1.0, 0.0, 0.0], (len(q), 1)))
+        return shapes.rotate_x(q)  # rotate(q, e_x), bit for bit
 
     def angular_momentum_z(self) -> float:
         """L_z of the free grains about the cell's axis (the z axis), kg m^2/s: sum of m (x v_y -
