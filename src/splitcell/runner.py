@@ -162,13 +162,15 @@ class SurfaceProfile:
         if z_top is None:
             z_top = surface_height(x, self.d)
         sel = x[:, 2] > z_top - 2 * self.d
-        r = np.hypot(x[sel, 0], x[sel, 1])
+        xs, ys = (np.ascontiguousarray(c) for c in x[sel, :2].T)  # one gather of the top layer
+        vx, vy = (np.ascontiguousarray(c) for c in v[sel, :2].T)
+        r = np.hypot(xs, ys)
         ok = r > 0
-        omega = (x[sel, 0] * v[sel, 1] - x[sel, 1] * v[sel, 0])[ok] / r[ok] ** 2
+        omega = (xs * vy - ys * vx)[ok] / r[ok] ** 2
         k = np.digitize(r[ok], self.edges) - 1
         good = (k >= 0) & (k < len(self.sum))
         np.add.at(self.sum, k[good], omega[good])
-        np.add.at(self.count, k[good], 1)
+        self.count += np.bincount(k[good], minlength=len(self.count))  # counts: exact in float64 either way
 
     @property
     def profile(self) -> tuple[np.ndarray, np.ndarray]:
