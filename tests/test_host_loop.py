@@ -146,3 +146,33 @@ def test_rotate_x_is_rotate_of_e_x_bit_for_bit():
     np.testing.assert_array_equal(got, want)
     np.testing.assert_array_equal(np.signbit(got), np.signbit(want))
     assert np.signbit(want).any() and (want == 0).any()  # the special rows do reach signed zeros
+
+
+def test_surface_profile_is_the_old_formula():
+    """SurfaceProfile.observe (one gather, counts by bincount) against its earlier form, over
+    three rows (the sums run on): grains on the axis (r = 0) and beyond the last bin included."""
+    from splitcell.runner import SurfaceProfile
+
+    d, r_max = 2e-3, 0.02
+    new, old = SurfaceProfile(r_max, d), SurfaceProfile(r_max, d)
+    rng = np.random.default_rng(5)
+    for _ in range(3):
+        n = 3000
+        r = rng.uniform(0, 1.2 * r_max, n)
+        p = rng.uniform(0, 2 * np.pi, n)
+        x = np.column_stack([r * np.cos(p), r * np.sin(p), rng.uniform(0, 0.01, n)])
+        x[:20, :2] = 0.0
+        v = rng.normal(0, 0.01, (n, 3)).astype(np.float32)
+        new.observe(x, v)
+        z_top = surface_height(x, d)
+        sel = x[:, 2] > z_top - 2 * d
+        rr = np.hypot(x[sel, 0], x[sel, 1])
+        ok = rr > 0
+        omega = (x[sel, 0] * v[sel, 1] - x[sel, 1] * v[sel, 0])[ok] / rr[ok] ** 2
+        k = np.digitize(rr[ok], old.edges) - 1
+        good = (k >= 0) & (k < len(old.sum))
+        np.add.at(old.sum, k[good], omega[good])
+        np.add.at(old.count, k[good], 1)
+    assert old.count.sum() > 0 and np.count_nonzero(old.count) > 5
+    np.testing.assert_array_equal(new.sum, old.sum)
+    np.testing.assert_array_equal(new.count, old.count)
