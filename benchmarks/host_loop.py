@@ -96,6 +96,18 @@ def load(path: str, sets: list[str]):
     return parse_scene(yaml.safe_dump(data), path)
 
 
+def host_cpu() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    import platform
+
+    return platform.processor() or "unknown"
+
+
 def git_commit() -> str:
     try:
         return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
@@ -113,6 +125,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=20, help="calls of each operation")
     ap.add_argument("--json", help="output JSON")
     ap.add_argument("--profile", action="store_true", help="cProfile each operation, print the top functions")
+    ap.add_argument("--ops", help="comma-separated subset of: guard, series row, profile row, sample, row+sample")
     a = ap.parse_args()
 
     wp.config.quiet = True
@@ -175,6 +188,8 @@ def main() -> None:
         del ops["sample"], ops["row+sample"]
     if not sim.cell.surface_profile:
         del ops["profile row"]
+    if a.ops:
+        ops = {k: f for k, f in ops.items() if k in a.ops.split(",")}
     for f in ops.values():  # warm: modules loaded, the drive-start record and /measure attributes written
         f()
     out = {}
@@ -205,8 +220,8 @@ def main() -> None:
     m = sim.model
     rec = {
         "scene": sc.name, "set": a.set, "device": f"{sim.device} ({wp.get_device(sim.device).name})",
-        "commit": git_commit(), "spheres": m.sphere_count, "clumps": m.clump_count, "grains": sim.grain_count,
-        "repeat": a.repeat, "build_s": build_s, "ops": out,
+        "host_cpu": host_cpu(), "commit": git_commit(), "spheres": m.sphere_count, "clumps": m.clump_count, "grains": sim.grain_count,
+        "splitcell": str(Path(__import__("splitcell").__file__).parent), "repeat": a.repeat, "build_s": build_s, "ops": out,
         "note": "per call of each operation; fill.orientation forced to poured; no dynamics between calls",
     }
     if a.json:
