@@ -1,8 +1,8 @@
 """Reductions for the run's time series: one launch per body kind (spheres, clumps) and one read
 of SERIES_SLOTS numbers per series row (make_sphere_series, make_clump_series: contacts, kinetic
 energy, largest overlap, order sums and, for a cell that asks, L_z), instead of copying every
-sphere's state to the host. sphere_series, clump_series and the *_angular_momentum_z kernels are
-the separate reductions (Simulation.angular_momentum_z, tests).
+sphere's state to the host. The *_angular_momentum_z kernels are L_z's own reductions
+(Simulation.angular_momentum_z), which the row's folded sum reproduces bit for bit on the CPU.
 
 Each thread walks the spheres (clumps) t, t + T, t + 2T, ... (coalesced) and adds its partial
 sums into `out` with one atomic per quantity, so T (at most SERIES_THREADS) atomics meet on each
@@ -28,101 +28,11 @@ BUILDS = 12  # the neighbour-build counter (Contacts.build_counter, exact in flo
 SERIES_SLOTS = 13
 
 
-@wp.kernel
-def sphere_series(
-    n: int,
-    threads: int,
-    torque_acc: wp.array(dtype=float),
-    v: wp.array(dtype=wp.vec3),
-    w: wp.array(dtype=wp.vec3),
-    inv_mass: wp.array(dtype=float),
-    radius: wp.array(dtype=float),
-    kind: wp.array(dtype=wp.int32),
-    pair_count: wp.array(dtype=wp.int32),
-    wall_count: wp.array(dtype=wp.int32),
-    max_overlap: wp.array(dtype=float),
-    out: wp.array(dtype=wp.float64),
-    overlap: wp.array(dtype=float),
-):
-    """Sum over spheres of the disc torque accumulator, the free spheres' kinetic energy
-    (translation and rotation, I = 2/5 m r^2), pair and wall contact counts (pairs counted from
-    both ends), and the largest overlap (into overlap[0])."""
-    t = wp.tid()
-    stride = threads
-    tq = wp.float64(0.0)
-    ke = wp.float64(0.0)
-    pairs = int(0)
-    walls = int(0)
-    ov = float(0.0)
-    i = t
-    while i < n:
-        tq += wp.float64(torque_acc[i])
-        if kind[i] == KIND_FREE:
-            m = 1.0 / inv_mass[i]
-            r = radius[i]
-            u = v[i]
-            om = w[i]
-            ke += wp.float64(0.5 * m * wp.dot(u, u) + 0.2 * m * r * r * wp.dot(om, om))
-        pairs += pair_count[i]
-        walls += wall_count[i]
-        ov = wp.max(ov, max_overlap[i])
-        i += stride
-    wp.atomic_add(out, TORQUE, tq)
-    wp.atomic_add(out, KE, ke)
-    wp.atomic_add(out, PAIRS, wp.float64(pairs))
-    wp.atomic_add(out, WALLS, wp.float64(walls))
-    wp.atomic_max(overlap, 0, ov)
-
-
-@wp.kernel
-def clump_series(
-    n: int,
-    threads: int,
-    body_q: wp.array(dtype=wp.quat),
-    body_v: wp.array(dtype=wp.vec3),
-    body_w: wp.array(dtype=wp.vec3),
-    body_l: wp.array(dtype=wp.vec3),
-    body_inv_mass: wp.array(dtype=float),
-    out: wp.array(dtype=wp.float64),
-):
-    """Sum over clumps of the kinetic energy (m v^2 / 2 + w . L / 2) and of l l, l the clump's
-    axis (body x) in the world frame."""
-    t = wp.tid()
-    stride = threads
-    ke = wp.float64(0.0)
-    s0 = wp.float64(0.0)
-    s1 = wp.float64(0.0)
-    s2 = wp.float64(0.0)
-    s3 = wp.float64(0.0)
-    s4 = wp.float64(0.0)
-    s5 = wp.float64(0.0)
-    i = t
-    while i < n:
-        u = body_v[i]
-        ke += wp.float64(0.5 * wp.dot(u, u) / body_inv_mass[i] + 0.5 * wp.dot(body_w[i], body_l[i]))
-        a = wp.normalize(wp.quat_rotate(body_q[i], wp.vec3(1.0, 0.0, 0.0)))
-        ax = wp.float64(a[0])
-        ay = wp.float64(a[1])
-        az = wp.float64(a[2])
-        s0 += ax * ax
-        s1 += ax * ay
-        s2 += ax * az
-        s3 += ay * ay
-        s4 += ay * az
-        s5 += az * az
-        i += stride
-    wp.atomic_add(out, KE, ke)
-    wp.atomic_add(out, LL + 0, s0)
-    wp.atomic_add(out, LL + 1, s1)
-    wp.atomic_add(out, LL + 2, s2)
-    wp.atomic_add(out, LL + 3, s3)
-    wp.atomic_add(out, LL + 4, s4)
-    wp.atomic_add(out, LL + 5, s5)
-
-
 @functools.cache
 def make_sphere_series(lz: bool):
-    """sphere_series for a series row in one launch (Stepper.series): the largest overlap goes
+    """The spheres' part of a series row in one launch (Stepper.series): sums over spheres of the
+    disc torque accumulator, the free spheres' kinetic energy (translation and rotation, I = 2/5
+    m r^2), pair and wall contact counts (pairs counted from both ends); the largest overlap goes
     into out[OVERLAP] (float64 of a float32 max: exact), the neighbour-build counter into
     out[BUILDS], and with lz=True the free spheres' L_z
     into out[LZ], each thread's partial sum taken in the order of sphere_angular_momentum_z with
@@ -189,8 +99,10 @@ def make_sphere_series(lz: bool):
 
 @functools.cache
 def make_clump_series(lz: bool):
-    """clump_series with (lz=True) the clumps' L_z into out[LZ], each thread's partial sum in the
-    order and with the expressions of clump_angular_momentum_z (bit for bit on the CPU)."""
+    """The clumps' part of a series row: sums over clumps of the kinetic energy (m v^2 / 2 +
+    w . L / 2) and of l l, l the clump's axis (body x) in the world frame, and with lz=True the
+    clumps' L_z into out[LZ], each thread's partial sum in the order and with the expressions of
+    clump_angular_momentum_z (bit for bit on the CPU)."""
 
     @wp.kernel(module="unique", enable_backward=False)
     def clump_series_row(
