@@ -176,3 +176,22 @@ def test_surface_profile_is_the_old_formula():
     assert old.count.sum() > 0 and np.count_nonzero(old.count) > 5
     np.testing.assert_array_equal(new.sum, old.sum)
     np.testing.assert_array_equal(new.count, old.count)
+
+
+def test_state_host_reads_through_reused_buffers():
+    """State.host: the staged path (pinned buffers on CUDA; forced here on the CPU) gives the
+    arrays' values, reuses one buffer per name, and shows the state of its own call."""
+    sim = Simulation(load_scene(DATA / "tiny_rice.yaml"), "cpu")
+    st = sim.state
+    names = ("body_x", "body_x_lo", "body_v")
+    a = st.host(*names, staged=True)
+    for n, h in zip(names, a):
+        np.testing.assert_array_equal(h, getattr(st, n).numpy())
+    buf = st._host_buf["body_x"]
+    sim.stepper.step(st, sim.contacts, 5)
+    x0 = a[0].copy()
+    b = st.host(*names, staged=True)
+    assert st._host_buf["body_x"] is buf  # reused, not reallocated
+    np.testing.assert_array_equal(b[0], st.body_x.numpy())
+    assert not np.array_equal(b[0], x0)  # the grains fell: the buffer holds the new step
+    np.testing.assert_array_equal(sim.grains()[0], b[0].astype(np.float64) + b[1])

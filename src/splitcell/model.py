@@ -264,18 +264,43 @@ class State:
             self.arrays.append("plate")
         self.time = 0.0
         self.step = 0
+        self._host_buf: dict[str, wp.array] = {}  # host(): one host buffer per array name (pinned on CUDA)
+
+    def host(self, *names: str, staged: bool | None = None) -> list[np.ndarray]:
+        """Host views of the named arrays, with one synchronisation for all of them. On a CUDA
+        device each is copied into a pinned host buffer kept per name (reused: a view holds until
+        the next host() of that name), then the device is synchronised once (array.numpy() would
+        allocate pageable memory and synchronise per array); on the CPU the arrays' own .numpy()
+        views. staged=True takes the buffer path on the CPU too (tests)."""
+        arrs = [getattr(self, n) for n in names]
+        dev = arrs[0].device
+        if not (dev.is_cuda if staged is None else staged):
+            return [a.numpy() for a in arrs]
+        out = []
+        for n, a in zip(names, arrs):
+            b = self._host_buf.get(n)
+            if b is None or b.shape != a.shape or b.dtype != a.dtype:
+                b = self._host_buf[n] = wp.empty(a.shape, dtype=a.dtype, device="cpu", pinned=a.device.is_cuda)
+            wp.copy(b, a)
+            out.append(b.numpy())
+        if dev.is_cuda:
+            wp.synchronize_device(dev)  # the device-to-host copies are done
+        return out
 
     def positions(self) -> np.ndarray:
         """Host copy of every sphere's position, float64 (n, 3): x + x_lo."""
-        return self.x.numpy().astype(np.float64) + self.x_lo.numpy()
+        x, lo = self.host("x", "x_lo")
+        return x.astype(np.float64) + lo
 
     def body_positions(self) -> np.ndarray:
         """Host copy of the clump centres, float64 (B, 3): body_x + body_x_lo."""
-        return self.body_x.numpy().astype(np.float64) + self.body_x_lo.numpy()
+        x, lo = self.host("body_x", "body_x_lo")
+        return x.astype(np.float64) + lo
 
     def body_orientations(self) -> np.ndarray:
         """Host copy of the clump orientations, float64 (B, 4), x y z w: body_q + body_q_lo."""
-        return self.body_q.numpy().astype(np.float64) + self.body_q_lo.numpy()
+        q, lo = self.host("body_q", "body_q_lo")
+        return q.astype(np.float64) + lo
 
 
 class SetupError(ValueError):

@@ -118,12 +118,17 @@ class Simulation:
         return float(np.mean(self.model.host_mass[self.model.host_kind == KIND_FREE]))
 
     def grains(self) -> tuple[np.ndarray, np.ndarray]:
-        """Host copies of the free grains' centres (float64, State.positions) and velocities
-        (clump centres of mass)."""
+        """Host copies of the free grains' centres (float64, as State.positions) and velocities
+        (clump centres of mass), read with one synchronisation (State.host). The positions are
+        a new array; the velocities a view that holds until the next grains() (on the CPU: of
+        the state itself, until the next step)."""
+        st = self.state
         if self.model.clump_count:
-            return self.state.body_positions(), self.state.body_v.numpy()
+            x, lo, v = st.host("body_x", "body_x_lo", "body_v")
+            return x.astype(np.float64) + lo, v
         n = self.model.free_count
-        return self.state.positions()[:n], self.state.v.numpy()[:n]
+        x, lo, v = st.host("x", "x_lo", "v")
+        return x[:n].astype(np.float64) + lo[:n], v[:n]
 
     def grain_volumes(self) -> np.ndarray:
         """Volume of every free grain, m^3."""
@@ -151,7 +156,7 @@ class Simulation:
         """Unit axis (least inertia) of every clump in the world frame; None for spheres."""
         if not self.model.clump_count:
             return None
-        q = self.state.body_q.numpy().astype(np.float64)
+        q = self.state.host("body_q")[0].astype(np.float64)
         return shapes.rotate_x(q)  # rotate(q, e_x), bit for bit
 
     def angular_momentum_z(self) -> float:
