@@ -11,9 +11,9 @@ writers (run.h5 in a temporary folder, asynchronous as in a run) with Runner._st
 methods (Runner._guard, Runner._op_series, Runner._op_sample) --repeat times each, advancing the
 step counter between calls (no dynamics: the cost of an observer does not depend on them). For
 each operation: median and min wall ms, and what it asked of the device: kernel launches,
-host reads (wp.array.numpy calls and their bytes: on a GPU each is a synchronising device->host
-copy into fresh pageable memory, on the CPU a view), explicit synchronisations, device
-allocations (wp.zeros/full/empty). Writes JSON (--json) with the device's name and the git commit.
+host reads (wp.array.numpy calls and their bytes: of a CUDA array a synchronising device->host
+copy into fresh pageable memory, of a host array or on the CPU a view), wp.copy calls (State.host
+on CUDA: into pinned buffers), explicit synchronisations, allocations (wp.zeros/full/empty). Writes JSON (--json) with the device's name and the git commit.
 
 Operations (what Runner.run does at a due step):
   guard        every run.guard.every steps (50 by default)
@@ -48,7 +48,7 @@ class Counter:
     """Counts what the host asks of the device while installed (patched warp entry points)."""
 
     def __init__(self):
-        self.c = {"launches": 0, "host_reads": 0, "host_read_bytes": 0, "syncs": 0, "allocations": 0, "fills": 0}
+        self.c = {"launches": 0, "host_reads": 0, "host_read_bytes": 0, "copies": 0, "syncs": 0, "allocations": 0, "fills": 0}
         self._saved = []
 
     def _wrap(self, owner, name, key, nbytes=False):
@@ -67,6 +67,7 @@ class Counter:
 
     def __enter__(self):
         self._wrap(wp, "launch", "launches")
+        self._wrap(wp, "copy", "copies")  # State.host on CUDA: device->host into pinned buffers
         self._wrap(wp.array, "numpy", "host_reads", nbytes=True)
         for name in ("synchronize", "synchronize_device", "synchronize_stream"):
             self._wrap(wp, name, "syncs")
@@ -204,7 +205,7 @@ def main() -> None:
         out[name] = {"median_ms": 1e3 * float(np.median(ts)), "min_ms": 1e3 * float(np.min(ts)), **per}
         print(f"{name:12s} median {out[name]['median_ms']:8.3f} ms  min {out[name]['min_ms']:8.3f} ms  "
               f"launches {per['launches']:.0f}  host reads {per['host_reads']:.0f} ({per['host_read_bytes'] / 1e6:.3f} MB)  "
-              f"syncs {per['syncs']:.0f}  allocations {per['allocations']:.0f}  fills {per['fills']:.0f}")
+              f"copies {per['copies']:.0f}  syncs {per['syncs']:.0f}  allocations {per['allocations']:.0f}  fills {per['fills']:.0f}")
         if a.profile:
             pr = cProfile.Profile()
             pr.enable()
