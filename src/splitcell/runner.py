@@ -156,16 +156,21 @@ class SurfaceProfile:
         self.count = np.zeros(len(self.edges) - 1)
         self.d = d
 
-    def observe(self, x: np.ndarray, v: np.ndarray) -> None:
-        z_top = surface_height(x, self.d)
+    def observe(self, x: np.ndarray, v: np.ndarray, z_top: float | None = None) -> None:
+        """Add the top layer of grains at x (float64) moving at v; z_top: surface_height(x, d),
+        where the caller has it."""
+        if z_top is None:
+            z_top = surface_height(x, self.d)
         sel = x[:, 2] > z_top - 2 * self.d
-        r = np.hypot(x[sel, 0], x[sel, 1])
+        xs, ys = (np.ascontiguousarray(c) for c in x[sel, :2].T)  # one gather of the top layer
+        vx, vy = (np.ascontiguousarray(c) for c in v[sel, :2].T)
+        r = np.hypot(xs, ys)
         ok = r > 0
-        omega = (x[sel, 0] * v[sel, 1] - x[sel, 1] * v[sel, 0])[ok] / r[ok] ** 2
+        omega = (xs * vy - ys * vx)[ok] / r[ok] ** 2
         k = np.digitize(r[ok], self.edges) - 1
         good = (k >= 0) & (k < len(self.sum))
         np.add.at(self.sum, k[good], omega[good])
-        np.add.at(self.count, k[good], 1)
+        self.count += np.bincount(k[good], minlength=len(self.count))  # counts: exact in float64 either way
 
     @property
     def profile(self) -> tuple[np.ndarray, np.ndarray]:
@@ -237,6 +242,7 @@ class Runner:
                 self.stability = self._preflight(printed, where="the compacted bed (fill.orientation: isotropic)")
         self.out.mkdir(parents=True, exist_ok=True)  # only once the scene is known to be runnable
         self._sampled = False
+        self._at: dict = {}  # host copies of the current step, shared by its observers (_grains)
         self._members = len(self.sim.model.host_clumps["owner"]) if self.sim.model.clump_count else 0
         self.series = dict(SERIES)
         drive = self.sim.stepper.drive  # the cell's schedule names its units (plates: their shift m, speed m/s)
@@ -536,8 +542,23 @@ class Runner:
             lp.torque_rows.append(row["drive_torque"])
             self._driven_rows.append(row)
             if self.cell.surface_profile and step >= lp.t_end - lp.drive_total // 2:
-                lp.prof.observe(*sim.grains())
+                x, v = self._grains()
+                lp.prof.observe(x, v, z_top=self._surface_height(x))
         return row
+
+    def _grains(self) -> tuple[np.ndarray, np.ndarray]:
+        """sim.grains() (the host copy of the free grains' centres and velocities), made once per
+        step: the profile row and the sample of one step share it (read-only)."""
+        key = (id(self.sim.state), self.sim.state.step)
+        if self._at.get("grains_key") != key:
+            self._at = {"grains_key": key, "grains": self.sim.grains()}
+        return self._at["grains"]
+
+    def _surface_height(self, x: np.ndarray) -> float:
+        """frames.surface_height of the step's grains (x from _grains), once per step."""
+        if "surface_height" not in self._at:
+            self._at["surface_height"] = surface_height(x, self.scene.particles.diameter)
+        return self._at["surface_height"]
 
     def _drive_start_record(self, row: dict) -> dict:
         """The state the drive starts from (the first series row at or after the disc's start):
@@ -570,11 +591,13 @@ class Runner:
         if not self._sampled:
             lp.h5.set_attrs("measure", {**lp.sampler.attrs(), "fill_height": sim.fill_height, "drive_start_s": lp.t_drive})
             self._sampled = True
-        x, v = sim.grains()
+        x, v = self._grains()
         strain = float(effective_time(sim.state.time, lp.t_drive, sc.drive.ramp)) * nominal_strain_rate(sc, sim.fill_height)
         lengths = sim.grain_lengths()
+        # the surface height, where this step's profile row computed it already (the same x)
+        z = {"surface_height": self._at["surface_height"]} if "surface_height" in self._at else {}
         with self.timings("sampling (measurements)"):
-            lp.sampler.sample(lp.h5, step, sim.state.time, abs(strain), x, v, sim.grain_axes(), lengths)
+            lp.sampler.sample(lp.h5, step, sim.state.time, abs(strain), x, v, sim.grain_axes(), lengths, **z)
 
     def _op_settle_switch(self, lp: _Loop, step: int, row: dict | None) -> bool:
         """Settled (or out of settling time): start the drive and checkpoint; True ends the pass."""
@@ -749,7 +772,7 @@ class Runner:
         c = sim.contacts
         t = sim.state.time
         extra = self.cell.series_row(sim)  # before the reductions: it reads (and resets) the cell's own sums
-        sums = sim.stepper.series(sim.state, c)  # device reductions: a few numbers cross to the host
+        sums = sim.stepper.series(sim.state, c)  # one device reduction, one read (with the cell's series_sums)
         ov = sums["max_overlap"]
         row = {
             "time": t,
@@ -762,12 +785,13 @@ class Runner:
             "wall_contacts": sums["wall_contacts"],
             "max_overlap": ov,
             "max_overlap_ratio": ov / self.scene.particles.diameter,
-            "neighbour_builds": float(c.builds),
+            "neighbour_builds": float(sums["neighbour_builds"]),
             "neighbour_capacity": float(c.capacity),
         }
         if sim.model.clump_count:
             row["order_S"] = order_parameters(order_tensor(sums["ll"] / sums["clumps"]))["S"]
         row.update(extra)
+        row.update({k: sums[k] for k in self.cell.series_sums})
         if self.scene.measurements.energy_audit:
             w, dis, el = energy_terms(c)
             row.update({"wall_work": w, "dissipated": dis, "elastic_energy": el,

@@ -348,7 +348,7 @@ class Sampler:
                 "wall_speed": self.wall_speed, "nominal_gap": self.h_nom, "cell": "couette",
                 "box_length": self.scene.geometry.couette.length, "box_width": self.scene.geometry.couette.width}
 
-    def sample(self, h5, step, time, strain, x, v, axes, length) -> None:
+    def sample(self, h5, step, time, strain, x, v, axes, length, surface_height=None) -> None:  # surface: the top plate
         zb, zt = plate_surfaces(self.sim)
         gap = zt - zb
         x = x.astype(np.float64)
@@ -530,6 +530,7 @@ class Couette:
                     inertial_number=sw["inertial_number"], inertial_number_err=sw["inertial_number_err"],
                     mu_wall=sw["mu_wall"], mu_wall_err=sw["mu_wall_err"])
     series = SERIES
+    series_sums = ()  # its columns come from the plate sums (series_row)
     report_rows = REPORT_ROWS
     surface_profile = False  # no free surface: the driven rows go to the summary instead
 
