@@ -122,6 +122,8 @@ def _seed_runs(tmp_path, seeds=(31, 32, 33)):
     for s in seeds:
         sc = scene_dict(torque=True)
         sc["fill"]["seed"] = s
+        sc["measurements"]["torque_reference"] = f"../mustard__seed={s}"  # as a campaign writes it
+        sc["description"] = f"fill {s}"
         ds = {"time_s": 0.2, "order": {"S": 0.01 * (s - 30), "lz2": 0.33},
               "packing_fraction_bulk": {"value": 0.5 + 0.001 * (s - 30), "error": 1e-4, "unit": "1"}}
         dirs.append(write_run(tmp_path / f"seed{s}", sc, seed=s, torque=wall, n_series=400, torque_noise=0.01,

@@ -193,10 +193,15 @@ def _get_q(res: dict, path: tuple, key: str) -> dict | None:
 def _scene_without_seed(run_dir: Path) -> dict:
     from .cells.split_bottom_analysis import load_run as _lr
 
+    """The scene less what may differ between the seeds of one point: fill.seed, the name, the
+    prose (description, assumptions), the device, the output folder and the torque reference
+    (each seed refers to the mustard run of its own seed: a campaign writes ../mustard__seed=N)."""
     sc = json.loads(json.dumps(_lr(run_dir).scene, default=str))
     (sc.get("fill") or {}).pop("seed", None)
-    sc.pop("name", None)
+    for k in ("name", "description", "assumptions", "device"):
+        sc.pop(k, None)
     (sc.get("output") or {}).pop("dir", None)
+    (sc.get("measurements") or {}).pop("torque_reference", None)
     return sc
 
 
