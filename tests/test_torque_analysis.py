@@ -219,3 +219,27 @@ def test_reference_subtracted_on_the_local_strain_axis(tmp_path):
     assert abs(gt - 0.8 * k) < 3 * e_tot, (gt, 0.8 * k, e_tot)
     print(f"local gamma_trans {gt:.4g} +- {e:.2g} (true {0.8 * k:.4g}), M_max {tq['M_max_over_M_inf']['value']:.4g} +- {tq['M_max_over_M_inf']['error']:.2g}, chi2_red {tq['fit']['chi2_red']:.3g}")
     within(tq["M_max_over_M_inf"], 1 + AMP)  # M~ - M~_ref = AMP exp(-g / 0.8) exactly
+
+
+def test_ensemble_of_folders_kept_without_run_h5(tmp_path):
+    """A folder kept without its run.h5 (docs/examples: results.json, summary.json) combines
+    through its scene.yaml; with neither, the ensemble names the folder and what is missing."""
+    import shutil
+
+    import yaml
+
+    from splitcell.runfolder import run_scene
+
+    dirs = _seed_runs(tmp_path, seeds=(41, 42))
+    full = ensemble_runs(dirs)
+    kept = tmp_path / "kept"
+    kept.mkdir()
+    for f in ("results.json", "summary.json"):
+        shutil.copy(dirs[1] / f, kept / f)
+    (kept / "scene.yaml").write_text(yaml.safe_dump(run_scene(dirs[1])))
+    ens = ensemble_runs([dirs[0], kept])
+    assert ens["seeds"] == [41, 42]
+    assert ens["values"]["gamma_trans"] == full["values"]["gamma_trans"]
+    (kept / "scene.yaml").unlink()
+    with pytest.raises(AnalysisError, match="neither run.h5 nor scene.yaml"):
+        ensemble_runs([dirs[0], kept])

@@ -191,12 +191,15 @@ def _get_q(res: dict, path: tuple, key: str) -> dict | None:
 
 
 def _scene_without_seed(run_dir: Path) -> dict:
-    from .cells.split_bottom_analysis import load_run as _lr
-
     """The scene less what may differ between the seeds of one point: fill.seed, the name, the
     prose (description, assumptions), the device, the output folder and the torque reference
     (each seed refers to the mustard run of its own seed: a campaign writes ../mustard__seed=N)."""
-    sc = json.loads(json.dumps(_lr(run_dir).scene, default=str))
+    from .runfolder import run_scene
+
+    scene = run_scene(run_dir)
+    if scene is None:
+        raise AnalysisError(f"ensemble: {run_dir} has neither run.h5 nor scene.yaml: the scene of the run is unknown")
+    sc = json.loads(json.dumps(scene, default=str))
     (sc.get("fill") or {}).pop("seed", None)
     for k in ("name", "description", "assumptions", "device"):
         sc.pop(k, None)
@@ -236,11 +239,9 @@ def ensemble_runs(run_dirs, out_dir: str | Path | None = None) -> dict:
     for d in dirs:
         rj = d / "results.json"
         results.append(json.loads(rj.read_text()) if rj.exists() else analyze_run(d, plots=False))
-    seeds = []
-    for d in dirs:
-        from .cells.split_bottom_analysis import load_run as _lr
+    from .runfolder import run_scene
 
-        seeds.append((_lr(d).scene.get("fill") or {}).get("seed"))
+    seeds = [((run_scene(d) or {}).get("fill") or {}).get("seed") for d in dirs]
     out: dict = {"runs": [str(d) for d in dirs], "seeds": seeds, "n": len(dirs),
                  "error": "standard error over the seeds (sample sd / sqrt(N)); +-se is a Student-t interval of N - 1 degrees of freedom",
                  "values": {}}

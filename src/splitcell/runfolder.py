@@ -22,14 +22,27 @@ def scene_get(d: dict, path: str, default=None):
     return default if cur is None else cur
 
 
+SCENE_FILES = ("scene.yaml", "scene_as_run.yaml")  # a campaign's resolved scene; a run's edited scene
+
+
+def run_scene(run_dir) -> dict | None:
+    """The scene a run was made with: run.h5's /provenance scene_yaml, else the folder's
+    scene.yaml or scene_as_run.yaml (a folder kept without its run.h5, e.g. docs/examples);
+    None where there is none."""
+    d = Path(run_dir)
+    sy = None
+    if (d / "run.h5").exists():
+        with h5py.File(d / "run.h5", "r") as f:
+            sy = f["provenance"].attrs.get("scene_yaml") if "provenance" in f else None
+    if sy is not None:
+        return yaml.safe_load(sy.decode() if isinstance(sy, bytes) else str(sy))
+    for name in SCENE_FILES:
+        if (d / name).is_file():
+            return yaml.safe_load((d / name).read_text())
+    return None
+
+
 def cell_of_run(run_dir) -> str:
     """geometry.cell of the scene a run was made with (split_bottom for older runs)."""
-    h5p = Path(run_dir) / "run.h5"
-    if not h5p.exists():
-        return "split_bottom"
-    with h5py.File(h5p, "r") as f:
-        sy = f["provenance"].attrs.get("scene_yaml") if "provenance" in f else None
-    if sy is None:
-        return "split_bottom"
-    scene = yaml.safe_load(sy.decode() if isinstance(sy, bytes) else str(sy))
-    return str(scene_get(scene, "geometry.cell", "split_bottom") or "split_bottom")
+    scene = run_scene(run_dir)
+    return str(scene_get(scene or {}, "geometry.cell", "split_bottom") or "split_bottom")
