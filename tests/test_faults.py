@@ -314,6 +314,23 @@ def test_resume_from_a_checkpoint_missing_a_scalar_is_refused_at_setup(tiny_chec
         Runner(scene, out, device="cpu", resume=True, progress=False).run()
 
 
+def test_resume_from_a_checkpoint_without_timings_counts_them_as_zero_and_says_so(tiny_checkpoint, tmp_path):
+    """An older checkpoint has no scalar.timings_json: it still resumes; timings_s counts the part
+    before the resume as 0 and its note says so (the one with it: test_run.py test_resume_equals_uninterrupted)."""
+    import shutil
+
+    from splitcell.runner import Runner
+
+    scene, out0, data = tiny_checkpoint
+    assert "scalar.timings_json" in data
+    out = tmp_path / "run"
+    shutil.copytree(out0, out)
+    np.savez(out / "checkpoint.npz", **{k: v for k, v in data.items() if k != "scalar.timings_json"})
+    tm = Runner(scene, out, device="cpu", resume=True, progress=False).run()["timings_s"]
+    assert tm["before_resume_s"] == 0 and "without stored timings" in tm["note"]
+    assert tm["total_s"] == pytest.approx(sum(tm["phases"].values())) and tm["total_s"] > 0
+
+
 def test_checkpoint_with_part_of_a_clump_layout_is_a_checkpoint_error(tiny_checkpoint, tmp_path):
     """layout.body_x without body_q and body_template (a clump scene's layout cut short) is refused
     by load, naming both, instead of a KeyError while the layout is rebuilt."""

@@ -159,6 +159,18 @@ def test_error_against_time_closed_form(tmp_path):
     assert d.is_dir()
 
 
+def test_time_to_result_is_never_less_than_the_loops_wall_time(tmp_path):
+    """A run resumed by an older splitcell: timings_s.total_s (its last invocation, 60 s) < wall_s
+    (the loop of all of them, 100 s): the cost is wall_s, and its source says so."""
+    check_run(tmp_path, "r", err=(0.1, 1.0), total=60.0)
+    (run,) = paper.find_runs([tmp_path])
+    assert run.time_to_result[0] == pytest.approx(100.0) and "wall_s" in run.time_to_result[1]
+    c = paper.error_curve([run], "bulk", "theta", target=0.5)
+    assert c["runs"][0]["time_to_result_s"] == pytest.approx(100.0) and "total_s" in c["runs"][0]["time_to_result_source"]
+    assert c["wall_s_now"] == pytest.approx(100.0) and c["fixed_wall_s"] == pytest.approx(50.0)
+    assert paper._cost_row(run)["time_to_result_s"] == pytest.approx(100.0)
+
+
 def test_paper_command_writes_checks(tmp_path, capsys):
     runs = tmp_path / "runs"
     check_run(runs, "ref")

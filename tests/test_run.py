@@ -82,7 +82,14 @@ def test_resume_equals_uninterrupted(full_run, tmp_path):
     cut = summary["steps"] // 2 + 7  # mid-interval: not on any output step
     stopped = Runner(scene, out, device="cpu", progress=False).run(max_steps=cut)
     assert stopped == {"stopped_at_step": cut}
-    Runner(scene, out, device="cpu", resume=True, progress=False).run()
+    with np.load(out / "checkpoint.npz") as ck:
+        before = json.loads(str(ck["scalar.timings_json"]))  # the first invocation's phases
+    resumed = Runner(scene, out, device="cpu", resume=True, progress=False).run()
+    # the time to result is the whole run's: both invocations' phases, at least the loop's wall_s of both parts
+    tm = resumed["timings_s"]
+    assert tm["before_resume_s"] == pytest.approx(sum(before.values())) and tm["before_resume_s"] > 0
+    assert all(tm["phases"][k] >= v for k, v in before.items())
+    assert tm["total_s"] > tm["before_resume_s"] and tm["total_s"] >= resumed["wall_s"]
     with h5py.File(out_full / "run.h5", "r") as a, h5py.File(out / "run.h5", "r") as b:
         for key in ("position", "velocity", "angular_velocity"):
             np.testing.assert_array_equal(a[f"snapshots/final/{key}"][...], b[f"snapshots/final/{key}"][...])

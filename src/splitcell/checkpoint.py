@@ -33,6 +33,8 @@ REQUIRED = ("scalar.step", "scalar.time", "scalar.capacity", "scalar.builds", "s
             "scalar.phase", "scalar.t_drive", "scalar.settle_time", "scalar.wall_s", "scalar.drive_steps",
             "scalar.cloud_top", "scalar.container_height", "profile.sum", "profile.count", "profile.torque_rows",
             "layout.x", "layout.radius", "layout.kind")
+# optional (absent from older checkpoints; the runner falls back): scalar.compaction_json, scalar.drive_start_json,
+# scalar.timings_json (the wall seconds by phase of the run so far; absent: counted as 0, said in summary timings_s.note)
 # a clump scene's layout: all three or none (the runner reads the others when layout.body_x is present)
 BODY_LAYOUT = ("layout.body_x", "layout.body_q", "layout.body_template")
 

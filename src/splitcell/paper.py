@@ -98,7 +98,7 @@ KEYS = {
     "steps": ["summary:steps"],
     "dt_s": ["summary:dt_s"],
     "device": ["summary:device", "cost.device", "device"],
-    "time_to_result": ["summary:timings_s.total_s"],  # the whole invocation: setup, preparation, drive, analysis
+    "time_to_result": ["summary:timings_s.total_s"],  # the whole run: setup, preparation, drive, analysis (Run.time_to_result)
     "max_overlap": ["summary:max_overlap_ratio"],
     # the torque plateau (M_inf's window): rows and the strain per row, its autocorrelation strain
     "M_inf.tau": ["torque.tau_int.strain"],
@@ -220,6 +220,18 @@ class Run:
         if wall is None or not steps or not dt:
             return None
         return wall / steps / dt
+
+    @property
+    def time_to_result(self) -> tuple[float | None, str]:
+        """Wall seconds of the whole run and where they come from: summary timings_s.total_s, but
+        never less than wall_s (the loop alone: a run resumed by an older splitcell counted only
+        its last invocation in total_s), else wall_s."""
+        total, wall = self.value("time_to_result")[0], self.value("wall_s")[0]
+        if total is None:
+            return wall, "summary wall_s (the loop only)"
+        if wall is not None and wall > total:
+            return wall, "summary wall_s (the loop only; more than timings_s.total_s, which counts only the last invocation of a resumed run)"
+        return total, "summary timings_s.total_s"
 
     @property
     def device(self) -> str:
@@ -609,7 +621,8 @@ def split_checks(runs: list[Run], groups: list[CheckGroup]) -> tuple[list[Run], 
 def _cost_row(r: Run) -> dict:
     dtf, E = check_values(r) or (None, None)
     return {"run": r.id, "seed": r.seed, "dt_fraction": dtf, "youngs_modulus_Pa": E, "dt_s": r.value("dt_s")[0],
-            "steps": r.value("steps")[0], "wall_s": r.value("wall_s")[0], "time_to_result_s": r.value("time_to_result")[0],
+            "steps": r.value("steps")[0], "wall_s": r.value("wall_s")[0], "time_to_result_s": r.time_to_result[0],
+            "time_to_result_source": r.time_to_result[1],
             "wall_per_sim_s": r.wall_per_sim_s, "max_overlap_ratio": r.value("max_overlap")[0], "device": r.device}
 
 
@@ -727,10 +740,8 @@ def error_curve(runs: list[Run], layer: str | None, what: str, target: float | N
         w = _window(r, layer)
         if layer is not None:
             w["tau_strain"] = r.tau(layer, what)
-        total = r.value("time_to_result")[0]
-        w.update(run=r.id, wall_per_sim_s=r.wall_per_sim_s, time_to_result_s=total if total is not None else r.value("wall_s")[0],
-                 time_to_result_source="summary timings_s.total_s" if total is not None else "summary wall_s (the loop only)",
-                 device=r.device)
+        total, source = r.time_to_result
+        w.update(run=r.id, wall_per_sim_s=r.wall_per_sim_s, time_to_result_s=total, time_to_result_source=source, device=r.device)
         w["window_over_tau"] = w["window_strain"] / w["tau_strain"] if w["window_strain"] and w["tau_strain"] else None
         per.append(w)
     out["runs"] = per

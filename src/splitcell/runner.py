@@ -227,6 +227,12 @@ class Runner:
         self.sim = Simulation(scene, self.device, lay, graphs=self.graphs)
         self.timings = PhaseTimers()
         self.timings.add("setup (fill, model, walls)", time.perf_counter() - t_setup)
+        # the wall seconds by phase of the invocations before a resume (the checkpoint's, cumulative);
+        # None: a checkpoint written before they were stored (counted as 0, said in timings_s.note)
+        self._timings_before: dict[str, float] | None = {}
+        if self.resume_data is not None:
+            tj = self.resume_data.get("scalar.timings_json")
+            self._timings_before = {k: float(v) for k, v in json.loads(str(tj)).items()} if tj is not None else None
         self.stability = None
         self.cell = self.sim.cell  # what differs between cells (cells/)
         if self.resume_data is None:  # refuse an unstable scene before the first step (docs/stability.md)
@@ -470,6 +476,7 @@ class Runner:
                 "t_drive": lp.t_drive,
                 "settle_time": lp.settle_time,
                 "wall_s": lp.wall_before + (time.perf_counter() - lp.t0),
+                "timings_json": json.dumps(self._timings(time.perf_counter() - lp.t0)["phases"]),  # the whole run's so far
                 "drive_steps": lp.drive_steps,
                 "cloud_top": sim.layout.cloud_top,
                 "container_height": sim.layout.container_height,
@@ -696,11 +703,21 @@ class Runner:
         return summary
 
     def _timings(self, loop_s: float) -> dict:
-        """Wall seconds of this invocation by phase (a resumed run counts only its own part)."""
+        """Wall seconds by phase of the whole run: this invocation's plus, for a resumed run, those
+        of the invocations before (carried by the checkpoint, before_resume_s; the time between the
+        last checkpoint and a stop is not in any checkpoint and is not counted)."""
         ph = dict(self.timings.s)
         in_loop = [k for k in ph if k.startswith(("first step", "settle", "drive", "sampling", "outputs"))]
         ph["host in the loop (series rows, guard, progress)"] = max(0.0, loop_s - sum(ph[k] for k in in_loop))
-        return {"phases": ph, "total_s": sum(ph.values())}
+        before = self._timings_before or {}
+        whole = dict(before)
+        for k, v in ph.items():
+            whole[k] = whole.get(k, 0.0) + v
+        out = {"phases": whole, "total_s": sum(whole.values()), "before_resume_s": sum(before.values())}
+        if self._timings_before is None:
+            out["note"] = ("resumed from a checkpoint without stored timings (an older splitcell): the invocations before "
+                           "the resume count as 0 here; wall_s counts the stepping of the whole run")
+        return out
 
     def _energy_audit(self) -> dict:
         """Energy balance over the driven phase: W_disc = D + dKE + dPE + dE_elastic."""
