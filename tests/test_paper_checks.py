@@ -111,6 +111,12 @@ def test_no_reference_and_other_reference(tmp_path):
     assert _claim(paper.claims(runs, []), "theta_insensitive_dt")["verdict"] == "not measured"
     (g,) = paper.check_table(paper.find_checks(runs, {"run.dt_fraction": 0.2, "material.youngs_modulus": 5e6}))
     assert g["reference"]["runs"] == ["b"] and g["comparisons"][0]["runs"] == ["a"]
+    # a custom reference no run has: the note and the claims name the values used, not the built-in ones
+    other = {"run.dt_fraction": 0.3}
+    (g,) = paper.check_table(paper.find_checks(runs, other), reference=other)
+    assert g["reference"] is None and "run.dt_fraction = 0.3," in g["note"] and "= 0.1" not in g["note"]
+    r = _claim(paper.claims(runs, [], check_reference=other), "theta_insensitive_dt")
+    assert r["verdict"] == "not measured" and "run.dt_fraction = 0.3)" in r["paper"] and "--check-reference" in r["paper"]
 
 
 def test_check_runs_stay_out_of_the_figures(tmp_path):

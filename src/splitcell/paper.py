@@ -579,7 +579,7 @@ def find_checks(runs: list[Run], reference: dict | None = None) -> list[CheckGro
     """Groups of runs with equal scenes apart from run.dt_fraction, material.youngs_modulus (and the
     seed, name, description, assumptions, device), with two or more distinct (dt_fraction, E); the
     reference variant is the one with `reference`'s values (default CHECK_REFERENCE, the paper scenes')."""
-    ref = tuple(float((reference or CHECK_REFERENCE)[k]) for k in CHECK_KEYS)
+    ref = tuple(float({**CHECK_REFERENCE, **(reference or {})}[k]) for k in CHECK_KEYS)
     by_key: dict[str, list[Run]] = {}
     for r in runs:
         key = check_scene_key(r.scene)
@@ -630,10 +630,12 @@ def _variant_label(v: tuple) -> str:
     return f"dt_fraction {v[0]:g}, E {v[1] / 1e6:g} MPa"
 
 
-def check_table(groups: list[CheckGroup], sigmas: float = CHECK_SIGMAS) -> list[dict]:
+def check_table(groups: list[CheckGroup], sigmas: float = CHECK_SIGMAS, reference: dict | None = None) -> list[dict]:
     """Per group: every variant against the reference, for surface and bulk theta_av, S and M_inf:
     value +- error of each (seeds combined), the difference and its combined error, z and the verdict
-    (insensitive when |z| <= sigmas), and the cost of every run."""
+    (insensitive when |z| <= sigmas), and the cost of every run. `reference`: the values the groups
+    were found with (find_checks; default CHECK_REFERENCE), named where no run has them."""
+    ref_values = {**CHECK_REFERENCE, **(reference or {})}
     out = []
     keys = list(CHECK_KEYS)
     for g in groups:
@@ -644,7 +646,7 @@ def check_table(groups: list[CheckGroup], sigmas: float = CHECK_SIGMAS) -> list[
                                "costs": [_cost_row(r) for rs in g.variants.values() for r in rs], "comparisons": []}
         if g.reference is None:
             row["reference"] = None
-            row["note"] = ("no run has the reference values (" + ", ".join(f"{k} = {CHECK_REFERENCE[k]:g}" for k in keys)
+            row["note"] = ("no run has the reference values (" + ", ".join(f"{k} = {ref_values[k]:g}" for k in keys)
                            + "): no comparison (give the reference with --check-reference KEY=VALUE)")
             out.append(row)
             continue
@@ -678,12 +680,14 @@ def check_table(groups: list[CheckGroup], sigmas: float = CHECK_SIGMAS) -> list[
     return out
 
 
-def _check_claim(checks: list[dict], check: str, key: str, sigmas: float) -> dict:
+def _check_claim(checks: list[dict], check: str, key: str, sigmas: float, reference: dict | None = None) -> dict:
     from scipy.stats import norm
 
     what = {"dt": "the time step (run.dt_fraction)", "stiffness": "the softened stiffness (material.youngs_modulus)"}[check]
+    value = float({**CHECK_REFERENCE, **(reference or {})}[key])
+    whose = "the scenes'" if value == CHECK_REFERENCE[key] else "the reference (--check-reference)"
     row = _row(f"theta_insensitive_{check}", f"theta_av insensitive to {what}",
-               f"- (a cost-saving choice of the simulation: the scenes' {key} = {CHECK_REFERENCE[key]:g})",
+               f"- (a cost-saving choice of the simulation: {whose} {key} = {value:g})",
                f"every surface and bulk theta_av of a run differing from the reference only in {key} within {sigmas:g} combined "
                f"sigma of the reference's; with n such differences a chance 'disagree' has probability 1 - {norm.cdf(sigmas) - norm.sf(sigmas):.3f}^n")
     zs = []
@@ -866,11 +870,11 @@ def _omega_ref(points: list[dict]) -> float | None:
 
 
 def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour_strain: float = NEIGHBOUR_STRAIN,
-           checks: list[dict] | None = None, check_sigmas: float = CHECK_SIGMAS) -> list[dict]:
+           checks: list[dict] | None = None, check_sigmas: float = CHECK_SIGMAS, check_reference: dict | None = None) -> list[dict]:
     """The claims table. `checks` (check_table) gives the rows of the cost-saving checks; None: found
-    among `runs` (find_checks with the paper scenes' reference)."""
+    among `runs` (find_checks with `check_reference`, default the paper scenes' values)."""
     if checks is None:
-        checks = check_table(find_checks(runs), check_sigmas)
+        checks = check_table(find_checks(runs, check_reference), check_sigmas, check_reference)
     rows: list[dict] = []
     el = _elongated(points)
     om_ref = _omega_ref(el)
@@ -1117,7 +1121,7 @@ def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour
 
     # 8. the cost-saving choices: theta_av insensitive to dt and to the stiffness (campaigns/paper_checks.yaml)
     for check, key in (("dt", "run.dt_fraction"), ("stiffness", "material.youngs_modulus")):
-        rows.append(_check_claim(checks, check, key, check_sigmas))
+        rows.append(_check_claim(checks, check, key, check_sigmas, check_reference))
     return rows
 
 
@@ -1485,7 +1489,7 @@ def make_paper(paths: list[str | Path], out: str | Path, *, k: float = K_ALIGN, 
     all_runs = find_runs(paths)
     groups = find_checks(all_runs, ref)
     runs, check_only = split_checks(all_runs, groups)
-    checks = check_table(groups, check_sigmas)
+    checks = check_table(groups, check_sigmas, ref)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     points = point_table(runs)
@@ -1504,7 +1508,7 @@ def make_paper(paths: list[str | Path], out: str | Path, *, k: float = K_ALIGN, 
     for name, p in figs.items():  # a figure without data this time: no stale file from an earlier set
         if p is None and (out / name).exists():
             (out / name).unlink()
-    rows = claims(runs, points, k=k, neighbour_strain=neighbour_strain, checks=checks, check_sigmas=check_sigmas)
+    rows = claims(runs, points, k=k, neighbour_strain=neighbour_strain, checks=checks, check_sigmas=check_sigmas, check_reference=ref)
     bands = [qualify_bands(r, k, neighbour_strain) for r in runs]
     budget = time_budget(runs, target)
     in_checks = {str(r.dir) for g in groups for r in g.runs}
