@@ -201,6 +201,12 @@ def test_paper_command_writes_checks(tmp_path, capsys):
     assert "KEY=VALUE" in capsys.readouterr().err
     assert main(["paper", str(runs), "--out", str(out), "--check-reference", "run.skin=0.2"]) == 2
     assert "not a checked key" in capsys.readouterr().err
+    for bad in ("nan", "inf", "-1"):  # nan and inf passed the old v <= 0 test
+        assert main(["paper", str(runs), "--out", str(out), "--check-sigmas", bad]) == 2
+        err = capsys.readouterr().err
+        assert f"--check-sigmas {bad}: must be a finite number > 0 (standard errors)" in err and "Traceback" not in err
+    assert main(["paper", str(runs), "--out", str(out), "--check-reference", "run.dt_fraction=nan"]) == 2
+    assert "must be a finite number > 0" in capsys.readouterr().err
 
 
 def test_paper_checks_campaign_plans():

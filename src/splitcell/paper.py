@@ -1479,13 +1479,19 @@ def make_paper(paths: list[str | Path], out: str | Path, *, k: float = K_ALIGN, 
                check_sigmas: float = CHECK_SIGMAS, check_reference: dict | None = None) -> dict:
     """Read the runs, write the figures, claims.json, bands.json, budget.json, checks.json,
     error_vs_time.json and README.md into out."""
-    if k <= 0 or neighbour_strain <= 0 or target <= 0 or check_sigmas <= 0:
-        raise PaperError("--k, --neighbour-strain, --target and --check-sigmas must be positive (strain units, strain units, deg, "
-                         "standard errors)")
+    for name, v, unit in (("--k", k, "strain units"), ("--neighbour-strain", neighbour_strain, "strain units"),
+                          ("--target", target, "deg"), ("--check-sigmas", check_sigmas, "standard errors")):
+        if not (math.isfinite(v) and v > 0):  # nan and inf pass a plain v <= 0
+            raise PaperError(f"{name} {v:g}: must be a finite number > 0 ({unit}); e.g. --k 3, --neighbour-strain 1, "
+                             "--target 0.5, --check-sigmas 2 (the defaults)")
     ref = {**CHECK_REFERENCE, **(check_reference or {})}
     bad = [k_ for k_ in ref if k_ not in CHECK_KEYS]
     if bad:
         raise PaperError(f"--check-reference {bad[0]}: not a checked key; allowed: {', '.join(CHECK_KEYS)} (e.g. run.dt_fraction=0.1)")
+    bad = [k_ for k_, v in ref.items() if not (math.isfinite(v) and v > 0)]
+    if bad:
+        raise PaperError(f"--check-reference {bad[0]}={ref[bad[0]]:g}: must be a finite number > 0 (e.g. run.dt_fraction=0.1, "
+                         "material.youngs_modulus=5e6 in Pa)")
     all_runs = find_runs(paths)
     groups = find_checks(all_runs, ref)
     runs, check_only = split_checks(all_runs, groups)
