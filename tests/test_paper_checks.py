@@ -103,6 +103,16 @@ def test_sensitive_ladder_fails(tmp_path):
     assert r5["verdict"] == "agree"
 
 
+def test_check_claim_counts_run_folders_not_ids(tmp_path):
+    """Two campaigns' folders with the same run names: four runs, not two."""
+    for sub, seed in (("a", 1), ("b", 2)):
+        check_run(tmp_path / sub, "ref", seed=seed)
+        check_run(tmp_path / sub, "dt02", dtf=0.2, seed=seed)
+    runs, checks = _checks(tmp_path)
+    assert len(runs) == 4 and len(checks) == 1 and checks[0]["reference"]["runs"] == ["ref", "ref"]
+    assert _claim(paper.claims(runs, [], checks=checks), "theta_insensitive_dt")["n_runs"] == 4
+
+
 def test_no_reference_and_other_reference(tmp_path):
     check_run(tmp_path, "a", dtf=0.05)
     check_run(tmp_path, "b", dtf=0.2)

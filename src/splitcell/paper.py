@@ -651,7 +651,8 @@ def check_table(groups: list[CheckGroup], sigmas: float = CHECK_SIGMAS, referenc
             out.append(row)
             continue
         ref_runs = g.variants[g.reference]
-        row["reference"] = {"dt_fraction": g.reference[0], "youngs_modulus_Pa": g.reference[1], "runs": [r.id for r in ref_runs]}
+        row["reference"] = {"dt_fraction": g.reference[0], "youngs_modulus_Pa": g.reference[1], "runs": [r.id for r in ref_runs],
+                            "dirs": [str(r.dir) for r in ref_runs]}
         for v, rs in g.variants.items():
             if v == g.reference:
                 continue
@@ -660,7 +661,7 @@ def check_table(groups: list[CheckGroup], sigmas: float = CHECK_SIGMAS, referenc
             comp: dict[str, Any] = {"check": check, "keys": diff_keys, "variant": _variant_label(v), "reference": _variant_label(g.reference),
                                     "values": {k: v[keys.index(k)] for k in diff_keys},
                                     "reference_values": {k: g.reference[keys.index(k)] for k in diff_keys},
-                                    "runs": [r.id for r in rs], "quantities": {}}
+                                    "runs": [r.id for r in rs], "dirs": [str(r.dir) for r in rs], "quantities": {}}
             for qid, label, layer, what, unit in CHECK_QUANTITIES:
                 a = combine([_quantity(r, layer, what) for r in ref_runs])
                 b = combine([_quantity(r, layer, what) for r in rs])
@@ -703,7 +704,8 @@ def _check_claim(checks: list[dict], check: str, key: str, sigmas: float, refere
         return _missing(row, f"theta_av of runs differing from a reference only in {key} (campaigns/paper_checks.yaml)")
     q, c, qid = max(zs, key=lambda t: abs(t[0]["z"]))
     ok = all(abs(t[0]["z"]) <= sigmas for t in zs)
-    used = {r for g in checks for c_ in g["comparisons"] if c_["check"] == check for r in c_["runs"] + g["reference"]["runs"]}
+    # run folders, not ids: an id (the campaign's run name) can repeat across campaigns' folders
+    used = {d for g in checks for c_ in g["comparisons"] if c_["check"] == check for d in c_["dirs"] + g["reference"]["dirs"]}
     row.update(ours=q["difference"], ours_error=q["error"], n_runs=len(used),
                ours_label=f"largest |z|: {qid.replace('_', ' ')} ({c['variant']}) - ({c['reference']}), deg; {len(zs)} difference(s)",
                statistic={"z": q["z"], "p": float(2 * norm.sf(abs(q["z"]))), "comparisons": len(zs)},
