@@ -162,6 +162,23 @@ def test_time_budget_reads_tau(tmp_path):
     b = next(r for r in paper.time_budget(paper.find_runs([tmp_path])) if r["layer"] == "bulk")
     assert b["taus_strain"] == [0.5] and b["window_over_tau_min"] == pytest.approx(20.0)
     assert b["met"] is True and b["window_factor"] == pytest.approx(0.25)
+    # the 10 tau_int floor (error_curve's): a window of 20 tau may shrink to 10 tau, f = 0.5, not 0.25;
+    # wall 100 s for 1e4 steps of 1e-4 s: 100 wall s per simulated s, the window (1 s) all of it: 0.5 x 100
+    assert b["window_factor_used"] == pytest.approx(0.5) and b["wall_s_needed"] == pytest.approx(50.0) and "tau_int" in b["set_by"]
+
+
+def test_time_budget_is_error_curves(tmp_path):
+    """budget.json and error_vs_time.json give one cost for +-0.5 deg: the time to result
+    (timings_s.total_s, 150 s here, not the loop's wall_s 100 s) and the same window factor."""
+    d = write_run(tmp_path, "r", err=1.0)
+    summ = json.loads((d / "summary.json").read_text())
+    summ["timings_s"] = {"total_s": 150.0}
+    (d / "summary.json").write_text(json.dumps(summ))
+    runs = paper.find_runs([tmp_path])
+    for b in paper.time_budget(runs, target=0.5):
+        c = paper.error_curve(runs, b["layer"], "theta", target=0.5)
+        assert b["wall_s_now"] == pytest.approx(c["wall_s_now"]) == pytest.approx(150.0)
+        assert b["wall_s_needed"] == pytest.approx(c["target"]["wall_s"]) == pytest.approx(50.0 + 4 * 100.0)  # window wall 100 s
 
 
 def _transient_oe():

@@ -12,7 +12,7 @@ writes into OUT:
   error, the paper's value, the statistical rule and its verdict (agree / disagree / not measured);
 - bands.json: which radial bands qualify for the rate figures (their own strain in the steady
   window against k alignment strains) and what the slow ones would cost;
-- budget.json: the wall time each figure point would need for +-0.5 deg in theta_av.
+- budget.json: the wall time each figure point would need for +-0.5 deg in theta_av (error_curve's numbers).
 
 Seeds of one point (same sample, same Omega) are combined with transient.ensemble_value: the
 mean over the N seeds (N stated), its error the larger of the standard error over the seeds and
@@ -475,36 +475,35 @@ def qualify_bands(run: Run, k: float = K_ALIGN, neighbour_strain: float = NEIGHB
 
 
 def time_budget(runs: list[Run], target: float = TARGET_DEG) -> list[dict]:
-    """Per figure point and layer: the wall time needed for +-target deg in theta_av, from
-    error ~ 1/sqrt(T) of the steady window: with N seeds at error e_N, the steady window of each
-    run grows by (e_N/target)^2 (each seed's window), the rest of the run (fill, settling,
-    transient) is paid once per seed."""
+    """Per figure point and layer: the wall time needed for +-target deg in theta_av, the numbers
+    of error_curve (the one cost model, error_vs_time.json's): with N seeds at error e_N each run's
+    averaging window grows by f = (e_N/target)^2, raised to the window of MIN_WINDOW_TAU tau_int
+    where that is longer (window_factor_used); the rest of each run's time to result (fill,
+    settling, transient, analysis) is paid once per seed. The optical layer (not in
+    error_vs_time.json) by the same model."""
     rows = []
     for (mat, ar, om), rs in group(runs).items():
         for layer in LAYERS:
-            val = combine([r.layer_value(layer, "theta") for r in rs])
+            c = error_curve(rs, layer, "theta", target)
+            val = _V(c["value"])
             if val.value is None:
                 continue
             row = {"material": mat, "aspect_ratio": ar, "omega_rad_s": om, "layer": layer, "theta_av_deg": val.as_dict(),
-                   "n_runs": val.n, "target_deg": target, "taus_strain": [r.tau(layer, "theta") for r in rs]}
-            spans = [r.value("steady.strain")[0] for r in rs]
+                   "n_runs": val.n, "target_deg": target, "taus_strain": [p["tau_strain"] for p in c["runs"]]}
             # error ~ 1/sqrt(T) needs a window long against the autocorrelation strain: the shortest ratio
-            ratios = [sp / tau for sp, tau in zip(spans, row["taus_strain"]) if sp and tau]
+            ratios = [p["window_over_tau"] for p in c["runs"] if p["window_over_tau"]]
             row["window_over_tau_min"] = min(ratios) if ratios else None
-            walls = [r.value("wall_s")[0] for r in rs]
-            wps = [r.wall_per_sim_s for r in rs]
-            Ts = [r.steady_time for r in rs]
-            if val.error is None or None in walls or None in wps or None in Ts:
-                row["status"] = "no error or no cost record"
+            if c["status"] != "ok":
+                row["status"] = c["status"]
                 rows.append(row)
                 continue
-            f = (val.error / target) ** 2
-            window_wall = [T * w for T, w in zip(Ts, wps)]
-            now = float(sum(walls))
-            need = float(sum(wl - ww + ww * f for wl, ww in zip(walls, window_wall)))
-            row.update({"status": "ok", "wall_s_now": now, "steady_wall_s_now": float(sum(window_wall)),
-                        "window_factor": f, "wall_s_needed": need, "steady_window_s_needed": float(np.mean(Ts) * f),
-                        "met": val.error <= target, "devices": sorted({r.device for r in rs})})
+            t = c["target"]
+            row.update({"status": "ok", "wall_s_now": c["wall_s_now"], "steady_wall_s_now": c["window_wall_s"],
+                        "window_factor": t["window_factor"], "window_factor_used": t["window_factor_used"], "set_by": t["set_by"],
+                        "wall_s_needed": t["wall_s"],
+                        "steady_window_s_needed": float(np.mean([p["window_s"] for p in c["runs"]]) * t["window_factor_used"]),
+                        "met": t["met"], "devices": c["devices"],
+                        "time_to_result_sources": sorted({p["time_to_result_source"] for p in c["runs"]})})
             rows.append(row)
     return rows
 
