@@ -129,6 +129,21 @@ def _seed_runs(tmp_path, seeds=(31, 32, 33)):
     return dirs
 
 
+def test_ensemble_values_name_their_units():
+    """A bare number (no {value, unit} mapping) takes the table's unit, not "1" for all: metres for R_c_m."""
+    from splitcell.analysis import ENSEMBLE_VALUES, _get_q
+
+    for name, path, key, unit in ENSEMBLE_VALUES:
+        res: dict = {}
+        sec = res
+        for p in path:
+            sec = sec.setdefault(p, {})
+        sec[key] = 0.5
+        assert _get_q(res, path, key, unit) == {"value": 0.5, "unit": unit}
+        want = "m" if name.endswith("_m") else "N m" if name.endswith("_Nm") else "deg" if name.endswith("_deg") else "1"
+        assert unit == want, name
+
+
 def test_ensemble_of_three_seeds(tmp_path):
     from splitcell.cli import main
 
@@ -144,6 +159,7 @@ def test_ensemble_of_three_seeds(tmp_path):
     assert ens["values"]["drive_start_packing_fraction_bulk"]["value"] == pytest.approx(0.502)
     assert ens["values"]["drive_start_S"]["per_run"] == pytest.approx([0.01, 0.02, 0.03])
     assert ens["values"]["drive_start_S"]["error"] == pytest.approx(0.01 / math.sqrt(3))
+    assert ens["values"]["drive_start_S"]["unit"] == "1" and ens["values"]["gamma_trans"]["unit"] == "1"
     tc = ens["torque_curve"]
     assert tc["curve"] == "corrected" and set(tc["n"]) == {3}
     x = np.array(tc["strain"])

@@ -154,39 +154,40 @@ def compare_runs(run_dirs, out_dir: str | Path) -> dict:
 
 # --------------------------------------------------------------------------- seed ensembles
 
-ENSEMBLE_VALUES = [  # (name, section path, key): scalars combined over seeds
-    ("M_inf_Nm", ("torque",), "M_inf_Nm"),
-    ("M_inf_corrected_Nm", ("torque",), "M_inf_corrected_Nm"),
-    ("gamma_trans", ("torque",), "gamma_trans"),
-    ("M_max_over_M_inf", ("torque",), "M_max_over_M_inf"),
-    ("M_max_measured", ("torque",), "M_max_measured"),
-    ("gamma_trans_raw", ("torque", "raw"), "gamma_trans"),
-    ("M_max_fit_raw", ("torque", "raw"), "M_max_fit"),
-    ("surface_optical_theta_av_deg", ("orientation", "surface_optical"), "theta_av_deg"),
-    ("bulk_xray_theta_av_deg", ("orientation", "bulk_xray"), "theta_av_deg"),
-    ("surface_S", ("surface",), "S"),
-    ("surface_D", ("surface",), "D"),
-    ("surface_theta_av_deg", ("surface",), "theta_av_deg"),
-    ("bulk_S", ("bulk",), "S"),
-    ("bulk_D", ("bulk",), "D"),
-    ("bulk_theta_av_deg", ("bulk",), "theta_av_deg"),
-    ("R_c_m", ("shear_zone",), "R_c_m"),
-    ("W_m", ("shear_zone",), "W_m"),
-    ("packing_fraction_bulk", ("shear_zone",), "packing_fraction_bulk"),  # over the steady window
+ENSEMBLE_VALUES = [  # (name, section path, key, unit): scalars combined over seeds
+    ("M_inf_Nm", ("torque",), "M_inf_Nm", "N m"),
+    ("M_inf_corrected_Nm", ("torque",), "M_inf_corrected_Nm", "N m"),
+    ("gamma_trans", ("torque",), "gamma_trans", "1"),  # a strain
+    ("M_max_over_M_inf", ("torque",), "M_max_over_M_inf", "1"),
+    ("M_max_measured", ("torque",), "M_max_measured", "1"),
+    ("gamma_trans_raw", ("torque", "raw"), "gamma_trans", "1"),
+    ("M_max_fit_raw", ("torque", "raw"), "M_max_fit", "1"),
+    ("surface_optical_theta_av_deg", ("orientation", "surface_optical"), "theta_av_deg", "deg"),
+    ("bulk_xray_theta_av_deg", ("orientation", "bulk_xray"), "theta_av_deg", "deg"),
+    ("surface_S", ("surface",), "S", "1"),
+    ("surface_D", ("surface",), "D", "1"),
+    ("surface_theta_av_deg", ("surface",), "theta_av_deg", "deg"),
+    ("bulk_S", ("bulk",), "S", "1"),
+    ("bulk_D", ("bulk",), "D", "1"),
+    ("bulk_theta_av_deg", ("bulk",), "theta_av_deg", "deg"),
+    ("R_c_m", ("shear_zone",), "R_c_m", "m"),
+    ("W_m", ("shear_zone",), "W_m", "m"),
+    ("packing_fraction_bulk", ("shear_zone",), "packing_fraction_bulk", "1"),  # over the steady window
     # the state the drive starts from (summary.json drive_start, copied into results.json)
-    ("drive_start_packing_fraction_bulk", ("drive_start",), "packing_fraction_bulk"),
-    ("drive_start_S", ("drive_start", "order"), "S"),
-    ("drive_start_lz2", ("drive_start", "order"), "lz2"),
+    ("drive_start_packing_fraction_bulk", ("drive_start",), "packing_fraction_bulk", "1"),
+    ("drive_start_S", ("drive_start", "order"), "S", "1"),
+    ("drive_start_lz2", ("drive_start", "order"), "lz2", "1"),
 ]
 
 
-def _get_q(res: dict, path: tuple, key: str) -> dict | None:
+def _get_q(res: dict, path: tuple, key: str, unit: str) -> dict | None:
+    """The quantity at path/key: a {value, ...} mapping, or a bare number (drive_start.order.S) given `unit`."""
     sec = res
     for p in path:
         sec = sec.get(p) if isinstance(sec, dict) else None
     q = sec.get(key) if isinstance(sec, dict) else None
-    if isinstance(q, (int, float)) and not isinstance(q, bool):  # a bare number (drive_start.order.S)
-        return {"value": float(q), "unit": "1"}
+    if isinstance(q, (int, float)) and not isinstance(q, bool):
+        return {"value": float(q), "unit": unit}
     return q if isinstance(q, dict) and "value" in q else None
 
 
@@ -239,13 +240,13 @@ def ensemble_runs(run_dirs, out_dir: str | Path | None = None) -> dict:
     out: dict = {"runs": [str(d) for d in dirs], "seeds": seeds, "n": len(dirs),
                  "error": "standard error over the seeds (sample sd / sqrt(N)); +-se is a Student-t interval of N - 1 degrees of freedom",
                  "values": {}}
-    for name, path, key in ENSEMBLE_VALUES:
-        qs = [_get_q(r, path, key) for r in results]
+    for name, path, key, unit in ENSEMBLE_VALUES:
+        qs = [_get_q(r, path, key, unit) for r in results]
         vals = [q.get("value") if q else None for q in qs]
         if all(v is None for v in vals):
             continue
         ev = ensemble_value(vals)
-        unit = next((q.get("unit") for q in qs if q), "1")
+        unit = next((q["unit"] for q in qs if q and q.get("unit")), unit)  # the results' own, else the table's
         out["values"][name] = {"value": ev.mean, "error": ev.se, "unit": unit, "spread": ev.spread, "n": ev.n,
                                "per_run": vals, "text": ev.describe(unit)}
     curves, kinds = [], []
