@@ -28,6 +28,30 @@ BUILDS = 12  # the neighbour-build counter (Contacts.build_counter, exact in flo
 SERIES_SLOTS = 13
 
 
+# the L_z term of one body, the one expression of both the row's sum and L_z's own reduction
+# (angular momentum about the z axis, the split-bottom cell's axis, kg m^2/s; positions hi + lo)
+
+
+@wp.func
+def sphere_lz(x: wp.vec3, x_lo: wp.vec3, v: wp.vec3, w: wp.vec3, inv_mass: float, radius: float):
+    """A free sphere's m (x v_y - y v_x) + I w_z, I = 2/5 m r^2, in float64."""
+    m = wp.float64(1.0 / inv_mass)
+    px = wp.float64(x[0]) + wp.float64(x_lo[0])
+    py = wp.float64(x[1]) + wp.float64(x_lo[1])
+    r = wp.float64(radius)
+    return m * (px * wp.float64(v[1]) - py * wp.float64(v[0])) + wp.float64(0.4) * m * r * r * wp.float64(w[2])
+
+
+@wp.func
+def clump_lz(x: wp.vec3, x_lo: wp.vec3, v: wp.vec3, l: wp.vec3, inv_mass: float):
+    """A clump's m (x v_y - y v_x) of the centre of mass plus the z component of its spin angular
+    momentum about it (l, world frame), in float64."""
+    m = wp.float64(1.0 / inv_mass)
+    px = wp.float64(x[0]) + wp.float64(x_lo[0])
+    py = wp.float64(x[1]) + wp.float64(x_lo[1])
+    return m * (px * wp.float64(v[1]) - py * wp.float64(v[0])) + wp.float64(l[2])
+
+
 @functools.cache
 def make_sphere_series(lz: bool):
     """The spheres' part of a series row in one launch (Stepper.series): sums over spheres of the
@@ -36,7 +60,7 @@ def make_sphere_series(lz: bool):
     into out[OVERLAP] (float64 of a float32 max: exact), the neighbour-build counter into
     out[BUILDS], and with lz=True the free spheres' L_z
     into out[LZ], each thread's partial sum taken in the order of sphere_angular_momentum_z with
-    the same expressions, so on the CPU the sum is bit for bit Simulation.angular_momentum_z's.
+    the same term (sphere_lz), so on the CPU the sum is bit for bit Simulation.angular_momentum_z's.
     lz=False compiles none of it (a scene whose cell has no L_z column reads no positions)."""
 
     @wp.kernel(module="unique", enable_backward=False)
@@ -77,11 +101,7 @@ def make_sphere_series(lz: bool):
                 om = w[i]
                 ke += wp.float64(0.5 * m * wp.dot(u, u) + 0.2 * m * r * r * wp.dot(om, om))
                 if wp.static(lz):
-                    m64 = wp.float64(1.0 / inv_mass[i])
-                    px = wp.float64(x[i][0]) + wp.float64(x_lo[i][0])
-                    py = wp.float64(x[i][1]) + wp.float64(x_lo[i][1])
-                    r64 = wp.float64(radius[i])
-                    lzs += m64 * (px * wp.float64(v[i][1]) - py * wp.float64(v[i][0])) + wp.float64(0.4) * m64 * r64 * r64 * wp.float64(w[i][2])
+                    lzs += sphere_lz(x[i], x_lo[i], u, om, inv_mass[i], r)
             pairs += pair_count[i]
             walls += wall_count[i]
             ov = wp.max(ov, max_overlap[i])
@@ -101,8 +121,8 @@ def make_sphere_series(lz: bool):
 def make_clump_series(lz: bool):
     """The clumps' part of a series row: sums over clumps of the kinetic energy (m v^2 / 2 +
     w . L / 2) and of l l, l the clump's axis (body x) in the world frame, and with lz=True the
-    clumps' L_z into out[LZ], each thread's partial sum in the order and with the expressions of
-    clump_angular_momentum_z (bit for bit on the CPU)."""
+    clumps' L_z into out[LZ], each thread's partial sum in the order and with the term (clump_lz)
+    of clump_angular_momentum_z (bit for bit on the CPU)."""
 
     @wp.kernel(module="unique", enable_backward=False)
     def clump_series_row(
@@ -142,10 +162,7 @@ def make_clump_series(lz: bool):
             s4 += ay * az
             s5 += az * az
             if wp.static(lz):
-                m64 = wp.float64(1.0 / body_inv_mass[i])
-                px = wp.float64(body_x[i][0]) + wp.float64(body_x_lo[i][0])
-                py = wp.float64(body_x[i][1]) + wp.float64(body_x_lo[i][1])
-                lzs += m64 * (px * wp.float64(u[1]) - py * wp.float64(u[0])) + wp.float64(body_l[i][2])
+                lzs += clump_lz(body_x[i], body_x_lo[i], u, body_l[i], body_inv_mass[i])
             i += stride
         wp.atomic_add(out, KE, ke)
         wp.atomic_add(out, LL + 0, s0)
@@ -176,17 +193,13 @@ def sphere_angular_momentum_z(
     kind: wp.array(dtype=wp.int32),
     out: wp.array(dtype=wp.float64),
 ):
-    """Sum over the free spheres of m (x v_y - y v_x) + I w_z with I = 2/5 m r^2 (position hi + lo)."""
+    """Sum over the free spheres of sphere_lz."""
     t = wp.tid()
     lz = wp.float64(0.0)
     i = t
     while i < n:
         if kind[i] == KIND_FREE:
-            m = wp.float64(1.0 / inv_mass[i])
-            px = wp.float64(x[i][0]) + wp.float64(x_lo[i][0])
-            py = wp.float64(x[i][1]) + wp.float64(x_lo[i][1])
-            r = wp.float64(radius[i])
-            lz += m * (px * wp.float64(v[i][1]) - py * wp.float64(v[i][0])) + wp.float64(0.4) * m * r * r * wp.float64(w[i][2])
+            lz += sphere_lz(x[i], x_lo[i], v[i], w[i], inv_mass[i], radius[i])
         i += threads
     wp.atomic_add(out, 0, lz)
 
@@ -202,16 +215,11 @@ def clump_angular_momentum_z(
     body_inv_mass: wp.array(dtype=float),
     out: wp.array(dtype=wp.float64),
 ):
-    """Sum over the clumps of m (x v_y - y v_x) of the centre of mass plus the z component of
-    the spin angular momentum about it (body_l, world frame)."""
+    """Sum over the clumps of clump_lz."""
     t = wp.tid()
     lz = wp.float64(0.0)
     i = t
     while i < n:
-        m = wp.float64(1.0 / body_inv_mass[i])
-        px = wp.float64(body_x[i][0]) + wp.float64(body_x_lo[i][0])
-        py = wp.float64(body_x[i][1]) + wp.float64(body_x_lo[i][1])
-        u = body_v[i]
-        lz += m * (px * wp.float64(u[1]) - py * wp.float64(u[0])) + wp.float64(body_l[i][2])
+        lz += clump_lz(body_x[i], body_x_lo[i], body_v[i], body_l[i], body_inv_mass[i])
         i += threads
     wp.atomic_add(out, 0, lz)
