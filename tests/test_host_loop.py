@@ -195,3 +195,12 @@ def test_state_host_reads_through_reused_buffers():
     np.testing.assert_array_equal(b[0], st.body_x.numpy())
     assert not np.array_equal(b[0], x0)  # the grains fell: the buffer holds the new step
     np.testing.assert_array_equal(sim.grains()[0], b[0].astype(np.float64) + b[1])
+
+
+def test_a_cells_unknown_series_sum_is_refused_when_the_simulation_is_built(monkeypatch):
+    """Cell.series_sums is checked where it is set (Simulation), not at the first series row."""
+    from splitcell.cells.split_bottom import SplitBottom
+
+    monkeypatch.setattr(SplitBottom, "series_sums", ("angular_momentum_x",))
+    with pytest.raises(ValueError, match=r"SplitBottom.series_sums: unknown sums \['angular_momentum_x'\]; known: angular_momentum_z"):
+        Simulation(load_scene(DATA / "tiny.yaml"), "cpu")

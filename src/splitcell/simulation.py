@@ -16,7 +16,7 @@ from .cells import cell_of
 from .drive import DriveSchedule
 from .grains import Bodies, Layout, SetupError, clump_templates, grain_volume, material_of  # noqa: F401 (also the old place)
 from .scene import Scene
-from .solver import Stepper
+from .solver import Stepper, check_series_sums
 
 
 def particle_count(scene: Scene) -> int:
@@ -93,7 +93,8 @@ class Simulation:
             self.model, dt=self.timestep.dt, skin=scene.run.skin * scene.particles.diameter,
             drive=self._schedule(), audit=audit, graphs=graphs,
         )
-        self.stepper.series_sums = tuple(self.cell.series_sums)  # what the cell's columns take from a row's reduction
+        # what the cell's columns take from a row's reduction, checked here (not at the first row)
+        self.stepper.series_sums = check_series_sums(self.cell.series_sums, f"{type(self.cell).__name__}.series_sums")
         self.fill_count = self.model.clump_count or int(np.sum(self.layout.free))
         self.fill_height = nominal_fill_height(scene, self.fill_count)
 

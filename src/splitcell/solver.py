@@ -75,6 +75,15 @@ def default_graph_mode(device: str) -> str:
 SERIES_SUMS = ("angular_momentum_z",)  # the optional sums of Stepper.series (a Cell.series_sums names them)
 
 
+def check_series_sums(sums, where: str = "Stepper.series") -> tuple[str, ...]:
+    """`sums` as a tuple; ValueError naming the unknown ones and the known (SERIES_SUMS)."""
+    sums = tuple(sums)
+    unknown = set(sums) - set(SERIES_SUMS)
+    if unknown:
+        raise ValueError(f"{where}: unknown sums {sorted(unknown)}; known: {', '.join(SERIES_SUMS)}")
+    return sums
+
+
 class Stepper:
     """Advances a State; holds the kernels' scratch (hash grid, captured graphs) and the drive
     schedule.
@@ -498,10 +507,7 @@ class Stepper:
     def _series_kernels(self, sums: tuple[str, ...]):
         """The row's reduction kernels (sphere, clump) for the asked sums: L_z is compiled in only
         where asked, and in the sphere kernel only where there are free spheres."""
-        unknown = set(sums) - set(SERIES_SUMS)
-        if unknown:
-            raise ValueError(f"Stepper.series: unknown sums {sorted(unknown)}; known: {', '.join(SERIES_SUMS)}")
-        lz = "angular_momentum_z" in sums
+        lz = "angular_momentum_z" in check_series_sums(sums)
         return make_sphere_series(lz and self.model.free_count > 0), make_clump_series(lz)
 
     def series(self, state: State, contacts: Contacts, sums: tuple[str, ...] | None = None) -> dict:
