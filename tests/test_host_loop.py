@@ -111,18 +111,29 @@ def test_surface_height_is_the_old_formula(seed):
     assert surface_height(np.array([[0.0, 0.0, 0.01], [3e-3, 0.0, 0.02], [0.0, 0.0, 0.05]]), 1e-3) == 0.035
 
 
-def test_the_step_s_observers_share_one_host_copy(tmp_path):
+def test_the_step_s_observers_share_one_host_copy(tmp_path, monkeypatch):
+    """Through the staged path (State.host's pinned buffers on CUDA, forced on the CPU): one copy
+    per step, shared; after a step the next _grains() reads the new state into the buffers."""
+    from splitcell.model import State
+
+    host = State.host
+    monkeypatch.setattr(State, "host", lambda self, *names, staged=None: host(self, *names, staged=True))
     r = Runner(load_scene(DATA / "tiny.yaml"), tmp_path / "run", device="cpu", progress=False)
     sim = r.sim
+    n = sim.model.free_count
     x1, v1 = r._grains()
+    assert not np.shares_memory(v1, sim.state.v.numpy())  # a buffer, not a view of the state
     assert r._grains()[0] is x1  # the same step: the same copy
     z1 = r._surface_height(x1)
-    assert z1 == surface_height(sim.grains()[0], r.scene.particles.diameter)
+    assert z1 == surface_height(sim.state.positions()[:n], r.scene.particles.diameter)
+    v1_before = v1.copy()
     sim.stepper.step(sim.state, sim.contacts, 5)
+    assert not np.array_equal(sim.state.v.numpy()[:n], v1_before)  # the step moved the grains
     x2, v2 = r._grains()
     assert x2 is not x1 and not np.array_equal(x2, x1)  # a new step: a new copy
-    np.testing.assert_array_equal(x2, sim.grains()[0])
-    np.testing.assert_array_equal(v2, sim.grains()[1])
+    np.testing.assert_array_equal(x2, (sim.state.x.numpy()[:n].astype(np.float64) + sim.state.x_lo.numpy()[:n]))
+    assert not np.array_equal(v2, v1_before)
+    np.testing.assert_array_equal(v2, sim.state.v.numpy()[:n])  # the state's own memory, not the buffer
     assert "surface_height" not in r._at  # and the surface height of the new positions, when asked
 
 
