@@ -555,7 +555,8 @@ class Runner:
 
     def _grains(self) -> tuple[np.ndarray, np.ndarray]:
         """sim.grains() (the host copy of the free grains' centres and velocities), made once per
-        step: the profile row and the sample of one step share it (read-only)."""
+        step: the profile row and the sample of one step share it (read-only). Keyed on the state
+        and its step: this assumes nothing changes the state without advancing state.step."""
         key = (id(self.sim.state), self.sim.state.step)
         if self._at.get("grains_key") != key:
             self._at = {"grains_key": key, "grains": self.sim.grains()}
