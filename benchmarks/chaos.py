@@ -139,7 +139,7 @@ def compare(ref: Path, out: Path) -> list[str]:
     diff = []
     with np.load(ref / "checkpoint.npz") as a, np.load(out / "checkpoint.npz") as b:
         for k in a.files:
-            if k in ("scalar.wall_s",):
+            if k in ("scalar.wall_s", "scalar.timings_json"):  # wall times: differ from run to run
                 continue
             if k not in b.files or a[k].shape != b[k].shape or not np.array_equal(a[k], b[k]):
                 diff.append(f"checkpoint {k}")
