@@ -103,6 +103,16 @@ def test_sensitive_ladder_fails(tmp_path):
     assert r5["verdict"] == "agree"
 
 
+def test_check_claim_counts_run_folders_not_ids(tmp_path):
+    """Two campaigns' folders with the same run names: four runs, not two."""
+    for sub, seed in (("a", 1), ("b", 2)):
+        check_run(tmp_path / sub, "ref", seed=seed)
+        check_run(tmp_path / sub, "dt02", dtf=0.2, seed=seed)
+    runs, checks = _checks(tmp_path)
+    assert len(runs) == 4 and len(checks) == 1 and checks[0]["reference"]["runs"] == ["ref", "ref"]
+    assert _claim(paper.claims(runs, [], checks=checks), "theta_insensitive_dt")["n_runs"] == 4
+
+
 def test_no_reference_and_other_reference(tmp_path):
     check_run(tmp_path, "a", dtf=0.05)
     check_run(tmp_path, "b", dtf=0.2)
@@ -111,6 +121,12 @@ def test_no_reference_and_other_reference(tmp_path):
     assert _claim(paper.claims(runs, []), "theta_insensitive_dt")["verdict"] == "not measured"
     (g,) = paper.check_table(paper.find_checks(runs, {"run.dt_fraction": 0.2, "material.youngs_modulus": 5e6}))
     assert g["reference"]["runs"] == ["b"] and g["comparisons"][0]["runs"] == ["a"]
+    # a custom reference no run has: the note and the claims name the values used, not the built-in ones
+    other = {"run.dt_fraction": 0.3}
+    (g,) = paper.check_table(paper.find_checks(runs, other), reference=other)
+    assert g["reference"] is None and "run.dt_fraction = 0.3," in g["note"] and "= 0.1" not in g["note"]
+    r = _claim(paper.claims(runs, [], check_reference=other), "theta_insensitive_dt")
+    assert r["verdict"] == "not measured" and "run.dt_fraction = 0.3)" in r["paper"] and "--check-reference" in r["paper"]
 
 
 def test_check_runs_stay_out_of_the_figures(tmp_path):
@@ -159,6 +175,18 @@ def test_error_against_time_closed_form(tmp_path):
     assert d.is_dir()
 
 
+def test_time_to_result_is_never_less_than_the_loops_wall_time(tmp_path):
+    """A run resumed by an older splitcell: timings_s.total_s (its last invocation, 60 s) < wall_s
+    (the loop of all of them, 100 s): the cost is wall_s, and its source says so."""
+    check_run(tmp_path, "r", err=(0.1, 1.0), total=60.0)
+    (run,) = paper.find_runs([tmp_path])
+    assert run.time_to_result[0] == pytest.approx(100.0) and "wall_s" in run.time_to_result[1]
+    c = paper.error_curve([run], "bulk", "theta", target=0.5)
+    assert c["runs"][0]["time_to_result_s"] == pytest.approx(100.0) and "total_s" in c["runs"][0]["time_to_result_source"]
+    assert c["wall_s_now"] == pytest.approx(100.0) and c["fixed_wall_s"] == pytest.approx(50.0)
+    assert paper._cost_row(run)["time_to_result_s"] == pytest.approx(100.0)
+
+
 def test_paper_command_writes_checks(tmp_path, capsys):
     runs = tmp_path / "runs"
     check_run(runs, "ref")
@@ -183,6 +211,12 @@ def test_paper_command_writes_checks(tmp_path, capsys):
     assert "KEY=VALUE" in capsys.readouterr().err
     assert main(["paper", str(runs), "--out", str(out), "--check-reference", "run.skin=0.2"]) == 2
     assert "not a checked key" in capsys.readouterr().err
+    for bad in ("nan", "inf", "-1"):  # nan and inf passed the old v <= 0 test
+        assert main(["paper", str(runs), "--out", str(out), "--check-sigmas", bad]) == 2
+        err = capsys.readouterr().err
+        assert f"--check-sigmas {bad}: must be a finite number > 0 (standard errors)" in err and "Traceback" not in err
+    assert main(["paper", str(runs), "--out", str(out), "--check-reference", "run.dt_fraction=nan"]) == 2
+    assert "must be a finite number > 0" in capsys.readouterr().err
 
 
 def test_paper_checks_campaign_plans():

@@ -12,7 +12,7 @@ writes into OUT:
   error, the paper's value, the statistical rule and its verdict (agree / disagree / not measured);
 - bands.json: which radial bands qualify for the rate figures (their own strain in the steady
   window against k alignment strains) and what the slow ones would cost;
-- budget.json: the wall time each figure point would need for +-0.5 deg in theta_av.
+- budget.json: the wall time each figure point would need for +-0.5 deg in theta_av (error_curve's numbers).
 
 Seeds of one point (same sample, same Omega) are combined with transient.ensemble_value: the
 mean over the N seeds (N stated), its error the larger of the standard error over the seeds and
@@ -98,7 +98,7 @@ KEYS = {
     "steps": ["summary:steps"],
     "dt_s": ["summary:dt_s"],
     "device": ["summary:device", "cost.device", "device"],
-    "time_to_result": ["summary:timings_s.total_s"],  # the whole invocation: setup, preparation, drive, analysis
+    "time_to_result": ["summary:timings_s.total_s"],  # the whole run: setup, preparation, drive, analysis (Run.time_to_result)
     "max_overlap": ["summary:max_overlap_ratio"],
     # the torque plateau (M_inf's window): rows and the strain per row, its autocorrelation strain
     "M_inf.tau": ["torque.tau_int.strain"],
@@ -220,6 +220,18 @@ class Run:
         if wall is None or not steps or not dt:
             return None
         return wall / steps / dt
+
+    @property
+    def time_to_result(self) -> tuple[float | None, str]:
+        """Wall seconds of the whole run and where they come from: summary timings_s.total_s, but
+        never less than wall_s (the loop alone: a run resumed by an older splitcell counted only
+        its last invocation in total_s), else wall_s."""
+        total, wall = self.value("time_to_result")[0], self.value("wall_s")[0]
+        if total is None:
+            return wall, "summary wall_s (the loop only)"
+        if wall is not None and wall > total:
+            return wall, "summary wall_s (the loop only; more than timings_s.total_s, which counts only the last invocation of a resumed run)"
+        return total, "summary timings_s.total_s"
 
     @property
     def device(self) -> str:
@@ -463,36 +475,35 @@ def qualify_bands(run: Run, k: float = K_ALIGN, neighbour_strain: float = NEIGHB
 
 
 def time_budget(runs: list[Run], target: float = TARGET_DEG) -> list[dict]:
-    """Per figure point and layer: the wall time needed for +-target deg in theta_av, from
-    error ~ 1/sqrt(T) of the steady window: with N seeds at error e_N, the steady window of each
-    run grows by (e_N/target)^2 (each seed's window), the rest of the run (fill, settling,
-    transient) is paid once per seed."""
+    """Per figure point and layer: the wall time needed for +-target deg in theta_av, the numbers
+    of error_curve (the one cost model, error_vs_time.json's): with N seeds at error e_N each run's
+    averaging window grows by f = (e_N/target)^2, raised to the window of MIN_WINDOW_TAU tau_int
+    where that is longer (window_factor_used); the rest of each run's time to result (fill,
+    settling, transient, analysis) is paid once per seed. The optical layer (not in
+    error_vs_time.json) by the same model."""
     rows = []
     for (mat, ar, om), rs in group(runs).items():
         for layer in LAYERS:
-            val = combine([r.layer_value(layer, "theta") for r in rs])
+            c = error_curve(rs, layer, "theta", target)
+            val = _V(c["value"])
             if val.value is None:
                 continue
             row = {"material": mat, "aspect_ratio": ar, "omega_rad_s": om, "layer": layer, "theta_av_deg": val.as_dict(),
-                   "n_runs": val.n, "target_deg": target, "taus_strain": [r.tau(layer, "theta") for r in rs]}
-            spans = [r.value("steady.strain")[0] for r in rs]
+                   "n_runs": val.n, "target_deg": target, "taus_strain": [p["tau_strain"] for p in c["runs"]]}
             # error ~ 1/sqrt(T) needs a window long against the autocorrelation strain: the shortest ratio
-            ratios = [sp / tau for sp, tau in zip(spans, row["taus_strain"]) if sp and tau]
+            ratios = [p["window_over_tau"] for p in c["runs"] if p["window_over_tau"]]
             row["window_over_tau_min"] = min(ratios) if ratios else None
-            walls = [r.value("wall_s")[0] for r in rs]
-            wps = [r.wall_per_sim_s for r in rs]
-            Ts = [r.steady_time for r in rs]
-            if val.error is None or None in walls or None in wps or None in Ts:
-                row["status"] = "no error or no cost record"
+            if c["status"] != "ok":
+                row["status"] = c["status"]
                 rows.append(row)
                 continue
-            f = (val.error / target) ** 2
-            window_wall = [T * w for T, w in zip(Ts, wps)]
-            now = float(sum(walls))
-            need = float(sum(wl - ww + ww * f for wl, ww in zip(walls, window_wall)))
-            row.update({"status": "ok", "wall_s_now": now, "steady_wall_s_now": float(sum(window_wall)),
-                        "window_factor": f, "wall_s_needed": need, "steady_window_s_needed": float(np.mean(Ts) * f),
-                        "met": val.error <= target, "devices": sorted({r.device for r in rs})})
+            t = c["target"]
+            row.update({"status": "ok", "wall_s_now": c["wall_s_now"], "steady_wall_s_now": c["window_wall_s"],
+                        "window_factor": t["window_factor"], "window_factor_used": t["window_factor_used"], "set_by": t["set_by"],
+                        "wall_s_needed": t["wall_s"],
+                        "steady_window_s_needed": float(np.mean([p["window_s"] for p in c["runs"]]) * t["window_factor_used"]),
+                        "met": t["met"], "devices": c["devices"],
+                        "time_to_result_sources": sorted({p["time_to_result_source"] for p in c["runs"]})})
             rows.append(row)
     return rows
 
@@ -567,7 +578,7 @@ def find_checks(runs: list[Run], reference: dict | None = None) -> list[CheckGro
     """Groups of runs with equal scenes apart from run.dt_fraction, material.youngs_modulus (and the
     seed, name, description, assumptions, device), with two or more distinct (dt_fraction, E); the
     reference variant is the one with `reference`'s values (default CHECK_REFERENCE, the paper scenes')."""
-    ref = tuple(float((reference or CHECK_REFERENCE)[k]) for k in CHECK_KEYS)
+    ref = tuple(float({**CHECK_REFERENCE, **(reference or {})}[k]) for k in CHECK_KEYS)
     by_key: dict[str, list[Run]] = {}
     for r in runs:
         key = check_scene_key(r.scene)
@@ -609,7 +620,8 @@ def split_checks(runs: list[Run], groups: list[CheckGroup]) -> tuple[list[Run], 
 def _cost_row(r: Run) -> dict:
     dtf, E = check_values(r) or (None, None)
     return {"run": r.id, "seed": r.seed, "dt_fraction": dtf, "youngs_modulus_Pa": E, "dt_s": r.value("dt_s")[0],
-            "steps": r.value("steps")[0], "wall_s": r.value("wall_s")[0], "time_to_result_s": r.value("time_to_result")[0],
+            "steps": r.value("steps")[0], "wall_s": r.value("wall_s")[0], "time_to_result_s": r.time_to_result[0],
+            "time_to_result_source": r.time_to_result[1],
             "wall_per_sim_s": r.wall_per_sim_s, "max_overlap_ratio": r.value("max_overlap")[0], "device": r.device}
 
 
@@ -617,10 +629,12 @@ def _variant_label(v: tuple) -> str:
     return f"dt_fraction {v[0]:g}, E {v[1] / 1e6:g} MPa"
 
 
-def check_table(groups: list[CheckGroup], sigmas: float = CHECK_SIGMAS) -> list[dict]:
+def check_table(groups: list[CheckGroup], sigmas: float = CHECK_SIGMAS, reference: dict | None = None) -> list[dict]:
     """Per group: every variant against the reference, for surface and bulk theta_av, S and M_inf:
     value +- error of each (seeds combined), the difference and its combined error, z and the verdict
-    (insensitive when |z| <= sigmas), and the cost of every run."""
+    (insensitive when |z| <= sigmas), and the cost of every run. `reference`: the values the groups
+    were found with (find_checks; default CHECK_REFERENCE), named where no run has them."""
+    ref_values = {**CHECK_REFERENCE, **(reference or {})}
     out = []
     keys = list(CHECK_KEYS)
     for g in groups:
@@ -631,12 +645,13 @@ def check_table(groups: list[CheckGroup], sigmas: float = CHECK_SIGMAS) -> list[
                                "costs": [_cost_row(r) for rs in g.variants.values() for r in rs], "comparisons": []}
         if g.reference is None:
             row["reference"] = None
-            row["note"] = ("no run has the reference values (" + ", ".join(f"{k} = {CHECK_REFERENCE[k]:g}" for k in keys)
+            row["note"] = ("no run has the reference values (" + ", ".join(f"{k} = {ref_values[k]:g}" for k in keys)
                            + "): no comparison (give the reference with --check-reference KEY=VALUE)")
             out.append(row)
             continue
         ref_runs = g.variants[g.reference]
-        row["reference"] = {"dt_fraction": g.reference[0], "youngs_modulus_Pa": g.reference[1], "runs": [r.id for r in ref_runs]}
+        row["reference"] = {"dt_fraction": g.reference[0], "youngs_modulus_Pa": g.reference[1], "runs": [r.id for r in ref_runs],
+                            "dirs": [str(r.dir) for r in ref_runs]}
         for v, rs in g.variants.items():
             if v == g.reference:
                 continue
@@ -645,7 +660,7 @@ def check_table(groups: list[CheckGroup], sigmas: float = CHECK_SIGMAS) -> list[
             comp: dict[str, Any] = {"check": check, "keys": diff_keys, "variant": _variant_label(v), "reference": _variant_label(g.reference),
                                     "values": {k: v[keys.index(k)] for k in diff_keys},
                                     "reference_values": {k: g.reference[keys.index(k)] for k in diff_keys},
-                                    "runs": [r.id for r in rs], "quantities": {}}
+                                    "runs": [r.id for r in rs], "dirs": [str(r.dir) for r in rs], "quantities": {}}
             for qid, label, layer, what, unit in CHECK_QUANTITIES:
                 a = combine([_quantity(r, layer, what) for r in ref_runs])
                 b = combine([_quantity(r, layer, what) for r in rs])
@@ -665,12 +680,14 @@ def check_table(groups: list[CheckGroup], sigmas: float = CHECK_SIGMAS) -> list[
     return out
 
 
-def _check_claim(checks: list[dict], check: str, key: str, sigmas: float) -> dict:
+def _check_claim(checks: list[dict], check: str, key: str, sigmas: float, reference: dict | None = None) -> dict:
     from scipy.stats import norm
 
     what = {"dt": "the time step (run.dt_fraction)", "stiffness": "the softened stiffness (material.youngs_modulus)"}[check]
+    value = float({**CHECK_REFERENCE, **(reference or {})}[key])
+    whose = "the scenes'" if value == CHECK_REFERENCE[key] else "the reference (--check-reference)"
     row = _row(f"theta_insensitive_{check}", f"theta_av insensitive to {what}",
-               f"- (a cost-saving choice of the simulation: the scenes' {key} = {CHECK_REFERENCE[key]:g})",
+               f"- (a cost-saving choice of the simulation: {whose} {key} = {value:g})",
                f"every surface and bulk theta_av of a run differing from the reference only in {key} within {sigmas:g} combined "
                f"sigma of the reference's; with n such differences a chance 'disagree' has probability 1 - {norm.cdf(sigmas) - norm.sf(sigmas):.3f}^n")
     zs = []
@@ -686,7 +703,8 @@ def _check_claim(checks: list[dict], check: str, key: str, sigmas: float) -> dic
         return _missing(row, f"theta_av of runs differing from a reference only in {key} (campaigns/paper_checks.yaml)")
     q, c, qid = max(zs, key=lambda t: abs(t[0]["z"]))
     ok = all(abs(t[0]["z"]) <= sigmas for t in zs)
-    used = {r for g in checks for c_ in g["comparisons"] if c_["check"] == check for r in c_["runs"] + g["reference"]["runs"]}
+    # run folders, not ids: an id (the campaign's run name) can repeat across campaigns' folders
+    used = {d for g in checks for c_ in g["comparisons"] if c_["check"] == check for d in c_["dirs"] + g["reference"]["dirs"]}
     row.update(ours=q["difference"], ours_error=q["error"], n_runs=len(used),
                ours_label=f"largest |z|: {qid.replace('_', ' ')} ({c['variant']}) - ({c['reference']}), deg; {len(zs)} difference(s)",
                statistic={"z": q["z"], "p": float(2 * norm.sf(abs(q["z"]))), "comparisons": len(zs)},
@@ -727,10 +745,8 @@ def error_curve(runs: list[Run], layer: str | None, what: str, target: float | N
         w = _window(r, layer)
         if layer is not None:
             w["tau_strain"] = r.tau(layer, what)
-        total = r.value("time_to_result")[0]
-        w.update(run=r.id, wall_per_sim_s=r.wall_per_sim_s, time_to_result_s=total if total is not None else r.value("wall_s")[0],
-                 time_to_result_source="summary timings_s.total_s" if total is not None else "summary wall_s (the loop only)",
-                 device=r.device)
+        total, source = r.time_to_result
+        w.update(run=r.id, wall_per_sim_s=r.wall_per_sim_s, time_to_result_s=total, time_to_result_source=source, device=r.device)
         w["window_over_tau"] = w["window_strain"] / w["tau_strain"] if w["window_strain"] and w["tau_strain"] else None
         per.append(w)
     out["runs"] = per
@@ -855,11 +871,11 @@ def _omega_ref(points: list[dict]) -> float | None:
 
 
 def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour_strain: float = NEIGHBOUR_STRAIN,
-           checks: list[dict] | None = None, check_sigmas: float = CHECK_SIGMAS) -> list[dict]:
+           checks: list[dict] | None = None, check_sigmas: float = CHECK_SIGMAS, check_reference: dict | None = None) -> list[dict]:
     """The claims table. `checks` (check_table) gives the rows of the cost-saving checks; None: found
-    among `runs` (find_checks with the paper scenes' reference)."""
+    among `runs` (find_checks with `check_reference`, default the paper scenes' values)."""
     if checks is None:
-        checks = check_table(find_checks(runs), check_sigmas)
+        checks = check_table(find_checks(runs, check_reference), check_sigmas, check_reference)
     rows: list[dict] = []
     el = _elongated(points)
     om_ref = _omega_ref(el)
@@ -1106,7 +1122,7 @@ def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour
 
     # 8. the cost-saving choices: theta_av insensitive to dt and to the stiffness (campaigns/paper_checks.yaml)
     for check, key in (("dt", "run.dt_fraction"), ("stiffness", "material.youngs_modulus")):
-        rows.append(_check_claim(checks, check, key, check_sigmas))
+        rows.append(_check_claim(checks, check, key, check_sigmas, check_reference))
     return rows
 
 
@@ -1464,17 +1480,23 @@ def make_paper(paths: list[str | Path], out: str | Path, *, k: float = K_ALIGN, 
                check_sigmas: float = CHECK_SIGMAS, check_reference: dict | None = None) -> dict:
     """Read the runs, write the figures, claims.json, bands.json, budget.json, checks.json,
     error_vs_time.json and README.md into out."""
-    if k <= 0 or neighbour_strain <= 0 or target <= 0 or check_sigmas <= 0:
-        raise PaperError("--k, --neighbour-strain, --target and --check-sigmas must be positive (strain units, strain units, deg, "
-                         "standard errors)")
+    for name, v, unit in (("--k", k, "strain units"), ("--neighbour-strain", neighbour_strain, "strain units"),
+                          ("--target", target, "deg"), ("--check-sigmas", check_sigmas, "standard errors")):
+        if not (math.isfinite(v) and v > 0):  # nan and inf pass a plain v <= 0
+            raise PaperError(f"{name} {v:g}: must be a finite number > 0 ({unit}); e.g. --k 3, --neighbour-strain 1, "
+                             "--target 0.5, --check-sigmas 2 (the defaults)")
     ref = {**CHECK_REFERENCE, **(check_reference or {})}
     bad = [k_ for k_ in ref if k_ not in CHECK_KEYS]
     if bad:
         raise PaperError(f"--check-reference {bad[0]}: not a checked key; allowed: {', '.join(CHECK_KEYS)} (e.g. run.dt_fraction=0.1)")
+    bad = [k_ for k_, v in ref.items() if not (math.isfinite(v) and v > 0)]
+    if bad:
+        raise PaperError(f"--check-reference {bad[0]}={ref[bad[0]]:g}: must be a finite number > 0 (e.g. run.dt_fraction=0.1, "
+                         "material.youngs_modulus=5e6 in Pa)")
     all_runs = find_runs(paths)
     groups = find_checks(all_runs, ref)
     runs, check_only = split_checks(all_runs, groups)
-    checks = check_table(groups, check_sigmas)
+    checks = check_table(groups, check_sigmas, ref)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     points = point_table(runs)
@@ -1493,7 +1515,7 @@ def make_paper(paths: list[str | Path], out: str | Path, *, k: float = K_ALIGN, 
     for name, p in figs.items():  # a figure without data this time: no stale file from an earlier set
         if p is None and (out / name).exists():
             (out / name).unlink()
-    rows = claims(runs, points, k=k, neighbour_strain=neighbour_strain, checks=checks, check_sigmas=check_sigmas)
+    rows = claims(runs, points, k=k, neighbour_strain=neighbour_strain, checks=checks, check_sigmas=check_sigmas, check_reference=ref)
     bands = [qualify_bands(r, k, neighbour_strain) for r in runs]
     budget = time_budget(runs, target)
     in_checks = {str(r.dir) for g in groups for r in g.runs}
