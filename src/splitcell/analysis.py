@@ -180,7 +180,7 @@ ENSEMBLE_VALUES = [  # (name, section path, key, unit): scalars combined over se
 ]
 
 
-def _get_q(res: dict, path: tuple, key: str, unit: str) -> dict | None:
+def _get_q(res: dict, path: tuple, key: str, unit: str = "1") -> dict | None:
     """The quantity at path/key: a {value, ...} mapping, or a bare number (drive_start.order.S) given `unit`."""
     sec = res
     for p in path:
