@@ -32,7 +32,7 @@ from .drive import effective_time
 from .io.hdf5 import HDF5Writer
 from .scene import Scene, driven_time, nominal_strain_rate, scene_to_yaml
 from .order import order_parameters, order_tensor
-from .simulation import Bodies, Layout, SetupError, Simulation
+from .simulation import Bodies, Layout, SetupError, Simulation, isotropy_check, refuse_anisotropic
 from .solver import energy_terms, potential_energy
 from .stability import guard_speed
 from .frames import surface_height  # noqa: F401 (re-exported: the old place)
@@ -237,7 +237,7 @@ class Runner:
                     rec = self.sim.prepare()
                 if rec is not None and progress:
                     lz = f", <l_z^2> {rec['compacted']['lz2']:.4f} (inserted {rec['inserted']['lz2']:.4f})" if "compacted" in rec else ""
-                    print(f"isotropic compaction (frictionless, rotation frozen): {rec['time_s']:.4g} s, {rec['steps']} steps{lz}")
+                    print(f"isotropic compaction (frictionless, rotation {rec['rotation']}): {rec['time_s']:.4g} s, {rec['steps']} steps{lz}")
                 # the compacted bed is what settles and is driven: checked again (its overlaps, its elastic energy)
                 self.stability = self._preflight(printed, where="the compacted bed (fill.orientation: isotropic)")
         self.out.mkdir(parents=True, exist_ok=True)  # only once the scene is known to be runnable
@@ -572,6 +572,9 @@ class Runner:
         if order is not None:
             out["order"] = order
         out.update(self.cell.drive_start(sim))  # split-bottom: the bed's bulk packing fraction
+        if order is not None and self.scene.fill.orientation == "isotropic":  # the stated bound (fill.isotropy_tolerance)
+            out["isotropy"] = isotropy_check(order, self.scene.fill.isotropy_tolerance)
+            refuse_anisotropic(out["isotropy"], "at the drive's start (after settling with friction)")
         return out
 
     def _op_outputs(self, lp: _Loop, step: int) -> None:
@@ -867,6 +870,7 @@ class Runner:
             "drive_start_s": t_drive,
             "preparation": {
                 "orientation": sc.fill.orientation,
+                **({"compaction_rotation": sc.fill.compaction_rotation} if sc.fill.orientation == "isotropic" else {}),
                 "insert_packing_fraction": sc.fill.insert_packing_fraction,
                 "settle_energy": sc.fill.settle_energy,
                 "rest_s": sc.drive.start,

@@ -263,6 +263,7 @@ class FillMethod(str, enum.Enum):
 
 
 ISOTROPIC_GRAVITY_MIN = 0.1  # m/s^2: fill.orientation: isotropic needs |run.gravity| at least this (1% of Earth's)
+ISOTROPY_TOLERANCE = 0.1  # fill.isotropy_tolerance's default: max |eigenvalue of T| <= 0.1 + 3/sqrt(N) at the start
 
 
 class Fill(_Strict):
@@ -300,6 +301,19 @@ class Fill(_Strict):
         "fill.settle_max_time); it ends earlier when the kinetic energy meets the settle criterion. Isotropic needs "
         f"abs(run.gravity) >= {ISOTROPIC_GRAVITY_MIN} m/s^2"
     )
+    compaction_rotation: Literal["frozen", "free"] = Field(
+        "frozen", description="orientation: isotropic: the clumps' rotation during the frictionless compaction. frozen "
+        "(their inertia x 1e20: the inserted uniform orientations are kept exactly, but rods that cannot turn pack "
+        "loosely) or free (they turn while frictionless: a denser bed, whose orientations may drift from isotropic; "
+        "the drift is recorded and bounded by fill.isotropy_tolerance). Spheres: no difference"
+    )
+    isotropy_tolerance: NonNegFloat | None = Field(
+        ISOTROPY_TOLERANCE, description="orientation: isotropic, elongated grains: the bound on the start's order. "
+        "The largest eigenvalue magnitude of the order tensor T = 3/2 (<l l> - I/3) of the N clumps' axes, after the "
+        "compaction and at the drive's start, must not exceed isotropy_tolerance + 3 / sqrt(N) (3 / sqrt(N): an "
+        "isotropic sample's own scatter, entries of T scatter by 0.45 / sqrt(N)); the run is refused otherwise. "
+        "null: recorded only, never refused"
+    )
 
     @model_validator(mode="after")
     def _check(self) -> Fill:
@@ -332,6 +346,16 @@ class Preparation(_Strict):
         None, description="orientation: isotropic: length of the frictionless compaction, s (default 2 x the cloud's "
         "free-fall time; fill.compaction_time)"
     )
+    compaction_rotation: Literal["frozen", "free"] = Field(
+        "frozen", description="orientation: isotropic: frozen (the clumps cannot turn while compacting: orientations "
+        "kept exactly, a loose bed) or free (they turn while frictionless: denser, orientations may drift, bounded by "
+        "isotropy_tolerance); fill.compaction_rotation"
+    )
+    isotropy_tolerance: NonNegFloat | None = Field(
+        ISOTROPY_TOLERANCE, description="orientation: isotropic: refuse a start whose order tensor's largest eigenvalue "
+        "magnitude exceeds this + 3 / sqrt(N), after the compaction or at the drive's start (null: record only); "
+        "fill.isotropy_tolerance"
+    )
     insert_packing_fraction: Annotated[float, Field(gt=0.01, le=0.35)] = Field(
         0.15, description="packing fraction of the loose inserted cloud (the same for spheres and clumps)"
     )
@@ -357,6 +381,10 @@ class Preparation(_Strict):
         if self.compaction_time is not None and self.orientation != "isotropic":
             raise ValueError(f"preparation.compaction_time = {self.compaction_time} s applies to orientation: isotropic "
                              "only; remove it or set preparation.orientation: isotropic")
+        if self.compaction_rotation != "frozen" and self.orientation != "isotropic":
+            raise ValueError(f"preparation.compaction_rotation = {self.compaction_rotation!r} applies to orientation: "
+                             "isotropic only (a poured fill is not compacted); remove it or set preparation.orientation: "
+                             "isotropic")
         if self.ramp_angle is not None and self.ramp_strain is not None:
             raise ValueError("give at most one of preparation.ramp_angle (rad) or preparation.ramp_strain (nominal "
                              "strain); remove the other")
@@ -533,6 +561,11 @@ class Scene(_Strict):
             raise ValueError(f"fill.compaction_time = {self.fill.compaction_time} s applies to fill.orientation: isotropic "
                              "only (a poured fill is not compacted); remove it or set the orientation to isotropic "
                              "(fill.orientation, or preparation.orientation where a preparation block is given)")
+        if self.fill.compaction_rotation != "frozen" and orientation != "isotropic":
+            raise ValueError(f"fill.compaction_rotation = {self.fill.compaction_rotation!r} (frozen or free) applies to "
+                             "fill.orientation: isotropic only (a poured fill is not compacted); remove it or set the "
+                             "orientation to isotropic (fill.orientation, or preparation.orientation where a preparation "
+                             "block is given)")
         if g.cell == "couette":
             return self._check_couette()
         if self.measurements.couette:
@@ -581,6 +614,8 @@ class Scene(_Strict):
         wanted = [
             (self.fill, "fill", "orientation", p.orientation, "orientation"),
             (self.fill, "fill", "compaction_time", p.compaction_time, "compaction_time"),
+            (self.fill, "fill", "compaction_rotation", p.compaction_rotation, "compaction_rotation"),
+            (self.fill, "fill", "isotropy_tolerance", p.isotropy_tolerance, "isotropy_tolerance"),
             (self.fill, "fill", "insert_packing_fraction", p.insert_packing_fraction, "insert_packing_fraction"),
             (self.fill, "fill", "settle_energy", p.settle_energy, "settle_energy"),
             (self.fill, "fill", "settle_max_time", p.settle_max_time, "settle_max_time"),
@@ -590,6 +625,9 @@ class Scene(_Strict):
         if p.compaction_time is None and self.fill.compaction_time is not None:
             # the preparation leaves the compaction's length at its default: fill.compaction_time may give it
             wanted = [w for w in wanted if w[2] != "compaction_time"]
+        for key in ("compaction_rotation", "isotropy_tolerance"):  # likewise: the fill key gives it where preparation does not
+            if key not in p.model_fields_set and key in self.fill.model_fields_set:
+                wanted = [w for w in wanted if w[2] != key]
         for model, sec, key, value, src in wanted:
             if key in model.model_fields_set and getattr(model, key) != value:
                 raise ValueError(

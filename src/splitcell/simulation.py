@@ -217,11 +217,18 @@ class Simulation:
         lay, rec = compact_isotropic(self.scene, self.layout, self.device, graphs=self._graphs)
         gc.collect()  # the compaction's arrays, should a reference cycle still hold them
         self.__init__(self.scene, self.device, lay, graphs=self._graphs)
-        how = "clump rotation frozen" if self.model.clump_count else "spheres"
-        rec = {"method": f"frictionless compaction under gravity ({how})", **rec}
+        rotation = self.scene.fill.compaction_rotation
+        how = f"clump rotation {rotation}" if self.model.clump_count else "spheres"
+        rec = {"method": f"frictionless compaction under gravity ({how})", "rotation": rotation, **rec}
         if before is not None:
-            rec.update({"inserted": before, "compacted": self.orientation()})
+            after = self.orientation()
+            rec.update({"inserted": before, "compacted": after,
+                        "isotropy": isotropy_check(after, self.scene.fill.isotropy_tolerance)})
+        # the compacted bed's bulk packing (the drive start's definition; the same bins, before settling with friction)
+        rec.update(self.cell.drive_start(self))
         self.compaction = rec
+        if before is not None:
+            refuse_anisotropic(rec["isotropy"], "after the isotropic compaction")
         return rec
 
     def _release_device(self) -> None:
@@ -240,14 +247,49 @@ class Simulation:
         self.stepper.drive = self._schedule(t_start)
 
 
+def isotropy_check(order: dict, tolerance: float | None) -> dict:
+    """The stated bound on an isotropic start (fill.isotropy_tolerance): the departure from
+    isotropy is the largest eigenvalue magnitude of the order tensor T = 3/2 (<l l> - I/3) of the
+    N clumps' axes (0 when isotropic; S = 1 for all axes parallel, 1/2 for all lying flat); the
+    start is within the bound when departure <= tolerance + 3 / sqrt(N). 3 / sqrt(N) is the
+    allowance for an isotropic sample's own scatter (T's entries scatter by about 0.45 / sqrt(N),
+    so its largest eigenvalue magnitude by about 2 x that). tolerance None: within is None (recorded only)."""
+    t = np.asarray(order["T"], dtype=np.float64)
+    departure = float(np.max(np.abs(np.linalg.eigvalsh(t))))
+    n = int(order["clumps"])
+    out = {"departure": departure, "definition": "max |eigenvalue| of T = 3/2 (<l l> - I/3); bound tolerance + 3/sqrt(N)",
+           "tolerance": tolerance, "lz2_minus_third": float(order["lz2"]) - 1.0 / 3.0}
+    if tolerance is None:
+        out.update({"bound": None, "within": None})
+    else:
+        bound = float(tolerance) + 3.0 / math.sqrt(max(n, 1))
+        out.update({"bound": bound, "within": bool(departure <= bound)})
+    return out
+
+
+def refuse_anisotropic(check: dict, where: str) -> None:
+    """SetupError when an isotropy_check is outside its bound (within False)."""
+    if check.get("within") is False:
+        raise SetupError(
+            f"the start is not isotropic {where}: the order tensor's largest eigenvalue magnitude is "
+            f"{check['departure']:.4f} (<l_z^2> - 1/3 = {check['lz2_minus_third']:+.4f}), above the bound "
+            f"{check['bound']:.4f} (fill.isotropy_tolerance = {check['tolerance']} + 3/sqrt(N)); use "
+            "compaction_rotation: frozen (orientations kept exactly), or raise fill.isotropy_tolerance / "
+            "preparation.isotropy_tolerance (null: record only)"
+        )
+
+
 FREEZE = 1e20  # factor on the clumps' principal inertia while compacting: their rotation stays below float32's resolution
 
 
 def compact_isotropic(scene: Scene, lay: Layout, device: str, *, graphs: bool | None = None) -> tuple[Layout, dict]:
     """fill.orientation: isotropic. The inserted cloud (isotropic, uniform random orientations)
-    falls under gravity with friction off (material.friction and .wall_friction 0) and every
-    clump's inertia multiplied by FREEZE, so contacts push the clumps but cannot turn them: the
-    orientations stay the inserted ones while the bed compacts. It ends by the settle rule
+    falls under gravity with friction off (material.friction and .wall_friction 0) and, with
+    fill.compaction_rotation: frozen (the default), every clump's inertia multiplied by FREEZE,
+    so contacts push the clumps but cannot turn them: the orientations stay the inserted ones
+    while the bed compacts (rods that cannot turn pack loosely). compaction_rotation: free keeps
+    the clumps' inertia: they turn while frictionless and pack denser, and their orientations
+    may drift (prepare() bounds the drift: isotropy_check). It ends by the settle rule
     (kinetic energy below fill.settle_energy x m g d per grain, after the cloud's free-fall time
     t_fall) or after fill.compaction_time (default 2 t_fall, at most fill.settle_max_time): a frictionless bed creeps on, denser,
     long after it has landed (tiny rice cell, 150 clumps: its mean height fell 11% between 1 and 3
@@ -261,7 +303,7 @@ def compact_isotropic(scene: Scene, lay: Layout, device: str, *, graphs: bool | 
     sc.fill.orientation = "poured"
     sim = Simulation(sc, device, lay, graphs=graphs)
     m = sim.model
-    if m.clump_count:
+    if m.clump_count and scene.fill.compaction_rotation == "frozen":  # free: the clumps' own inertia
         m.body_inertia.assign((m.host_clumps["inertia"] * FREEZE).astype(np.float32))
     ke_limit, t_fall = sim.cell.settle_rule(sim)
     dt = sim.dt

@@ -1,0 +1,116 @@
+"""Issue 15: the isotropic preparation's compaction rotation (fill/preparation.compaction_rotation:
+frozen | free), the stated isotropy bound (isotropy_tolerance) and the packing recorded after the
+compaction and at the drive's start."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from splitcell.scene import SceneError, parse_scene
+
+DATA = Path(__file__).resolve().parent / "data"
+
+
+def _rice_text(prep: str = "") -> str:
+    """tiny_rice.yaml (40 clumps) with an isotropic preparation block (+ `prep` lines) and a short compaction."""
+    text = (DATA / "tiny_rice.yaml").read_text()
+    text = text.replace("  insert_packing_fraction: 0.15\n  settle_max_time: 0.05\n", "")
+    return text.replace("drive:\n", "preparation:\n  orientation: isotropic\n  compaction_time: 0.03\n  settle_max_time: 0.05\n"
+                        "  rest: 0.0\n  ramp_angle: 0.0\n" + prep + "drive:\n")
+
+
+def _problems(text: str) -> list[str]:
+    with pytest.raises(SceneError) as info:
+        parse_scene(text, "x.yaml")
+    return info.value.problems
+
+
+def test_compaction_rotation_validation_names_key_values_and_fix():
+    sc = parse_scene(_rice_text(), "x.yaml")
+    assert sc.fill.compaction_rotation == "frozen" and sc.fill.isotropy_tolerance == 0.1  # the defaults: unchanged protocol
+    sc = parse_scene(_rice_text("  compaction_rotation: free\n  isotropy_tolerance: null\n"), "x.yaml")
+    assert sc.fill.compaction_rotation == "free" and sc.fill.isotropy_tolerance is None
+    (msg,) = _problems(_rice_text("  compaction_rotation: spinning\n"))
+    assert "preparation.compaction_rotation" in msg and "'frozen'" in msg and "'free'" in msg
+    poured = _rice_text("  compaction_rotation: free\n").replace("  orientation: isotropic\n  compaction_time: 0.03\n", "")
+    (msg,) = _problems(poured)
+    assert "compaction_rotation = 'free' applies to orientation: isotropic only" in msg
+    clash = _rice_text("  compaction_rotation: free\n").replace("fill:\n", "fill:\n  compaction_rotation: frozen\n")
+    (msg,) = _problems(clash)
+    assert "fill.compaction_rotation = 'frozen' disagrees with preparation.compaction_rotation" in msg
+    (msg,) = _problems(_rice_text("  isotropy_tolerance: -0.1\n"))
+    assert "preparation.isotropy_tolerance" in msg and "greater than or equal to 0" in msg
+    # the fill key alone (no preparation block) on a poured fill
+    plain = (DATA / "tiny_rice.yaml").read_text().replace("fill:\n", "fill:\n  compaction_rotation: free\n")
+    (msg,) = _problems(plain)
+    assert "fill.compaction_rotation = 'free' (frozen or free) applies to fill.orientation: isotropic only" in msg
+
+
+def _isotropic_order(axes: np.ndarray) -> dict:
+    from splitcell.order import order_tensor_of_axes
+
+    t, s, _, _ = order_tensor_of_axes(axes)
+    return {"T": t.tolist(), "S": s, "lz2": float(np.mean(axes[:, 2] ** 2)), "clumps": len(axes)}
+
+
+def test_isotropy_check_bound_against_analytic_orders():
+    """Axes uniform on the sphere: T -> 0, within 0 + 3/sqrt(N) (an isotropic sample's S scatters
+    by ~2 x 0.45/sqrt(N)). All axes flat, uniform in the plane: <l l> = diag(1/2, 1/2, 0), so
+    T = diag(1/4, 1/4, -1/2) and the departure is exactly 1/2 (<l_z^2> - 1/3 = -1/3): refused at
+    tolerance 0.1. All axes along z: T = diag(-1/2, -1/2, 1), departure 1."""
+    from splitcell.simulation import SetupError, isotropy_check, refuse_anisotropic
+
+    rng = np.random.default_rng(1)
+    n = 4000
+    g = rng.normal(size=(n, 3))
+    iso = isotropy_check(_isotropic_order(g / np.linalg.norm(g, axis=1, keepdims=True)), 0.0)
+    assert iso["bound"] == pytest.approx(3 / math.sqrt(n), rel=1e-15) and iso["within"] is True
+    phi = rng.uniform(0, 2 * np.pi, n)
+    flat = isotropy_check(_isotropic_order(np.c_[np.cos(phi), np.sin(phi), np.zeros(n)]), 0.1)
+    assert flat["departure"] == pytest.approx(0.5, abs=6 * 0.45 / math.sqrt(n))
+    assert flat["lz2_minus_third"] == pytest.approx(-1 / 3, abs=1e-15) and flat["within"] is False
+    up = isotropy_check(_isotropic_order(np.tile([0.0, 0.0, 1.0], (50, 1))), 0.1)
+    assert up["departure"] == pytest.approx(1.0, abs=1e-12) and up["within"] is False
+    with pytest.raises(SetupError, match=r"not isotropic at the test.*fill.isotropy_tolerance = 0.1.*compaction_rotation: frozen"):
+        refuse_anisotropic(flat, "at the test")
+    free_pass = isotropy_check(_isotropic_order(np.tile([0.0, 0.0, 1.0], (50, 1))), None)
+    assert free_pass["within"] is None and free_pass["bound"] is None
+    refuse_anisotropic(free_pass, "recorded only")  # null tolerance: never refused
+
+
+def _rotation_angles(q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
+    """Angle between two orientations per clump, rad (unit quaternions, sign-blind)."""
+    dot = np.abs(np.sum(q0 / np.linalg.norm(q0, axis=1, keepdims=True) * q1 / np.linalg.norm(q1, axis=1, keepdims=True), axis=1))
+    return 2.0 * np.arccos(np.clip(dot, 0.0, 1.0))
+
+
+@pytest.mark.parametrize("rotation", ["frozen", "free"])
+def test_compaction_rotation_frozen_stays_frozen_and_free_turns(rotation):
+    """40 rice clumps compacted without friction for 0.03 s: frozen leaves every orientation the
+    inserted one (float32 rounding of the quaternion only: < 1e-3 rad), free lets the clumps that
+    landed turn (the largest turn well above that; contacts of rods on a floor and on each other
+    torque them). The compacted bed's bulk packing is recorded on the drive start's definition."""
+    from splitcell.frames import bulk_packing_fraction, field_layout
+    from splitcell.simulation import Simulation
+
+    sc = parse_scene(_rice_text(f"  compaction_rotation: {rotation}\n  isotropy_tolerance: null\n"), DATA / "x.yaml")
+    sim = Simulation(sc, "cpu")
+    q0 = sim.layout.bodies.q.copy()
+    rec = sim.prepare()
+    turn = _rotation_angles(q0, sim.layout.bodies.q)
+    assert rec["rotation"] == rotation and rotation in rec["method"]
+    if rotation == "frozen":
+        assert turn.max() < 1e-3, turn.max()
+        assert rec["compacted"]["lz2"] == pytest.approx(rec["inserted"]["lz2"], abs=1e-6)
+    else:
+        assert turn.max() > 0.05, turn.max()  # 3 degrees: 50 x the frozen bound
+    d, r_c = sc.particles.diameter, 0.5 * sc.geometry.container_diameter
+    dr, dz, nr, nz = field_layout(d, r_c, sim.fill_height)
+    x, _ = sim.grains()
+    want = bulk_packing_fraction(x, sim.grain_volumes(), d, r_c, nr, nz, dr, dz)
+    assert rec["packing_fraction_bulk"]["value"] == want["value"]
+    assert rec["isotropy"]["within"] is None and rec["isotropy"]["departure"] >= 0
