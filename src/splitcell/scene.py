@@ -333,9 +333,10 @@ class Preparation(_Strict):
     settling under gravity until a kinetic-energy criterion, a rest, then a linear ramp of the
     disc's rate expressed as the disc angle (or the nominal strain) it covers, so that every rate
     and every sample reaches Omega after the same displacement. Given, it sets fill.orientation,
-    fill.compaction_time, fill.insert_packing_fraction, fill.settle_energy, fill.settle_max_time, drive.start and
+    fill.compaction_time, fill.compaction_rotation, fill.isotropy_tolerance, fill.insert_packing_fraction, fill.settle_energy, fill.settle_max_time, drive.start and
     drive.ramp (those keys may then be left out; given, they must agree; fill.compaction_time may give
-    the compaction's length where preparation.compaction_time is left out). Split-bottom cell only."""
+    the compaction's length where preparation.compaction_time is left out, and likewise
+    fill.compaction_rotation and fill.isotropy_tolerance). Split-bottom cell only."""
 
     orientation: Literal["poured", "isotropic"] = Field(
         "poured", description="poured (grains fall with friction: rods lie flat) or isotropic (a frictionless compaction "
