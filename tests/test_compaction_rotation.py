@@ -114,3 +114,28 @@ def test_compaction_rotation_frozen_stays_frozen_and_free_turns(rotation):
     want = bulk_packing_fraction(x, sim.grain_volumes(), d, r_c, nr, nz, dr, dz)
     assert rec["packing_fraction_bulk"]["value"] == want["value"]
     assert rec["isotropy"]["within"] is None and rec["isotropy"]["departure"] >= 0
+
+
+def test_outside_the_bound_is_refused_after_compaction_and_at_the_drive_start(tmp_path, monkeypatch):
+    """The wiring of the bound: with a check that reports the start outside (within False),
+    Simulation.prepare refuses after the compaction, and the Runner at the drive's start (the
+    compaction let through), each naming where and the key; the real check's rule is tested above."""
+    import splitcell.runner as runner_mod
+    import splitcell.simulation as sim_mod
+    from splitcell.runner import Runner
+    from splitcell.simulation import SetupError, Simulation
+
+    real = sim_mod.isotropy_check
+
+    def outside(order, tolerance):
+        return {**real(order, tolerance), "within": False, "bound": 0.0}
+
+    text = _rice_text().replace("    time: 0.02", "    time: 0.002").replace("    every: 0.01\n", "    every: null\n")
+    sc = parse_scene(text, DATA / "x.yaml")
+    monkeypatch.setattr(sim_mod, "isotropy_check", outside)
+    with pytest.raises(SetupError, match="not isotropic after the isotropic compaction.*fill.isotropy_tolerance = 0.1"):
+        Simulation(sc, "cpu").prepare()
+    monkeypatch.setattr(sim_mod, "isotropy_check", real)
+    monkeypatch.setattr(runner_mod, "isotropy_check", outside)
+    with pytest.raises(SetupError, match=r"not isotropic at the drive's start \(after settling with friction\)"):
+        Runner(sc, tmp_path / "run", device="cpu", progress=False).run()
