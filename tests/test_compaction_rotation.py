@@ -139,3 +139,27 @@ def test_outside_the_bound_is_refused_after_compaction_and_at_the_drive_start(tm
     monkeypatch.setattr(runner_mod, "isotropy_check", outside)
     with pytest.raises(SetupError, match=r"not isotropic at the drive's start \(after settling with friction\)"):
         Runner(sc, tmp_path / "run", device="cpu", progress=False).run()
+
+
+def test_compaction_taps_validation_and_frozen_taps_keep_orientations():
+    """fill/preparation.compaction_taps: isotropic only, an integer >= 0; with frozen rotation
+    the taps move the clumps (the bed flies: each tap starts at v = sqrt(2 g A) upward, A =
+    tap_height d) but do not turn them, and the record gives that speed and one mean height per tap."""
+    from splitcell.simulation import Simulation
+
+    poured = _rice_text("  compaction_taps: 2\n").replace("  orientation: isotropic\n  compaction_time: 0.03\n", "")
+    (msg,) = _problems(poured)
+    assert "preparation.compaction_taps = 2 applies to orientation: isotropic only" in msg
+    (msg,) = _problems(_rice_text("  compaction_taps: -1\n"))
+    assert "preparation.compaction_taps" in msg and "greater than or equal to 0" in msg
+    (msg,) = _problems(_rice_text("  tap_height: 0\n"))
+    assert "preparation.tap_height" in msg and "greater than 0" in msg
+    sc = parse_scene(_rice_text("  compaction_taps: 2\n  tap_height: 0.25\n  isotropy_tolerance: null\n"), DATA / "x.yaml")
+    sim = Simulation(sc, "cpu")
+    q0 = sim.layout.bodies.q.copy()
+    rec = sim.prepare()
+    assert _rotation_angles(q0, sim.layout.bodies.q).max() < 1e-3
+    taps = rec["taps"]
+    assert taps["count"] == 2 and len(taps["mean_height_m"]) == 2
+    assert taps["speed_m_s"] == pytest.approx(math.sqrt(2 * 9.81 * 0.25 * 0.004), rel=1e-12)
+    assert taps["steps_per_tap"] == math.ceil(4 * taps["speed_m_s"] / 9.81 / sim.dt)

@@ -307,6 +307,15 @@ class Fill(_Strict):
         "loosely) or free (they turn while frictionless: a denser bed, whose orientations may drift from isotropic; "
         "the drift is recorded and bounded by fill.isotropy_tolerance). Spheres: no difference"
     )
+    compaction_taps: Annotated[int, Field(ge=0)] = Field(
+        0, description="orientation: isotropic: taps after the frictionless compaction (0: none). A tap gives every "
+        "free grain an upward velocity sqrt(2 g A) (A = fill.tap_height) and lets the bed fly and land for "
+        "4 sqrt(2 g A) / g (the flight, then as long again), still frictionless and with the compaction's rotation: "
+        "with frozen rotation a densification that does not orient the grains"
+    )
+    tap_height: PositiveFloat = Field(
+        0.5, description="compaction_taps: the height A of a tap's free flight, in grain diameters d (A = tap_height d)"
+    )
     isotropy_tolerance: NonNegFloat | None = Field(
         ISOTROPY_TOLERANCE, description="orientation: isotropic, elongated grains: the bound on the start's order. "
         "The largest eigenvalue magnitude of the order tensor T = 3/2 (<l l> - I/3) of the N clumps' axes, after the "
@@ -333,10 +342,12 @@ class Preparation(_Strict):
     settling under gravity until a kinetic-energy criterion, a rest, then a linear ramp of the
     disc's rate expressed as the disc angle (or the nominal strain) it covers, so that every rate
     and every sample reaches Omega after the same displacement. Given, it sets fill.orientation,
-    fill.compaction_time, fill.compaction_rotation, fill.isotropy_tolerance, fill.insert_packing_fraction, fill.settle_energy, fill.settle_max_time, drive.start and
+    fill.compaction_time, fill.compaction_rotation, fill.isotropy_tolerance, fill.compaction_taps,
+    fill.tap_height, fill.insert_packing_fraction, fill.settle_energy, fill.settle_max_time, drive.start and
     drive.ramp (those keys may then be left out; given, they must agree; fill.compaction_time may give
     the compaction's length where preparation.compaction_time is left out, and likewise
-    fill.compaction_rotation and fill.isotropy_tolerance). Split-bottom cell only."""
+    fill.compaction_rotation, fill.isotropy_tolerance, fill.compaction_taps and fill.tap_height). Split-bottom
+    cell only."""
 
     orientation: Literal["poured", "isotropic"] = Field(
         "poured", description="poured (grains fall with friction: rods lie flat) or isotropic (a frictionless compaction "
@@ -352,6 +363,11 @@ class Preparation(_Strict):
         "kept exactly, a loose bed) or free (they turn while frictionless: denser, orientations may drift, bounded by "
         "isotropy_tolerance); fill.compaction_rotation"
     )
+    compaction_taps: Annotated[int, Field(ge=0)] = Field(
+        0, description="orientation: isotropic: taps after the frictionless compaction, each an upward velocity "
+        "sqrt(2 g tap_height d) to every grain, then flight and landing (0: none); fill.compaction_taps"
+    )
+    tap_height: PositiveFloat = Field(0.5, description="a tap's flight height, in grain diameters d; fill.tap_height")
     isotropy_tolerance: NonNegFloat | None = Field(
         ISOTROPY_TOLERANCE, description="orientation: isotropic: refuse a start whose order tensor's largest eigenvalue "
         "magnitude exceeds this + 3 / sqrt(N), after the compaction or at the drive's start (null: record only); "
@@ -382,6 +398,9 @@ class Preparation(_Strict):
         if self.compaction_time is not None and self.orientation != "isotropic":
             raise ValueError(f"preparation.compaction_time = {self.compaction_time} s applies to orientation: isotropic "
                              "only; remove it or set preparation.orientation: isotropic")
+        if self.compaction_taps and self.orientation != "isotropic":
+            raise ValueError(f"preparation.compaction_taps = {self.compaction_taps} applies to orientation: isotropic "
+                             "only (a poured fill is not compacted); remove it or set preparation.orientation: isotropic")
         if self.compaction_rotation != "frozen" and self.orientation != "isotropic":
             raise ValueError(f"preparation.compaction_rotation = {self.compaction_rotation!r} applies to orientation: "
                              "isotropic only (a poured fill is not compacted); remove it or set preparation.orientation: "
@@ -562,6 +581,9 @@ class Scene(_Strict):
             raise ValueError(f"fill.compaction_time = {self.fill.compaction_time} s applies to fill.orientation: isotropic "
                              "only (a poured fill is not compacted); remove it or set the orientation to isotropic "
                              "(fill.orientation, or preparation.orientation where a preparation block is given)")
+        if self.fill.compaction_taps and orientation != "isotropic":
+            raise ValueError(f"fill.compaction_taps = {self.fill.compaction_taps} applies to fill.orientation: isotropic "
+                             "only (a poured fill is not compacted); remove it or set the orientation to isotropic")
         if self.fill.compaction_rotation != "frozen" and orientation != "isotropic":
             raise ValueError(f"fill.compaction_rotation = {self.fill.compaction_rotation!r} (frozen or free) applies to "
                              "fill.orientation: isotropic only (a poured fill is not compacted); remove it or set the "
@@ -617,6 +639,8 @@ class Scene(_Strict):
             (self.fill, "fill", "compaction_time", p.compaction_time, "compaction_time"),
             (self.fill, "fill", "compaction_rotation", p.compaction_rotation, "compaction_rotation"),
             (self.fill, "fill", "isotropy_tolerance", p.isotropy_tolerance, "isotropy_tolerance"),
+            (self.fill, "fill", "compaction_taps", p.compaction_taps, "compaction_taps"),
+            (self.fill, "fill", "tap_height", p.tap_height, "tap_height"),
             (self.fill, "fill", "insert_packing_fraction", p.insert_packing_fraction, "insert_packing_fraction"),
             (self.fill, "fill", "settle_energy", p.settle_energy, "settle_energy"),
             (self.fill, "fill", "settle_max_time", p.settle_max_time, "settle_max_time"),
@@ -626,7 +650,7 @@ class Scene(_Strict):
         if p.compaction_time is None and self.fill.compaction_time is not None:
             # the preparation leaves the compaction's length at its default: fill.compaction_time may give it
             wanted = [w for w in wanted if w[2] != "compaction_time"]
-        for key in ("compaction_rotation", "isotropy_tolerance"):  # likewise: the fill key gives it where preparation does not
+        for key in ("compaction_rotation", "isotropy_tolerance", "compaction_taps", "tap_height"):  # likewise: the fill key gives it where preparation does not
             if key not in p.model_fields_set and key in self.fill.model_fields_set:
                 wanted = [w for w in wanted if w[2] != key]
         for model, sec, key, value, src in wanted:

@@ -324,6 +324,7 @@ def compact_isotropic(scene: Scene, lay: Layout, device: str, *, graphs: bool | 
         if sim.state.step >= min(n_min, n_max) and ke < ke_limit:
             settled = True
             break
+    taps = _tap(sim, scene, every) if scene.fill.compaction_taps else None
     x = lay.x
     if m.clump_count:
         bq = sim.state.body_orientations()
@@ -339,4 +340,40 @@ def compact_isotropic(scene: Scene, lay: Layout, device: str, *, graphs: bool | 
                  rebuild=lay.rebuild)
     return out, {"time_s": sim.state.time, "steps": sim.state.step, "kinetic_energy_J": ke,
                  "settle_limit_J": ke_limit, "settled": settled, "free_fall_time_s": t_fall,
-                 "mean_height_m": {"inserted": float(np.mean(z0)), "compacted": float(np.mean(z1))}}
+                 "mean_height_m": {"inserted": float(np.mean(z0)), "compacted": float(np.mean(z1))},
+                 **({"taps": taps} if taps is not None else {})}
+
+
+def _tap(sim: Simulation, scene: Scene, every: int) -> dict:
+    """fill.compaction_taps after the compaction (compact_isotropic's Simulation: frictionless, the
+    compaction's rotation): each tap adds v = sqrt(2 g A) (A = fill.tap_height d) upward to every
+    free grain's velocity (clumps: their centre of mass; spheres: the free ones) and steps
+    4 v / g (the flight up and down, then as long again to land). Returns the record (count,
+    height, speed, time and the mean height after each tap)."""
+    m, st = sim.model, sim.state
+    g = abs(scene.run.gravity)
+    height = scene.fill.tap_height * scene.particles.diameter
+    v_tap = math.sqrt(2.0 * g * height)
+    n = max(1, int(math.ceil(4.0 * v_tap / g / sim.dt)))
+    t0 = st.time
+    heights = []
+    for _ in range(scene.fill.compaction_taps):
+        if m.clump_count:
+            v = st.body_v.numpy()
+            v[:, 2] += np.float32(v_tap)
+            st.body_v.assign(v)
+        else:
+            v = st.v.numpy()
+            v[: m.free_count, 2] += np.float32(v_tap)
+            st.v.assign(v)
+        end = st.step + n
+        while st.step < end:
+            sim.stepper.step(st, sim.contacts, min(every, end - st.step))
+        ke = sim.stepper.series(st, sim.contacts)["kinetic_energy"]
+        if not math.isfinite(ke):
+            raise SetupError(f"a compaction tap went unstable at t = {st.time:.4g} s (kinetic energy {ke}); try a "
+                             "smaller fill.tap_height or run.dt_fraction")
+        z = st.body_positions()[:, 2] if m.clump_count else st.positions()[: m.free_count, 2]
+        heights.append(float(np.mean(z)))
+    return {"count": scene.fill.compaction_taps, "height_m": height, "speed_m_s": v_tap, "time_s": st.time - t0,
+            "steps_per_tap": n, "mean_height_m": heights}
