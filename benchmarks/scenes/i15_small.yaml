@@ -1,5 +1,8 @@
 # Issue 15 probe (CPU, about 2.5 min on one core): 740 rice clumps (L/d 3.4, d = 4 mm), D_p 16 d, D_c 24 d, H 5 d,
 # the paper scenes' preparation block; packing and order after the compaction, at the drive start, steady.
+# Variants measured (docs/physics.md, Preparation): preparation.compaction_rotation: free (jams at the split: add
+# run.guard.max_overlap to see how far), compaction_taps: 5, orientation: poured. E 2e7 Pa (at 1e7, in a cell of 333 clumps, a rod tip was
+# squeezed to 0.1 d at the disc edge). Torque and packing along the run: run.h5 series and measure/fields.
 name: i15_small
 device: cpu
 geometry:
