@@ -25,10 +25,10 @@ import os  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import warp as wp  # noqa: E402
-import yaml  # noqa: E402
+import sys  # noqa: E402
 
 from splitcell.runner import Runner, resolve_device  # noqa: E402
-from splitcell.scene import parse_scene  # noqa: E402
+from splitcell.scene import SceneError, load_scene  # noqa: E402
 
 
 def main() -> None:
@@ -42,16 +42,10 @@ def main() -> None:
     a = ap.parse_args()
     cache = os.environ.get("WARP_CACHE_PATH")
     cold = cache is not None and not any(Path(cache).glob("**/*.*"))  # an empty cache: every kernel compiles
-    path = Path(a.scene)
-    data = yaml.safe_load(path.read_text())
-    for item in a.set:
-        key, _, value = item.partition("=")
-        d = data
-        *head, last = key.split(".")
-        for k in head:
-            d = d.setdefault(k, {})
-        d[last] = yaml.safe_load(value)
-    scene = parse_scene(yaml.safe_dump(data), path)
+    try:
+        scene = load_scene(a.scene, a.set)  # --set as `splitcell run --set`
+    except SceneError as exc:
+        sys.exit(f"{exc}")
     out = Path(a.out or f"runs/ttr_{scene.name}")
     device = resolve_device(a.device or scene.device)
     summary = Runner(scene, out, device=device, progress=not a.quiet).run()

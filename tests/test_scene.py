@@ -238,3 +238,25 @@ def test_preparation_isotropic_accepts_fill_compaction_time_and_errors_point_at_
     (msg,) = _problems(text)
     want = next(i for i, ln in enumerate(text.splitlines(), 1) if "insert_packing_fraction: 0.2" in ln)
     assert msg.startswith(f"line {want}: fill.insert_packing_fraction = 0.2 disagrees")
+
+
+def test_set_overrides_keys_and_names_its_problems(tmp_path, capsys):
+    """`--set KEY=VALUE` (parse_scene/load_scene overrides, the CLI's run and validate): the value
+    is read as YAML and replaces the file's; a malformed item, a value that is not YAML, an unknown
+    key and a bad value are each refused naming the override (exit 2 from the CLI)."""
+    from splitcell.cli import main
+    from splitcell.scene import SceneError, load_scene
+
+    quick = ROOT / "scenes" / "quick.yaml"
+    base = load_scene(quick)
+    sc = load_scene(quick, ["drive.omega=0.52", "fill.seed=7", "run.duration={time: 0.2}"])
+    assert sc.drive.omega == 0.52 and sc.fill.seed == 7 and sc.run.duration.time == 0.2
+    assert base.drive.omega != 0.52
+    for bad, words in [("drive.omega", "KEY=VALUE"), ("=3", "KEY=VALUE"), ("run.duration={time: [1", "not YAML"),
+                       ("drive.omegaa=1", "unknown key 'omegaa'"), ("drive.omega=-x", "valid number")]:
+        with pytest.raises(SceneError) as exc:
+            load_scene(quick, [bad])
+        assert words in str(exc.value) and "--set" in str(exc.value), (bad, str(exc.value))
+    assert main(["validate", str(quick), "--set", "drive.omega=0.5"]) == 0
+    assert main(["validate", str(quick), "--set", "drive.omegaa=1"]) == 2
+    assert "from --set drive.omegaa" in capsys.readouterr().err

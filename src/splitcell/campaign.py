@@ -38,7 +38,8 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from .cells import CELLS, cell_of_results
-from .scene import Scene, SceneError, _describe, _LineDict, _LineLoader, _line_of, _value_at, scene_to_yaml
+from .scene import Scene, SceneError, _describe, _LineLoader, _line_of, _value_at, scene_to_yaml
+from .scene import set_key as _set_path
 
 RUN_INFO = "campaign_run.json"  # written into each run folder: what the run is within its campaign
 ATTEMPTS = "campaign.log"  # one JSON line per start and end of the run's task (worker, resumed, status)
@@ -181,28 +182,6 @@ def load_campaign(path: str | Path, data: Any = None) -> tuple[Campaign, Any]:
 def _fmt_value(v: Any) -> str:
     s = f"{v:g}" if isinstance(v, float) else str(v)
     return re.sub(r"[^A-Za-z0-9._+-]", "_", s)
-
-
-def _set_path(data: Any, path: str, value: Any) -> None:
-    parts = path.split(".")
-    node = data
-    for i, part in enumerate(parts[:-1]):
-        key: Any = int(part) if part.isdigit() and isinstance(node, list) else part
-        if isinstance(node, list):
-            if not isinstance(key, int) or key >= len(node):
-                raise KeyError(f"{'.'.join(parts[:i + 1])}: no list item {part}")
-            node = node[key]
-            continue
-        if not isinstance(node.get(key), (dict, list)):
-            node[key] = _LineDict()
-        node = node[key]
-    last = parts[-1]
-    if isinstance(node, list):
-        if not last.isdigit() or int(last) >= len(node):
-            raise KeyError(f"{path}: no list item {last}")
-        node[int(last)] = value
-    else:
-        node[last] = copy.deepcopy(value)
 
 
 def _override_line(data: Any, section: tuple, key: str, index: int | None = None) -> int | None:

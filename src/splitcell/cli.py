@@ -17,7 +17,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
     from .scene import SceneError, load_scene
 
     try:
-        scene = load_scene(args.scene)
+        scene = load_scene(args.scene, args.set)
     except SceneError as exc:
         print(str(exc), file=sys.stderr)
         return 2
@@ -50,7 +50,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .scene import SceneError, load_scene
 
     try:
-        scene = load_scene(args.scene)
+        scene = load_scene(args.scene, args.set)
     except SceneError as exc:
         print(str(exc), file=sys.stderr)
         return 2
@@ -246,6 +246,10 @@ _positive_int = _whole_at_least_one("steps")
 _worker_count = _whole_at_least_one("worker processes")
 
 
+SET_HELP = ("override a scene key, VALUE read as YAML (repeatable): --set drive.omega=0.52 --set fill.seed=2 "
+            "--set 'run.duration={strain: 8}'; the run folder's scene records the result")
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="splitcell", description="DEM of the split-bottom shear cell on NVIDIA Warp")
     sub = p.add_subparsers(dest="command", required=True)
@@ -253,6 +257,7 @@ def main(argv: list[str] | None = None) -> int:
     v = sub.add_parser("validate", help="check a scene file and report every problem")
     v.add_argument("scene")
     v.add_argument("--build", action="store_true", help="also build the initial fill (checks it fits the container)")
+    v.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=SET_HELP)
     v.set_defaults(func=cmd_validate)
 
     r = sub.add_parser("run", help="run a scene: fill, settle, drive the disc; write VTK, HDF5, summary")
@@ -261,6 +266,7 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--out", help="output folder (default runs/<scene name>)")
     r.add_argument("--resume", action="store_true", help="continue a killed run from its last checkpoint")
     r.add_argument("--max-steps", type=_positive_int, help="stop after this many steps, leaving a checkpoint")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=SET_HELP)
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument(
         "--no-graphs", action="store_true",

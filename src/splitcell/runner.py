@@ -205,7 +205,7 @@ class Runner:
             if saved != scene_to_yaml(scene):
                 raise RunError(
                     f"--resume: the scene differs from the one the checkpoint in {self.out} was made with; "
-                    "resume with the same scene file, or start a new run in another --out folder"
+                    "resume with the same scene file (and the same --set overrides), or start a new run in another --out folder"
                 )
         if scene.outputs.vtk.every is not None:
             try:

@@ -7,6 +7,7 @@ with its key path, the offending value, what is allowed and the line in the YAML
 
 from __future__ import annotations
 
+import copy
 import enum
 import math
 import re
@@ -915,8 +916,35 @@ def _describe(err: dict, data: Any) -> str:
     return f"{where}{path}: {shown}{msg}" + (f" [{desc}]" if desc else "")
 
 
-def parse_scene(text: str, path: str | Path = "<scene>") -> Scene:
-    """Validate scene YAML text; raise SceneError listing every problem."""
+def set_key(data: Any, path: str, value: Any) -> None:
+    """Set the dotted key `path` (list items by index: geometry.extra_walls.0.scale) in a scene's
+    loaded YAML data, making the missing mappings on the way; KeyError for a list index that is not
+    there. The one override of campaigns (set:, grid:) and of `splitcell run/validate --set`."""
+    parts = path.split(".")
+    node = data
+    for i, part in enumerate(parts[:-1]):
+        key: Any = int(part) if part.isdigit() and isinstance(node, list) else part
+        if isinstance(node, list):
+            if not isinstance(key, int) or key >= len(node):
+                raise KeyError(f"{'.'.join(parts[:i + 1])}: no list item {part}")
+            node = node[key]
+            continue
+        if not isinstance(node.get(key), (dict, list)):
+            node[key] = _LineDict()
+        node = node[key]
+    last = parts[-1]
+    if isinstance(node, list):
+        if not last.isdigit() or int(last) >= len(node):
+            raise KeyError(f"{path}: no list item {last}")
+        node[int(last)] = value
+    else:
+        node[last] = copy.deepcopy(value)
+
+
+def parse_scene(text: str, path: str | Path = "<scene>", overrides: list[str] | None = None) -> Scene:
+    """Validate scene YAML text; raise SceneError listing every problem. overrides: KEY=VALUE
+    strings (VALUE read as YAML, e.g. drive.omega=0.52, run.duration={strain: 8}) applied to the
+    text's keys before validation; a problem with an overridden key says so."""
     try:
         data = yaml.load(text, Loader=_LineLoader)  # noqa: S506 - SafeLoader subclass
     except yaml.YAMLError as exc:
@@ -930,10 +958,15 @@ def parse_scene(text: str, path: str | Path = "<scene>") -> Scene:
     if not isinstance(data, dict):
         raise SceneError(path, [f"the file must be a YAML mapping of keys (name, geometry, material, ...), not a "
                                 f"{type(data).__name__}"])
+    keys = _apply_overrides(data, overrides or [], path)
     try:
         scene = Scene.model_validate(data)
     except ValidationError as exc:
-        raise SceneError(path, [_describe(e, data) for e in exc.errors()]) from None
+        problems = [_describe(e, data) for e in exc.errors()]
+        if keys:  # name the override where a problem is about an overridden key (its line is the file's, if any)
+            problems = [p + next((f" (from --set {k}=...)" for k in keys if re.search(rf"(^|\s){re.escape(k)}(\.|:|\s|$)", p)), "")
+                        for p in problems]
+        raise SceneError(path, problems) from None
     for i, wall in enumerate(scene.geometry.extra_walls):
         stl = Path(wall.stl)
         if not stl.is_absolute():
@@ -952,8 +985,35 @@ def parse_scene(text: str, path: str | Path = "<scene>") -> Scene:
     return scene
 
 
-def load_scene(path: str | Path) -> Scene:
-    """Read and validate a scene file."""
+def _apply_overrides(data: dict, overrides: list[str], path: str | Path) -> list[str]:
+    """Apply KEY=VALUE strings to the loaded data (set_key); SceneError naming a malformed one."""
+    problems, keys = [], []
+    for item in overrides:
+        key, eq, value = item.partition("=")
+        key = key.strip()
+        if not eq or not key or not re.fullmatch(r"[A-Za-z_][A-Za-z_0-9]*(\.[A-Za-z_0-9]+)*", key):
+            problems.append(f"--set {item!r}: give KEY=VALUE with a dotted scene key, e.g. --set drive.omega=0.52 "
+                            "or --set 'run.duration={strain: 8}' (VALUE is read as YAML; keys: `splitcell keys`)")
+            continue
+        try:
+            v = yaml.safe_load(value) if value.strip() else None
+        except yaml.YAMLError as exc:
+            problems.append(f"--set {key}: VALUE {value!r} is not YAML ({getattr(exc, 'problem', None) or exc}); "
+                            "quote a mapping: --set 'run.duration={strain: 8}'")
+            continue
+        try:
+            set_key(data, key, v)
+        except (KeyError, AttributeError, TypeError) as exc:
+            problems.append(f"--set {key}: cannot set it in this scene ({exc})")
+            continue
+        keys.append(key)
+    if problems:
+        raise SceneError(path, problems)
+    return keys
+
+
+def load_scene(path: str | Path, overrides: list[str] | None = None) -> Scene:
+    """Read and validate a scene file; overrides as parse_scene's (`--set KEY=VALUE`)."""
     p = Path(path)
     if p.is_dir():
         raise SceneError(p, [f"{p} is a directory; give a scene file (.yaml), e.g. {p / 'scene.yaml'}"])
@@ -975,7 +1035,7 @@ def load_scene(path: str | Path) -> Scene:
                              "(see scenes/quick.yaml and docs/scenes.md)"])
     if "\x00" in text:
         raise SceneError(p, ["the file contains NUL bytes: not a YAML text file"])
-    return parse_scene(text, p)
+    return parse_scene(text, p, overrides)
 
 
 def scene_to_yaml(scene: Scene) -> str:
