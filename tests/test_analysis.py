@@ -70,7 +70,7 @@ def erf_field(r, z):
 
 def write_run(path, scene, *, seed=0, n_samples=40, duration=4.0, fields=None, omega_noise=0.05,
               order=None, tracers=None, torque=None, n_series=200, torque_noise=0.02, with_rows=True, lz=None,
-              summary_extra=None):
+              summary_extra=None, packing=None):
     """Write RUN_DIR/run.h5 and summary.json.
 
     fields(r, z) -> omega/Omega (nr, nz) on the field bin centres; order: {"zone": (lo, hi),
@@ -78,7 +78,8 @@ def write_run(path, scene, *, seed=0, n_samples=40, duration=4.0, fields=None, o
     tracers: (theta, s_phi, s_psi, count, r_lo, r_hi); torque(gamma_nominal) -> M (N m), the
     torque on the static walls; lz(t) -> the grains' L_z (kg m^2/s): then the series gets
     angular_momentum_z and drive_torque = torque + (L[i] - L[i-1]) / (t[i] - t[i-1]) (the interval
-    mean of dL_z/dt, the first row without)."""
+    mean of dL_z/dt, the first row without); packing(t) -> the bed's packing fraction at the
+    samples' times (default PHI throughout): the fields' volume_sum is scaled to it."""
     rng = np.random.default_rng(seed)
     path.mkdir(parents=True, exist_ok=True)
     omega = scene["drive"]["omega"]
@@ -134,7 +135,8 @@ def write_run(path, scene, *, seed=0, n_samples=40, duration=4.0, fields=None, o
                 fg["count"] = cnt.astype(np.float32)
                 fg["omega_sum"] = cnt * mean + noise_sum
                 fg["omega2_sum"] = cnt * mean**2 + 2 * mean * noise_sum + cnt * sig**2
-                fg["volume_sum"] = cnt * V_GRAIN
+                scale = np.ones(n_samples) if packing is None else np.asarray(packing(t_s), float) / PHI
+                fg["volume_sum"] = cnt * V_GRAIN * scale[:, None, None]
             if order is not None:
                 nr_o = int(math.ceil(R_CONT / D))
                 rc = (np.arange(nr_o) + 0.5) * D
@@ -282,6 +284,38 @@ def test_erf_fit_phi_and_borders(oriented_runs):
     assert sum(count_colour(img, c, 0.06) for c in ("#440154", "#21918c", "#fde725", "#3b528b", "#5ec962")) > 0.01 * img[..., 0].size
     assert res["cost"]["wall_s"]["value"] == 12.5 and res["cost"]["sphere_steps"]["value"] == 123456
     assert res["torque"]["strain"] == "local"
+
+
+def test_packing_evolution_follows_a_compacting_bed(tmp_path):
+    """shear_zone.packing_evolution: a bed whose packing rises linearly in time from 0.52 to 0.58
+    is read back per strain bin (local strain = gamma_dot_max x t_eff) within 4 standard errors
+    (of about ten samples each) of the truth at the bin's samples, in the bulk and in the zone; a constant bed shows no trend."""
+    t0, dur, N = 0.5, 4.0, 200  # write_run's drive start and duration; 10 samples per strain bin
+
+    def rising(t):
+        return 0.52 + 0.06 * (np.asarray(t) - t0) / dur
+
+    sc = scene_dict(shear_zone=True)
+    p = write_run(tmp_path / "rising", sc, seed=3, fields=erf_field, packing=rising, n_samples=N)
+    res = analyze_run(p, plots=False)
+    pe = res["shear_zone"]["packing_evolution"]
+    assert pe["strain"] == "local" and pe["samples"] == N
+    gdm = res["shear_zone"]["gamma_dot_max_surface_per_s"]["value"]
+    edges = np.array(pe["strain_edges"])
+    t_s = t0 + dur * np.arange(1, N + 1) / N
+    g_s = gdm * (t_s - t0)
+    ib = np.clip(np.searchsorted(edges, g_s, side="right") - 1, 0, len(edges) - 2)
+    for layer in ("bulk", "zone"):
+        vals = pe[layer]
+        assert len(vals) == len(edges) - 1
+        for k, q in enumerate(vals):
+            truth = float(np.mean(rising(t_s[ib == k])))
+            assert abs(q["value"] - truth) < 4 * q["error"] + 1e-3, (layer, k, q, truth)
+        assert vals[-1]["value"] - vals[0]["value"] > 0.04  # the rise is seen
+    flat = write_run(tmp_path / "flat", sc, seed=4, fields=erf_field, n_samples=N)
+    pf = analyze_run(flat, plots=False)["shear_zone"]["packing_evolution"]["bulk"]
+    assert abs(pf[-1]["value"] - pf[0]["value"]) < 4 * math.hypot(pf[-1]["error"], pf[0]["error"])
+    within(pf[0], PHI)
 
 
 def test_torque_transient_without_reference(tmp_path):

@@ -1358,6 +1358,66 @@ def torque_section(run: Run, sz: ShearZone | None, reference: Path | None, ref_n
 # --------------------------------------------------------------------------- 5. orientation evolution
 
 
+def packing_evolution(run: Run, sz: ShearZone) -> dict:
+    """The bed's packing fraction along the run, from every sample of /measure/fields (not only
+    the steady window): per strain bin (the axis of the orientation evolution: local strain where
+    the surface erf fit succeeded, else nominal), the bulk packing fraction (frames.BULK_DEFINITION,
+    each sample with its own surface height) and that of the shear zone's part of the bulk
+    (|r - R_c| < W, the same z range), each the mean over the bin's samples +- their standard
+    error. Whether the bed compacts or dilates under shear (issue 15: a start looser than the
+    sheared bed would weaken the early torque)."""
+    a = run.attrs
+    dr, dz = float(a.get("field_dr", 0.5 * run.d)), float(a.get("field_dz", run.d))
+    with h5py.File(run.path / "run.h5", "r") as f:
+        g = f["measure"]["fields"]
+        steps = g["step"][()]
+        vol_sum = g["volume_sum"][()].astype(float)
+    if not len(steps):
+        return {"note": "not measured: no samples in /measure/fields"}
+    idx = run.sample_index(steps)
+    t = np.asarray(run.rows["time"], float)[idx]
+    zs = np.asarray(run.rows["surface_height"], float)[idx]
+    local = bool(sz.ok)
+    g_s = sz.gamma_dot_max * run.t_eff(t) if local else run.nominal_strain(t)
+    n, nr, nz = vol_sum.shape
+    kr = np.arange(nr)
+    zone_r = ((kr + 0.5) * dr > sz.R_c - sz.W) & ((kr + 0.5) * dr < sz.R_c + sz.W) if local else np.zeros(nr, bool)
+    phi_b, phi_z = np.full(n, np.nan), np.full(n, np.nan)
+    for i in range(n):
+        ring, sel, vol = bulk_region(nr, nz, dr, dz, run.d, run.R_cont, zs[i])
+        if vol > 0:
+            phi_b[i] = vol_sum[i][sel].sum() / vol
+        zsel = sel & zone_r[:, None]
+        vz = float(np.sum(ring[:, None] * zsel))
+        if vz > 0:
+            phi_z[i] = vol_sum[i][zsel].sum() / vz
+    ok = np.isfinite(g_s) & np.isfinite(phi_b)
+    if not np.any(ok):
+        return {"note": "not measured: no sample with a strain and a bulk region"}
+    gmax = float(np.nanmax(g_s[ok]))
+    nsb = max(1, min(STRAIN_BINS, int(ok.sum()) // 3))
+    edges = np.linspace(0.0, gmax if gmax > 0 else 1.0, nsb + 1)
+    ib = np.clip(np.searchsorted(edges, g_s, side="right") - 1, 0, nsb - 1)
+
+    def binned(y):
+        out = []
+        for k in range(nsb):
+            v = y[ok & (ib == k) & np.isfinite(y)]
+            out.append(_q(float(v.mean()), float(v.std(ddof=1) / math.sqrt(len(v))) if len(v) > 1 else None, "1",
+                          samples=int(len(v))) if len(v) else _not_fitted("1", "no samples in this strain bin"))
+        return out
+
+    return {
+        "strain": "local" if local else "nominal",
+        "strain_edges": _list(edges),
+        "bulk": binned(phi_b),
+        "zone": binned(phi_z) if local else {"note": "no shear-zone fit: the zone's packing is not separated"},
+        "zone_definition": "|r - R_c| < W of the surface erf fit, z as the bulk (frames.BULK_DEFINITION)",
+        "error": "standard error of the mean over the bin's samples (neighbouring samples are correlated: a lower bound)",
+        "samples": int(ok.sum()),
+    }
+
+
 class Orientation(Measurement):
     """Section 5: theta histograms of tracers with |r - R_c| < W/2 against strain.
 
@@ -1545,6 +1605,7 @@ def analyze(
         if "fields" in run.tables and n_samples:
             sz = ShearZone(run, win).compute()
             res["shear_zone"] = sz.to_json()
+            res["shear_zone"]["packing_evolution"] = packing_evolution(run, sz)
             if sz.ok:
                 res["strain"]["local"] = {"definition": "gamma_dot_max_surface x t_eff", "gamma_dot_max_surface_per_s": res["shear_zone"]["gamma_dot_max_surface_per_s"]}
         else:
