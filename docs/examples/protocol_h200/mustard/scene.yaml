@@ -1,5 +1,7 @@
 # Reconstructed (session 6): scenes/paper/mustard.yaml at tree c2eac98, the tree of this run, with
-# --set outputs.vtk.every=null as benchmarks/paper_ttr.sh ran it, resolved by scene_to_yaml.
+# --set outputs.vtk.every=null as benchmarks/paper_ttr.sh ran it, resolved by scene_to_yaml of the
+# session-6 tree (keys added since c2eac98 carry their defaults, which keep c2eac98's behaviour:
+# preparation.compaction_rotation frozen, no taps; the isotropy bound was not checked then).
 # The run.h5 holding the scene as run was not kept (docs/examples/protocol_h200/README.md).
 name: mustard
 description: 'Split-bottom cell of the paper: D_p = 80 d, D_c = 140 d, H = 11 d, mustard
@@ -68,9 +70,17 @@ fill:
   initial_overlap: 0.0
   orientation: isotropic
   compaction_time: null
+  compaction_rotation: frozen
+  compaction_taps: 0
+  tap_height: 0.5
+  isotropy_tolerance: 0.1
 preparation:
   orientation: isotropic
   compaction_time: null
+  compaction_rotation: frozen
+  compaction_taps: 0
+  tap_height: 0.5
+  isotropy_tolerance: 0.1
   insert_packing_fraction: 0.15
   settle_energy: 0.0001
   settle_max_time: 1.0
