@@ -40,6 +40,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
+from .runfolder import run_scene
 from .transient import ensemble_curve, ensemble_value
 
 # ----------------------------------------------------------------------------- constants
@@ -244,13 +245,6 @@ def _tau_value(x: Any) -> float | None:
     return _num(x.get("value")) if isinstance(x, dict) else _num(x)
 
 
-def _yaml(path: Path) -> dict:
-    try:
-        return yaml.safe_load(path.read_text()) or {}
-    except (OSError, yaml.YAMLError):
-        return {}
-
-
 def load_run(d: Path) -> Run:
     d = Path(d)
     try:
@@ -259,11 +253,10 @@ def load_run(d: Path) -> Run:
         raise PaperError(f"{d / 'results.json'}: cannot be read ({exc}); rerun `splitcell analyze {d}`") from None
     summ = json.loads((d / "summary.json").read_text()) if (d / "summary.json").is_file() else {}
     info = json.loads((d / "campaign_run.json").read_text()) if (d / "campaign_run.json").is_file() else {}
-    scene = {}
-    for name in ("scene.yaml", "scene_as_run.yaml"):
-        if (d / name).is_file():
-            scene = _yaml(d / name)
-            break
+    try:  # the folder's scene files only (this module reads no HDF5)
+        scene = run_scene(d, h5=False) or {}
+    except (OSError, yaml.YAMLError):
+        scene = {}
     ov = info.get("overrides") or {}
     shape = _get(res, "run.shape") or _get(scene, "particles.shape") or "sphere"
     aspect = _num(_get(res, "run.aspect_ratio")) or _num(_get(scene, "particles.aspect_ratio"))

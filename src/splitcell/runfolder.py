@@ -25,13 +25,13 @@ def scene_get(d: dict, path: str, default=None):
 SCENE_FILES = ("scene.yaml", "scene_as_run.yaml")  # a campaign's resolved scene; a run's edited scene
 
 
-def run_scene(run_dir) -> dict | None:
-    """The scene a run was made with: run.h5's /provenance scene_yaml, else the folder's
-    scene.yaml or scene_as_run.yaml (a folder kept without its run.h5, e.g. docs/examples);
-    None where there is none."""
+def run_scene(run_dir, *, h5: bool = True) -> dict | None:
+    """The scene a run was made with: run.h5's /provenance scene_yaml (h5=False: never opened),
+    else the folder's scene.yaml or scene_as_run.yaml (a folder kept without its run.h5, e.g.
+    docs/examples); None where there is none."""
     d = Path(run_dir)
     sy = None
-    if (d / "run.h5").exists():
+    if h5 and (d / "run.h5").exists():
         with h5py.File(d / "run.h5", "r") as f:
             sy = f["provenance"].attrs.get("scene_yaml") if "provenance" in f else None
     if sy is not None:
