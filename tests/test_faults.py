@@ -331,6 +331,29 @@ def test_resume_from_a_checkpoint_without_timings_counts_them_as_zero_and_says_s
     assert tm["total_s"] == pytest.approx(sum(tm["phases"].values())) and tm["total_s"] > 0
 
 
+def test_resume_adds_the_phases_the_checkpoint_carries(tiny_checkpoint, tmp_path):
+    """The invocations before a resume count with the wall seconds the checkpoint carries
+    (scalar.timings_json): with 1000 s put on each of its phases, every phase of the resumed run's
+    timings_s is at least that, before_resume_s is their sum and total_s the sum of all phases
+    (so above before_resume_s by this invocation's own seconds)."""
+    import json
+    import shutil
+
+    from splitcell.runner import Runner
+
+    scene, out0, data = tiny_checkpoint
+    before = {k: v + 1000.0 for k, v in json.loads(str(data["scalar.timings_json"])).items()}
+    out = tmp_path / "run"
+    shutil.copytree(out0, out)
+    np.savez(out / "checkpoint.npz", **{**data, "scalar.timings_json": np.array(json.dumps(before))})
+    summary = Runner(scene, out, device="cpu", resume=True, progress=False).run()
+    tm = summary["timings_s"]
+    assert tm["before_resume_s"] == pytest.approx(sum(before.values())) and "note" not in tm
+    assert all(tm["phases"][k] >= v for k, v in before.items())
+    assert tm["total_s"] == pytest.approx(sum(tm["phases"].values()))
+    assert tm["before_resume_s"] < tm["total_s"] < tm["before_resume_s"] + 1000.0  # this invocation: seconds, not 1000s
+
+
 def test_checkpoint_with_part_of_a_clump_layout_is_a_checkpoint_error(tiny_checkpoint, tmp_path):
     """layout.body_x without body_q and body_template (a clump scene's layout cut short) is refused
     by load, naming both, instead of a KeyError while the layout is rebuilt."""

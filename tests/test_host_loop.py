@@ -30,7 +30,12 @@ def _stirred(scene_file: str, steps: int = 20) -> Simulation:
     for name in names:
         a = getattr(st, name)
         h = a.numpy()
-        a.assign((h + rng.normal(0, 0.05, h.shape)).astype(np.float32))
+        # 0.05 m/s, 0.05 rad/s; a clump's spin angular momentum l that of a grain rolling at 0.05 m/s
+        # (I 0.05 / r; not 0.05 kg m^2/s, which would outweigh the orbital m (x v_y - y v_x) by 10^6
+        # and hide it below the comparison's rounding)
+        roll = 0.05 / (0.5 * sim.scene.particles.diameter) * float(np.mean(sim.model.host_clumps["inertia"])) if sim.model.clump_count else 0.0
+        sd = roll if name == "body_l" else 0.05
+        a.assign((h + rng.normal(0, sd, h.shape)).astype(np.float32))
     return sim
 
 
@@ -73,6 +78,32 @@ def test_series_row_folds_lz_overlap_and_builds_into_one_reduction(scene_file):
     assert "angular_momentum_z" not in plain and plain["kinetic_energy"] == row["kinetic_energy"]
     with pytest.raises(ValueError, match="unknown sums"):
         st.series(sim.state, c, sums=("angular_momentum_x",))
+
+
+@pytest.mark.parametrize("scene_file", ["tiny.yaml", "tiny_rice.yaml"])
+def test_series_row_with_fewer_threads_than_grains(scene_file, monkeypatch):
+    """On a large bed (GPU: more grains than SERIES_THREADS) each thread walks several spheres
+    (clumps): with 3 threads the row's largest overlap is still the largest of all, the counts
+    their totals, L_z and the kinetic energy the host sums, as with one sphere per thread."""
+    import splitcell.kernels.observe as observe
+    import splitcell.solver as solver
+
+    sim = _stirred(scene_file)
+    st, c = sim.stepper, sim.contacts
+    full = st.series(sim.state, c)
+    monkeypatch.setattr(solver, "SERIES_THREADS", 3)
+    monkeypatch.setattr(observe, "SERIES_THREADS", 3)
+    assert sim.model.sphere_count > 3 * 10  # every thread walks many spheres
+    row = st.series(sim.state, c)
+    ov = c.max_overlap.numpy()
+    assert row["max_overlap"] == float(np.max(ov)) > 0.0
+    assert np.sum(ov == np.max(ov)) == 1  # one largest: a thread that loses it reports less
+    assert row["contacts"] == float(np.sum(c.pair_count.numpy())) / 2 and row["wall_contacts"] == float(np.sum(c.wall_count.numpy()))
+    assert row["neighbour_builds"] == c.builds
+    lz_host, scale = _host_lz(sim)
+    assert abs(row["angular_momentum_z"] - lz_host) <= 1e-12 * scale
+    assert row["angular_momentum_z"] == sim.angular_momentum_z()  # the same 3-thread walk
+    assert row["kinetic_energy"] == pytest.approx(full["kinetic_energy"], rel=1e-12)
 
 
 def test_series_kernels_are_pay_for_use():

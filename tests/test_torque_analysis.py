@@ -124,7 +124,7 @@ def _seed_runs(tmp_path, seeds=(31, 32, 33)):
         sc["fill"]["seed"] = s
         sc["measurements"]["torque_reference"] = f"../mustard__seed={s}"  # as a campaign writes it
         sc["description"] = f"fill {s}"
-        ds = {"time_s": 0.2, "order": {"S": 0.01 * (s - 30), "lz2": 0.33},
+        ds = {"time_s": 0.2, "order": {"S": 0.01 * (s - 30), "lz2": 0.33 + 0.002 * (s - 30)},
               "packing_fraction_bulk": {"value": 0.5 + 0.001 * (s - 30), "error": 1e-4, "unit": "1"}}
         dirs.append(write_run(tmp_path / f"seed{s}", sc, seed=s, torque=wall, n_series=400, torque_noise=0.01,
                               with_rows=False, lz=spin_up, summary_extra={"drive_start": ds}))
@@ -162,6 +162,9 @@ def test_ensemble_of_three_seeds(tmp_path):
     assert ens["values"]["drive_start_S"]["per_run"] == pytest.approx([0.01, 0.02, 0.03])
     assert ens["values"]["drive_start_S"]["error"] == pytest.approx(0.01 / math.sqrt(3))
     assert ens["values"]["drive_start_S"]["unit"] == "1" and ens["values"]["gamma_trans"]["unit"] == "1"
+    lz2 = ens["values"]["drive_start_lz2"]  # drive_start.order.lz2, a bare number like S
+    assert lz2["n"] == 3 and lz2["per_run"] == pytest.approx([0.332, 0.334, 0.336]) and lz2["value"] == pytest.approx(0.334)
+    assert lz2["error"] == pytest.approx(0.002 / math.sqrt(3)) and lz2["unit"] == "1"
     tc = ens["torque_curve"]
     assert tc["curve"] == "corrected" and set(tc["n"]) == {3}
     x = np.array(tc["strain"])
