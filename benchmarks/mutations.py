@@ -2,7 +2,7 @@
 the test suite must catch.
 
 Each mutation replaces one exact string (it must occur once) in a temporary copy of the tree
-(src/, kernels/, tests/, scenes/, benchmarks/, pyproject.toml; the copy's kernels/ is linked into
+(src/, kernels/, tests/, scenes/, campaigns/, benchmarks/, pyproject.toml; the copy's kernels/ is linked into
 its src/splitcell/ so that `import splitcell.kernels` loads the mutated kernels, and PYTHONPATH
 puts the copy's src/ first), then runs only the tests mapped to it (files or test ids, `pytest -x`), so a full
 check costs minutes rather than the whole suite per mutation. A mutation is "caught" when pytest
@@ -201,7 +201,7 @@ MUTATIONS = [
      "a resumed run's phases (and total) without the invocations before the resume"),
 ]
 
-COPY = ["src", "kernels", "tests", "scenes", "benchmarks", "pyproject.toml"]
+COPY = ["src", "kernels", "tests", "scenes", "campaigns", "benchmarks", "pyproject.toml"]  # campaigns: tests read campaigns/*.yaml
 IGNORE = shutil.ignore_patterns("__pycache__", "*.pyc", "results", "*.egg-info", ".pytest_cache")
 PROBE = "import splitcell, splitcell.kernels as k; print('PROBE', splitcell.__file__, k.__file__)"
 
