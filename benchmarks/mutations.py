@@ -2,7 +2,7 @@
 the test suite must catch.
 
 Each mutation replaces one exact string (it must occur once) in a temporary copy of the tree
-(src/, kernels/, tests/, scenes/, benchmarks/, pyproject.toml; the copy's kernels/ is linked into
+(src/, kernels/, tests/, scenes/, campaigns/, benchmarks/, pyproject.toml; the copy's kernels/ is linked into
 its src/splitcell/ so that `import splitcell.kernels` loads the mutated kernels, and PYTHONPATH
 puts the copy's src/ first), then runs only the tests mapped to it (files or test ids, `pytest -x`), so a full
 check costs minutes rather than the whole suite per mutation. A mutation is "caught" when pytest
@@ -117,9 +117,91 @@ MUTATIONS = [
     ("picture_velocity_sign", "src/splitcell/cells/couette.py", "    u = np.clip(fr.grain_v[g[free], 0] / V, -1.0, 1.0)",
      "    u = np.clip(-fr.grain_v[g[free], 0] / V, -1.0, 1.0)", ["tests/test_couette.py::test_couette_picture_shows_the_shear"],
      "Couette picture coloured by -v_x (the shear drawn upside down)"),
+    # session 6: the folded series row (kernels/observe.py), the isotropy bound and the compaction's rotation
+    # (simulation.py), the checks of the cost-saving choices and the time to result (paper.py), the
+    # ensemble's scene comparison and drive-start values (analysis.py), the step's host copy and the
+    # resumed run's timings (runner.py)
+    ("sphere_lz_spin_dropped", "kernels/observe.py",
+     "    return m * (px * wp.float64(v[1]) - py * wp.float64(v[0])) + wp.float64(0.4) * m * r * r * wp.float64(w[2])",
+     "    return m * (px * wp.float64(v[1]) - py * wp.float64(v[0]))",
+     ["tests/test_host_loop.py::test_series_row_folds_lz_overlap_and_builds_into_one_reduction"],
+     "a sphere's L_z without its spin I w_z (orbital part only)"),
+    ("clump_lz_spin_dropped", "kernels/observe.py",
+     "    return m * (px * wp.float64(v[1]) - py * wp.float64(v[0])) + wp.float64(l[2])",
+     "    return m * (px * wp.float64(v[1]) - py * wp.float64(v[0]))",
+     ["tests/test_host_loop.py::test_series_row_folds_lz_overlap_and_builds_into_one_reduction"],
+     "a clump's L_z without its spin angular momentum l_z"),
+    ("sphere_lz_low_position_dropped", "kernels/observe.py",
+     "    py = wp.float64(x[1]) + wp.float64(x_lo[1])\n    r = wp.float64(radius)",
+     "    py = wp.float64(x[1])\n    r = wp.float64(radius)",
+     ["tests/test_host_loop.py::test_series_row_folds_lz_overlap_and_builds_into_one_reduction"],
+     "a sphere's L_z lever arm without the low-order position part (y = hi only)"),
+    ("clump_lz_low_position_dropped", "kernels/observe.py",
+     "    px = wp.float64(x[0]) + wp.float64(x_lo[0])\n    py = wp.float64(x[1]) + wp.float64(x_lo[1])\n    return",
+     "    px = wp.float64(x[0])\n    py = wp.float64(x[1]) + wp.float64(x_lo[1])\n    return",
+     ["tests/test_host_loop.py::test_series_row_folds_lz_overlap_and_builds_into_one_reduction"],
+     "a clump's L_z lever arm without the low-order position part (x = hi only)"),
+    ("series_overlap_summed", "kernels/observe.py", "        wp.atomic_max(out, OVERLAP, wp.float64(ov))",
+     "        wp.atomic_add(out, OVERLAP, wp.float64(ov))",
+     ["tests/test_host_loop.py::test_series_row_folds_lz_overlap_and_builds_into_one_reduction"],
+     "the largest overlap slot: the threads' maxima summed, not maxed"),
+    ("series_overlap_last_not_max", "kernels/observe.py", "            ov = wp.max(ov, max_overlap[i])",
+     "            ov = max_overlap[i]", ["tests/test_host_loop.py"],
+     "a thread's largest overlap: the last sphere of its stride, not the largest (GPU scenes: n > threads)"),
+    ("series_builds_per_thread", "kernels/observe.py",
+     "        if t == 0:\n            out[BUILDS] = wp.float64(build_counter[0])",
+     "        wp.atomic_add(out, BUILDS, wp.float64(build_counter[0]))",
+     ["tests/test_host_loop.py::test_series_row_folds_lz_overlap_and_builds_into_one_reduction"],
+     "the neighbour-build count added once per thread"),
+    ("isotropy_bound_over_n", "src/splitcell/simulation.py", "        bound = float(tolerance) + 3.0 / math.sqrt(max(n, 1))",
+     "        bound = float(tolerance) + 3.0 / max(n, 1)",
+     ["tests/test_compaction_rotation.py::test_isotropy_check_bound_against_analytic_orders"],
+     "isotropy bound's sampling allowance 3/N instead of 3/sqrt(N)"),
+    ("isotropy_comparison_sign", "src/splitcell/simulation.py", '"within": bool(departure <= bound)',
+     '"within": bool(departure >= bound)',
+     ["tests/test_compaction_rotation.py::test_isotropy_check_bound_against_analytic_orders"],
+     "isotropy check: within when above the bound"),
+    ("compaction_rotation_swapped", "src/splitcell/simulation.py",
+     'if m.clump_count and scene.fill.compaction_rotation == "frozen":',
+     'if m.clump_count and scene.fill.compaction_rotation != "frozen":',
+     ["tests/test_compaction_rotation.py::test_compaction_rotation_frozen_stays_frozen_and_free_turns"],
+     "compaction_rotation: frozen turns the clumps, free freezes them"),
+    ("check_error_one_side", "src/splitcell/paper.py", "d, e = b.value - a.value, math.hypot(a.error, b.error)",
+     "d, e = b.value - a.value, b.error", ["tests/test_paper_checks.py"],
+     "a check's combined error without the reference's error"),
+    ("check_verdict_comparison", "src/splitcell/paper.py",
+     'else ("insensitive" if abs(d) <= sigmas * e else "sensitive"))',
+     'else ("insensitive" if abs(d) >= sigmas * e else "sensitive"))', ["tests/test_paper_checks.py"],
+     "a check's verdict: insensitive when the difference exceeds k combined errors"),
+    ("error_curve_no_tau_floor", "src/splitcell/paper.py", "        f_use = max(f_t, f_valid or 0.0)",
+     "        f_use = f_t", ["tests/test_paper_checks.py", "tests/test_paper.py"],
+     "the cost of +-target without the window of 10 tau_int"),
+    ("time_to_result_min", "src/splitcell/paper.py", "        if wall is not None and wall > total:",
+     "        if wall is not None and wall < total:", ["tests/test_paper_checks.py", "tests/test_paper.py"],
+     "time to result: min(total_s, wall_s), not max"),
+    ("ensemble_torque_reference_compared", "src/splitcell/analysis.py",
+     '(sc.get("measurements") or {}).pop("torque_reference", None)',
+     '(sc.get("measurements") or {}).get("torque_reference", None)',
+     ["tests/test_torque_analysis.py::test_ensemble_of_three_seeds"],
+     "ensemble: seeds with their own torque reference (a campaign's) refused as another point"),
+    ("ensemble_drive_start_lz2_path", "src/splitcell/analysis.py",
+     '("drive_start_lz2", ("drive_start", "order"), "lz2", "1"),',
+     '("drive_start_lz2", ("drive_start",), "lz2", "1"),',
+     ["tests/test_torque_analysis.py::test_ensemble_of_three_seeds"],
+     "ensemble: the drive start's <l_z^2> looked up outside drive_start.order (silently missing)"),
+    ("grains_key_step_independent", "src/splitcell/runner.py", "        key = (id(self.sim.state), self.sim.state.step)",
+     "        key = (id(self.sim.state),)", ["tests/test_host_loop.py::test_the_step_s_observers_share_one_host_copy"],
+     "the step's shared host copy keyed without the step (a stale copy after a step)"),
+    ("resume_total_last_invocation", "src/splitcell/runner.py",
+     '"total_s": sum(whole.values()), "before_resume_s"', '"total_s": sum(ph.values()), "before_resume_s"',
+     ["tests/test_faults.py::test_resume_adds_the_phases_the_checkpoint_carries", "tests/test_run.py::test_resume_equals_uninterrupted"],
+     "a resumed run's total_s counts only its last invocation"),
+    ("resume_phases_last_invocation", "src/splitcell/runner.py", "        whole = dict(before)\n",
+     "        whole = {}\n", ["tests/test_faults.py::test_resume_adds_the_phases_the_checkpoint_carries", "tests/test_run.py::test_resume_equals_uninterrupted"],
+     "a resumed run's phases (and total) without the invocations before the resume"),
 ]
 
-COPY = ["src", "kernels", "tests", "scenes", "benchmarks", "pyproject.toml"]
+COPY = ["src", "kernels", "tests", "scenes", "campaigns", "benchmarks", "pyproject.toml"]  # campaigns: tests read campaigns/*.yaml
 IGNORE = shutil.ignore_patterns("__pycache__", "*.pyc", "results", "*.egg-info", ".pytest_cache")
 PROBE = "import splitcell, splitcell.kernels as k; print('PROBE', splitcell.__file__, k.__file__)"
 
