@@ -296,9 +296,12 @@ def test_packing_evolution_follows_a_compacting_bed(tmp_path):
         return 0.52 + 0.06 * (np.asarray(t) - t0) / dur
 
     sc = scene_dict(shear_zone=True)
-    p = write_run(tmp_path / "rising", sc, seed=3, fields=erf_field, packing=rising, n_samples=N)
-    res = analyze_run(p, plots=False)
+    p = write_run(tmp_path / "rising", sc, seed=3, fields=erf_field, packing=rising, n_samples=N,
+                  summary_extra={"drive_start": {"packing_fraction_bulk": {"value": 0.50, "unit": "1"}}})
+    res = analyze_run(p)
     pe = res["shear_zone"]["packing_evolution"]
+    # plots/packing.png: the bulk (black) and zone (red) points, the drive start (blue) and steady (grey) lines
+    assert_drawn(p / "plots" / "packing.png", (6.4, 4.0), 120, colours=("tab:red", "tab:blue", "tab:grey"), black_marks=10, ms=3)
     assert pe["strain"] == "local" and pe["samples"] == N
     gdm = res["shear_zone"]["gamma_dot_max_surface_per_s"]["value"]
     edges = np.array(pe["strain_edges"])

@@ -239,13 +239,43 @@ def plot_orientation_evolution(res: dict, path: Path) -> str | None:
     return str(path)
 
 
+def plot_packing(res: dict, path: Path) -> str | None:
+    """shear_zone.packing_evolution: the bulk's and the shear zone's packing fraction against
+    strain (mean +- standard error per strain bin), with the drive start's and the steady
+    window's bulk values as lines: does the bed compact or dilate under shear?"""
+    sz = res.get("shear_zone") or {}
+    pe = sz.get("packing_evolution") or {}
+    if not pe.get("strain_edges"):
+        return None
+    se = _arr(pe["strain_edges"])
+    sc = 0.5 * (se[1:] + se[:-1])
+    fig, ax = _fig(6.4, 4.0)
+    a = ax[0][0]
+    for key, colour, label in (("bulk", "k", "bulk"), ("zone", "tab:red", r"shear zone, $|r - R_c| < W$")):
+        vals = pe.get(key)
+        if isinstance(vals, list) and vals:
+            a.errorbar(sc, [_val(q) for q in vals], [_err(q) for q in vals], fmt="o-", ms=3, color=colour, capsize=2, label=label)
+    ds = ((res.get("drive_start") or {}).get("packing_fraction_bulk") or {}).get("value")
+    if ds is not None:
+        a.axhline(ds, color="tab:blue", ls="--", lw=1.5, label="bulk at the drive start")
+    st = _val(sz.get("packing_fraction_bulk"))
+    if np.isfinite(st):
+        a.axhline(st, color="tab:grey", ls=":", lw=1.5, label="bulk, steady window")
+    a.set_xlabel(f"strain ({pe.get('strain')})")
+    a.set_ylabel("packing fraction")
+    a.set_xlim(se[0], se[-1])
+    a.legend(fontsize=7)
+    fig.savefig(path, dpi=120)
+    return str(path)
+
+
 def plot_all(res: dict, out_dir: str | Path) -> list[str]:
     """Write every plot the results support into out_dir; return the written paths."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written = []
     for name, fun in (("shear_zone.png", plot_shear_zone), ("bands.png", plot_bands), ("torque.png", plot_torque),
-                      ("orientation_evolution.png", plot_orientation_evolution)):
+                      ("orientation_evolution.png", plot_orientation_evolution), ("packing.png", plot_packing)):
         p = fun(res, out / name)
         if p:
             written.append(p)
