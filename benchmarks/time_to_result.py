@@ -44,8 +44,9 @@ def main() -> None:
     cold = cache is not None and not any(Path(cache).glob("**/*.*"))  # an empty cache: every kernel compiles
     try:
         scene = load_scene(a.scene, a.set)  # --set as `splitcell run --set`
-    except SceneError as exc:
-        sys.exit(f"{exc}")
+    except SceneError as exc:  # the CLI's convention: the problems on stderr, exit status 2
+        print(exc, file=sys.stderr)
+        sys.exit(2)
     out = Path(a.out or f"runs/ttr_{scene.name}")
     device = resolve_device(a.device or scene.device)
     summary = Runner(scene, out, device=device, progress=not a.quiet).run()
