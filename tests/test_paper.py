@@ -236,22 +236,31 @@ def test_bad_input_refused(tmp_path, capsys):
 
 
 def test_paper_figures_campaign_plans():
-    """Every combination of campaigns/paper_figures.yaml validates; >= 3 seeds at 4.2 rad/s; each
-    elongated sample subtracts the mustard run of its own rate and seed."""
+    """Every combination of campaigns/paper_figures.yaml (and the optional 0.26 rad/s file)
+    validates; >= 3 seeds at 4.2 rad/s; each elongated sample subtracts the mustard run of its own
+    rate and seed; the output intervals scale with 1/Omega, so that rows and samples per unit of
+    strain match across the rates (within the 2 significant digits of the intervals)."""
     from splitcell.campaign import plan
 
-    pl = plan(ROOT / "campaigns" / "paper_figures.yaml")
-    assert len(pl.runs) == 7 * 2 * 3
-    names = {r.scene_name for r in pl.runs}
-    assert names == {"mustard", "rice20", "rice34", "rice45", "glass35", "peg33", "peg50"}
-    fast = {r.overrides["fill.seed"] for r in pl.runs if r.overrides["drive.omega"] == 4.2}
-    assert len(fast) >= 3
-    for r in pl.runs:
-        if r.scene_name == "mustard":
-            assert r.is_reference and r.reference is None
-        else:
-            assert r.reference == f"mustard__drive.omega={r.overrides['drive.omega']:g}__seed={r.overrides['fill.seed']}"
-            assert r.scene.measurements.torque_reference == f"../{r.reference}"
+    base = {"mustard", "rice20", "rice34", "rice45", "glass35", "peg33", "peg50"}
+    for fname, n_runs, rates in (("paper_figures.yaml", 7 * 2 * 3, {4.2, 0.52}), ("paper_figures_026.yaml", 4 * 3, {0.26})):
+        pl = plan(ROOT / "campaigns" / fname)
+        assert len(pl.runs) == n_runs
+        assert {r.scene.drive.omega for r in pl.runs} == rates
+        fast = {r.scene.fill.seed for r in pl.runs if r.scene.drive.omega == 4.2}
+        assert len(fast) >= 3 or 4.2 not in rates
+        for r in pl.runs:
+            om = r.scene.drive.omega
+            suffix = "" if om == 4.2 else f"_{round(om * 100):03d}"
+            assert r.scene_name.removesuffix(suffix) in base and r.scene_name.endswith(suffix)
+            out, ms = r.scene.outputs, r.scene.measurements
+            for got, at_fast in ((out.hdf5.series_every, 0.002), (ms.sample_every, 0.004), (out.checkpoint_every, 0.1)):
+                assert got * om == pytest.approx(at_fast * 4.2, rel=0.02), (r.id, got)
+            if r.scene_name.startswith("mustard"):
+                assert r.is_reference and r.reference is None
+            else:
+                assert r.reference == f"mustard{suffix}__seed={r.scene.fill.seed}"
+                assert r.scene.measurements.torque_reference == f"../{r.reference}"
 
 
 def test_band_rate_slope_and_raw_torque_left_out(tmp_path):
