@@ -236,14 +236,15 @@ def test_bad_input_refused(tmp_path, capsys):
 
 
 def test_paper_figures_campaign_plans():
-    """Every combination of campaigns/paper_figures.yaml (and the optional 0.26 rad/s file)
-    validates; >= 3 seeds at 4.2 rad/s; each elongated sample subtracts the mustard run of its own
+    """Every combination of campaigns/paper_figures.yaml (and the optional 0.26 rad/s file, and
+    campaigns/paper.yaml: all three rates) validates; >= 3 seeds at 4.2 rad/s; each elongated sample subtracts the mustard run of its own
     rate and seed; the output intervals scale with 1/Omega, so that rows and samples per unit of
     strain match across the rates (within the 2 significant digits of the intervals)."""
     from splitcell.campaign import plan
 
     base = {"mustard", "rice20", "rice34", "rice45", "glass35", "peg33", "peg50"}
-    for fname, n_runs, rates in (("paper_figures.yaml", 7 * 2 * 3, {4.2, 0.52}), ("paper_figures_026.yaml", 4 * 3, {0.26})):
+    for fname, n_runs, rates in (("paper_figures.yaml", 7 * 2 * 3, {4.2, 0.52}), ("paper_figures_026.yaml", 4 * 3, {0.26}),
+                                 ("paper.yaml", 7 * 3 * 3, {4.2, 0.52, 0.26})):
         pl = plan(ROOT / "campaigns" / fname)
         assert len(pl.runs) == n_runs
         assert {r.scene.drive.omega for r in pl.runs} == rates
