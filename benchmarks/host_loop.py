@@ -84,6 +84,8 @@ class Counter:
 
 
 def load(path: str, sets: list[str]):
+    """The scene with --set applied. Written out here rather than load_scene(path, sets) so that
+    the before tree of an A/B (PYTHONPATH=<tree>/src, older than load_scene's overrides) runs too."""
     from splitcell.scene import parse_scene
 
     data = yaml.safe_load(Path(path).read_text())
@@ -95,18 +97,6 @@ def load(path: str, sets: list[str]):
             d = d.setdefault(k, {})
         d[last] = yaml.safe_load(value)
     return parse_scene(yaml.safe_dump(data), path)
-
-
-def host_cpu() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    import platform
-
-    return platform.processor() or "unknown"
 
 
 def git_commit() -> str:
@@ -131,6 +121,7 @@ def main() -> None:
 
     wp.config.quiet = True
     from splitcell.runner import PHASE_DRIVE, Runner
+    from splitcell.sweep import cpu_model
 
     sc = load(a.scene, a.set)
     sc.fill.orientation = "poured"  # the compaction is skipped (see the docstring)
@@ -221,7 +212,7 @@ def main() -> None:
     m = sim.model
     rec = {
         "scene": sc.name, "set": a.set, "device": f"{sim.device} ({wp.get_device(sim.device).name})",
-        "host_cpu": host_cpu(), "commit": git_commit(), "spheres": m.sphere_count, "clumps": m.clump_count, "grains": sim.grain_count,
+        "host_cpu": cpu_model(), "commit": git_commit(), "spheres": m.sphere_count, "clumps": m.clump_count, "grains": sim.grain_count,
         "splitcell": str(Path(__import__("splitcell").__file__).parent), "repeat": a.repeat, "build_s": build_s, "ops": out,
         "note": "per call of each operation; fill.orientation forced to poured; no dynamics between calls",
     }
