@@ -191,15 +191,19 @@ def _get_q(res: dict, path: tuple, key: str, unit: str = "1") -> dict | None:
     return q if isinstance(q, dict) and "value" in q else None
 
 
-def _scene_without_seed(run_dir: Path) -> dict:
-    """The scene less what may differ between the seeds of one point: fill.seed, the name, the
-    prose (description, assumptions), the device, the output folder and the torque reference
-    (each seed refers to the mustard run of its own seed: a campaign writes ../mustard__seed=N)."""
+def _scene_of(run_dir: Path) -> dict:
     from .runfolder import run_scene
 
     scene = run_scene(run_dir)
     if scene is None:
         raise AnalysisError(f"ensemble: {run_dir} has neither run.h5 nor scene.yaml: the scene of the run is unknown")
+    return scene
+
+
+def _scene_without_seed(scene: dict) -> dict:
+    """The scene less what may differ between the seeds of one point: fill.seed, the name, the
+    prose (description, assumptions), the device, the output folder and the torque reference
+    (each seed refers to the mustard run of its own seed: a campaign writes ../mustard__seed=N)."""
     sc = json.loads(json.dumps(scene, default=str))
     (sc.get("fill") or {}).pop("seed", None)
     for k in ("name", "description", "assumptions", "device"):
@@ -219,8 +223,8 @@ def _diff_keys(a, b, prefix="") -> list[str]:
 
 
 def ensemble_runs(run_dirs, out_dir: str | Path | None = None) -> dict:
-    """Combine runs that differ only in the fill seed (fill.seed; the name and output dir may differ
-    too): the ensemble mean torque curve (the headline: M - dL_z/dt where every run has it, else the
+    """Combine runs that differ only in the fill seed (and in what _scene_without_seed leaves out):
+    the ensemble mean torque curve (the headline: M - dL_z/dt where every run has it, else the
     raw M~) with its standard error over seeds, and every scalar of ENSEMBLE_VALUES as mean +-
     standard error over seeds with N stated (transient.ensemble_curve, ensemble_value). Runs whose
     scenes differ otherwise are refused (AnalysisError naming the keys). Writes ensemble.json and
@@ -230,9 +234,10 @@ def ensemble_runs(run_dirs, out_dir: str | Path | None = None) -> dict:
     dirs = [Path(d) for d in run_dirs]
     if len(dirs) < 2:
         raise AnalysisError(f"ensemble: {len(dirs)} run folder(s); give at least 2 runs that differ only in fill.seed")
-    base = _scene_without_seed(dirs[0])
-    for d in dirs[1:]:
-        diff = _diff_keys(base, _scene_without_seed(d))
+    scenes = [_scene_of(d) for d in dirs]
+    base = _scene_without_seed(scenes[0])
+    for d, scene in zip(dirs[1:], scenes[1:]):
+        diff = _diff_keys(base, _scene_without_seed(scene))
         if diff:
             raise AnalysisError(f"ensemble: {d} differs from {dirs[0]} in more than fill.seed: {', '.join(diff[:8])}; "
                                 "combine only the seeds of one point (compare the others with `splitcell compare`)")
@@ -240,9 +245,7 @@ def ensemble_runs(run_dirs, out_dir: str | Path | None = None) -> dict:
     for d in dirs:
         rj = d / "results.json"
         results.append(json.loads(rj.read_text()) if rj.exists() else analyze_run(d, plots=False))
-    from .runfolder import run_scene
-
-    seeds = [((run_scene(d) or {}).get("fill") or {}).get("seed") for d in dirs]
+    seeds = [(sc.get("fill") or {}).get("seed") for sc in scenes]
     out: dict = {"runs": [str(d) for d in dirs], "seeds": seeds, "n": len(dirs),
                  "error": "standard error over the seeds (sample sd / sqrt(N)); +-se is a Student-t interval of N - 1 degrees of freedom",
                  "values": {}}
