@@ -223,8 +223,66 @@ def test_figures_written(tmp_path):
     assert_drawn(out / "theta_vs_S.png", (6.4, 4.6), dpi, colours=("tab:blue", "tab:red"))
     assert_drawn(out / "gamma_trans_vs_aspect.png", (6.4, 4.4), dpi, colours=("tab:blue", "tab:red"))
     assert_drawn(out / "M_max_ratio.png", (7.0, 4.4), dpi, colours=("tab:blue", "tab:orange"))
-    assert_drawn(out / "torque_excess.png", (7.5, 4.6), dpi, colours=("C0", "C1"))
+    assert_drawn(out / "torque_excess.png", (7.5, 6.4), dpi, colours=("C0", "C1"))
     assert_drawn(out / "orientation_transient.png", (11, 4.4), dpi, colours=("tab:blue", "tab:red"))
+
+
+def _excess_run(root, name, seed, amp, gt, sigma, tau_rows=2.0):
+    """A rice run whose torque curve is M~ = 1 + amp exp(-g / gt) + noise over a reference of 1:
+    AR(1) noise of standard deviation sigma and correlation time tau_rows rows, its per-point fit
+    error sigma sqrt(2 tau) recorded as torque.fit.per_point_sigma (what the analysis writes)."""
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    g = np.arange(1, 800) * 0.02  # local strain 0.02-16
+    rho = math.exp(-1.0 / tau_rows)
+    e = np.zeros(len(g))
+    for i in range(1, len(g)):
+        e[i] = rho * e[i - 1] + math.sqrt(1 - rho**2) * rng.normal()
+    M = 1 + amp * np.exp(-g / gt) + sigma * e
+    tau_int = (1 + rho) / (2 * (1 - rho))  # the AR(1) integrated autocorrelation time, rows
+    tq = {"curve": {"strain": list(g), "M_tilde": list(M), "reference_M_tilde": [1.0] * len(g)},
+          "fit": {"per_point_sigma": sigma * math.sqrt(2 * tau_int), "from_strain": 0.1},
+          "gamma_trans": _q(gt, 0.05), "M_max_over_M_inf": _q(1 + amp, 0.05)}
+    return write_run(root, name, seed=seed, torque=tq)
+
+
+def test_excess_bins_read_back_the_model(tmp_path):
+    """The binned torque excess of the figure: each bin's mean is the model's mean over the bin
+    within 3 of its stated errors in nearly every bin (a decaying excess and a deficit), and the
+    stated error is the noise's: the bins' pulls have a spread near 1 (0.6-1.5 over 2 x 3 runs of 22 bins; an error without the sqrt(2 tau) of the correlated rows would give about 1.8)."""
+    import numpy as np
+
+    pulls = []
+    for k, amp in enumerate((0.5, -0.6)):
+        for s in (1, 2, 3):
+            d = _excess_run(tmp_path, f"r{k}_{s}", 10 * k + s, amp, 0.8, 0.05)
+            (run,) = paper.find_runs([d])
+            x, m, e = paper.excess_bins(run)
+            edges = np.r_[np.arange(0, 2, 0.25), np.arange(2, 17, 1.0)]  # the figure's bins (EXCESS_*)
+            g = np.arange(1, 800) * 0.02
+            for lo, hi in zip(edges[:-1], edges[1:]):
+                (j,) = np.flatnonzero(np.isclose(x, 0.5 * (lo + hi)))
+                pulls.append((m[j] - np.mean(amp * np.exp(-g[(g >= lo) & (g < hi)] / 0.8))) / e[j])
+    pulls = np.asarray(pulls)
+    assert len(pulls) > 100
+    assert np.mean(np.abs(pulls) < 3) > 0.97
+    assert 0.6 < np.std(pulls) < 1.5
+
+
+def test_excess_points_combine_seeds(tmp_path):
+    """Seeds combined per bin (paper.combine): the mean of the seeds' bin means, N = 3 in every bin."""
+    import numpy as np
+
+    for s in (1, 2, 3):
+        _excess_run(tmp_path, f"r{s}", s, 0.5, 0.8, 0.05)
+    runs = paper.find_runs([tmp_path])
+    x, vals = paper.excess_points(runs)
+    per = [paper.excess_bins(r) for r in runs]
+    assert len(x) == len(per[0][0]) and all(v.n == 3 for v in vals)
+    assert np.allclose([v.value for v in vals], np.mean([p[1] for p in per], axis=0))
+    # the error is at least the runs' mean own error / sqrt(3)
+    assert all(v.error >= np.mean([p[2][i] for p in per]) / math.sqrt(3) - 1e-12 for i, v in enumerate(vals))
 
 
 def test_bad_input_refused(tmp_path, capsys):

@@ -1370,38 +1370,111 @@ def _torque_excess(run: Run) -> tuple[np.ndarray, np.ndarray] | None:
     return x[ok], y[ok]
 
 
+# strain bins of the torque-excess figure: a quarter strain unit up to 2 (the paper's gamma_trans is
+# 0.4-1.6), then one unit (the plateau); per bin the mean of the excess rows and, as error, the
+# fit's per-point error sigma sqrt(2 tau_int) / sqrt(rows) (the excess's own noise on the plateau)
+EXCESS_FINE, EXCESS_FINE_TO, EXCESS_COARSE = 0.25, 2.0, 1.0
+
+
+def excess_bins(run: Run) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The run's M~ - M~_ref binned in local strain: (bin centres, means, errors). The error is
+    torque.fit.per_point_sigma / sqrt(rows in the bin) (sigma sqrt(2 tau_int): correlated rows count
+    as 1 / (2 tau_int) independent ones); without that record, the rows' standard deviation / sqrt(rows)
+    (bins of one row: no error, NaN)."""
+    cur = _torque_excess(run)
+    if cur is None:
+        return None
+    x, y = cur
+    sig = _num(_get(run.res, "torque.fit.per_point_sigma"))
+    edges = np.r_[np.arange(0.0, EXCESS_FINE_TO, EXCESS_FINE), np.arange(EXCESS_FINE_TO, float(x.max()) + EXCESS_COARSE, EXCESS_COARSE)]
+    idx = np.searchsorted(edges, x, side="right") - 1
+    mids, means, errs = [], [], []
+    for i in range(len(edges) - 1):
+        yi = y[idx == i]
+        if not len(yi):
+            continue
+        mids.append(0.5 * (edges[i] + edges[i + 1]))
+        means.append(float(np.mean(yi)))
+        if sig is not None:
+            errs.append(sig / math.sqrt(len(yi)))
+        else:
+            errs.append(float(np.std(yi, ddof=1)) / math.sqrt(len(yi)) if len(yi) > 1 else math.nan)
+    return np.asarray(mids), np.asarray(means), np.asarray(errs)
+
+
+def excess_points(rs: list[Run]) -> tuple[np.ndarray, list[Value]]:
+    """The seeds' binned excesses combined per bin (paper.combine: the mean, its error the larger of
+    the seed standard error and the runs' mean own error / sqrt(N)); the bins all runs share."""
+    per = [b for b in (excess_bins(r) for r in rs) if b is not None]
+    if not per:
+        return np.array([]), []
+    common = sorted(set.intersection(*[set(np.round(m, 6)) for m, _, _ in per]))
+    vals = []
+    for c in common:
+        pairs = []
+        for m, v, e in per:
+            j = int(np.argmin(np.abs(m - c)))
+            pairs.append((float(v[j]), None if not math.isfinite(e[j]) else float(e[j])))
+        vals.append(combine(pairs))
+    return np.asarray(common, float), vals
+
+
 def plot_torque_excess(runs: list[Run], path: Path) -> str | None:
-    """M~ - M~_mustard against strain per sample and rate (log-lin; seeds combined on a common grid)."""
-    fig, ax = _fig(7.5, 4.6)
-    a = ax[0][0]
-    drawn = 0
+    """M~ - M~_mustard against local strain per sample and rate, binned (EXCESS_* bins) with errors,
+    seeds combined, and the fitted (M~_max - 1) exp(-gamma / gamma_trans) of the seed-combined
+    M_max/M_inf and gamma_trans (the values of points.json), from the fit's start. Top: linear, with
+    zero (a deficit shows as such); bottom: log-lin of the positive bins, as the paper's Fig. 5b."""
     el = [r for r in runs if r.material != "spheres"]
     samples = sorted({(r.material, r.aspect) for r in el}, key=lambda s: (s[0], s[1] or 0))
     oms = sorted({r.omega for r in el if r.omega is not None}, reverse=True)
-    top = 0.0
+    fig, ax = _fig(7.5, 6.4, 2, 1, sharex=True)
+    a, b = ax[0][0], ax[1][0]
+    drawn, top, logged = 0, 0.0, 0
     for (mat, ar, om), rs in group(el).items():
-        curves = [c for c in (_torque_excess(r) for r in rs) if c is not None]
-        if not curves:
+        x, vals = excess_points(rs)
+        if not len(x):
             continue
-        if len(curves) > 1:
-            ec = ensemble_curve(curves)
-            x, y = ec.strain, ec.mean
-        else:
-            x, y = curves[0]
+        y = np.array([v.value for v in vals], float)
+        e = np.array([np.nan if v.error is None else v.error for v in vals], float)
+        c = f"C{samples.index((mat, ar)) % 10}"
+        mk = "osD^v"[oms.index(om) % 5] if om in oms else "o"  # marker: the rate; colour: the sample
+        n = max(v.n for v in vals)
+        a.errorbar(x, y, np.nan_to_num(e), fmt=mk, ms=4, color=c, capsize=2, lw=1,
+                   label=f"{mat} L/d {ar:g}, {om:g} rad/s (N = {n})")
         pos = y > 0
-        ls = ("-", "--", ":", "-.")[oms.index(om) % 4] if om in oms else "-"  # line style: the rate; colour: the sample
-        a.semilogy(x[pos], y[pos], ls, color=f"C{samples.index((mat, ar)) % 10}", lw=1.4,
-                   label=f"{mat} L/d {ar:g}, {om:g} rad/s (N = {len(curves)})")
-        top = max(top, float(np.max(y[pos])) if pos.any() else 0.0)
+        if pos.any():
+            lo = np.minimum(np.nan_to_num(e[pos]), 0.9 * y[pos])  # a bar crossing zero is cut at 0.1 y on the log axis
+            b.errorbar(x[pos], y[pos], [lo, np.nan_to_num(e[pos])], fmt=mk, ms=4, color=c, capsize=2, lw=1)
+            top = max(top, float(np.max(y[pos])))
+            logged += 1
+        mm = combine([_q(r.res, KEYS["M_max_over_M_inf"]) for r in rs])
+        gt = combine([_q(r.res, KEYS["gamma_trans"]) for r in rs])
+        f0 = [_num(_get(r.res, "torque.fit.from_strain")) for r in rs]
+        f0 = [v for v in f0 if v is not None]
+        if mm.value is not None and gt.value is not None and gt.value > 0:
+            g = np.linspace(min(f0) if f0 else float(x[0]), float(x[-1]), 200)
+            amp = mm.value - 1.0
+            fit = amp * np.exp(-g / gt.value)
+            lab = (f"fit: M~_max = {mm.value:.2f} +- {mm.error or 0:.2f}, gamma_trans = {gt.value:.2f} +- {gt.error or 0:.2f}")
+            a.plot(g, fit, "-", color=c, lw=1.2, alpha=0.8, label=lab)
+            if amp > 0:
+                b.semilogy(g, fit, "-", color=c, lw=1.2, alpha=0.8)
         drawn += 1
     if not drawn:
         return None
-    a.set_ylim(bottom=1e-3 * top)  # three decades below the largest excess: the rest is the plateau's noise
-    a.set_xlabel("local strain")
+    a.axhline(0.0, color="k", lw=0.8)
     a.set_ylabel(r"$\widetilde M - \widetilde M_{mustard}$")
-    a.set_title("Torque excess over the mustard reference", fontsize=10)
-    a.grid(alpha=0.3, which="both")
+    a.set_title("Torque excess over the mustard reference (binned, seeds combined; lines: the fits)", fontsize=10)
+    a.grid(alpha=0.3)
     a.legend(fontsize=7)
+    b.set_yscale("log")
+    if logged:
+        b.set_ylim(bottom=1e-2 * top, top=2.0 * top)  # two decades below the largest excess
+    else:
+        b.text(0.5, 0.5, "no positive excess in any bin", transform=b.transAxes, ha="center", va="center")
+    b.set_xlabel("local strain")
+    b.set_ylabel("positive bins (log)")
+    b.grid(alpha=0.3, which="both")
     return _save(fig, path)
 
 
