@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 import yaml
+from scipy.stats import chi2, norm
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
@@ -387,8 +388,6 @@ def weighted_slope(x, y, err) -> tuple[float, float] | None:
 def trend_test(x, y, err, sign: int) -> dict | None:
     """One-sided test of a trend of the given sign (+1 rising, -1 falling): z = slope / error,
     p = P(z' >= z) under no trend (normal, errors taken as known)."""
-    from scipy.stats import norm
-
     s = weighted_slope(x, y, err)
     if s is None:
         return None
@@ -398,8 +397,6 @@ def trend_test(x, y, err, sign: int) -> dict | None:
 
 def constancy_test(y, err) -> dict | None:
     """chi2 of the values about their weighted mean, n - 1 degrees of freedom, and its p-value."""
-    from scipy.stats import chi2
-
     y, e = np.asarray(y, float), np.asarray(err, float)
     if len(y) < 2 or not np.all(np.isfinite(e)) or np.any(e <= 0):
         return None
@@ -674,8 +671,6 @@ def check_table(groups: list[CheckGroup], sigmas: float = CHECK_SIGMAS, referenc
 
 
 def _check_claim(checks: list[dict], check: str, key: str, sigmas: float, reference: dict | None = None) -> dict:
-    from scipy.stats import norm
-
     what = {"dt": "the time step (run.dt_fraction)", "stiffness": "the softened stiffness (material.youngs_modulus)"}[check]
     value = float({**CHECK_REFERENCE, **(reference or {})}[key])
     whose = "the scenes'" if value == CHECK_REFERENCE[key] else "the reference (--check-reference)"
@@ -888,7 +883,7 @@ def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour
         vs = [_V(p[f"{lay}_theta"]) for p in ps]
         t = constancy_test([v.value for v in vs], [v.error for v in vs])
         row["ours"] = t["spread"]
-        row["ours_label"] = (f"spread (max - min) over Omega = "
+        row["ours_label"] = ("spread (max - min) over Omega = "
                              + ", ".join(f"{p['omega_rad_s']:g}" for p in ps) + " rad/s: " + ", ".join(v.text() for v in vs) + " deg")
         row["n_runs"] = sum(v.n for v in vs)
         row["statistic"] = t
@@ -911,8 +906,6 @@ def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour
         if t is None:
             rows.append(_missing(row, "theta_av of three or more qualified surface bands with errors"))
             continue
-        from scipy.stats import norm
-
         p2 = float(2 * norm.sf(abs(t["z"])))
         t["p"] = p2
         span = math.log10(max(p[0] for p in pts) / min(p[0] for p in pts))
@@ -971,8 +964,6 @@ def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour
             w = (ca - xs[j - 1]) / (xs[j] - xs[j - 1])
             rv = Value((1 - w) * a.value + w * b.value, math.hypot((1 - w) * a.error, w * b.error), a.n + b.n)
             how = f"rice interpolated between L/d {xs[j - 1]:g} and {xs[j]:g}"
-        from scipy.stats import norm
-
         diff, err = cv.value - rv.value, math.hypot(cv.error, rv.error)
         z = -diff / err
         row.update(ours=diff, ours_error=err, n_runs=cv.n + rv.n, ours_label=f"{lay} theta_av cylinders L/d {ca:g} - {how} (deg)",
@@ -1016,8 +1007,6 @@ def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour
         if not diffs:
             rows.append(_missing(row, f"bulk and surface {what} with errors"))
             continue
-        from scipy.stats import norm
-
         w = np.array([1 / e**2 for _, e, _ in diffs])
         m = float(np.sum(w * [d for d, _, _ in diffs]) / np.sum(w))
         e = float(1 / math.sqrt(np.sum(w)))
