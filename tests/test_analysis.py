@@ -321,6 +321,29 @@ def test_packing_evolution_follows_a_compacting_bed(tmp_path):
     within(pf[0], PHI)
 
 
+def test_packing_evolution_errors_count_correlated_samples(tmp_path):
+    """A steady bed whose packing fluctuates about 0.55 with AR(1) noise of correlation time 5
+    samples (tau_int 5.0): the per-bin errors carry sqrt(2 tau_int), so the bins' pulls about 0.55
+    spread near 1 (0.6-1.6 over 3 runs x 20 bins; 1.13 over 8 runs); the plain standard error of ~10
+    correlated samples gave 2.44 over the same 8 runs. The recorded tau_int is above 1 (8 runs: 1.6-3.8,
+    below 5: the counts' Poisson noise is independent between samples, and 200 samples are few)."""
+    rho, sd, N = math.exp(-1.0 / 5.0), 0.004, 200
+    pulls, taus = [], []
+    for seed in (1, 2, 3):
+        rng = np.random.default_rng(100 + seed)
+        e = np.zeros(N)
+        e[0] = rng.normal()
+        for i in range(1, N):
+            e[i] = rho * e[i - 1] + math.sqrt(1 - rho**2) * rng.normal()
+        p = write_run(tmp_path / f"r{seed}", scene_dict(shear_zone=True), seed=seed, fields=erf_field, n_samples=N,
+                      packing=lambda t, e=e: 0.55 + sd * e[: len(t)])
+        pe = analyze_run(p, plots=False)["shear_zone"]["packing_evolution"]
+        taus.append(pe["tau_int_samples"]["bulk"])
+        pulls += [(q["value"] - 0.55) / q["error"] for q in pe["bulk"]]
+    assert len(pulls) == 60 and all(1 < t < 10 for t in taus), taus
+    assert 0.6 < float(np.std(pulls)) < 1.6, np.std(pulls)
+
+
 def test_torque_transient_without_reference(tmp_path):
     sc = scene_dict(torque=True)
     write_run(tmp_path / "run", sc, seed=3, torque=lambda g: 0.3 * (1 + 0.5 * np.exp(-g / 0.5)), n_series=400, with_rows=False)

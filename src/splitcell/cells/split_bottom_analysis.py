@@ -1399,21 +1399,38 @@ def packing_evolution(run: Run, sz: ShearZone) -> dict:
     edges = np.linspace(0.0, gmax if gmax > 0 else 1.0, nsb + 1)
     ib = np.clip(np.searchsorted(edges, g_s, side="right") - 1, 0, nsb - 1)
 
-    def binned(y):
+    def tau_of(y):
+        """tau_int (samples) of all the run's samples with a parabola in the sample index fitted out
+        (a bed compacting or dilating along the run); None with fewer than 16 samples."""
+        v = y[ok & np.isfinite(y)]
+        if len(v) < 16:
+            return None
+        k = np.arange(len(v), dtype=float)
+        resid = v - np.polyval(np.polyfit(k, v, 2), k)
+        tau = autocorr_time(resid, trend_terms=3).tau_int
+        return float(tau) if math.isfinite(tau) else None
+
+    def binned(y, tau):
+        # neighbouring samples are correlated: the bin's standard error x sqrt(2 tau_int) (at least x 1)
+        f = math.sqrt(max(1.0, 2.0 * tau)) if tau is not None else 1.0
         out = []
         for k in range(nsb):
             v = y[ok & (ib == k) & np.isfinite(y)]
-            out.append(_q(float(v.mean()), float(v.std(ddof=1) / math.sqrt(len(v))) if len(v) > 1 else None, "1",
+            out.append(_q(float(v.mean()), f * float(v.std(ddof=1) / math.sqrt(len(v))) if len(v) > 1 else None, "1",
                           samples=int(len(v))) if len(v) else _not_fitted("1", "no samples in this strain bin"))
         return out
 
+    tau_b, tau_z = tau_of(phi_b), (tau_of(phi_z) if local else None)
     return {
         "strain": "local" if local else "nominal",
         "strain_edges": _list(edges),
-        "bulk": binned(phi_b),
-        "zone": binned(phi_z) if local else {"note": "no shear-zone fit: the zone's packing is not separated"},
+        "bulk": binned(phi_b, tau_b),
+        "zone": binned(phi_z, tau_z) if local else {"note": "no shear-zone fit: the zone's packing is not separated"},
         "zone_definition": "|r - R_c| < W of the surface erf fit, z as the bulk (frames.BULK_DEFINITION)",
-        "error": "standard error of the mean over the bin's samples (neighbouring samples are correlated: a lower bound)",
+        "error": ("standard error of the mean over the bin's samples x sqrt(2 tau_int), tau_int (samples) that of all "
+                  "the run's samples with a parabola fitted out (stats.autocorr_time; x 1 where tau_int < 1/2 or with "
+                  "fewer than 16 samples): neighbouring samples are correlated"),
+        "tau_int_samples": {"bulk": _f(tau_b), "zone": _f(tau_z)},
         "samples": int(ok.sum()),
     }
 
