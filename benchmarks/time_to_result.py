@@ -10,6 +10,8 @@ from the start of this process (imports and Warp start included), the runner's p
 settle, drive transient, drive steady window, sampling, outputs, analysis, picture), and
 theta_av and S of the surface and bulk layers with their standard errors from results.json,
 with the device name. --set KEY=VALUE (repeatable) overrides a scene key (VALUE read as YAML).
+--wall-profile FILE: where the main thread's wall time went, per Python function (GPU waits
+charged to the caller; benchmarks/wall_sampler.py).
 """
 
 from __future__ import annotations
@@ -39,6 +41,8 @@ def main() -> None:
     ap.add_argument("--json", help="output JSON (default OUT/time_to_result.json)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scene key (VALUE as YAML)")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
+    ap.add_argument("--wall-profile", metavar="FILE", help="sample the main thread's stack every 5 ms during the run "
+                    "(benchmarks/wall_sampler.py) and write the wall-time shares per function (self, inclusive) to FILE")
     a = ap.parse_args()
     cache = os.environ.get("WARP_CACHE_PATH")
     cold = cache is not None and not any(Path(cache).glob("**/*.*"))  # an empty cache: every kernel compiles
@@ -49,7 +53,17 @@ def main() -> None:
         sys.exit(2)
     out = Path(a.out or f"runs/ttr_{scene.name}")
     device = resolve_device(a.device or scene.device)
-    summary = Runner(scene, out, device=device, progress=not a.quiet).run()
+    if a.wall_profile:
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from wall_sampler import WallSampler
+
+        with WallSampler() as ws:
+            summary = Runner(scene, out, device=device, progress=not a.quiet).run()
+        prof = ws.report(top=40)
+        prof.update(scene=scene.name, device_name=wp.get_device(device).name, date=datetime.date.today().isoformat())
+        Path(a.wall_profile).write_text(json.dumps(prof, indent=1))
+    else:
+        summary = Runner(scene, out, device=device, progress=not a.quiet).run()
     total = time.perf_counter() - T0
     results = json.loads((out / "results.json").read_text()) if (out / "results.json").is_file() else {}
 
