@@ -163,3 +163,67 @@ def test_compaction_taps_validation_and_frozen_taps_keep_orientations():
     assert taps["count"] == 2 and len(taps["mean_height_m"]) == 2
     assert taps["speed_m_s"] == pytest.approx(math.sqrt(2 * 9.81 * 0.25 * 0.004), rel=1e-12)
     assert taps["steps_per_tap"] == math.ceil(4 * taps["speed_m_s"] / 9.81 / sim.dt)
+
+
+def test_compaction_dt_fraction_validation_mirrors_the_fill_key():
+    """preparation/fill.compaction_dt_fraction (issue 19): default null (the run's dt), set through
+    the preparation block onto fill like compaction_time (fill alone may give it; given in both
+    places they must agree), bounded like run.dt_fraction (> 0, at most 0.2), isotropic only."""
+    from splitcell.scene import scene_to_yaml
+
+    assert parse_scene(_rice_text(), "x.yaml").fill.compaction_dt_fraction is None
+    sc = parse_scene(_rice_text("  compaction_dt_fraction: 0.2\n"), "x.yaml")
+    assert sc.fill.compaction_dt_fraction == 0.2 and sc.preparation.compaction_dt_fraction == 0.2
+    assert parse_scene(scene_to_yaml(sc)) == sc  # the resolved scene, which lists both, reads back
+    sc = parse_scene(_rice_text().replace("fill:\n", "fill:\n  compaction_dt_fraction: 0.15\n"), "x.yaml")
+    assert sc.fill.compaction_dt_fraction == 0.15 and sc.preparation.compaction_dt_fraction is None
+    clash = _rice_text("  compaction_dt_fraction: 0.2\n").replace("fill:\n", "fill:\n  compaction_dt_fraction: 0.15\n")
+    (msg,) = _problems(clash)
+    assert "fill.compaction_dt_fraction = 0.15 disagrees with preparation.compaction_dt_fraction" in msg
+    (msg,) = _problems(_rice_text("  compaction_dt_fraction: 0.25\n"))
+    assert "preparation.compaction_dt_fraction" in msg and "less than or equal to 0.2" in msg and "min(t_c, t_R)" in msg
+    (msg,) = _problems(_rice_text("  compaction_dt_fraction: 0\n"))
+    assert "preparation.compaction_dt_fraction" in msg and "greater than 0" in msg
+    poured = _rice_text("  compaction_dt_fraction: 0.2\n").replace("  orientation: isotropic\n  compaction_time: 0.03\n", "")
+    (msg,) = _problems(poured)
+    assert "preparation.compaction_dt_fraction = 0.2 applies to orientation: isotropic only" in msg
+    plain = (DATA / "tiny_rice.yaml").read_text().replace("fill:\n", "fill:\n  compaction_dt_fraction: 0.2\n")
+    (msg,) = _problems(plain)
+    assert "fill.compaction_dt_fraction = 0.2 applies to fill.orientation: isotropic only" in msg
+
+
+def test_compaction_dt_fraction_sets_the_compaction_and_tap_step_only():
+    """The compaction runs at dt = compaction_dt_fraction x min(t_c, t_R) (here t_R, the Rayleigh
+    time pi r sqrt(rho / G) / (0.1631 nu + 0.8766), G = E / (2 (1 + nu)), is the smaller), so its
+    fixed length (compaction_time 0.03 s, before the cloud lands: it ends by time) takes
+    round(0.03 s / dt) steps, half as many at 0.2 as at the run's 0.1; a tap steps
+    ceil(4 v / g / dt). The default (null) leaves the compaction at the run's own dt, and in both
+    cases the rebuilt Simulation, which settles and drives, keeps the run's dt."""
+    from splitcell.simulation import Simulation
+
+    recs, run_dt = {}, {}
+    for f in (None, 0.2):
+        prep = "  isotropy_tolerance: null\n  compaction_taps: 1\n" + (f"  compaction_dt_fraction: {f}\n" if f else "")
+        sc = parse_scene(_rice_text(prep), DATA / "x.yaml")
+        sim = Simulation(sc, "cpu", graphs=False)
+        run_dt[f] = sim.dt
+        recs[f] = sim.prepare()
+        assert sim.dt == run_dt[f]  # the settling and the drive: the run's dt
+    m, p = sc.material, sc.particles
+    t_r = math.pi * 0.5 * p.diameter * math.sqrt(m.density / (m.youngs_modulus / (2 * (1 + m.poisson_ratio)))) / (
+        0.1631 * m.poisson_ratio + 0.8766)
+    assert sim.timestep.rayleigh_time < sim.timestep.contact_time  # so min(t_c, t_R) = t_R
+    base, half = recs[None], recs[0.2]
+    assert run_dt[None] == run_dt[0.2] == pytest.approx(0.1 * t_r, rel=1e-12)
+    assert base["dt_s"] == run_dt[None] and base["dt_fraction"] == 0.1 and base["dt_source"] == "run.dt_fraction"
+    assert half["dt_s"] == pytest.approx(0.2 * t_r, rel=1e-12) and half["dt_fraction"] == 0.2
+    assert half["dt_source"] == "fill.compaction_dt_fraction"
+    for rec in (base, half):
+        assert not rec["settled"]
+        taps = rec["taps"]
+        n_tap = math.ceil(4 * taps["speed_m_s"] / 9.81 / rec["dt_s"])
+        assert taps["steps_per_tap"] == n_tap
+        assert rec["steps"] == round(0.03 / rec["dt_s"]) + n_tap
+        assert rec["time_s"] == pytest.approx(rec["steps"] * rec["dt_s"], rel=1e-9)
+    compaction = {k: r["steps"] - r["taps"]["steps_per_tap"] for k, r in recs.items()}
+    assert abs(compaction[None] - 2 * compaction[0.2]) <= 1, compaction  # rounding of each count: at most 1/2 step

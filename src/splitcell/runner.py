@@ -888,7 +888,8 @@ class Runner:
             "drive_start_s": t_drive,
             "preparation": {
                 "orientation": sc.fill.orientation,
-                **({"compaction_rotation": sc.fill.compaction_rotation} if sc.fill.orientation == "isotropic" else {}),
+                **({"compaction_rotation": sc.fill.compaction_rotation,
+                    "compaction_dt_fraction": sc.fill.compaction_dt_fraction} if sc.fill.orientation == "isotropic" else {}),
                 "insert_packing_fraction": sc.fill.insert_packing_fraction,
                 "settle_energy": sc.fill.settle_energy,
                 "rest_s": sc.drive.start,

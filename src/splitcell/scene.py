@@ -308,6 +308,14 @@ class Fill(_Strict):
         "loosely) or free (they turn while frictionless: a denser bed, whose orientations may drift from isotropic; "
         "the drift is recorded and bounded by fill.isotropy_tolerance). Spheres: no difference"
     )
+    compaction_dt_fraction: Annotated[float, Field(gt=0.0, le=0.2)] | None = Field(
+        None, description="orientation: isotropic: the time step of the frictionless compaction and its taps, as a "
+        "fraction of min(Hertz contact time t_c, Rayleigh time t_R) like run.dt_fraction (dimensionless, > 0, at most "
+        "0.2; the compaction's dt in s is this x min(t_c, t_R), recorded in summary.json compaction.dt_s). A "
+        "cost-saving choice: friction is off and the rotation frozen while compacting, so only the normal contact "
+        "must be resolved. null: the run's own dt (run.dt_fraction, or run.dt where given). The settling with "
+        "friction and the drive keep the run's dt"
+    )
     compaction_taps: Annotated[int, Field(ge=0)] = Field(
         0, description="orientation: isotropic: taps after the frictionless compaction (0: none). A tap gives every "
         "free grain an upward velocity sqrt(2 g A) (A = fill.tap_height) and lets the bed fly and land for "
@@ -344,10 +352,10 @@ class Preparation(_Strict):
     disc's rate expressed as the disc angle (or the nominal strain) it covers, so that every rate
     and every sample reaches Omega after the same displacement. Given, it sets fill.orientation,
     fill.compaction_time, fill.compaction_rotation, fill.isotropy_tolerance, fill.compaction_taps,
-    fill.tap_height, fill.insert_packing_fraction, fill.settle_energy, fill.settle_max_time, drive.start and
+    fill.compaction_dt_fraction, fill.tap_height, fill.insert_packing_fraction, fill.settle_energy, fill.settle_max_time, drive.start and
     drive.ramp (those keys may then be left out; given, they must agree; fill.compaction_time may give
     the compaction's length where preparation.compaction_time is left out, and likewise
-    fill.compaction_rotation, fill.isotropy_tolerance, fill.compaction_taps and fill.tap_height). Split-bottom
+    fill.compaction_dt_fraction, fill.compaction_rotation, fill.isotropy_tolerance, fill.compaction_taps and fill.tap_height). Split-bottom
     cell only."""
 
     orientation: Literal["poured", "isotropic"] = Field(
@@ -363,6 +371,11 @@ class Preparation(_Strict):
         "frozen", description="orientation: isotropic: frozen (the clumps cannot turn while compacting: orientations "
         "kept exactly, a loose bed) or free (they turn while frictionless: denser, orientations may drift, bounded by "
         "isotropy_tolerance); fill.compaction_rotation"
+    )
+    compaction_dt_fraction: Annotated[float, Field(gt=0.0, le=0.2)] | None = Field(
+        None, description="orientation: isotropic: the compaction's (and its taps') time step as a fraction of "
+        "min(t_c, t_R), dimensionless, at most 0.2 (null: the run's dt; settling and drive keep the run's dt); "
+        "fill.compaction_dt_fraction"
     )
     compaction_taps: Annotated[int, Field(ge=0)] = Field(
         0, description="orientation: isotropic: taps after the frictionless compaction, each an upward velocity "
@@ -399,6 +412,10 @@ class Preparation(_Strict):
         if self.compaction_time is not None and self.orientation != "isotropic":
             raise ValueError(f"preparation.compaction_time = {self.compaction_time} s applies to orientation: isotropic "
                              "only; remove it or set preparation.orientation: isotropic")
+        if self.compaction_dt_fraction is not None and self.orientation != "isotropic":
+            raise ValueError(f"preparation.compaction_dt_fraction = {self.compaction_dt_fraction} applies to orientation: "
+                             "isotropic only (a poured fill is not compacted); remove it or set preparation.orientation: "
+                             "isotropic")
         if self.compaction_taps and self.orientation != "isotropic":
             raise ValueError(f"preparation.compaction_taps = {self.compaction_taps} applies to orientation: isotropic "
                              "only (a poured fill is not compacted); remove it or set preparation.orientation: isotropic")
@@ -582,6 +599,10 @@ class Scene(_Strict):
             raise ValueError(f"fill.compaction_time = {self.fill.compaction_time} s applies to fill.orientation: isotropic "
                              "only (a poured fill is not compacted); remove it or set the orientation to isotropic "
                              "(fill.orientation, or preparation.orientation where a preparation block is given)")
+        if self.fill.compaction_dt_fraction is not None and orientation != "isotropic":
+            raise ValueError(f"fill.compaction_dt_fraction = {self.fill.compaction_dt_fraction} applies to fill.orientation: "
+                             "isotropic only (a poured fill is not compacted); remove it or set the orientation to "
+                             "isotropic (fill.orientation, or preparation.orientation where a preparation block is given)")
         if self.fill.compaction_taps and orientation != "isotropic":
             raise ValueError(f"fill.compaction_taps = {self.fill.compaction_taps} applies to fill.orientation: isotropic "
                              "only (a poured fill is not compacted); remove it or set the orientation to isotropic")
@@ -638,6 +659,7 @@ class Scene(_Strict):
         wanted = [
             (self.fill, "fill", "orientation", p.orientation, "orientation"),
             (self.fill, "fill", "compaction_time", p.compaction_time, "compaction_time"),
+            (self.fill, "fill", "compaction_dt_fraction", p.compaction_dt_fraction, "compaction_dt_fraction"),
             (self.fill, "fill", "compaction_rotation", p.compaction_rotation, "compaction_rotation"),
             (self.fill, "fill", "isotropy_tolerance", p.isotropy_tolerance, "isotropy_tolerance"),
             (self.fill, "fill", "compaction_taps", p.compaction_taps, "compaction_taps"),
@@ -651,6 +673,9 @@ class Scene(_Strict):
         if p.compaction_time is None and self.fill.compaction_time is not None:
             # the preparation leaves the compaction's length at its default: fill.compaction_time may give it
             wanted = [w for w in wanted if w[2] != "compaction_time"]
+        if p.compaction_dt_fraction is None and self.fill.compaction_dt_fraction is not None:
+            # likewise the compaction's time step: fill.compaction_dt_fraction may give it
+            wanted = [w for w in wanted if w[2] != "compaction_dt_fraction"]
         for key in ("compaction_rotation", "isotropy_tolerance", "compaction_taps", "tap_height"):  # likewise: the fill key gives it where preparation does not
             if key not in p.model_fields_set and key in self.fill.model_fields_set:
                 wanted = [w for w in wanted if w[2] != key]

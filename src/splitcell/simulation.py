@@ -295,13 +295,19 @@ def compact_isotropic(scene: Scene, lay: Layout, device: str, *, graphs: bool | 
     t_fall) or after fill.compaction_time (default 2 t_fall, at most fill.settle_max_time): a frictionless bed creeps on, denser,
     long after it has landed (tiny rice cell, 150 clumps: its mean height fell 11% between 1 and 3
     t_fall with the kinetic energy still 30 to 130 x the settle limit), so the criterion alone would run
-    to settle_max_time. Returns the layout of the compacted clumps (the inserted
-    cloud's top and the container are kept, so dt and the settle rule are those of the poured
-    fill) and a record (simulated time, steps, final kinetic energy, whether it settled)."""
+    to settle_max_time. The time step is the run's (the cloud's top and the container are kept,
+    so dt and the settle rule are those of the poured fill) unless fill.compaction_dt_fraction
+    gives the compaction (and its taps) their own, that fraction x min(t_c, t_R): friction is off
+    and the rotation frozen, so the tangential (Rayleigh) limit that sets the drive's dt does not
+    bind here. Returns the layout of the compacted clumps and a record (simulated time, steps,
+    dt and its fraction, final kinetic energy, whether it settled)."""
     sc = scene.model_copy(deep=True)
     sc.material.friction = 0.0
     sc.material.wall_friction = 0.0
     sc.fill.orientation = "poured"
+    cdt = scene.fill.compaction_dt_fraction
+    if cdt is not None:  # the compaction's own time step (friction off, rotation frozen: the normal contact binds)
+        sc.run.dt_fraction, sc.run.dt = cdt, None
     sim = Simulation(sc, device, lay, graphs=graphs)
     m = sim.model
     if m.clump_count and scene.fill.compaction_rotation == "frozen":  # free: the clumps' own inertia
@@ -321,7 +327,7 @@ def compact_isotropic(scene: Scene, lay: Layout, device: str, *, graphs: bool | 
         ke = sim.stepper.series(sim.state, sim.contacts)["kinetic_energy"]
         if not math.isfinite(ke):
             raise SetupError(f"the isotropic compaction went unstable at t = {sim.state.time:.4g} s (kinetic energy "
-                             f"{ke}); try a smaller run.dt_fraction or fill.orientation: poured")
+                             f"{ke}); try a smaller {_dt_key(scene)} or fill.orientation: poured")
         if sim.state.step >= min(n_min, n_max) and ke < ke_limit:
             settled = True
             break
@@ -339,10 +345,21 @@ def compact_isotropic(scene: Scene, lay: Layout, device: str, *, graphs: bool | 
         z0, z1 = lay.x[lay.free, 2], x[lay.free, 2]
     out = Layout(x, lay.radius, lay.kind, lay.cloud_top, lay.container_height, bodies, lay.fill_height,
                  rebuild=lay.rebuild)
-    return out, {"time_s": sim.state.time, "steps": sim.state.step, "kinetic_energy_J": ke,
+    ts = sim.timestep
+    return out, {"time_s": sim.state.time, "steps": sim.state.step, "dt_s": ts.dt,
+                 "dt_fraction": ts.fraction if not ts.by_hand else ts.dt / min(ts.contact_time, ts.rayleigh_time),
+                 "dt_source": "fill.compaction_dt_fraction" if cdt is not None else ("run.dt" if ts.by_hand else "run.dt_fraction"),
+                 "kinetic_energy_J": ke,
                  "settle_limit_J": ke_limit, "settled": settled, "free_fall_time_s": t_fall,
                  "mean_height_m": {"inserted": float(np.mean(z0)), "compacted": float(np.mean(z1))},
                  **({"taps": taps} if taps is not None else {})}
+
+
+def _dt_key(scene: Scene) -> str:
+    """The key that sets the compaction's time step (named in its instability errors)."""
+    if scene.fill.compaction_dt_fraction is not None:
+        return "fill.compaction_dt_fraction (preparation.compaction_dt_fraction)"
+    return "run.dt" if scene.run.dt is not None else "run.dt_fraction"
 
 
 def _tap(sim: Simulation, scene: Scene, every: int) -> dict:
@@ -373,7 +390,7 @@ def _tap(sim: Simulation, scene: Scene, every: int) -> dict:
         ke = sim.stepper.series(st, sim.contacts)["kinetic_energy"]
         if not math.isfinite(ke):
             raise SetupError(f"a compaction tap went unstable at t = {st.time:.4g} s (kinetic energy {ke}); try a "
-                             "smaller fill.tap_height or run.dt_fraction")
+                             f"smaller fill.tap_height or {_dt_key(scene)}")
         z = st.body_positions()[:, 2] if m.clump_count else st.positions()[: m.free_count, 2]
         heights.append(float(np.mean(z)))
     return {"count": scene.fill.compaction_taps, "height_m": height, "speed_m_s": v_tap, "time_s": st.time - t0,
