@@ -4,21 +4,25 @@
 #   - the time step: run.dt_fraction 0.05, 0.1 (the scenes' value, the reference), 0.2 (the schema's upper bound)
 #   - the softened stiffness: material.youngs_modulus 5 MPa (the scenes' value: the reference run above) and
 #     1.25 MPa (a quarter: the Rayleigh time and dt double; dt_fraction stays 0.1)
-# A ladder is not a Cartesian product: two entries of the one scene file, each with a grid of its own
-# (docs/campaigns.md), so 3 + 1 = 4 runs and no combined (dt, E) variant. Every run differs from the
-# reference (dt_fraction 0.1, E 5 MPa) only in the one key: same seed, same fill, same protocol;
-# `splitcell paper` finds them by comparing the runs' resolved scene.yaml (docs/paper.md, Checks).
-# No mustard run: the torque reference is switched off in all four alike (M_inf is the raw plateau).
-#   splitcell campaign campaigns/paper_checks.yaml --validate        # the 4 runs checked on the CPU (~5 s)
+#   - the isotropic compaction's time step (issue 19): preparation.compaction_dt_fraction 0.2 (the compaction
+#     and its taps at 0.2 x min(t_c, t_R); settling and drive at the run's 0.1) against null (the scenes': the
+#     compaction at the run's dt, the reference run above)
+# A ladder is not a Cartesian product: three entries of the one scene file, each with a grid of its own
+# (docs/campaigns.md), so 3 + 1 + 1 = 5 runs and no combined variant. Every run differs from the
+# reference (dt_fraction 0.1, E 5 MPa, compaction dt null) only in the one key: same seed, same fill, same
+# protocol; `splitcell paper` finds them by comparing the runs' resolved scene.yaml (docs/paper.md, Checks).
+# No mustard run: the torque reference is switched off in all five alike (M_inf is the raw plateau).
+#   splitcell campaign campaigns/paper_checks.yaml --validate        # the 5 runs checked on the CPU (~5 s)
 #   splitcell campaign campaigns/paper_checks.yaml                   # the runs (GPU)
 #   splitcell paper runs/paper_figures runs/paper_checks --out docs/paper   # the checks section, error_vs_time.png
 # Expected cost on one H200 (from docs/examples/protocol_h200, strain 15: setup 17 s, compaction 16 s and
 # settling 8 s at dt_fraction 0.1, 0.82 ms of loop per drive step, 117k drive steps): at strain 8 about
 # 95 s for the reference, 170 s at dt_fraction 0.05 (twice the steps of the preparation and drive), 60 s at
-# dt_fraction 0.2 and 60 s at 1.25 MPa: about 6.5 min in all, plus the kernel compilation on a cold cache.
+# dt_fraction 0.2 and 60 s at 1.25 MPa; compaction_dt_fraction 0.2 halves the compaction's steps (~29.7k ->
+# ~14.9k at L/d 3.4): about 95 - 8 = 87 s; about 8 min in all, plus the kernel compilation on a cold cache.
 # An H100 has not timed this set; the costs `splitcell paper` reports are those of the card each run records.
 name: paper_checks
-description: dt ladder (dt_fraction 0.05, 0.1, 0.2) and softer grains (E 1.25 MPa) for rice L/d 3.4 at 4.2 rad/s, one fill, strain 8
+description: dt ladder (dt_fraction 0.05, 0.1, 0.2), softer grains (E 1.25 MPa) and the compaction at dt_fraction 0.2 for rice L/d 3.4 at 4.2 rad/s, one fill, strain 8
 scenes:
   - scene: ../scenes/paper/rice34.yaml   # the dt ladder; 0.1 is the reference (the scenes' value)
     grid:
@@ -26,6 +30,9 @@ scenes:
   - scene: ../scenes/paper/rice34.yaml   # the stiffness check, at the scenes' dt_fraction 0.1
     grid:
       material.youngs_modulus: [1.25e+6] # Pa (YAML needs the exponent sign for a float); the reference is the 5 MPa run of the ladder
+  - scene: ../scenes/paper/rice34.yaml   # the compaction's own time step; the reference is the ladder's 0.1 run (null)
+    grid:
+      preparation.compaction_dt_fraction: [0.2]  # x min(t_c, t_R), dimensionless; the drive stays at run.dt_fraction 0.1
 set:
   run.duration.strain: 8.0               # nominal strain (the scenes: 15); steady window = its second half
   outputs.vtk.every: null                # HDF5 only: GPU servers often lack pyvista

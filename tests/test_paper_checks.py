@@ -48,7 +48,7 @@ def check_run(root: Path, name: str, *, dtf=0.1, E=5.0e6, theta=(15.0, 14.0), er
     sc["run"]["duration"]["strain"] = strain
     for k, v in scene_changes.items():
         sec, key = k.split("__")
-        sc[sec][key] = v
+        sc.setdefault(sec, {})[key] = v
     (d / "scene.yaml").write_text(yaml.safe_dump(sc))
     return d
 
@@ -220,21 +220,24 @@ def test_paper_command_writes_checks(tmp_path, capsys):
 
 
 def test_paper_checks_campaign_plans():
-    """campaigns/paper_checks.yaml: four runs of rice34 at 4.2 rad/s, one seed, each differing from the
-    reference (the scenes' dt_fraction 0.1, E 5 MPa) in one key only, found as one check group."""
+    """campaigns/paper_checks.yaml: five runs of rice34 at 4.2 rad/s, one seed, each differing from the
+    reference (the scenes' dt_fraction 0.1, E 5 MPa, compaction dt null) in one key only, found as one
+    check group."""
     from splitcell.campaign import plan
 
     pl = plan(ROOT / "campaigns" / "paper_checks.yaml")
-    assert len(pl.runs) == 4
+    assert len(pl.runs) == 5
     scenes = [yaml.safe_load(r.yaml_text) for r in pl.runs]
     assert len({paper.check_scene_key(s) for s in scenes}) == 1  # the same scene, seed, protocol apart from the keys
-    vals = sorted((s["run"]["dt_fraction"], s["material"]["youngs_modulus"]) for s in scenes)
-    assert vals == [(0.05, 5e6), (0.1, 1.25e6), (0.1, 5e6), (0.2, 5e6)]
+    vals = sorted((s["run"]["dt_fraction"], s["material"]["youngs_modulus"], s["preparation"]["compaction_dt_fraction"] or 0.0)
+                  for s in scenes)
+    assert vals == [(0.05, 5e6, 0.0), (0.1, 1.25e6, 0.0), (0.1, 5e6, 0.0), (0.1, 5e6, 0.2), (0.2, 5e6, 0.0)]
+    assert all(s["fill"]["compaction_dt_fraction"] == s["preparation"]["compaction_dt_fraction"] for s in scenes)
     assert {s["fill"]["seed"] for s in scenes} == {1} and {s["drive"]["omega"] for s in scenes} == {4.2}
     assert all(s["measurements"]["torque_reference"] is None for s in scenes)
     runs = [paper.Run(Path(r.id), r.id, {}, {}, {}, "rice", "rice", 3.4, 4.2, 1, s) for r, s in zip(pl.runs, scenes)]
     (g,) = paper.check_table(paper.find_checks(runs))
-    assert sorted(c["check"] for c in g["comparisons"]) == ["dt", "dt", "stiffness"]
+    assert sorted(c["check"] for c in g["comparisons"]) == ["compaction_dt", "dt", "dt", "stiffness"]
 
 
 def test_default_reference_is_the_paper_scenes():
@@ -242,3 +245,34 @@ def test_default_reference_is_the_paper_scenes():
         sc = yaml.safe_load(f.read_text())
         assert float(sc["run"]["dt_fraction"]) == paper.CHECK_REFERENCE["run.dt_fraction"], f
         assert float(sc["material"]["youngs_modulus"]) == paper.CHECK_REFERENCE["material.youngs_modulus"], f
+        assert (sc.get("preparation") or {}).get("compaction_dt_fraction") is None  # the compaction at the run's dt
+        assert (sc.get("fill") or {}).get("compaction_dt_fraction") is None
+        assert paper.CHECK_REFERENCE["preparation.compaction_dt_fraction"] is None
+
+
+def test_compaction_dt_check(tmp_path):
+    """preparation.compaction_dt_fraction (issue 19): a run with 0.2 (the resolved scene gives it in
+    the preparation block and in fill) against the reference, whose scene has it null, is a check
+    'compaction_dt' of its own (its fill mirror is not a difference of the scene); a reference
+    whose scene predates the key (absent) counts as null; the dt ladder's runs (null) stay 'dt'
+    checks of one key. Claim row theta_insensitive_compaction_dt: 'disagree' past 2 sigma."""
+    iso = {"preparation__orientation": "isotropic"}
+    check_run(tmp_path, "ref", **iso)  # an older scene: the keys absent
+    check_run(tmp_path, "dt02", dtf=0.2, preparation__compaction_dt_fraction=None, fill__compaction_dt_fraction=None, **iso)
+    check_run(tmp_path, "cdt02", theta=(15.1, 14.9), preparation__compaction_dt_fraction=0.2, fill__compaction_dt_fraction=0.2, **iso)
+    runs, checks = _checks(tmp_path)
+    (g,) = checks
+    assert g["reference"]["runs"] == ["ref"] and g["reference"]["compaction_dt_fraction"] is None
+    by = {c["runs"][0]: c for c in g["comparisons"]}
+    c = by["cdt02"]
+    assert c["check"] == "compaction_dt" and c["keys"] == ["preparation.compaction_dt_fraction"]
+    assert c["values"] == {"preparation.compaction_dt_fraction": 0.2} and c["variant"].endswith("compaction dt_fraction 0.2")
+    assert by["dt02"]["check"] == "dt" and by["dt02"]["keys"] == ["run.dt_fraction"]
+    q = c["quantities"]["theta_bulk"]
+    assert q["difference"] == pytest.approx(0.9) and q["z"] == pytest.approx(0.9 / math.hypot(0.15, 0.15)) and q["verdict"] == "sensitive"
+    rows = paper.claims(runs, paper.point_table(runs))
+    r = _claim(rows, "theta_insensitive_compaction_dt")
+    assert r["verdict"] == "disagree" and r["statistic"]["comparisons"] == 2 and "null (the run's dt)" in r["paper"]
+    assert _claim(rows, "theta_insensitive_dt")["verdict"] == "agree"
+    md = "\n".join(paper.checks_markdown(checks, {"check_sigmas": 2.0}))
+    assert "preparation.compaction_dt_fraction = null (the run's dt)" in md and "| cdt02 | 0.1 | 5e+06 | 0.2 |" in md

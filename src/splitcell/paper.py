@@ -505,8 +505,14 @@ def time_budget(runs: list[Run], target: float = TARGET_DEG) -> list[dict]:
 
 
 # Runs that differ from a reference only in one of these keys are checks of that choice (campaigns/paper_checks.yaml).
-CHECK_KEYS = {"run.dt_fraction": "dt", "material.youngs_modulus": "stiffness"}
-CHECK_REFERENCE = {"run.dt_fraction": 0.1, "material.youngs_modulus": 5.0e6}  # the paper scenes' values (test_paper checks them)
+CHECK_KEYS = {"run.dt_fraction": "dt", "material.youngs_modulus": "stiffness",
+              "preparation.compaction_dt_fraction": "compaction_dt"}
+# the paper scenes' values (test_paper_checks checks them); None: the key is null (the compaction at the run's own dt)
+CHECK_REFERENCE = {"run.dt_fraction": 0.1, "material.youngs_modulus": 5.0e6, "preparation.compaction_dt_fraction": None}
+CHECK_NULLABLE = ("preparation.compaction_dt_fraction",)  # null (or absent: older scenes) is a value of its own, not missing
+CHECK_MIRRORS = ("fill.compaction_dt_fraction",)  # the preparation block's copy in a resolved scene: dropped with its key
+CHECK_WHAT = {"dt": "the time step (run.dt_fraction)", "stiffness": "the softened stiffness (material.youngs_modulus)",
+              "compaction_dt": "the isotropic compaction's time step (preparation.compaction_dt_fraction)"}
 CHECK_SIGMAS = 2.0  # a quantity is insensitive when |variant - reference| <= CHECK_SIGMAS combined standard errors
 CHECK_IGNORED = ("name", "description", "assumptions", "device", "fill.seed")  # not compared (the seeds are combined)
 MIN_WINDOW_TAU = 10.0  # error ~ 1/sqrt(window) is drawn solid from a window of this many autocorrelation strains
@@ -538,19 +544,29 @@ def check_scene_key(scene: dict) -> str | None:
     if not scene:
         return None
     s = copy.deepcopy(scene)
-    for k in (*CHECK_IGNORED, *CHECK_KEYS):
+    for k in (*CHECK_IGNORED, *CHECK_KEYS, *CHECK_MIRRORS):
         _drop(s, k)
     return json.dumps(s, sort_keys=True, default=str)
 
 
 def check_values(run: Run) -> tuple | None:
-    """(run.dt_fraction, material.youngs_modulus) of the run's scene, None where one is missing."""
+    """(run.dt_fraction, material.youngs_modulus, preparation.compaction_dt_fraction) of the run's
+    scene, None where one of the first two is missing; the compaction's is None where null or absent
+    (the compaction at the run's own dt)."""
     vals = tuple(_num(_get(run.scene, k)) for k in CHECK_KEYS)
-    return None if None in vals else vals
+    return None if any(v is None for k, v in zip(CHECK_KEYS, vals) if k not in CHECK_NULLABLE) else vals
+
+
+def _close(a: float | None, b: float | None) -> bool:
+    return a is None and b is None or (a is not None and b is not None and math.isclose(a, b, rel_tol=1e-9))
 
 
 def _same(a: tuple, b: tuple) -> bool:
-    return all(math.isclose(x, y, rel_tol=1e-9) for x, y in zip(a, b))
+    return all(_close(x, y) for x, y in zip(a, b))
+
+
+def _order(kv: tuple) -> tuple:
+    return tuple(-math.inf if x is None else x for x in kv[0])  # null (the run's dt) first
 
 
 @dataclass
@@ -571,7 +587,7 @@ def find_checks(runs: list[Run], reference: dict | None = None) -> list[CheckGro
     """Groups of runs with equal scenes apart from run.dt_fraction, material.youngs_modulus (and the
     seed, name, description, assumptions, device), with two or more distinct (dt_fraction, E); the
     reference variant is the one with `reference`'s values (default CHECK_REFERENCE, the paper scenes')."""
-    ref = tuple(float({**CHECK_REFERENCE, **(reference or {})}[k]) for k in CHECK_KEYS)
+    ref = tuple(_num({**CHECK_REFERENCE, **(reference or {})}[k]) for k in CHECK_KEYS)
     by_key: dict[str, list[Run]] = {}
     for r in runs:
         key = check_scene_key(r.scene)
@@ -587,7 +603,7 @@ def find_checks(runs: list[Run], reference: dict | None = None) -> list[CheckGro
         if len(variants) < 2:
             continue
         rk = next((k for k in variants if _same(k, ref)), None)
-        groups.append(CheckGroup(rs, dict(sorted(variants.items())), rk))
+        groups.append(CheckGroup(rs, dict(sorted(variants.items(), key=_order)), rk))
     return groups
 
 
@@ -611,15 +627,20 @@ def split_checks(runs: list[Run], groups: list[CheckGroup]) -> tuple[list[Run], 
 
 
 def _cost_row(r: Run) -> dict:
-    dtf, E = check_values(r) or (None, None)
-    return {"run": r.id, "seed": r.seed, "dt_fraction": dtf, "youngs_modulus_Pa": E, "dt_s": r.value("dt_s")[0],
+    dtf, E, cdt = check_values(r) or (None, None, None)
+    return {"run": r.id, "seed": r.seed, "dt_fraction": dtf, "youngs_modulus_Pa": E, "compaction_dt_fraction": cdt,
+            "dt_s": r.value("dt_s")[0],
             "steps": r.value("steps")[0], "wall_s": r.value("wall_s")[0], "time_to_result_s": r.time_to_result[0],
             "time_to_result_source": r.time_to_result[1],
             "wall_per_sim_s": r.wall_per_sim_s, "max_overlap_ratio": r.value("max_overlap")[0], "device": r.device}
 
 
 def _variant_label(v: tuple) -> str:
-    return f"dt_fraction {v[0]:g}, E {v[1] / 1e6:g} MPa"
+    return f"dt_fraction {v[0]:g}, E {v[1] / 1e6:g} MPa" + (f", compaction dt_fraction {v[2]:g}" if v[2] is not None else "")
+
+
+def _ref_text(v: float | None) -> str:
+    return "null (the run's dt)" if v is None else f"{v:g}"
 
 
 def check_table(groups: list[CheckGroup], sigmas: float = CHECK_SIGMAS, reference: dict | None = None) -> list[dict]:
@@ -633,22 +654,24 @@ def check_table(groups: list[CheckGroup], sigmas: float = CHECK_SIGMAS, referenc
     for g in groups:
         row: dict[str, Any] = {"sample": g.sample, "material": g.runs[0].material, "aspect_ratio": g.runs[0].aspect,
                                "omega_rad_s": g.runs[0].omega, "sigmas": sigmas,
-                               "variants": [{"dt_fraction": k[0], "youngs_modulus_Pa": k[1], "runs": [r.id for r in rs]}
+                               "variants": [{"dt_fraction": k[0], "youngs_modulus_Pa": k[1], "compaction_dt_fraction": k[2],
+                                             "runs": [r.id for r in rs]}
                                             for k, rs in g.variants.items()],
                                "costs": [_cost_row(r) for rs in g.variants.values() for r in rs], "comparisons": []}
         if g.reference is None:
             row["reference"] = None
-            row["note"] = ("no run has the reference values (" + ", ".join(f"{k} = {ref_values[k]:g}" for k in keys)
+            row["note"] = ("no run has the reference values (" + ", ".join(f"{k} = {_ref_text(ref_values[k])}" for k in keys)
                            + "): no comparison (give the reference with --check-reference KEY=VALUE)")
             out.append(row)
             continue
         ref_runs = g.variants[g.reference]
-        row["reference"] = {"dt_fraction": g.reference[0], "youngs_modulus_Pa": g.reference[1], "runs": [r.id for r in ref_runs],
+        row["reference"] = {"dt_fraction": g.reference[0], "youngs_modulus_Pa": g.reference[1],
+                            "compaction_dt_fraction": g.reference[2], "runs": [r.id for r in ref_runs],
                             "dirs": [str(r.dir) for r in ref_runs]}
         for v, rs in g.variants.items():
             if v == g.reference:
                 continue
-            diff_keys = [k for k, a, b in zip(keys, v, g.reference) if not math.isclose(a, b, rel_tol=1e-9)]
+            diff_keys = [k for k, a, b in zip(keys, v, g.reference) if not _close(a, b)]
             check = " and ".join(CHECK_KEYS[k] for k in diff_keys)
             comp: dict[str, Any] = {"check": check, "keys": diff_keys, "variant": _variant_label(v), "reference": _variant_label(g.reference),
                                     "values": {k: v[keys.index(k)] for k in diff_keys},
@@ -676,11 +699,11 @@ def check_table(groups: list[CheckGroup], sigmas: float = CHECK_SIGMAS, referenc
 def _check_claim(checks: list[dict], check: str, key: str, sigmas: float, reference: dict | None = None) -> dict:
     from scipy.stats import norm
 
-    what = {"dt": "the time step (run.dt_fraction)", "stiffness": "the softened stiffness (material.youngs_modulus)"}[check]
-    value = float({**CHECK_REFERENCE, **(reference or {})}[key])
-    whose = "the scenes'" if value == CHECK_REFERENCE[key] else "the reference (--check-reference)"
+    what = CHECK_WHAT[check]
+    value = _num({**CHECK_REFERENCE, **(reference or {})}[key])
+    whose = "the scenes'" if _close(value, CHECK_REFERENCE[key]) else "the reference (--check-reference)"
     row = _row(f"theta_insensitive_{check}", f"theta_av insensitive to {what}",
-               f"- (a cost-saving choice of the simulation: {whose} {key} = {value:g})",
+               f"- (a cost-saving choice of the simulation: {whose} {key} = {_ref_text(value)})",
                f"every surface and bulk theta_av of a run differing from the reference only in {key} within {sigmas:g} combined "
                f"sigma of the reference's; with n such differences a chance 'disagree' has probability 1 - {norm.cdf(sigmas) - norm.sf(sigmas):.3f}^n")
     zs = []
@@ -777,7 +800,7 @@ def error_vs_time(fig_runs: list[Run], groups: list[CheckGroup], target: float =
         for v, rs in g.variants.items():
             series.append(({"kind": "check", "label": f"{g.sample}, {_variant_label(v)}" + (" (reference)" if v == g.reference else ""),
                             "material": g.runs[0].material, "aspect_ratio": g.runs[0].aspect, "omega_rad_s": g.runs[0].omega,
-                            "dt_fraction": v[0], "youngs_modulus_Pa": v[1]}, rs))
+                            "dt_fraction": v[0], "youngs_modulus_Pa": v[1], "compaction_dt_fraction": v[2]}, rs))
     out = []
     for head, rs in series:
         qs = {}
@@ -1114,7 +1137,7 @@ def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour
     rows.append(row if row["ours"] is not None else _missing(row, "an orientation transient (orientation_evolution) of an elongated sample"))
 
     # 8. the cost-saving choices: theta_av insensitive to dt and to the stiffness (campaigns/paper_checks.yaml)
-    for check, key in (("dt", "run.dt_fraction"), ("stiffness", "material.youngs_modulus")):
+    for key, check in CHECK_KEYS.items():
         rows.append(_check_claim(checks, check, key, check_sigmas, check_reference))
     return rows
 
@@ -1482,7 +1505,7 @@ def make_paper(paths: list[str | Path], out: str | Path, *, k: float = K_ALIGN, 
     bad = [k_ for k_ in ref if k_ not in CHECK_KEYS]
     if bad:
         raise PaperError(f"--check-reference {bad[0]}: not a checked key; allowed: {', '.join(CHECK_KEYS)} (e.g. run.dt_fraction=0.1)")
-    bad = [k_ for k_, v in ref.items() if not (math.isfinite(v) and v > 0)]
+    bad = [k_ for k_, v in ref.items() if not (v is None and k_ in CHECK_NULLABLE) and not (v is not None and math.isfinite(v) and v > 0)]
     if bad:
         raise PaperError(f"--check-reference {bad[0]}={ref[bad[0]]:g}: must be a finite number > 0 (e.g. run.dt_fraction=0.1, "
                          "material.youngs_modulus=5e6 in Pa)")
@@ -1579,7 +1602,7 @@ def readme(meta: dict, rows: list[dict], points: list[dict], bands: list[dict], 
 def checks_markdown(checks: list[dict], meta: dict) -> list[str]:
     ref = meta.get("check_reference") or CHECK_REFERENCE
     L = ["", f"## Checks of the cost-saving choices (insensitive: |difference| <= {meta.get('check_sigmas', CHECK_SIGMAS):g} combined sigma)", "",
-         "Runs that differ from a reference (" + ", ".join(f"{k} = {v:g}" for k, v in ref.items()) + ") only in one of these keys "
+         "Runs that differ from a reference (" + ", ".join(f"{k} = {_ref_text(v)}" for k, v in ref.items()) + ") only in one of these keys "
          "and the seed (their scene.yaml compared); campaigns/paper_checks.yaml makes them. Errors: each variant's seeds combined "
          "as the figure points'; combined error sqrt(e_ref^2 + e_var^2) (the runs are independent fills: same seed and "
          "protocol, but the trajectories part with dt or E)."]
@@ -1596,10 +1619,12 @@ def checks_markdown(checks: list[dict], meta: dict) -> list[str]:
                 d = "-" if q.get("difference") is None else _fmt(q["difference"]) + (f" +- {_fmt(q['error'], '.2g')}" if q.get("error") else "")
                 L.append(f"| {c['check']} | {c['variant']} | {q['label']} ({q['unit']}) | {_V(q['reference']).text()} | "
                          f"{_V(q['variant']).text()} | {d} | {_fmt(q.get('z'), '.2f')} | **{q['verdict']}** |")
-        L += ["", "| run | dt_fraction | E (Pa) | dt (s) | steps | loop wall (s) | time to result (s) | wall s per simulated s | max overlap / d | device |",
-              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+        L += ["", "| run | dt_fraction | E (Pa) | compaction dt_fraction | dt (s) | steps | loop wall (s) | time to result (s) | "
+              "wall s per simulated s | max overlap / d | device |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
         for r in g["costs"]:
-            L.append(f"| {r['run']} | {_fmt(r['dt_fraction'])} | {_fmt(r['youngs_modulus_Pa'])} | {_fmt(r['dt_s'])} | {_fmt(r['steps'], '.0f')} | "
+            cdt = "run's" if r.get("compaction_dt_fraction") is None else _fmt(r["compaction_dt_fraction"])
+            L.append(f"| {r['run']} | {_fmt(r['dt_fraction'])} | {_fmt(r['youngs_modulus_Pa'])} | {cdt} | {_fmt(r['dt_s'])} | {_fmt(r['steps'], '.0f')} | "
                      f"{_fmt(r['wall_s'], '.0f')} | {_fmt(r['time_to_result_s'], '.0f')} | {_fmt(r['wall_per_sim_s'])} | "
                      f"{_fmt(r['max_overlap_ratio'])} | {r['device']} |")
     return L
