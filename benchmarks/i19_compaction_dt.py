@@ -61,7 +61,7 @@ def one(path: Path, seed: int, fraction: float, compaction_only: bool) -> dict:
         s = json.loads((Path(tmp) / "run" / "summary.json").read_text())
     ds = s["drive_start"]
     return {"seed": seed, "fraction": fraction, "wall_s": time.perf_counter() - t0, "run_dt_s": s.get("dt_s"),
-            "compaction_wall_s": (s.get("timings_s") or {}).get("compaction (fill.orientation: isotropic)"),
+            "compaction_wall_s": ((s.get("timings_s") or {}).get("phases") or {}).get("compaction (fill.orientation: isotropic)"),
             "compaction": _comp(s["preparation"]["compaction"]),
             "drive_start": {"time_s": ds["time_s"], "phi_bulk": ds["packing_fraction_bulk"]["value"],
                             "lz2": ds["order"]["lz2"], "lz2_error": ds["order"]["lz2_error"], "S": ds["order"]["S"]}}

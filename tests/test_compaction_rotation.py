@@ -227,3 +227,45 @@ def test_compaction_dt_fraction_sets_the_compaction_and_tap_step_only():
         assert rec["time_s"] == pytest.approx(rec["steps"] * rec["dt_s"], rel=1e-9)
     compaction = {k: r["steps"] - r["taps"]["steps_per_tap"] for k, r in recs.items()}
     assert abs(compaction[None] - 2 * compaction[0.2]) <= 1, compaction  # rounding of each count: at most 1/2 step
+
+
+# Seed-to-seed spread of the compacted bed in tests/data/rice_iso_small.yaml (about 190 rice clumps, E 5 MPa),
+# measured over fill seeds 1-16 at compaction_dt_fraction 0.1 (benchmarks/i19_compaction_dt.py --scene
+# tests/data/rice_iso_small.yaml --compaction-only; docs/physics.md, Preparation): sample standard deviations.
+SMALL_CELL_SEED_SD = {"phi_bulk": 0.0137, "mean_height_m": 0.147e-3}
+
+
+def test_compaction_at_twice_the_dt_packs_the_same_bed():
+    """The compacted bed (fill seed 1 of tests/data/rice_iso_small.yaml, compaction only, about 10 s
+    on one core) at compaction_dt_fraction 0.2 against the run's 0.1: bulk packing fraction (the
+    drive start's measure, frames.BULK_DEFINITION), mean clump height, <l_z^2>.
+
+    The bound. The two compactions start from the same inserted cloud but part within steps (the
+    dt differs), so if the outcome does not depend on dt their results are at most two independent
+    draws of the seed-to-seed distribution: their difference has standard deviation at most
+    sqrt(2) sigma_seed, with sigma_seed measured over 16 fill seeds (SMALL_CELL_SEED_SD). The test
+    allows 3 sqrt(2) sigma_seed (a chance failure below 0.3% for a normal spread): 0.058 in the
+    bulk packing, 0.62 mm in the mean height (the pairs' own difference scatters less, 0.12 mm:
+    the shared cloud correlates them, so that bound is conservative). Over the 16 seeds the
+    largest differences were 0.038 and 0.24 mm, and the mean differences -0.0024 +- 0.0046 and
+    -0.010 +- 0.030 mm (docs/physics.md): this one-seed test catches a gross dependence (an
+    unstable or overlapping compaction at the larger dt), the ensemble bounds a smaller one.
+    Frozen rotation keeps <l_z^2> the inserted value at either dt (float32 rounding only)."""
+    from splitcell.simulation import Simulation
+
+    recs = {}
+    for f in (0.1, 0.2):
+        sc = parse_scene((DATA / "rice_iso_small.yaml").read_text(), DATA / "x.yaml",
+                         overrides=[f"preparation.compaction_dt_fraction={f}"])
+        recs[f] = Simulation(sc, "cpu", graphs=False).prepare()
+    a, b = recs[0.1], recs[0.2]
+    assert b["steps"] < 0.51 * a["steps"] and b["dt_fraction"] == 0.2
+    for rec in (a, b):  # the cloud has landed and compacted: far below the inserted mean height
+        assert rec["mean_height_m"]["compacted"] < 0.5 * rec["mean_height_m"]["inserted"]
+    k = 3.0 * math.sqrt(2.0)
+    d_phi = b["packing_fraction_bulk"]["value"] - a["packing_fraction_bulk"]["value"]
+    assert abs(d_phi) <= k * SMALL_CELL_SEED_SD["phi_bulk"], d_phi
+    d_h = b["mean_height_m"]["compacted"] - a["mean_height_m"]["compacted"]
+    assert abs(d_h) <= k * SMALL_CELL_SEED_SD["mean_height_m"], d_h
+    assert b["compacted"]["lz2"] == pytest.approx(a["compacted"]["lz2"], abs=1e-6)
+    assert a["compacted"]["lz2"] == pytest.approx(a["inserted"]["lz2"], abs=1e-6)
