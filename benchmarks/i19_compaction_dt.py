@@ -9,6 +9,10 @@ statistical error) and S. Wall seconds of the compaction (timings_s) too. CPU.
 
     python benchmarks/i19_compaction_dt.py [--scene S] [--seeds 3 4 5] [--fractions 0.1 0.2 0.3] [--out J]
         [--compaction-only]   (stop after the compaction: no settling, no drive)
+    python benchmarks/i19_compaction_dt.py --summary RESULT.json [...]   (the table of docs/physics.md)
+
+Results (2026-12-15, CPU): benchmarks/results/i19_compaction_dt_small_cpu.json (tests/data/rice_iso_small.yaml,
+seeds 1-16, compaction only) and i19_compaction_dt_i15small_cpu.json (i15_small, seeds 3-11, to the drive start).
 
 A fraction above the schema's 0.2 (the stable bound contact.STABLE_FRACTION of a hand dt) is set
 past validation, to see whether the compaction is still stable there; the option itself refuses it.
@@ -74,6 +78,36 @@ def _comp(c: dict) -> dict:
             "S": (c.get("compacted") or {}).get("S")}
 
 
+def summarize(paths: list[Path]) -> None:
+    """Per fraction: mean, seed-to-seed sd and standard error over the seeds, and the seed-paired
+    difference to the smallest fraction (mean +- its standard error, sd, largest |difference|)."""
+    import math
+
+    rows = [r for p in paths for r in json.loads(Path(p).read_text())["rows"] if "error" not in r]
+    fr = sorted({r["fraction"] for r in rows})
+    seeds = sorted({r["seed"] for r in rows})
+    by = {(r["seed"], r["fraction"]): r for r in rows}
+    parts = [("compaction", "phi_bulk", 1.0), ("compaction", "mean_height_m", 1e3)]  # the height in mm
+    if all("drive_start" in r for r in rows):
+        parts += [("drive_start", "phi_bulk", 1.0), ("drive_start", "lz2", 1.0), ("drive_start", "S", 1.0)]
+    print(f"seeds {seeds}")
+    for part, k, sc in parts:
+        for f in fr:
+            v = [by[(s, f)][part][k] * sc for s in seeds if (s, f) in by]
+            line = (f"{part}.{k}{' (mm)' if sc != 1 else ''} at {f:g}: mean {statistics.mean(v):.4f}, sd {statistics.stdev(v):.4f}, "
+                    f"s.e. {statistics.stdev(v) / math.sqrt(len(v)):.4f} (n = {len(v)})")
+            if f != fr[0]:
+                dd = [(by[(s, f)][part][k] - by[(s, fr[0])][part][k]) * sc for s in seeds if (s, f) in by and (s, fr[0]) in by]
+                line += (f"; minus {fr[0]:g}, paired: {statistics.mean(dd):+.4f} +- {statistics.stdev(dd) / math.sqrt(len(dd)):.4f} "
+                         f"(sd {statistics.stdev(dd):.4f}, largest {max(abs(x) for x in dd):.4f})")
+            print(line)
+    for f in fr:
+        w = [by[(s, f)].get("compaction_wall_s") for s in seeds if (s, f) in by]
+        w = [x for x in w if x is not None]
+        steps = [by[(s, f)]["compaction"]["steps"] for s in seeds if (s, f) in by]
+        print(f"at {f:g}: compaction steps {statistics.mean(steps):.0f}" + (f", wall {statistics.mean(w):.1f} s (n = {len(w)})" if w else ""))
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scene", type=Path, default=ROOT / "benchmarks" / "scenes" / "i15_small.yaml")
@@ -81,7 +115,11 @@ def main() -> int:
     ap.add_argument("--fractions", type=float, nargs="+", default=[0.1, 0.2, 0.3])
     ap.add_argument("--compaction-only", action="store_true")
     ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--summary", type=Path, nargs="+", default=None, help="summarize these result files (no runs)")
     a = ap.parse_args()
+    if a.summary:
+        summarize(a.summary)
+        return 0
     rows = []
     for seed in a.seeds:
         for f in a.fractions:
