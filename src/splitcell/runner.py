@@ -243,7 +243,8 @@ class Runner:
                     rec = self.sim.prepare()
                 if rec is not None and progress:
                     lz = f", <l_z^2> {rec['compacted']['lz2']:.4f} (inserted {rec['inserted']['lz2']:.4f})" if "compacted" in rec else ""
-                    print(f"isotropic compaction (frictionless, rotation {rec['rotation']}): {rec['time_s']:.4g} s, {rec['steps']} steps{lz}")
+                    own = f" at dt {rec['dt_s']:.3e} s ({rec['dt_source']} {rec['dt_fraction']:g})" if rec.get("dt_source") == "fill.compaction_dt_fraction" else ""
+                    print(f"isotropic compaction (frictionless, rotation {rec['rotation']}): {rec['time_s']:.4g} s, {rec['steps']} steps{own}{lz}")
                 # the compacted bed is what settles and is driven: checked again (its overlaps, its elastic energy)
                 self.stability = self._preflight(printed, where="the compacted bed (fill.orientation: isotropic)")
         self.out.mkdir(parents=True, exist_ok=True)  # only once the scene is known to be runnable
