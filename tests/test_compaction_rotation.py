@@ -163,3 +163,109 @@ def test_compaction_taps_validation_and_frozen_taps_keep_orientations():
     assert taps["count"] == 2 and len(taps["mean_height_m"]) == 2
     assert taps["speed_m_s"] == pytest.approx(math.sqrt(2 * 9.81 * 0.25 * 0.004), rel=1e-12)
     assert taps["steps_per_tap"] == math.ceil(4 * taps["speed_m_s"] / 9.81 / sim.dt)
+
+
+def test_compaction_dt_fraction_validation_mirrors_the_fill_key():
+    """preparation/fill.compaction_dt_fraction (issue 19): default null (the run's dt), set through
+    the preparation block onto fill like compaction_time (fill alone may give it; given in both
+    places they must agree), bounded like run.dt_fraction (> 0, at most 0.2), isotropic only."""
+    from splitcell.scene import scene_to_yaml
+
+    assert parse_scene(_rice_text(), "x.yaml").fill.compaction_dt_fraction is None
+    sc = parse_scene(_rice_text("  compaction_dt_fraction: 0.2\n"), "x.yaml")
+    assert sc.fill.compaction_dt_fraction == 0.2 and sc.preparation.compaction_dt_fraction == 0.2
+    assert parse_scene(scene_to_yaml(sc)) == sc  # the resolved scene, which lists both, reads back
+    sc = parse_scene(_rice_text().replace("fill:\n", "fill:\n  compaction_dt_fraction: 0.15\n"), "x.yaml")
+    assert sc.fill.compaction_dt_fraction == 0.15 and sc.preparation.compaction_dt_fraction is None
+    clash = _rice_text("  compaction_dt_fraction: 0.2\n").replace("fill:\n", "fill:\n  compaction_dt_fraction: 0.15\n")
+    (msg,) = _problems(clash)
+    assert "fill.compaction_dt_fraction = 0.15 disagrees with preparation.compaction_dt_fraction" in msg
+    (msg,) = _problems(_rice_text("  compaction_dt_fraction: 0.25\n"))
+    assert "preparation.compaction_dt_fraction" in msg and "less than or equal to 0.2" in msg and "min(t_c, t_R)" in msg
+    (msg,) = _problems(_rice_text("  compaction_dt_fraction: 0\n"))
+    assert "preparation.compaction_dt_fraction" in msg and "greater than 0" in msg
+    poured = _rice_text("  compaction_dt_fraction: 0.2\n").replace("  orientation: isotropic\n  compaction_time: 0.03\n", "")
+    (msg,) = _problems(poured)
+    assert "preparation.compaction_dt_fraction = 0.2 applies to orientation: isotropic only" in msg
+    plain = (DATA / "tiny_rice.yaml").read_text().replace("fill:\n", "fill:\n  compaction_dt_fraction: 0.2\n")
+    (msg,) = _problems(plain)
+    assert "fill.compaction_dt_fraction = 0.2 applies to fill.orientation: isotropic only" in msg
+
+
+def test_compaction_dt_fraction_sets_the_compaction_and_tap_step_only():
+    """The compaction runs at dt = compaction_dt_fraction x min(t_c, t_R) (here t_R, the Rayleigh
+    time pi r sqrt(rho / G) / (0.1631 nu + 0.8766), G = E / (2 (1 + nu)), is the smaller), so its
+    fixed length (compaction_time 0.03 s, before the cloud lands: it ends by time) takes
+    round(0.03 s / dt) steps, half as many at 0.2 as at the run's 0.1; a tap steps
+    ceil(4 v / g / dt). The default (null) leaves the compaction at the run's own dt, and in both
+    cases the rebuilt Simulation, which settles and drives, keeps the run's dt."""
+    from splitcell.simulation import Simulation
+
+    recs, run_dt = {}, {}
+    for f in (None, 0.2):
+        prep = "  isotropy_tolerance: null\n  compaction_taps: 1\n" + (f"  compaction_dt_fraction: {f}\n" if f else "")
+        sc = parse_scene(_rice_text(prep), DATA / "x.yaml")
+        sim = Simulation(sc, "cpu", graphs=False)
+        run_dt[f] = sim.dt
+        recs[f] = sim.prepare()
+        assert sim.dt == run_dt[f]  # the settling and the drive: the run's dt
+    m, p = sc.material, sc.particles
+    t_r = math.pi * 0.5 * p.diameter * math.sqrt(m.density / (m.youngs_modulus / (2 * (1 + m.poisson_ratio)))) / (
+        0.1631 * m.poisson_ratio + 0.8766)
+    assert sim.timestep.rayleigh_time < sim.timestep.contact_time  # so min(t_c, t_R) = t_R
+    base, half = recs[None], recs[0.2]
+    assert run_dt[None] == run_dt[0.2] == pytest.approx(0.1 * t_r, rel=1e-12)
+    assert base["dt_s"] == run_dt[None] and base["dt_fraction"] == 0.1 and base["dt_source"] == "run.dt_fraction"
+    assert half["dt_s"] == pytest.approx(0.2 * t_r, rel=1e-12) and half["dt_fraction"] == 0.2
+    assert half["dt_source"] == "fill.compaction_dt_fraction"
+    for rec in (base, half):
+        assert not rec["settled"]
+        taps = rec["taps"]
+        n_tap = math.ceil(4 * taps["speed_m_s"] / 9.81 / rec["dt_s"])
+        assert taps["steps_per_tap"] == n_tap
+        assert rec["steps"] == round(0.03 / rec["dt_s"]) + n_tap
+        assert rec["time_s"] == pytest.approx(rec["steps"] * rec["dt_s"], rel=1e-9)
+    compaction = {k: r["steps"] - r["taps"]["steps_per_tap"] for k, r in recs.items()}
+    assert abs(compaction[None] - 2 * compaction[0.2]) <= 1, compaction  # rounding of each count: at most 1/2 step
+
+
+# Seed-to-seed spread of the compacted bed in tests/data/rice_iso_small.yaml (about 190 rice clumps, E 5 MPa),
+# measured over fill seeds 1-16 at compaction_dt_fraction 0.1 (benchmarks/i19_compaction_dt.py --scene
+# tests/data/rice_iso_small.yaml --compaction-only; docs/physics.md, Preparation): sample standard deviations.
+SMALL_CELL_SEED_SD = {"phi_bulk": 0.0137, "mean_height_m": 0.147e-3}
+
+
+def test_compaction_at_twice_the_dt_packs_the_same_bed():
+    """The compacted bed (fill seed 1 of tests/data/rice_iso_small.yaml, compaction only, about 10 s
+    on one core) at compaction_dt_fraction 0.2 against the run's 0.1: bulk packing fraction (the
+    drive start's measure, frames.BULK_DEFINITION), mean clump height, <l_z^2>.
+
+    The bound. The two compactions start from the same inserted cloud but part within steps (the
+    dt differs), so if the outcome does not depend on dt their results are at most two independent
+    draws of the seed-to-seed distribution: their difference has standard deviation at most
+    sqrt(2) sigma_seed, with sigma_seed measured over 16 fill seeds (SMALL_CELL_SEED_SD). The test
+    allows 3 sqrt(2) sigma_seed (a chance failure below 0.3% for a normal spread): 0.058 in the
+    bulk packing, 0.62 mm in the mean height (the pairs' own difference scatters less, 0.12 mm:
+    the shared cloud correlates them, so that bound is conservative). Over the 16 seeds the
+    largest differences were 0.038 and 0.24 mm, and the mean differences -0.0024 +- 0.0046 and
+    -0.010 +- 0.030 mm (docs/physics.md): this one-seed test catches a gross dependence (an
+    unstable or overlapping compaction at the larger dt), the ensemble bounds a smaller one.
+    Frozen rotation keeps <l_z^2> the inserted value at either dt (float32 rounding only)."""
+    from splitcell.simulation import Simulation
+
+    recs = {}
+    for f in (0.1, 0.2):
+        sc = parse_scene((DATA / "rice_iso_small.yaml").read_text(), DATA / "x.yaml",
+                         overrides=[f"preparation.compaction_dt_fraction={f}"])
+        recs[f] = Simulation(sc, "cpu", graphs=False).prepare()
+    a, b = recs[0.1], recs[0.2]
+    assert b["steps"] < 0.51 * a["steps"] and b["dt_fraction"] == 0.2
+    for rec in (a, b):  # the cloud has landed and compacted: far below the inserted mean height
+        assert rec["mean_height_m"]["compacted"] < 0.5 * rec["mean_height_m"]["inserted"]
+    k = 3.0 * math.sqrt(2.0)
+    d_phi = b["packing_fraction_bulk"]["value"] - a["packing_fraction_bulk"]["value"]
+    assert abs(d_phi) <= k * SMALL_CELL_SEED_SD["phi_bulk"], d_phi
+    d_h = b["mean_height_m"]["compacted"] - a["mean_height_m"]["compacted"]
+    assert abs(d_h) <= k * SMALL_CELL_SEED_SD["mean_height_m"], d_h
+    assert b["compacted"]["lz2"] == pytest.approx(a["compacted"]["lz2"], abs=1e-6)
+    assert a["compacted"]["lz2"] == pytest.approx(a["inserted"]["lz2"], abs=1e-6)

@@ -243,7 +243,8 @@ class Runner:
                     rec = self.sim.prepare()
                 if rec is not None and progress:
                     lz = f", <l_z^2> {rec['compacted']['lz2']:.4f} (inserted {rec['inserted']['lz2']:.4f})" if "compacted" in rec else ""
-                    print(f"isotropic compaction (frictionless, rotation {rec['rotation']}): {rec['time_s']:.4g} s, {rec['steps']} steps{lz}")
+                    own = f" at dt {rec['dt_s']:.3e} s ({rec['dt_source']} {rec['dt_fraction']:g})" if rec.get("dt_source") == "fill.compaction_dt_fraction" else ""
+                    print(f"isotropic compaction (frictionless, rotation {rec['rotation']}): {rec['time_s']:.4g} s, {rec['steps']} steps{own}{lz}")
                 # the compacted bed is what settles and is driven: checked again (its overlaps, its elastic energy)
                 self.stability = self._preflight(printed, where="the compacted bed (fill.orientation: isotropic)")
         self.out.mkdir(parents=True, exist_ok=True)  # only once the scene is known to be runnable
@@ -888,7 +889,8 @@ class Runner:
             "drive_start_s": t_drive,
             "preparation": {
                 "orientation": sc.fill.orientation,
-                **({"compaction_rotation": sc.fill.compaction_rotation} if sc.fill.orientation == "isotropic" else {}),
+                **({"compaction_rotation": sc.fill.compaction_rotation,
+                    "compaction_dt_fraction": sc.fill.compaction_dt_fraction} if sc.fill.orientation == "isotropic" else {}),
                 "insert_packing_fraction": sc.fill.insert_packing_fraction,
                 "settle_energy": sc.fill.settle_energy,
                 "rest_s": sc.drive.start,
