@@ -214,6 +214,21 @@ MUTATIONS = [
     ("resume_phases_last_invocation", "src/splitcell/runner.py", "        whole = dict(before)\n",
      "        whole = {}\n", ["tests/test_faults.py::test_resume_adds_the_phases_the_checkpoint_carries", "tests/test_run.py::test_resume_equals_uninterrupted"],
      "a resumed run's phases (and total) without the invocations before the resume"),
+    ("excess_bin_error_uncorrelated", "src/splitcell/paper.py",
+     "            errs.append(sig / math.sqrt(len(yi)))",
+     "            errs.append(sig / math.sqrt(2.0 * len(yi)))",
+     ["tests/test_paper.py::test_excess_bins_read_back_the_model"],
+     "the torque-excess bins' error too small by sqrt(2) (the figure's error bars)"),
+    ("packing_evolution_no_tau", "src/splitcell/cells/split_bottom_analysis.py",
+     "        f = math.sqrt(max(1.0, 2.0 * tau)) if tau is not None else 1.0",
+     "        f = 1.0",
+     ["tests/test_analysis.py::test_packing_evolution_errors_count_correlated_samples"],
+     "packing_evolution's bin errors without the sqrt(2 tau_int) of correlated samples"),
+    ("compaction_dt_ignored", "src/splitcell/simulation.py",
+     "        sc.run.dt_fraction, sc.run.dt = cdt, None",
+     "        pass",
+     ["tests/test_compaction_rotation.py::test_compaction_dt_fraction_sets_the_compaction_and_tap_step_only"],
+     "preparation.compaction_dt_fraction parsed and recorded but the compaction stepped at the run's dt"),
 ]
 
 COPY = ["src", "kernels", "tests", "scenes", "campaigns", "benchmarks", "pyproject.toml"]  # campaigns: tests read campaigns/*.yaml

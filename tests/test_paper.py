@@ -250,7 +250,11 @@ def _excess_run(root, name, seed, amp, gt, sigma, tau_rows=2.0):
 def test_excess_bins_read_back_the_model(tmp_path):
     """The binned torque excess of the figure: each bin's mean is the model's mean over the bin
     within 3 of its stated errors in nearly every bin (a decaying excess and a deficit), and the
-    stated error is the noise's: the bins' pulls have a spread near 1 (0.6-1.5 over 2 x 3 runs of 22 bins; an error without the sqrt(2 tau) of the correlated rows would give about 1.8)."""
+    stated error is the noise's: the bins' pulls have a spread near 1. Expected about 0.95 (the
+    variance of the mean of 12-50 AR(1) rows is 0.84-0.98 of 2 tau_int sigma^2 / n), measured 0.87
+    over 2 x 3 runs of 22 bins; the spread of 132 pulls is uncertain by about 6%, so 0.7-1.15 holds
+    at 3-4 of those. An error too small by sqrt(2) gives about 1.23, one without the sqrt(2 tau) of
+    the correlated rows 1.76."""
     import numpy as np
 
     pulls = []
@@ -267,7 +271,7 @@ def test_excess_bins_read_back_the_model(tmp_path):
     pulls = np.asarray(pulls)
     assert len(pulls) > 100
     assert np.mean(np.abs(pulls) < 3) > 0.97
-    assert 0.6 < np.std(pulls) < 1.5
+    assert 0.7 < np.std(pulls) < 1.15
 
 
 def test_excess_points_combine_seeds(tmp_path):
