@@ -5,7 +5,9 @@
 #     bash benchmarks/offline/install.sh && export PYTHONPATH=/tmp/proj:/tmp/site
 set -e
 t0=$(date +%s)
-(cd /tmp/wk && cat warp.part0* > $(cat NAME) && python3 -m pip install -q --no-index --no-deps --no-compile --target /tmp/site $(cat NAME) extra/*.whl $(ls dask/*.whl pytest/*.whl 2>/dev/null))
+# a wheel found in two folders (packaging is in dask/ and pytest/) makes pip refuse the whole
+# install (session 7: "Cannot install packaging 26.4 and packaging 26.4"): each file name once
+(cd /tmp/wk && cat warp.part0* > $(cat NAME) && python3 -m pip install -q --no-index --no-deps --no-compile --target /tmp/site $(cat NAME) $(ls extra/*.whl dask/*.whl pytest/*.whl 2>/dev/null | awk -F/ '!seen[$NF]++'))
 python3 -m pip install -q --no-deps --no-index --no-build-isolation --target /tmp/proj .
 export PYTHONPATH=/tmp/proj:/tmp/site
 python3 -c "import warp, distributed, splitcell; print('warp', warp.__version__, 'distributed', distributed.__version__)"
