@@ -247,32 +247,38 @@ def test_default_reference_is_the_paper_scenes():
         assert float(sc["material"]["youngs_modulus"]) == paper.CHECK_REFERENCE["material.youngs_modulus"], f
         assert (sc.get("preparation") or {}).get("compaction_dt_fraction") is None  # the compaction at the run's dt
         assert (sc.get("fill") or {}).get("compaction_dt_fraction") is None
-        assert paper.CHECK_REFERENCE["preparation.compaction_dt_fraction"] is None
+        assert paper.CHECK_REFERENCE["fill.compaction_dt_fraction"] is None
 
 
 def test_compaction_dt_check(tmp_path):
-    """preparation.compaction_dt_fraction (issue 19): a run with 0.2 (the resolved scene gives it in
-    the preparation block and in fill) against the reference, whose scene has it null, is a check
-    'compaction_dt' of its own (its fill mirror is not a difference of the scene); a reference
+    """compaction_dt_fraction (issue 19): a run with 0.2 (the resolved scene gives it in the
+    preparation block and in fill), and one that sets it in fill alone (preparation null: the
+    value the compaction uses is fill's), against the reference, whose scene has it null, are
+    checks 'compaction_dt' of their own (the preparation copy is not a difference of the scene); a reference
     whose scene predates the key (absent) counts as null; the dt ladder's runs (null) stay 'dt'
     checks of one key. Claim row theta_insensitive_compaction_dt: 'disagree' past 2 sigma."""
     iso = {"preparation__orientation": "isotropic"}
     check_run(tmp_path, "ref", **iso)  # an older scene: the keys absent
     check_run(tmp_path, "dt02", dtf=0.2, preparation__compaction_dt_fraction=None, fill__compaction_dt_fraction=None, **iso)
     check_run(tmp_path, "cdt02", theta=(15.1, 14.9), preparation__compaction_dt_fraction=0.2, fill__compaction_dt_fraction=0.2, **iso)
+    check_run(tmp_path, "cdt02f", theta=(15.1, 14.9), preparation__compaction_dt_fraction=None, fill__compaction_dt_fraction=0.2,
+              seed=7, **iso)
     runs, checks = _checks(tmp_path)
     (g,) = checks
     assert g["reference"]["runs"] == ["ref"] and g["reference"]["compaction_dt_fraction"] is None
     by = {c["runs"][0]: c for c in g["comparisons"]}
     c = by["cdt02"]
-    assert c["check"] == "compaction_dt" and c["keys"] == ["preparation.compaction_dt_fraction"]
-    assert c["values"] == {"preparation.compaction_dt_fraction": 0.2} and c["variant"].endswith("compaction dt_fraction 0.2")
+    assert c["check"] == "compaction_dt" and c["keys"] == ["fill.compaction_dt_fraction"]
+    assert c["values"] == {"fill.compaction_dt_fraction": 0.2} and c["variant"].endswith("compaction dt_fraction 0.2")
+    assert "cdt02f" in c["runs"]  # the fill-only run is the same variant (another seed), not pooled with the reference
     assert by["dt02"]["check"] == "dt" and by["dt02"]["keys"] == ["run.dt_fraction"]
     q = c["quantities"]["theta_bulk"]
-    assert q["difference"] == pytest.approx(0.9) and q["z"] == pytest.approx(0.9 / math.hypot(0.15, 0.15)) and q["verdict"] == "sensitive"
+    # the variant's two seeds agree exactly: its error is their own 0.15 / sqrt(2) (paper.combine)
+    assert q["difference"] == pytest.approx(0.9) and q["z"] == pytest.approx(0.9 / math.hypot(0.15, 0.15 / math.sqrt(2)))
+    assert q["verdict"] == "sensitive"
     rows = paper.claims(runs, paper.point_table(runs))
     r = _claim(rows, "theta_insensitive_compaction_dt")
     assert r["verdict"] == "disagree" and r["statistic"]["comparisons"] == 2 and "null (the run's dt)" in r["paper"]
     assert _claim(rows, "theta_insensitive_dt")["verdict"] == "agree"
     md = "\n".join(paper.checks_markdown(checks, {"check_sigmas": 2.0}))
-    assert "preparation.compaction_dt_fraction = null (the run's dt)" in md and "| cdt02 | 0.1 | 5e+06 | 0.2 |" in md
+    assert "fill.compaction_dt_fraction = null (the run's dt)" in md and "| cdt02 | 0.1 | 5e+06 | 0.2 |" in md

@@ -338,7 +338,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="checks of dt, stiffness and compaction dt: insensitive when |variant - reference| <= this many combined standard errors (default 2)")
     pp.add_argument("--check-reference", action="append", metavar="KEY=VALUE",
                     help="the reference run of the checks (default run.dt_fraction=0.1, material.youngs_modulus=5e6 and "
-                    "preparation.compaction_dt_fraction null, the paper scenes')")
+                    "fill.compaction_dt_fraction null, the paper scenes')")
     pp.set_defaults(func=cmd_paper)
 
     k = sub.add_parser("keys", help="print the reference of every scene key (Markdown)")

@@ -503,13 +503,15 @@ def time_budget(runs: list[Run], target: float = TARGET_DEG) -> list[dict]:
 
 # Runs that differ from a reference only in one of these keys are checks of that choice (campaigns/paper_checks.yaml).
 CHECK_KEYS = {"run.dt_fraction": "dt", "material.youngs_modulus": "stiffness",
-              "preparation.compaction_dt_fraction": "compaction_dt"}
+              "fill.compaction_dt_fraction": "compaction_dt"}
 # the paper scenes' values (test_paper_checks checks them); None: the key is null (the compaction at the run's own dt)
-CHECK_REFERENCE = {"run.dt_fraction": 0.1, "material.youngs_modulus": 5.0e6, "preparation.compaction_dt_fraction": None}
-CHECK_NULLABLE = ("preparation.compaction_dt_fraction",)  # null (or absent: older scenes) is a value of its own, not missing
-CHECK_MIRRORS = ("fill.compaction_dt_fraction",)  # the preparation block's copy in a resolved scene: dropped with its key
+CHECK_REFERENCE = {"run.dt_fraction": 0.1, "material.youngs_modulus": 5.0e6, "fill.compaction_dt_fraction": None}
+CHECK_NULLABLE = ("fill.compaction_dt_fraction",)  # null (or absent: older scenes) is a value of its own, not missing
+# fill.compaction_dt_fraction is the value the compaction uses (the preparation block, where it gives one,
+# sets it; the fill key alone may too): its preparation copy is dropped with it from the comparison
+CHECK_MIRRORS = ("preparation.compaction_dt_fraction",)
 CHECK_WHAT = {"dt": "the time step (run.dt_fraction)", "stiffness": "the softened stiffness (material.youngs_modulus)",
-              "compaction_dt": "the isotropic compaction's time step (preparation.compaction_dt_fraction)"}
+              "compaction_dt": "the isotropic compaction's time step (fill.compaction_dt_fraction, set by preparation.compaction_dt_fraction)"}
 CHECK_SIGMAS = 2.0  # a quantity is insensitive when |variant - reference| <= CHECK_SIGMAS combined standard errors
 CHECK_IGNORED = ("name", "description", "assumptions", "device", "fill.seed")  # not compared (the seeds are combined)
 MIN_WINDOW_TAU = 10.0  # error ~ 1/sqrt(window) is drawn solid from a window of this many autocorrelation strains
@@ -547,7 +549,7 @@ def check_scene_key(scene: dict) -> str | None:
 
 
 def check_values(run: Run) -> tuple | None:
-    """(run.dt_fraction, material.youngs_modulus, preparation.compaction_dt_fraction) of the run's
+    """(run.dt_fraction, material.youngs_modulus, fill.compaction_dt_fraction) of the run's
     scene, None where one of the first two is missing; the compaction's is None where null or absent
     (the compaction at the run's own dt)."""
     vals = tuple(_num(_get(run.scene, k)) for k in CHECK_KEYS)
