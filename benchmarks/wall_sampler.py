@@ -3,14 +3,17 @@
     from wall_sampler import WallSampler
     with WallSampler(interval=0.005) as ws:
         Runner(...).run()
-    ws.report(top=25)  # dict: samples, seconds, self and inclusive shares per function
+    ws.report(top=25)  # dict: samples, charged seconds, self and inclusive seconds and shares per function
 
 A daemon thread reads sys._current_frames() of the thread that started it every `interval`
-seconds and counts, per sample, the innermost Python frame (self) and every distinct function
-on the stack (inclusive). Unlike cProfile it does not slow the profiled thread's Python down, and a
-wait inside a C call (a device->host copy, wp.synchronize, a GIL-free numpy loop) is charged to
-the Python function that made the call: the shares are of wall time, GPU waits included. The
-sampler thread itself takes the GIL briefly every interval (at 5 ms, well under 1% of a step loop).
+seconds and charges the wall time since its previous look to the innermost Python frame (self)
+and to every distinct function on the stack (inclusive). Unlike cProfile it does not slow the
+profiled thread's Python down, and a wait inside a C call that releases the GIL (a device->host
+copy, wp.synchronize, Warp's ctypes calls, large numpy loops) is charged to the Python function
+that made the call: the shares are of wall time, GPU waits included. A C call that HOLDS the GIL
+keeps the sampler from waking; the time it held is charged, at the sampler's next look, to
+whatever runs then (weighting by elapsed time keeps the total right, not always the name). The
+sampler thread itself takes the GIL briefly every interval (at 5 ms, well under 1% of a loop).
 """
 
 from __future__ import annotations
@@ -40,24 +43,29 @@ class WallSampler:
         self.self_counts: collections.Counter = collections.Counter()
         self.incl_counts: collections.Counter = collections.Counter()
         self.samples = 0
+        self.total = 0.0  # seconds charged (the sum over samples of the time since the previous look)
         self._stop = threading.Event()
         self._target = None
         self._thread = None
         self._t0 = self._t1 = 0.0
 
     def _run(self) -> None:
+        last = time.perf_counter()
         while not self._stop.wait(self.interval):
             frame = sys._current_frames().get(self._target)
+            now = time.perf_counter()
+            dt, last = now - last, now
             if frame is None:
                 continue
             self.samples += 1
-            self.self_counts[_name(frame.f_code)] += 1
+            self.total += dt
+            self.self_counts[_name(frame.f_code)] += dt
             seen = set()
             while frame is not None:
                 n = _name(frame.f_code)
                 if n not in seen:
                     seen.add(n)
-                    self.incl_counts[n] += 1
+                    self.incl_counts[n] += dt
                 frame = frame.f_back
 
     def __enter__(self) -> "WallSampler":
@@ -74,10 +82,11 @@ class WallSampler:
 
     def report(self, top: int = 30) -> dict:
         wall = self._t1 - self._t0
-        n = max(self.samples, 1)
+        tot = self.total if self.total > 0 else 1.0
 
         def rows(c):
-            return [{"function": k, "share": v / n, "seconds": wall * v / n} for k, v in c.most_common(top)]
+            return [{"function": k, "share": v / tot, "seconds": v} for k, v in c.most_common(top)]
 
-        return {"interval_s": self.interval, "samples": self.samples, "wall_s": wall, "self": rows(self.self_counts),
+        return {"interval_s": self.interval, "samples": self.samples, "wall_s": wall, "charged_s": self.total,
+                "self": rows(self.self_counts),
                 "inclusive": rows(self.incl_counts)}

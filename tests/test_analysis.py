@@ -324,9 +324,12 @@ def test_packing_evolution_follows_a_compacting_bed(tmp_path):
 def test_packing_evolution_errors_count_correlated_samples(tmp_path):
     """A steady bed whose packing fluctuates about 0.55 with AR(1) noise of correlation time 5
     samples (tau_int 5.0): the per-bin errors carry sqrt(2 tau_int), so the bins' pulls about 0.55
-    spread near 1 (0.6-1.6 over 3 runs x 20 bins; 1.13 over 8 runs); the plain standard error of ~10
-    correlated samples gave 2.44 over the same 8 runs. The recorded tau_int is above 1 (8 runs: 1.6-3.8,
-    below 5: the counts' Poisson noise is independent between samples, and 200 samples are few)."""
+    spread near 1: 1.02 over these 3 runs x 20 bins, 1.13 over 8 runs (above 1: tau_int is
+    estimated low from 200 samples, and each bin's own scatter of ~10 correlated samples is low).
+    The spread of 60 pulls is uncertain by about 9%, so 0.75-1.3 holds at about 3 of those; an
+    error with sqrt(tau_int) for sqrt(2 tau_int) gives 1.45, the plain standard error 2.44 (8 runs).
+    The recorded tau_int is above 1 (8 runs: 1.6-3.8, below 5: the counts' Poisson noise is
+    independent between samples, and 200 samples are few)."""
     rho, sd, N = math.exp(-1.0 / 5.0), 0.004, 200
     pulls, taus = [], []
     for seed in (1, 2, 3):
@@ -341,7 +344,7 @@ def test_packing_evolution_errors_count_correlated_samples(tmp_path):
         taus.append(pe["tau_int_samples"]["bulk"])
         pulls += [(q["value"] - 0.55) / q["error"] for q in pe["bulk"]]
     assert len(pulls) == 60 and all(1 < t < 10 for t in taus), taus
-    assert 0.6 < float(np.std(pulls)) < 1.6, np.std(pulls)
+    assert 0.75 < float(np.std(pulls)) < 1.3, np.std(pulls)
 
 
 def test_torque_transient_without_reference(tmp_path):

@@ -275,18 +275,34 @@ def test_excess_bins_read_back_the_model(tmp_path):
 
 
 def test_excess_points_combine_seeds(tmp_path):
-    """Seeds combined per bin (paper.combine): the mean of the seeds' bin means, N = 3 in every bin."""
+    """Seeds combined per bin (paper.combine) over every bin any run has: two runs to strain 16
+    and one to strain 8 without a recorded fit error give N = 3 up to strain 8 and N = 2 beyond,
+    each bin the mean of the runs that have it. The short run's error comes from its own excess
+    rows (sigma sqrt(2 tau_int) of their later half): within a factor 2 of the recorded one of the
+    same noise (a tau_int from ~200 rows is uncertain by ~25% in sqrt; without the sqrt(2 tau)
+    the ratio would be 1 / 2.02)."""
     import numpy as np
 
     for s in (1, 2, 3):
-        _excess_run(tmp_path, f"r{s}", s, 0.5, 0.8, 0.05)
-    runs = paper.find_runs([tmp_path])
-    x, vals = paper.excess_points(runs)
-    per = [paper.excess_bins(r) for r in runs]
-    assert len(x) == len(per[0][0]) and all(v.n == 3 for v in vals)
-    assert np.allclose([v.value for v in vals], np.mean([p[1] for p in per], axis=0))
-    # the error is at least the runs' mean own error / sqrt(3)
-    assert all(v.error >= np.mean([p[2][i] for p in per]) / math.sqrt(3) - 1e-12 for i, v in enumerate(vals))
+        d = _excess_run(tmp_path, f"r{s}", s, 0.5, 0.8, 0.05)
+        if s == 3:
+            res = json.loads((d / "results.json").read_text())
+            cur = res["torque"]["curve"]
+            keep = [i for i, g in enumerate(cur["strain"]) if g < 8.0]
+            for k in ("strain", "M_tilde", "reference_M_tilde"):
+                cur[k] = [cur[k][i] for i in keep]
+            del res["torque"]["fit"]["per_point_sigma"]
+            (d / "results.json").write_text(json.dumps(res))
+    runs = {r.dir.name: r for r in paper.find_runs([tmp_path])}
+    x, vals = paper.excess_points(list(runs.values()))
+    per = {k: paper.excess_bins(r) for k, r in runs.items()}
+    assert len(x) == len(per["r1"][0]) and len(per["r3"][0]) < len(x)
+    for xi, v in zip(x, vals):
+        have = [p for p in per.values() if np.any(np.isclose(p[0], xi))]
+        assert v.n == len(have) == (3 if xi < 8 else 2)
+        assert v.value == pytest.approx(np.mean([p[1][np.isclose(p[0], xi)][0] for p in have]))
+    short, full = per["r3"][2], per["r1"][2][: len(per["r3"][2])]
+    assert np.all(np.isfinite(short)) and np.all((short / full > 0.5) & (short / full < 2.0))
 
 
 def test_bad_input_refused(tmp_path, capsys):

@@ -42,6 +42,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from .runfolder import run_scene
+from .stats import autocorr_time
 from .transient import ensemble_curve, ensemble_value
 
 # ----------------------------------------------------------------------------- constants
@@ -1392,15 +1393,20 @@ EXCESS_FINE, EXCESS_FINE_TO, EXCESS_COARSE = 0.25, 2.0, 1.0
 
 def excess_bins(run: Run) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """The run's M~ - M~_ref binned in local strain: (bin centres, means, errors). The error is
-    torque.fit.per_point_sigma / sqrt(rows in the bin) (sigma sqrt(2 tau_int): correlated rows count
-    as 1 / (2 tau_int) independent ones); without that record, the rows' standard deviation / sqrt(rows)
-    (bins of one row: no error, NaN)."""
+    sigma sqrt(2 tau_int) / sqrt(rows in the bin) (correlated rows count as 1 / (2 tau_int)
+    independent ones), sigma sqrt(2 tau_int) being torque.fit.per_point_sigma (the excess's noise on
+    the plateau) or, where the run has no such record (a failed fit, an older run), the same from the
+    later half of the run's own excess rows with a line fitted out (stats.autocorr_time); NaN with
+    fewer than 16 rows there."""
     cur = _torque_excess(run)
     if cur is None:
         return None
     x, y = cur
     sig = _num(_get(run.res, "torque.fit.per_point_sigma"))
-    edges = np.r_[np.arange(0.0, EXCESS_FINE_TO, EXCESS_FINE), np.arange(EXCESS_FINE_TO, float(x.max()) + EXCESS_COARSE, EXCESS_COARSE)]
+    if sig is None:
+        sig = _point_sigma(y[len(y) // 2:])
+    edges = np.r_[np.arange(0.0, EXCESS_FINE_TO, EXCESS_FINE),
+                  np.arange(EXCESS_FINE_TO, math.floor(float(x.max())) + 1.0 + EXCESS_COARSE, EXCESS_COARSE)]
     idx = np.searchsorted(edges, x, side="right") - 1
     mids, means, errs = [], [], []
     for i in range(len(edges) - 1):
@@ -1409,28 +1415,38 @@ def excess_bins(run: Run) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
             continue
         mids.append(0.5 * (edges[i] + edges[i + 1]))
         means.append(float(np.mean(yi)))
-        if sig is not None:
-            errs.append(sig / math.sqrt(len(yi)))
-        else:
-            errs.append(float(np.std(yi, ddof=1)) / math.sqrt(len(yi)) if len(yi) > 1 else math.nan)
+        errs.append(sig / math.sqrt(len(yi)) if sig is not None else math.nan)
     return np.asarray(mids), np.asarray(means), np.asarray(errs)
+
+
+def _point_sigma(y: np.ndarray) -> float | None:
+    """sigma sqrt(2 tau_int) of rows y (a line fitted out): the per-row error of correlated rows."""
+    y = y[np.isfinite(y)]
+    if len(y) < 16:
+        return None
+    k = np.arange(len(y), dtype=float)
+    ac = autocorr_time(y - np.polyval(np.polyfit(k, y, 1), k), trend_terms=2)
+    v = math.sqrt(2.0 * max(ac.tau_int, 0.5) * ac.variance)
+    return v if math.isfinite(v) and v > 0 else None
 
 
 def excess_points(rs: list[Run]) -> tuple[np.ndarray, list[Value]]:
     """The seeds' binned excesses combined per bin (paper.combine: the mean, its error the larger of
-    the seed standard error and the runs' mean own error / sqrt(N)); the bins all runs share."""
+    the seed standard error and the runs' mean own error / sqrt(N)), over every bin any run has,
+    each from the runs that have it (Value.n: how many; runs of other lengths or with gaps)."""
     per = [b for b in (excess_bins(r) for r in rs) if b is not None]
     if not per:
         return np.array([]), []
-    common = sorted(set.intersection(*[set(np.round(m, 6)) for m, _, _ in per]))
+    centres = sorted(set().union(*[set(np.round(m, 6)) for m, _, _ in per]))
     vals = []
-    for c in common:
+    for c in centres:
         pairs = []
         for m, v, e in per:
-            j = int(np.argmin(np.abs(m - c)))
-            pairs.append((float(v[j]), None if not math.isfinite(e[j]) else float(e[j])))
+            j = np.flatnonzero(np.isclose(m, c, rtol=0.0, atol=1e-6))
+            if len(j):
+                pairs.append((float(v[j[0]]), None if not math.isfinite(e[j[0]]) else float(e[j[0]])))
         vals.append(combine(pairs))
-    return np.asarray(common, float), vals
+    return np.asarray(centres, float), vals
 
 
 def plot_torque_excess(runs: list[Run], path: Path) -> str | None:
@@ -1452,9 +1468,9 @@ def plot_torque_excess(runs: list[Run], path: Path) -> str | None:
         e = np.array([np.nan if v.error is None else v.error for v in vals], float)
         c = f"C{samples.index((mat, ar)) % 10}"
         mk = "osD^v"[oms.index(om) % 5] if om in oms else "o"  # marker: the rate; colour: the sample
-        n = max(v.n for v in vals)
+        n_lo, n_hi = min(v.n for v in vals), max(v.n for v in vals)
         a.errorbar(x, y, np.nan_to_num(e), fmt=mk, ms=4, color=c, capsize=2, lw=1,
-                   label=f"{mat} L/d {ar:g}, {om:g} rad/s (N = {n})")
+                   label=f"{mat} L/d {ar:g}, {om:g} rad/s (N = {n_hi if n_lo == n_hi else f'{n_lo}-{n_hi} by bin'})")
         pos = y > 0
         if pos.any():
             lo = np.minimum(np.nan_to_num(e[pos]), 0.9 * y[pos])  # a bar crossing zero is cut at 0.1 y on the log axis
@@ -1469,7 +1485,10 @@ def plot_torque_excess(runs: list[Run], path: Path) -> str | None:
             g = np.linspace(min(f0) if f0 else float(x[0]), float(x[-1]), 200)
             amp = mm.value - 1.0
             fit = amp * np.exp(-g / gt.value)
-            lab = (f"fit: M~_max = {mm.value:.2f} +- {mm.error or 0:.2f}, gamma_trans = {gt.value:.2f} +- {gt.error or 0:.2f}")
+            def pm(v):
+                return f"{v.value:.2f}" + (f" +- {v.error:.2f}" if v.error is not None else " (no error)")
+
+            lab = f"fit: M~_max = {pm(mm)}, gamma_trans = {pm(gt)}"
             a.plot(g, fit, "-", color=c, lw=1.2, alpha=0.8, label=lab)
             if amp > 0:
                 b.semilogy(g, fit, "-", color=c, lw=1.2, alpha=0.8)
