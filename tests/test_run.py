@@ -102,7 +102,8 @@ def test_resume_refuses_other_scene(full_run, tmp_path, capsys):
     other = tmp_path / "other.yaml"
     other.write_text(TINY.read_text().replace("omega: 5.0", "omega: 4.0"))
     assert main(["run", str(other), "--out", str(out_full), "--resume", "--quiet"]) == 2
-    assert "the scene differs" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "the scene differs" in err and "(drive.omega)" in err  # the key that differs is named
     assert main(["run", str(TINY), "--out", str(tmp_path / "none"), "--resume", "--quiet"]) == 2
     assert "no checkpoint" in capsys.readouterr().err
 
@@ -411,3 +412,19 @@ def test_isotropic_compacted_bed_is_preflighted_again(orientation, checks, tmp_p
         assert str(exc.value).startswith("the compacted bed (fill.orientation: isotropic): refused before the start (1 stability problem(s)):")
         assert "- initial: test refusal" in str(exc.value)
         assert not (tmp_path / "refused").exists()  # refused before anything is written
+
+
+def test_scene_differences_reads_an_older_checkpoint_scene():
+    """A checkpoint written before a schema key existed (its resolved scene YAML lacks the key) is
+    the same scene once read through the current schema (the key's default), so --resume accepts
+    it; a changed value is named by its key path; a saved scene the schema cannot read differs as a whole."""
+    from splitcell.runner import scene_differences
+    from splitcell.scene import scene_to_yaml
+
+    scene = load_scene(TINY)
+    now = scene_to_yaml(scene)
+    assert "compaction_dt_fraction: null" in now
+    older = "\n".join(line for line in now.splitlines() if "compaction_dt_fraction" not in line) + "\n"
+    assert older != now and scene_differences(older, scene) == []
+    assert scene_differences(now.replace("omega: 5.0", "omega: 4.0"), scene) == ["drive.omega"]
+    assert scene_differences("drive: {omega: [1, 2]}\n", scene)[0].startswith("the whole scene")

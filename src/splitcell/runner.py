@@ -25,12 +25,13 @@ from pathlib import Path
 import h5py
 import numpy as np
 import warp as wp
+import yaml
 
 from . import __version__, checkpoint
 from .cells import CELLS
 from .drive import effective_time
 from .io.hdf5 import HDF5Writer
-from .scene import Scene, driven_time, nominal_strain_rate, scene_to_yaml
+from .scene import Scene, SceneError, driven_time, nominal_strain_rate, parse_scene, scene_to_yaml
 from .order import order_parameters, order_tensor
 from .simulation import Bodies, Layout, SetupError, Simulation, isotropy_check, refuse_anisotropic
 from .solver import energy_terms, potential_energy
@@ -179,6 +180,35 @@ class SurfaceProfile:
             return c, self.sum / self.count
 
 
+
+def scene_differences(saved_yaml: str, scene: Scene) -> list[str]:
+    """The key paths in which a checkpoint's resolved scene (its scene YAML) differs from `scene`;
+    [] when they are the same. The saved text is read back through the current schema first, so a
+    key added to the schema since the checkpoint was written (its default filled in) is no
+    difference; a saved scene the schema no longer reads differs as a whole ("the whole scene: ...")."""
+    now = scene_to_yaml(scene)
+    if saved_yaml == now:
+        return []
+    try:
+        saved = scene_to_yaml(parse_scene(saved_yaml, "<the checkpoint's scene>"))
+    except SceneError as exc:
+        return [f"the whole scene: the checkpoint's no longer reads ({str(exc).splitlines()[0]})"]
+    if saved == now:
+        return []
+
+    def flat(d, pre=""):
+        out = {}
+        for k, v in (d or {}).items():
+            key = f"{pre}{k}"
+            if isinstance(v, dict):
+                out.update(flat(v, key + "."))
+            else:
+                out[key] = v
+        return out
+
+    a, b = flat(yaml.safe_load(saved)), flat(yaml.safe_load(now))
+    return sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
+
 class Runner:
     """Runs one scene into an output folder (run.h5, cell.pvd + vtk/, checkpoint.npz, summary.json)."""
 
@@ -202,9 +232,11 @@ class Runner:
             except checkpoint.CheckpointError as exc:
                 raise RunError(f"--resume: {exc}") from None
             saved = str(self.resume_data["scalar.scene_yaml"])
-            if saved != scene_to_yaml(scene):
+            differ = scene_differences(saved, scene)
+            if differ:
                 raise RunError(
-                    f"--resume: the scene differs from the one the checkpoint in {self.out} was made with; "
+                    f"--resume: the scene differs from the one the checkpoint in {self.out} was made with "
+                    f"({', '.join(differ[:6])}{', ...' if len(differ) > 6 else ''}); "
                     "resume with the same scene file (and the same --set overrides), or start a new run in another --out folder"
                 )
         if scene.outputs.vtk.every is not None:
