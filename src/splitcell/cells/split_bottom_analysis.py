@@ -685,9 +685,12 @@ def _per_sample_theta_S(tr: Tracers, sel: np.ndarray, centre: float | None) -> t
     """Per sample of the selected tracer rows: the axial-mean theta (unwrapped about `centre`,
     deg) and S of their l_local, for the autocorrelation-time errors."""
     th, ss = [], []
-    for smp in np.unique(tr.sample[sel]):
-        m = sel & (tr.sample == smp)
-        if m.sum() < 2:
+    # each sample's selected rows in their original order (what sel & (sample == s) picks), found by
+    # one stable sort instead of a full-length mask per sample (that was quadratic in the run's length)
+    idx = np.flatnonzero(sel)
+    idx = idx[np.argsort(tr.sample[idx], kind="stable")]
+    for m in np.split(idx, np.flatnonzero(np.diff(tr.sample[idx])) + 1):
+        if len(m) < 2:
             continue
         th2 = np.radians(2.0 * tr.theta[m])
         mu = 0.5 * math.degrees(math.atan2(np.sum(np.sin(th2)), np.sum(np.cos(th2))))
