@@ -217,3 +217,17 @@ def test_a_write_queued_after_a_failure_is_refused_loudly():
         bg.submit(print, "never written")
     bg.drain()
     bg.close()
+
+
+def test_measure_table_chunks_hold_about_a_mebibyte(tmp_path):
+    """/measure tables are chunked by about 1 MiB of rows (at most 4096): float32 scalars 4096 rows,
+    3-vectors of float32 4096, a 600 kB row 1 (an operator-precedence slip once gave 2 to 32 rows)."""
+    from splitcell.io.hdf5 import table_chunk_rows
+
+    h5 = _fill(tmp_path / "a.h5", asynchronous=False, rows=2)
+    h5.append_table("big", 1, {"w": np.zeros((2, 150_000), np.float32)}, {})
+    h5.close()
+    with h5py.File(tmp_path / "a.h5", "r") as f:
+        assert f["measure/rows/v"].chunks == (4096, 3) and f["measure/rows/t"].chunks == (4096,)
+        assert f["measure/rows/step"].chunks == (4096,) and f["measure/big/w"].chunks == (1, 150_000)
+    assert table_chunk_rows(np.zeros((5, 3), np.float32)) == 4096 and table_chunk_rows(np.zeros((5, 1000), np.float64)) == 131
