@@ -40,6 +40,7 @@ from .quantities import not_fitted as _not_fitted  # noqa: F401
 from .quantities import quantity as _q  # noqa: F401
 from .quantities import rounded_list as _list  # noqa: F401
 from .stats import jackknife as _jackknife  # noqa: F401
+from .scene import diff_keys
 from .stats import max_err as _max_err  # noqa: F401
 from .stats import se as _se  # noqa: F401
 from .runfolder import AnalysisError, cell_of_run as _cell_of, scene_get as _scene_get  # noqa: F401
@@ -213,15 +214,6 @@ def _scene_without_seed(scene: dict) -> dict:
     return sc
 
 
-def _diff_keys(a, b, prefix="") -> list[str]:
-    if isinstance(a, dict) and isinstance(b, dict):
-        out = []
-        for k in sorted(set(a) | set(b)):
-            out += _diff_keys(a.get(k), b.get(k), f"{prefix}{k}.")
-        return out
-    return [] if a == b else [prefix.rstrip(".")]
-
-
 def ensemble_runs(run_dirs, out_dir: str | Path | None = None) -> dict:
     """Combine runs that differ only in the fill seed (and in what _scene_without_seed leaves out):
     the ensemble mean torque curve (the headline: M - dL_z/dt where every run has it, else the
@@ -237,7 +229,7 @@ def ensemble_runs(run_dirs, out_dir: str | Path | None = None) -> dict:
     scenes = [_scene_of(d) for d in dirs]
     base = _scene_without_seed(scenes[0])
     for d, scene in zip(dirs[1:], scenes[1:]):
-        diff = _diff_keys(base, _scene_without_seed(scene))
+        diff = diff_keys(base, _scene_without_seed(scene))
         if diff:
             raise AnalysisError(f"ensemble: {d} differs from {dirs[0]} in more than fill.seed: {', '.join(diff[:8])}; "
                                 "combine only the seeds of one point (compare the others with `splitcell compare`)")

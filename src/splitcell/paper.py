@@ -42,7 +42,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from .runfolder import run_scene
-from .stats import autocorr_time
+from .stats import detrended_autocorr_time
 from .transient import ensemble_curve, ensemble_value
 
 # ----------------------------------------------------------------------------- constants
@@ -1424,8 +1424,7 @@ def _point_sigma(y: np.ndarray) -> float | None:
     y = y[np.isfinite(y)]
     if len(y) < 16:
         return None
-    k = np.arange(len(y), dtype=float)
-    ac = autocorr_time(y - np.polyval(np.polyfit(k, y, 1), k), trend_terms=2)
+    ac, _ = detrended_autocorr_time(y)
     v = math.sqrt(2.0 * max(ac.tau_int, 0.5) * ac.variance)
     return v if math.isfinite(v) and v > 0 else None
 

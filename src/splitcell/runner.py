@@ -31,7 +31,7 @@ from . import __version__, checkpoint
 from .cells import CELLS
 from .drive import effective_time
 from .io.hdf5 import HDF5Writer
-from .scene import Scene, SceneError, driven_time, nominal_strain_rate, parse_scene, scene_to_yaml
+from .scene import Scene, SceneError, diff_keys, driven_time, nominal_strain_rate, parse_scene, scene_to_yaml
 from .order import order_parameters, order_tensor
 from .simulation import Bodies, Layout, SetupError, Simulation, isotropy_check, refuse_anisotropic
 from .solver import energy_terms, potential_energy
@@ -180,7 +180,6 @@ class SurfaceProfile:
             return c, self.sum / self.count
 
 
-
 def scene_differences(saved_yaml: str, scene: Scene) -> list[str]:
     """The key paths in which a checkpoint's resolved scene (its scene YAML) differs from `scene`;
     [] when they are the same. The saved text is read back through the current schema first, so a
@@ -193,21 +192,8 @@ def scene_differences(saved_yaml: str, scene: Scene) -> list[str]:
         saved = scene_to_yaml(parse_scene(saved_yaml, "<the checkpoint's scene>"))
     except SceneError as exc:
         return [f"the whole scene: the checkpoint's no longer reads ({str(exc).splitlines()[0]})"]
-    if saved == now:
-        return []
+    return diff_keys(yaml.safe_load(saved), yaml.safe_load(now))
 
-    def flat(d, pre=""):
-        out = {}
-        for k, v in (d or {}).items():
-            key = f"{pre}{k}"
-            if isinstance(v, dict):
-                out.update(flat(v, key + "."))
-            else:
-                out[key] = v
-        return out
-
-    a, b = flat(yaml.safe_load(saved)), flat(yaml.safe_load(now))
-    return sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
 
 class Runner:
     """Runs one scene into an output folder (run.h5, cell.pvd + vtk/, checkpoint.npz, summary.json)."""

@@ -19,6 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 PositiveFloat = Annotated[float, Field(gt=0)]
 NonNegFloat = Annotated[float, Field(ge=0)]
+DtFraction = Annotated[float, Field(gt=0.0, le=0.2)]  # a time step as a fraction of min(t_c, t_R)
 
 
 class _Strict(BaseModel):
@@ -308,7 +309,7 @@ class Fill(_Strict):
         "loosely) or free (they turn while frictionless: a denser bed, whose orientations may drift from isotropic; "
         "the drift is recorded and bounded by fill.isotropy_tolerance). Spheres: no difference"
     )
-    compaction_dt_fraction: Annotated[float, Field(gt=0.0, le=0.2)] | None = Field(
+    compaction_dt_fraction: DtFraction | None = Field(
         None, description="orientation: isotropic: the time step of the frictionless compaction and its taps, as a "
         "fraction of min(Hertz contact time t_c, Rayleigh time t_R) like run.dt_fraction (dimensionless, > 0, at most "
         "0.2; the compaction's dt in s is this x min(t_c, t_R), recorded in summary.json compaction.dt_s). A "
@@ -346,6 +347,22 @@ class Fill(_Strict):
 DEFAULT_RAMP_ANGLE = 0.05  # rad: the disc angle covered during the ramp when preparation gives neither ramp key
 
 
+
+def _refuse_compaction_keys(block, name: str, orientation_key: str, fix: str) -> None:
+    """ValueError for the first compaction key of `block` (fill or preparation) set away from its
+    default while the orientation is poured: those keys act only on the isotropic compaction."""
+    shown = {
+        "compaction_time": lambda v: f"{v} s" if v is not None else None,
+        "compaction_dt_fraction": lambda v: f"{v}" if v is not None else None,
+        "compaction_taps": lambda v: f"{v}" if v else None,
+        "compaction_rotation": lambda v: (f"{v!r}" + (" (frozen or free)" if name == "fill" else "")) if v != "frozen" else None,
+    }
+    for key, text in shown.items():
+        t = text(getattr(block, key))
+        if t is not None:
+            raise ValueError(f"{name}.{key} = {t} applies to {orientation_key}: isotropic only (a poured fill is not "
+                             f"compacted); remove it or {fix}")
+
 class Preparation(_Strict):
     """One preparation protocol, the same for every sample: insertion as a loose random cloud,
     settling under gravity until a kinetic-energy criterion, a rest, then a linear ramp of the
@@ -372,7 +389,7 @@ class Preparation(_Strict):
         "kept exactly, a loose bed) or free (they turn while frictionless: denser, orientations may drift, bounded by "
         "isotropy_tolerance); fill.compaction_rotation"
     )
-    compaction_dt_fraction: Annotated[float, Field(gt=0.0, le=0.2)] | None = Field(
+    compaction_dt_fraction: DtFraction | None = Field(
         None, description="orientation: isotropic: the compaction's (and its taps') time step as a fraction of "
         "min(t_c, t_R), dimensionless, at most 0.2 (null: the run's dt; settling and drive keep the run's dt); "
         "fill.compaction_dt_fraction"
@@ -409,20 +426,8 @@ class Preparation(_Strict):
 
     @model_validator(mode="after")
     def _check(self) -> Preparation:
-        if self.compaction_time is not None and self.orientation != "isotropic":
-            raise ValueError(f"preparation.compaction_time = {self.compaction_time} s applies to orientation: isotropic "
-                             "only; remove it or set preparation.orientation: isotropic")
-        if self.compaction_dt_fraction is not None and self.orientation != "isotropic":
-            raise ValueError(f"preparation.compaction_dt_fraction = {self.compaction_dt_fraction} applies to orientation: "
-                             "isotropic only (a poured fill is not compacted); remove it or set preparation.orientation: "
-                             "isotropic")
-        if self.compaction_taps and self.orientation != "isotropic":
-            raise ValueError(f"preparation.compaction_taps = {self.compaction_taps} applies to orientation: isotropic "
-                             "only (a poured fill is not compacted); remove it or set preparation.orientation: isotropic")
-        if self.compaction_rotation != "frozen" and self.orientation != "isotropic":
-            raise ValueError(f"preparation.compaction_rotation = {self.compaction_rotation!r} applies to orientation: "
-                             "isotropic only (a poured fill is not compacted); remove it or set preparation.orientation: "
-                             "isotropic")
+        if self.orientation != "isotropic":
+            _refuse_compaction_keys(self, "preparation", "orientation", "set preparation.orientation: isotropic")
         if self.ramp_angle is not None and self.ramp_strain is not None:
             raise ValueError("give at most one of preparation.ramp_angle (rad) or preparation.ramp_strain (nominal "
                              "strain); remove the other")
@@ -474,7 +479,7 @@ class Run(_Strict):
 
     duration: Duration = Field(description="driven duration")
     dt: PositiveFloat | None = Field(None, description="time step, s (default: dt_fraction x the smaller of t_c, t_R)")
-    dt_fraction: Annotated[float, Field(gt=0.0, le=0.2)] = Field(
+    dt_fraction: DtFraction = Field(
         0.05, description="dt as a fraction of min(Hertz contact time, Rayleigh time), at most 0.2"
     )
     gravity: float = Field(9.81, description="gravitational acceleration along -z, m/s^2")
@@ -595,22 +600,9 @@ class Scene(_Strict):
         d = self.particles.diameter
         g = self.geometry
         orientation = self.preparation.orientation if self.preparation is not None else self.fill.orientation
-        if self.fill.compaction_time is not None and orientation != "isotropic":
-            raise ValueError(f"fill.compaction_time = {self.fill.compaction_time} s applies to fill.orientation: isotropic "
-                             "only (a poured fill is not compacted); remove it or set the orientation to isotropic "
-                             "(fill.orientation, or preparation.orientation where a preparation block is given)")
-        if self.fill.compaction_dt_fraction is not None and orientation != "isotropic":
-            raise ValueError(f"fill.compaction_dt_fraction = {self.fill.compaction_dt_fraction} applies to fill.orientation: "
-                             "isotropic only (a poured fill is not compacted); remove it or set the orientation to "
-                             "isotropic (fill.orientation, or preparation.orientation where a preparation block is given)")
-        if self.fill.compaction_taps and orientation != "isotropic":
-            raise ValueError(f"fill.compaction_taps = {self.fill.compaction_taps} applies to fill.orientation: isotropic "
-                             "only (a poured fill is not compacted); remove it or set the orientation to isotropic")
-        if self.fill.compaction_rotation != "frozen" and orientation != "isotropic":
-            raise ValueError(f"fill.compaction_rotation = {self.fill.compaction_rotation!r} (frozen or free) applies to "
-                             "fill.orientation: isotropic only (a poured fill is not compacted); remove it or set the "
-                             "orientation to isotropic (fill.orientation, or preparation.orientation where a preparation "
-                             "block is given)")
+        if orientation != "isotropic":
+            _refuse_compaction_keys(self.fill, "fill", "fill.orientation", "set the orientation to isotropic (fill.orientation, "
+                                    "or preparation.orientation where a preparation block is given)")
         if g.cell == "couette":
             return self._check_couette()
         if self.measurements.couette:
@@ -1061,6 +1053,16 @@ def load_scene(path: str | Path, overrides: list[str] | None = None) -> Scene:
     if "\x00" in text:
         raise SceneError(p, ["the file contains NUL bytes: not a YAML text file"])
     return parse_scene(text, p, overrides)
+
+
+def diff_keys(a, b, prefix: str = "") -> list[str]:
+    """The dotted key paths in which two nested mappings (scene dicts) differ, sorted."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        out = []
+        for k in sorted(set(a) | set(b)):
+            out += diff_keys(a.get(k), b.get(k), f"{prefix}{k}.")
+        return out
+    return [] if a == b else [prefix.rstrip(".")]
 
 
 def scene_to_yaml(scene: Scene) -> str:

@@ -180,6 +180,15 @@ def autocorr_time(x, c: float = SOKAL_C, trend_terms: int = 1) -> AutocorrTime:
     return AutocorrTime(tau, tau_err, w, n, var, se, se_err, converged, "; ".join(notes) or None)
 
 
+def detrended_autocorr_time(y, x=None, degree: int = 1) -> tuple[AutocorrTime, np.ndarray]:
+    """autocorr_time of y less its least-squares polynomial of `degree` in x (default: the sample
+    index), with trend_terms = degree + 1; returns it and the residuals."""
+    y = np.asarray(y, float)
+    x = np.arange(len(y), dtype=float) if x is None else np.asarray(x, float)
+    resid = y - np.polyval(np.polyfit(x, y, degree), x)
+    return autocorr_time(resid, trend_terms=degree + 1), resid
+
+
 def sem_tau(x, c: float = SOKAL_C) -> float:
     """Standard error of the mean of a correlated series, sqrt(sigma^2 2 tau_int / N) (autocorr_time)."""
     return autocorr_time(x, c).se

@@ -16,7 +16,7 @@ import numpy as np
 from scipy.optimize import curve_fit
 from scipy.signal import savgol_filter
 
-from .stats import autocorr_time
+from .stats import autocorr_time, detrended_autocorr_time
 
 
 def _arr(name: str, v, n: int | None = None) -> np.ndarray:
@@ -167,7 +167,7 @@ def find_plateau(strain, y, min_length: float, *, step: float | None = None, rel
     if tau_int is None:
         wg, wv = window(end - min_length, end)
         if len(wg) >= 8:
-            a = autocorr_time(wv - np.polyval(np.polyfit(wg, wv, 1), wg), trend_terms=2)
+            a, _ = detrended_autocorr_time(wv, wg)
             tau_int = a.tau_int
             if not a.converged:
                 return Plateau(False, None, None, f"not tested: the last {min_length:g} of strain ({len(wg)} samples) are "
@@ -241,8 +241,7 @@ def plateau_noise(strain, y, start: float) -> Noise:
     if sel.sum() < 8:
         raise ValueError(f"plateau_noise: {int(sel.sum())} finite samples at strain >= {start:g}, at least 8 are needed")
     gs, vs = g[sel], v[sel]
-    res = vs - np.polyval(np.polyfit(gs, vs, 1), gs)
-    a = autocorr_time(res, trend_terms=2)
+    a, res = detrended_autocorr_time(vs, gs)
     return Noise(float(np.std(res, ddof=2)), a.tau_int, _grid_spacing(gs, "strain"))
 
 

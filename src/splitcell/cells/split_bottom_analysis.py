@@ -70,7 +70,7 @@ from ..stats import jackknife as _jackknife
 from ..stats import max_err as _max_err
 from ..stats import se as _se
 from ..steady import Window, steady_window
-from ..stats import autocorr_time, block_error_tau
+from ..stats import autocorr_time, block_error_tau, detrended_autocorr_time
 from ..transient import find_plateau, fit_transient, inertial_correction
 
 THETA_EDGES = np.linspace(-90.0, 90.0, 37)
@@ -1173,7 +1173,7 @@ class Torque(Measurement):
 
     # ---- stages
     def _strain_axis(self) -> None:
-        run, sz = self.run, self.sz
+        sz = self.sz
         self._use_local = sz is not None and sz.ok
         self._ref_run, self._ref_sz = None, None
         if self.reference is not None:
@@ -1408,9 +1408,7 @@ def packing_evolution(run: Run, sz: ShearZone) -> dict:
         v = y[ok & np.isfinite(y)]
         if len(v) < 16:
             return None
-        k = np.arange(len(v), dtype=float)
-        resid = v - np.polyval(np.polyfit(k, v, 2), k)
-        tau = autocorr_time(resid, trend_terms=3).tau_int
+        tau = detrended_autocorr_time(v, degree=2)[0].tau_int
         return float(tau) if math.isfinite(tau) else None
 
     def binned(y, tau):

@@ -43,6 +43,7 @@ def table_chunk_rows(a: np.ndarray) -> int:
     tracer table took 0.86 s against 0.04 s.)"""
     return max(1, min(4096, (1 << 20) // max(1, a[:1].nbytes)))
 
+
 class HDF5Writer:
     """One HDF5 file per run. Static data once, provenance as attributes, time series in resizable chunked datasets.
 
