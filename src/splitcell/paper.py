@@ -43,7 +43,7 @@ from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from .runfolder import run_scene
 from .stats import detrended_autocorr_time
-from .transient import ensemble_curve, ensemble_value
+from .transient import alignment_from_transient, ensemble_curve, ensemble_value
 
 # ----------------------------------------------------------------------------- constants
 
@@ -419,16 +419,48 @@ def z_compare(ours: Value, paper: tuple[float, float]) -> dict | None:
 
 
 def alignment_strain(run: Run, neighbour_strain: float = NEIGHBOUR_STRAIN) -> tuple[float, str]:
-    """The strain over which the orientation forgets its start: the run's measured alignment
-    strain where results.json has one, else its torque gamma_trans, else the paper's one
-    neighbour passed (neighbour_strain)."""
-    v, _ = run.value("alignment_strain")
-    if v is not None and v > 0:
-        return v, "measured alignment strain (results.json)"
+    """The strain over which the orientation forgets its isotropic start, and where it comes from
+    (docs/paper.md), first that applies:
+
+    1. orientation_evolution.alignment_strain of results.json (transient.fit_alignment, written by
+       the analysis), or, for a results.json from before it, the same fit of its
+       orientation_evolution S bins (transient.alignment_from_transient);
+    2. where that fit bounds gamma_align without resolving it, the bound: the first bin's end
+       strain when S is at its plateau from the first bin (an upper bound: qualification is
+       stricter than needed, never laxer) or the strain covered when S still relaxes at the end
+       (a lower bound: nothing of such a run is steady);
+    3. runs with no orientation transient (no S bins; spheres): the torque gamma_trans of a
+       non-sphere run after the mustard subtraction;
+    4. one neighbour passed (neighbour_strain), with the reason the above did not apply."""
+    oe = _first(run.res, KEYS["oe"])
+    rec = _first(run.res, KEYS["alignment_strain"])
+    strain = f", {oe['strain']} strain" if isinstance(oe, dict) and isinstance(oe.get("strain"), str) else ""
+    if isinstance(rec, dict) or _num(rec) is not None:
+        v, e = run.value("alignment_strain")
+        if v is not None and v > 0:
+            return v, f"measured: S relaxation fit {_pm(v, e)}{strain} (results.json)"
+        q, where = (rec if isinstance(rec, dict) else {}), "results.json"
+    else:
+        fit = alignment_from_transient(oe)
+        q, where = (fit.record()[0] if fit is not None else None), "fitted here to results.json's S bins"
+        if q is not None and q["value"] is not None and q["value"] > 0:
+            return q["value"], f"measured: S relaxation fit {_pm(q['value'], q['error'])}{strain} ({where})"
+    if q is not None:
+        why = q.get("note") or "not measured"
+        if _num(q.get("upper_bound")) is not None:
+            return _num(q["upper_bound"]), f"upper bound from the S relaxation ({where}): {why}"
+        if _num(q.get("lower_bound")) is not None:
+            return _num(q["lower_bound"]), f"lower bound from the S relaxation ({where}): {why}"
+        return neighbour_strain, f"one neighbour passed (strain {neighbour_strain:g}; S relaxation ({where}): {why})"
     v, _ = run.value("gamma_trans")
     if v is not None and 0 < v < 50 and run.material != "spheres" and run.torque_subtracted:
-        return v, "torque gamma_trans of this run (after the mustard subtraction)"
-    return neighbour_strain, f"one neighbour passed (strain {neighbour_strain:g}, paper: equilibrium after 3-4)"
+        return v, "torque gamma_trans of this run (after the mustard subtraction; no orientation transient)"
+    return neighbour_strain, (f"one neighbour passed (strain {neighbour_strain:g}, paper: equilibrium after 3-4; "
+                              f"no orientation transient{': spheres' if run.material == 'spheres' else ''})")
+
+
+def _pm(v: float, e: float | None) -> str:
+    return f"{v:.3g} +- {e:.2g}" if e is not None else f"{v:.3g}"
 
 
 def qualify_bands(run: Run, k: float = K_ALIGN, neighbour_strain: float = NEIGHBOUR_STRAIN) -> dict:

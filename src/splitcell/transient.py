@@ -1,6 +1,8 @@
 """The torque transient of issue 15 as pure functions (docs/statistics.md): the drift test of a
 plateau and the plateau itself, the paper's exponential fit of the excess torque over a
-reference, the inertial correction M - dL_z/dt, and seed ensembles of curves and of numbers.
+reference, the orientational relaxation of S from the isotropic start (fit_alignment: the
+alignment strain gamma_align), the inertial correction M - dL_z/dt, and seed ensembles of
+curves and of numbers.
 
 Strain is whatever the caller passes (the paper: the local strain in the middle of the shear
 zone); every strain-like input and output here is on that axis. Leaf module: numpy, scipy and
@@ -387,6 +389,188 @@ def fit_transient(strain, M, *, M_inf: float, plateau_from: float, fit_from: flo
     return TransientFit(True, "fitted", float(p[0]), float(e[0]), float(p[1]), float(e[1]), 1.0 + float(p[0]), float(e[0]),
                         meas, meas_err, at, float(w), chi2_red, dof, len(gf), fit_to=float(gf[-1]), covariance=cov,
                         **common)
+
+
+# --------------------------------------------------------------------------- orientational relaxation
+
+ALIGN_SIGMAS = 2.0  # resolution and "already at the plateau" tests of fit_alignment, in combined standard errors
+ALIGN_MIN_BINS = 5  # three parameters and at least two degrees of freedom
+ALIGN_METHOD = ("weighted least squares (scipy curve_fit, absolute_sigma) of S(gamma) = S_inf - (S_inf - S_0) "
+                "exp(-gamma / gamma_align), averaged over each strain bin, to the binned S of the orientation "
+                "transient with their bootstrap errors; errors x sqrt(chi2/dof) where chi2/dof > 1 (transient.fit_alignment)")
+
+
+def _relax_bins(lo: np.ndarray, hi: np.ndarray):
+    """S_inf - (S_inf - S_0) exp(-gamma / gamma_align) averaged over each bin [lo, hi] (uniform in strain)."""
+    w = hi - lo
+
+    def model(_x, S0, Sinf, ga):
+        avg = np.exp(-lo / ga) * -np.expm1(-w / ga) * ga / w
+        return Sinf - (Sinf - S0) * avg
+
+    return model
+
+
+@dataclass(frozen=True)
+class AlignmentFit:
+    """The orientational relaxation from the isotropic start, S(gamma) = S_inf - (S_inf - S_0)
+    exp(-gamma / gamma_align), fitted to the strain bins of the order parameter S (fit_alignment).
+
+    ok: gamma_align resolved (value and error given). Otherwise reason says why ("not measured:
+    ...") and, where the data bound it, upper_bound (the first bin already at the plateau:
+    gamma_align below that bin's end strain) or lower_bound (S still relaxing at the end: gamma_align
+    beyond the strain covered). Errors: curve_fit's covariance with the bins' errors taken as
+    absolute, times error_scale = sqrt(max(1, chi2/dof)) (a model that misses the data by more than
+    the errors, e.g. an overshoot of S, widens them); the bins are taken as independent (neighbouring
+    bins share tracer grains, so the errors are if anything too small). bins: the bins fitted (those
+    with a finite S and error > 0), dropped: the others; strain_covered: the end of the last bin
+    fitted; first_bin_end: the end of the first; plateau, plateau_err: the weighted mean of the last
+    quarter of the bins (at least 2) and its error (the larger of the scatter and the own errors over
+    sqrt(bins)), the model-free plateau of the "already at the plateau" test."""
+
+    ok: bool
+    reason: str
+    gamma_align: float | None = None
+    gamma_align_err: float | None = None
+    S_0: float | None = None
+    S_0_err: float | None = None
+    S_inf: float | None = None
+    S_inf_err: float | None = None
+    chi2: float | None = None
+    dof: int | None = None
+    chi2_red: float | None = None
+    p: float | None = None
+    error_scale: float | None = None
+    bins: int = 0
+    dropped: int = 0
+    strain_covered: float | None = None
+    first_bin_end: float | None = None
+    plateau: float | None = None
+    plateau_err: float | None = None
+    upper_bound: float | None = None
+    lower_bound: float | None = None
+
+    def record(self) -> tuple[dict, dict]:
+        """(the results.json quantity orientation_evolution.alignment_strain, the fit's details
+        orientation_evolution.alignment_fit): plain dicts, None for what is not there."""
+        q = {"value": self.gamma_align if self.ok else None, "error": self.gamma_align_err if self.ok else None,
+             "unit": "1", "method": ALIGN_METHOD}
+        if not self.ok:
+            q["note"] = self.reason
+        if self.upper_bound is not None:
+            q["upper_bound"] = self.upper_bound
+        if self.lower_bound is not None:
+            q["lower_bound"] = self.lower_bound
+        d = {"reason": self.reason, "model": "S(gamma) = S_inf - (S_inf - S_0) exp(-gamma / gamma_align), bin-averaged",
+             "S_0": {"value": self.S_0, "error": self.S_0_err, "unit": "1"},
+             "S_inf": {"value": self.S_inf, "error": self.S_inf_err, "unit": "1"},
+             "chi2": self.chi2, "dof": self.dof, "chi2_red": self.chi2_red, "p": self.p, "error_scale": self.error_scale,
+             "bins": self.bins, "bins_dropped": self.dropped, "strain_covered": self.strain_covered,
+             "first_bin_end": self.first_bin_end, "plateau_S": {"value": self.plateau, "error": self.plateau_err, "unit": "1"},
+             "sigmas": ALIGN_SIGMAS}
+        return q, d
+
+
+def fit_alignment(strain_edges, S, S_err, *, sigmas: float = ALIGN_SIGMAS, min_bins: int = ALIGN_MIN_BINS) -> AlignmentFit:
+    """gamma_align of the orientational relaxation from the isotropic start (see AlignmentFit).
+
+    strain_edges: the n + 1 edges of the strain bins (the orientation transient's strain axis), S
+    and S_err: the n bins' order parameter and its error (None / NaN / error <= 0: the bin is
+    dropped). The model is averaged over each bin (the bins are wide next to gamma_align: a bin
+    value is the order of all its tracer samples), so S_0 is the value at strain 0, not the first
+    bin's. Refused (ok False, the reason):
+    - fewer than min_bins bins;
+    - the first bin already at the plateau: its S within `sigmas` combined errors of the mean of the
+      last quarter of the bins. The relaxation then happens inside the first bin (or S does not
+      change at all) and no fit can separate S_0 from gamma_align; upper_bound = the first bin's
+      end strain (gamma_align is smaller: for an isotropic start S_0 ~ 0, a first bin within
+      2 errors of S_inf puts gamma_align well below its width);
+    - curve_fit failing or a singular covariance;
+    - gamma_align >= the strain covered (S still relaxing at the end): lower_bound = strain covered;
+    - gamma_align < the first bin's width (only the first bin on the transient): upper_bound = its end;
+    - gamma_align within `sigmas` of its errors of 0 (not resolved from the noise)."""
+    from scipy.stats import chi2 as _chi2
+
+    e = np.asarray(strain_edges, float)
+    if e.ndim != 1 or len(e) < 2 or not np.all(np.isfinite(e)) or not np.all(np.diff(e) > 0):
+        raise ValueError("fit_alignment: strain_edges must be a strictly increasing 1-D list of at least 2 finite strains")
+    n = len(e) - 1
+    v = np.array([np.nan if x is None else float(x) for x in S], float)
+    s = np.array([np.nan if x is None else float(x) for x in S_err], float)
+    if len(v) != n or len(s) != n:
+        raise ValueError(f"fit_alignment: {len(v)} S and {len(s)} errors for {n} strain bins (one per bin)")
+    keep = np.isfinite(v) & np.isfinite(s) & (s > 0)
+    lo, hi, v, s = e[:-1][keep], e[1:][keep], v[keep], s[keep]
+    m, dropped = int(keep.sum()), int(n - keep.sum())
+    base = dict(bins=m, dropped=dropped)
+    if m < min_bins:
+        return AlignmentFit(False, f"not measured: {m} strain bins with S and an error (at least {min_bins}: three "
+                                   "parameters and two degrees of freedom)", **base)
+    covered, first_end, w1 = float(hi[-1]), float(hi[0]), float(hi[0] - lo[0])
+    base.update(strain_covered=covered, first_bin_end=first_end)
+    q = max(2, m // 4)
+    wq = 1.0 / s[-q:] ** 2
+    plat = float(np.sum(wq * v[-q:]) / np.sum(wq))
+    plat_err = max(float(np.std(v[-q:], ddof=1)), float(np.sqrt(np.mean(s[-q:] ** 2)))) / math.sqrt(q)
+    base.update(plateau=plat, plateau_err=plat_err)
+    if abs(v[0] - plat) <= sigmas * math.hypot(s[0], plat_err):
+        return AlignmentFit(False, f"not measured: S of the first strain bin ({lo[0]:.3g} to {first_end:.3g}: {v[0]:.3g} +- "
+                                   f"{s[0]:.2g}) already equals the plateau of the last {q} bins ({plat:.3g} +- {plat_err:.2g}) "
+                                   f"within {sigmas:g} combined errors: the orientation relaxes within the first bin "
+                                   f"(gamma_align < {first_end:.3g}, an upper bound) or does not change",
+                            upper_bound=first_end, **base)
+    model = _relax_bins(lo, hi)
+    x = np.arange(m, dtype=float)
+    best, why = None, "no start converged"
+    for g0 in np.geomspace(0.5 * w1, covered, 6):
+        try:
+            p, cov = curve_fit(model, x, v, p0=(float(v[0]), plat, float(g0)), sigma=s, absolute_sigma=True,
+                               bounds=([-np.inf, -np.inf, 1e-3 * w1], [np.inf, np.inf, 1e3 * covered]), maxfev=20000)
+        except (RuntimeError, ValueError) as exc:
+            why = str(exc)
+            continue
+        c2 = float(np.sum(((v - model(x, *p)) / s) ** 2))
+        if best is None or c2 < best[0]:
+            best = (c2, p, cov)
+    if best is None:
+        return AlignmentFit(False, f"not measured: curve_fit failed ({why})", **base)
+    c2, p, cov = best
+    dof = m - 3
+    red = c2 / dof
+    scale = math.sqrt(max(1.0, red))
+    err = np.sqrt(np.abs(np.diag(cov))) * scale
+    fit = dict(S_0=float(p[0]), S_inf=float(p[1]), chi2=c2, dof=dof, chi2_red=red, p=float(_chi2.sf(c2, dof)), error_scale=scale)
+    ga = float(p[2])
+    if not np.all(np.isfinite(err)):
+        return AlignmentFit(False, f"not measured: singular covariance (gamma_align {ga:.3g} not determined by the bins)", **base, **fit)
+    fit.update(S_0_err=float(err[0]), S_inf_err=float(err[1]))
+    txt = f"gamma_align {ga:.3g} +- {err[2]:.2g}"
+    if ga >= covered:
+        return AlignmentFit(False, f"not measured: {txt} is not below the strain covered ({covered:.3g}): S has not reached "
+                                   f"its plateau (gamma_align > {covered:.3g}, a lower bound)", lower_bound=covered, **base, **fit)
+    if ga < w1:
+        return AlignmentFit(False, f"not measured: {txt} is below the first strain bin's width ({w1:.3g}): only that bin lies "
+                                   f"on the transient (gamma_align < {first_end:.3g}, an upper bound)", upper_bound=first_end,
+                            **base, **fit)
+    if ga <= sigmas * err[2]:
+        return AlignmentFit(False, f"not measured: {txt} is within {sigmas:g} errors of 0: not resolved", **base, **fit)
+    return AlignmentFit(True, "fitted", ga, float(err[2]), **base, **fit)
+
+
+def alignment_from_transient(oe: dict) -> AlignmentFit | None:
+    """fit_alignment of an orientation-transient record (results.json orientation_evolution:
+    strain_edges and S, a list of {value, error}); None where the record has no S bins."""
+    if not isinstance(oe, dict) or not oe.get("S") or not oe.get("strain_edges"):
+        return None
+
+    def part(x, k):
+        return x.get(k) if isinstance(x, dict) else (x if k == "value" else None)
+
+    S = oe["S"]
+    edges = oe["strain_edges"]
+    if len(edges) != len(S) + 1:
+        return AlignmentFit(False, f"not measured: {len(S)} S bins for {len(edges) - 1} strain bins")
+    return fit_alignment(edges, [part(x, "value") for x in S], [part(x, "error") for x in S])
 
 
 # --------------------------------------------------------------------------- inertial correction

@@ -12,7 +12,7 @@ depends on), `compute()` fills its properties and returns itself, `to_json()` gi
     Bands(run, win, zone, count, width, tr)   -> "bands"
     Order(run, win, zone)                     -> "surface", "bulk", "order_samples"
     Torque(run, zone, reference, note)        -> "torque"       (M_inf, the curve, the transient fit)
-    Orientation(run, zone, tr)                -> "orientation_evolution"
+    Orientation(run, zone, tr)                -> "orientation_evolution" (with alignment_strain: S's relaxation fit)
 
 Every quantity is a dict {"value", "error", "unit"} (SI units; angles in degrees), with
 "method" where the error method is not the default. docs/measurements.md lists every key.
@@ -71,7 +71,7 @@ from ..stats import max_err as _max_err
 from ..stats import se as _se
 from ..steady import Window, steady_window
 from ..stats import autocorr_time, block_error_tau, detrended_autocorr_time
-from ..transient import find_plateau, fit_transient, inertial_correction
+from ..transient import alignment_from_transient, find_plateau, fit_transient, inertial_correction
 
 THETA_EDGES = np.linspace(-90.0, 90.0, 37)
 MIN_BIN_COUNT = 3  # grain-samples a field bin needs to enter a profile
@@ -1514,6 +1514,13 @@ class Orientation(Measurement):
             "S": s_av,
             "samples": {"tracer_samples": int(sel.sum()), "rows": len(t_rows)},
         })
+        # the alignment strain: S's relaxation from the isotropic start fitted on these bins (the
+        # one fit the paper also applies to older results.json without it)
+        fit = alignment_from_transient(out)
+        if fit is not None:
+            q, details = fit.record()
+            out["alignment_strain"] = {**q, "strain": out["strain"]}
+            out["alignment_fit"] = details
         self._json = out
         return self
 
