@@ -239,6 +239,19 @@ MUTATIONS = [
      "        pass",
      ["tests/test_compaction_rotation.py::test_compaction_dt_fraction_sets_the_compaction_and_tap_step_only"],
      "preparation.compaction_dt_fraction parsed and recorded but the compaction stepped at the run's dt"),
+    ("alignment_bin_centre", "src/splitcell/transient.py",
+     "        avg = np.exp(-lo / ga) * -np.expm1(-w / ga) * ga / w",
+     "        avg = np.exp(-(lo + 0.5 * w) / ga)",
+     ["tests/test_transient.py::test_alignment_fit_of_exact_bins_returns_the_model"],
+     "the S relaxation taken at the bin centres, not averaged over the bins (S_0 biased)"),
+    ("alignment_relative_sigma", "src/splitcell/transient.py",
+     "sigma=s, absolute_sigma=True,", "sigma=s, absolute_sigma=False,",
+     ["tests/test_transient.py::test_alignment_fit_errors_absolute_or_scaled"],
+     "gamma_align's error scaled to the scatter even where the model fits (bin errors ignored)"),
+    ("alignment_old_results_not_fitted", "src/splitcell/paper.py",
+     "        fit = alignment_from_transient(oe)", "        fit = None",
+     ["tests/test_paper.py::test_alignment_strain_prefers_the_measured_relaxation"],
+     "band qualification: an older results.json's S bins not fitted (the torque gamma_trans used instead)"),
 ]
 
 COPY = ["src", "kernels", "tests", "scenes", "campaigns", "benchmarks", "pyproject.toml"]  # campaigns: tests read campaigns/*.yaml

@@ -70,7 +70,7 @@ def erf_field(r, z):
 
 def write_run(path, scene, *, seed=0, n_samples=40, duration=4.0, fields=None, omega_noise=0.05,
               order=None, tracers=None, torque=None, n_series=200, torque_noise=0.02, with_rows=True, lz=None,
-              summary_extra=None, packing=None):
+              summary_extra=None, packing=None, tracer_mix=None):
     """Write RUN_DIR/run.h5 and summary.json.
 
     fields(r, z) -> omega/Omega (nr, nz) on the field bin centres; order: {"zone": (lo, hi),
@@ -79,7 +79,9 @@ def write_run(path, scene, *, seed=0, n_samples=40, duration=4.0, fields=None, o
     torque on the static walls; lz(t) -> the grains' L_z (kg m^2/s): then the series gets
     angular_momentum_z and drive_torque = torque + (L[i] - L[i-1]) / (t[i] - t[i-1]) (the interval
     mean of dL_z/dt, the first row without); packing(t) -> the bed's packing fraction at the
-    samples' times (default PHI throughout): the fields' volume_sum is scaled to it."""
+    samples' times (default PHI throughout): the fields' volume_sum is scaled to it; tracer_mix(t_eff)
+    -> the fraction of the tracers drawn from the tracers' distribution at the sample (driven time
+    t_eff = t - t_drive, the scenes' ramp is 0), the others isotropic (default: all of them)."""
     rng = np.random.default_rng(seed)
     path.mkdir(parents=True, exist_ok=True)
     omega = scene["drive"]["omega"]
@@ -163,6 +165,10 @@ def write_run(path, scene, *, seed=0, n_samples=40, duration=4.0, fields=None, o
                 cols = {k: [] for k in ("step", "grain", "r", "depth", "theta_deg", "inplane_length", "l_local")}
                 for i in range(n_samples):
                     ell = draw_axes(rng, n_tr, th, sp, ss)
+                    if tracer_mix is not None:
+                        iso = rng.random(n_tr) >= tracer_mix(t_s[i] - t_drive)
+                        v = rng.standard_normal((int(iso.sum()), 3))
+                        ell[iso] = v / np.linalg.norm(v, axis=1, keepdims=True)
                     cols["step"].append(np.full(n_tr, steps[i]))
                     cols["grain"].append(np.arange(n_tr, dtype=np.int32))
                     cols["r"].append(r_tr.astype(np.float32))
@@ -250,6 +256,37 @@ def test_band_tracers_theta_S_and_width(oriented_runs, sign):
     np.testing.assert_allclose(np.nansum(dens * 5.0, axis=1)[np.array(oe["counts"]).sum(1) > 0], 1.0, rtol=1e-4)
     th = [q["value"] for q in oe["theta_av_deg"] if q["value"] is not None]
     assert len(th) >= 5 and abs(np.mean(th) - spec[0]) < 3
+
+
+def test_orientation_evolution_alignment_strain(oriented_runs):
+    """The analysis writes orientation_evolution.alignment_strain from its own S bins (the fit the
+    paper applies to older results.json): these tracers are aligned from the first sample, so S is
+    at its plateau from the first strain bin on: no value, the first bin's end as an upper bound."""
+    from splitcell.transient import alignment_from_transient
+
+    _, res = oriented_runs[1]
+    oe = res["orientation_evolution"]
+    q, fit = oe["alignment_strain"], alignment_from_transient(oe)
+    assert not fit.ok and q["value"] is None and q["note"] == fit.reason and "relaxes within the first bin" in q["note"]
+    assert q["upper_bound"] == pytest.approx(oe["strain_edges"][1]) and q["strain"] == "local" and q["unit"] == "1"
+    assert oe["alignment_fit"]["bins"] == len(oe["S"]) and oe["alignment_fit"]["plateau_S"]["value"] == pytest.approx(fit.plateau)
+
+
+def test_orientation_evolution_alignment_strain_of_a_relaxing_start(tmp_path):
+    """Tracers isotropic at the drive start that align as 1 - exp(-gamma / 6) (gamma the local strain
+    gamma_dot_max t_eff, gamma_dot_max = |Omega| R_c / (sqrt(pi) W) of the fake fields: 5.6/s, 23 of
+    strain over the run): S = S_aligned (1 - exp(-gamma / 6)) and the analysis' alignment_strain is 6
+    within 3 of its errors, S_inf the aligned tracers' S within 3 of its errors."""
+    ga = 6.0
+    gdm = RC_TRUE / (math.sqrt(math.pi) * W_TRUE)
+    sc = scene_dict(shear_zone=True, tracers=0.06)
+    p = write_run(tmp_path / "relax", sc, seed=5, fields=erf_field, tracers=SURF + (600, RC_TRUE - 8 * D, RC_TRUE + 8 * D),
+                  tracer_mix=lambda t: 1.0 - math.exp(-gdm * t / ga))
+    oe = analyze_run(p, plots=False)["orientation_evolution"]
+    q = oe["alignment_strain"]
+    assert q["strain"] == "local" and q["value"] is not None, q
+    within(q, ga)
+    within(oe["alignment_fit"]["S_inf"], true_order(*SURF)["S"])
 
 
 def test_erf_fit_phi_and_borders(oriented_runs):

@@ -143,6 +143,54 @@ def test_band_qualification_and_cost(tmp_path):
     assert q["alignment_source"].startswith("measured") and q["qualifying"] == 2
 
 
+def _relax_oe(ga=1.5, S0=0.05, Sinf=0.65, err=0.03, edges=None):
+    """An orientation transient of an older results.json (no alignment_strain): 20 strain bins of
+    0.9 whose S are the bin means of S_inf - (S_inf - S_0) exp(-gamma / ga)."""
+    import numpy as np
+
+    edges = np.linspace(0.0, 18.0, 21) if edges is None else edges
+    S = [float(np.mean(Sinf - (Sinf - S0) * np.exp(-np.linspace(a, b, 2001) / ga))) for a, b in zip(edges[:-1], edges[1:])]
+    return {"strain": "local", "strain_edges": list(edges), "S": [_q(x, err) for x in S]}
+
+
+def test_alignment_strain_prefers_the_measured_relaxation(tmp_path):
+    """The band qualification's alignment strain: results.json's alignment_strain first, else the
+    same fit (transient.alignment_from_transient) of an older results.json's S bins, else its
+    bound; the torque gamma_trans only for a run with no orientation transient; one neighbour last."""
+    from splitcell.transient import alignment_from_transient
+
+    tq = {"gamma_trans": _q(0.4, 0.05), "reference_M_inf_Nm": 0.1}  # a rice run's torque after the mustard subtraction
+    oe = _relax_oe()
+    d = write_run(tmp_path, "r", torque=tq, oe={**oe, "alignment_strain": _q(2.0, 0.1)})
+    g, src = paper.alignment_strain(paper.load_run(d))
+    assert g == 2.0 and src.startswith("measured") and "(results.json)" in src and "local strain" in src
+    # an older results.json: the bins fitted here, the same number as the analysis' fit
+    d = write_run(tmp_path, "old", torque=tq, oe=oe)
+    g, src = paper.alignment_strain(paper.load_run(d))
+    fit = alignment_from_transient(oe)
+    assert fit.ok and g == fit.gamma_align and g == pytest.approx(1.5, rel=1e-4) and "fitted here" in src
+    q = paper.qualify_bands(paper.load_run(d), k=3.0)
+    assert q["required_strain"] == pytest.approx(3 * fit.gamma_align) and q["alignment_source"] == src
+    # S at its plateau from the first bin: the upper bound (the first bin's end), not the torque's 0.4
+    flat = {**oe, "S": [_q(0.65, 0.03)] * 20}
+    g, src = paper.alignment_strain(paper.load_run(write_run(tmp_path, "flat", torque=tq, oe=flat)))
+    assert g == pytest.approx(0.9) and src.startswith("upper bound")
+    # results.json saying "not measured" with a lower bound: the bound
+    lb = {**oe, "alignment_strain": {"value": None, "error": None, "unit": "1", "note": "not measured: x", "lower_bound": 18.0}}
+    g, src = paper.alignment_strain(paper.load_run(write_run(tmp_path, "lb", torque=tq, oe=lb)))
+    assert g == 18.0 and src.startswith("lower bound") and "not measured: x" in src
+    # too few bins to fit: one neighbour, with the fit's reason (not the torque: the run has a transient)
+    short = {"strain_edges": oe["strain_edges"][:4], "S": oe["S"][:3]}
+    g, src = paper.alignment_strain(paper.load_run(write_run(tmp_path, "short", torque=tq, oe=short)), neighbour_strain=1.0)
+    assert g == 1.0 and "at least 5" in src
+    # no orientation transient: the torque gamma_trans; spheres: one neighbour
+    g, src = paper.alignment_strain(paper.load_run(write_run(tmp_path, "no_oe", torque=tq)))
+    assert g == 0.4 and "torque gamma_trans" in src
+    g, src = paper.alignment_strain(paper.load_run(write_run(tmp_path, "mustard", shape="sphere", aspect=1.0, torque=tq)),
+                                    neighbour_strain=1.0)
+    assert g == 1.0 and "spheres" in src
+
+
 def test_time_budget(tmp_path):
     # one run, theta error 1 deg, window 1 s of 2 s simulated (wall 100 s, 2e4 steps of 1e-4 s: 50 wall s per sim s)
     write_run(tmp_path, "r", err=1.0, t_window=(1.0, 2.0), wall=100.0, steps=20000, dt=1e-4)

@@ -1,8 +1,10 @@
 """The torque-transient mathematics (splitcell.transient) on synthetic curves with known answers:
 the drift test and the plateau (flat, decaying, drifting curves with AR(1) noise), the paper's
 exponential fit of the excess over a reference (amplitude and gamma_trans recovered within the
-reported errors, 68% coverage over seeds, chi2_red), the inertial correction on a rigid body
-with a known torque, and seed ensembles. Seeded; numpy and scipy only."""
+reported errors, 68% coverage over seeds, chi2_red), the orientational relaxation of S from the
+isotropic start (gamma_align recovered with the coverage its errors claim; its refusals and
+bounds), the inertial correction on a rigid body with a known torque, and seed ensembles.
+Seeded; numpy and scipy only."""
 
 import math
 
@@ -11,8 +13,8 @@ import pytest
 from scipy.signal import lfilter
 from scipy.stats import t as student_t
 
-from splitcell.transient import (drift_test, ensemble_curve, ensemble_value, find_plateau, fit_transient,
-                                 inertial_correction, running_mean)
+from splitcell.transient import (alignment_from_transient, drift_test, ensemble_curve, ensemble_value, find_plateau,
+                                 fit_alignment, fit_transient, inertial_correction, running_mean)
 
 P1 = math.erf(1 / math.sqrt(2))
 
@@ -209,6 +211,120 @@ def test_fit_refusals():
     assert not f.ok and "no point error" in f.reason
     with pytest.raises(ValueError, match="smoothing"):
         fit_transient(g, M, M_inf=1.0, plateau_from=5.0, fit_from=0.0, smoothing=-1.0)
+
+
+# --------------------------------------------------------------------------- orientational relaxation
+
+EDGES = np.linspace(0.0, 18.0, 21)  # the committed rice runs' strain bins: 20 of width 0.9
+GA_TRUE, S0_TRUE, SINF_TRUE = 1.5, 0.05, 0.65
+
+
+def relax_bins(ga, S0=S0_TRUE, Sinf=SINF_TRUE, edges=EDGES):
+    """The model's mean over each strain bin, by averaging 2001 points of it (not the fit's closed form)."""
+    return np.array([np.mean(Sinf - (Sinf - S0) * np.exp(-np.linspace(a, b, 2001) / ga))
+                     for a, b in zip(edges[:-1], edges[1:])])
+
+
+def test_alignment_fit_of_exact_bins_returns_the_model():
+    """Noise-free bin means of S = 0.65 - 0.6 exp(-gamma / 1.5): the fit gives the three parameters
+    (to the accuracy of the 2001-point bin averages), chi2 about 0 and dof = 20 - 3. The first bin's
+    mean (0.39) is far from S_0 = 0.05; the bin mean of an exponential is its value at the bin centre
+    times (2 g / w) sinh(w / 2 g), so a model taken at the centres would return the same gamma_align
+    but S_0 0.041."""
+    f = fit_alignment(EDGES, relax_bins(GA_TRUE), np.full(20, 0.03))
+    assert f.ok and f.bins == 20 and f.dof == 17 and f.chi2 < 1e-6
+    assert f.gamma_align == pytest.approx(GA_TRUE, rel=1e-4)
+    assert f.S_0 == pytest.approx(S0_TRUE, abs=1e-4) and f.S_inf == pytest.approx(SINF_TRUE, abs=1e-5)
+    assert f.error_scale == 1.0 and f.strain_covered == 18.0 and f.first_bin_end == pytest.approx(0.9)
+    q, details = f.record()
+    assert q["value"] == f.gamma_align and q["error"] == f.gamma_align_err and q["unit"] == "1" and "curve_fit" in q["method"]
+    assert details["S_inf"]["value"] == f.S_inf and details["dof"] == 17 and details["bins"] == 20
+
+
+def test_alignment_fit_recovers_gamma_align_over_seeds():
+    """200 seeds of the bin means plus Gaussian noise 0.03 (the committed runs' bins: 0.02-0.07):
+    gamma_align within +-1 of its absolute-sigma error (the reported error / error_scale) of the
+    truth in 68% of them, and within +-1 reported error (x sqrt(max(1, chi2/dof))) in the fraction
+    that scaling implies for a chi2 of 17 degrees of freedom independent of the estimate (0.709,
+    integrated below), both within binomial 3-sigma bands; chi2/dof averages 1 (3 of its standard
+    errors sqrt(2/17/200))."""
+    from scipy import integrate, stats
+
+    rng = np.random.default_rng(41)
+    mu, sig = relax_bins(GA_TRUE), 0.03
+    fits = [fit_alignment(EDGES, mu + sig * rng.standard_normal(20), np.full(20, sig)) for _ in range(200)]
+    assert all(f.ok for f in fits), [f.reason for f in fits if not f.ok]
+    c_abs = np.mean([abs(f.gamma_align - GA_TRUE) < f.gamma_align_err / f.error_scale for f in fits])
+    c_rep = np.mean([abs(f.gamma_align - GA_TRUE) < f.gamma_align_err for f in fits])
+    c_inf = np.mean([abs(f.S_inf - SINF_TRUE) < f.S_inf_err / f.error_scale for f in fits])
+    k = 17
+    expect = integrate.quad(lambda x: (2 * stats.norm.cdf(math.sqrt(max(1.0, x / k))) - 1) * stats.chi2.pdf(x, k), 0, np.inf)[0]
+    lo, hi = band(P1, 200)
+    assert lo < c_abs < hi, c_abs
+    assert lo < c_inf < hi, c_inf
+    lo, hi = band(expect, 200)
+    assert lo < c_rep < hi, (c_rep, expect)
+    assert abs(np.mean([f.chi2_red for f in fits]) - 1) < 3 * math.sqrt(2 / k / 200)
+
+
+def test_alignment_fit_errors_absolute_or_scaled():
+    """Where the model fits (exact bins, chi2 about 0), the errors are curve_fit's with the bin
+    errors as absolute: doubling the bin errors doubles gamma_align's. Where it misses (an overshoot
+    of S, 0.1 exp(-((gamma - 5) / 1.5)^2), like the committed rice runs' bump at strain 5, with bin
+    errors of 0.005 and 0.01: chi2/dof > 1 with either), they are scaled by sqrt(chi2/dof), so the
+    misfit, not the stated bin errors, sets them: the same error with either."""
+    mu = relax_bins(GA_TRUE)
+    a, b = fit_alignment(EDGES, mu, np.full(20, 0.03)), fit_alignment(EDGES, mu, np.full(20, 0.06))
+    assert a.error_scale == b.error_scale == 1.0
+    assert b.gamma_align_err / a.gamma_align_err == pytest.approx(2.0, rel=1e-3)
+    c = 0.5 * (EDGES[1:] + EDGES[:-1])
+    bump = mu + 0.1 * np.exp(-(((c - 5.0) / 1.5) ** 2))
+    a, b = fit_alignment(EDGES, bump, np.full(20, 0.005)), fit_alignment(EDGES, bump, np.full(20, 0.01))
+    assert a.ok and b.ok and b.chi2_red > 1 and a.chi2_red == pytest.approx(4 * b.chi2_red, rel=1e-3)
+    assert a.gamma_align_err == pytest.approx(b.gamma_align_err, rel=1e-3)
+    assert b.error_scale == pytest.approx(math.sqrt(b.chi2_red))
+
+
+def test_alignment_fit_refusals_say_why():
+    sig = np.full(20, 0.01)
+    # too few bins: three parameters need at least five
+    f = fit_alignment(EDGES[:5], relax_bins(GA_TRUE)[:4], sig[:4])
+    assert not f.ok and "at least 5" in f.reason and f.gamma_align is None and f.bins == 4
+    # bins without S or error are dropped, not fitted
+    v = list(relax_bins(GA_TRUE))
+    v[7] = None
+    e = list(sig)
+    e[12] = 0.0
+    f = fit_alignment(EDGES, v, e)
+    assert f.ok and f.bins == 18 and f.dropped == 2 and f.gamma_align == pytest.approx(GA_TRUE, rel=1e-4)
+    # S at its plateau from the first bin: relaxed within it (or no change): an upper bound, no value
+    rng = np.random.default_rng(43)
+    f = fit_alignment(EDGES, 0.6 + 0.01 * rng.standard_normal(20), sig)
+    assert not f.ok and f.gamma_align is None and f.upper_bound == pytest.approx(0.9) and f.lower_bound is None
+    assert "relaxes within the first bin" in f.reason
+    # gamma_align 0.3 < the first bin's width 0.9: only that bin is off the plateau: an upper bound
+    f = fit_alignment(EDGES, relax_bins(0.3), sig)
+    assert not f.ok and f.upper_bound == pytest.approx(0.9) and f.lower_bound is None, f.reason
+    # gamma_align 50 over a strain of 18: still relaxing at the end: a lower bound, the strain covered
+    f = fit_alignment(EDGES, relax_bins(50.0), sig)
+    assert not f.ok and f.lower_bound == 18.0 and f.upper_bound is None and "has not reached its plateau" in f.reason
+    q, _ = f.record()
+    assert q["value"] is None and q["lower_bound"] == 18.0 and q["note"] == f.reason
+    with pytest.raises(ValueError, match="one per bin"):
+        fit_alignment(EDGES, relax_bins(GA_TRUE)[:-1], sig[:-1])
+    with pytest.raises(ValueError, match="strictly increasing"):
+        fit_alignment(EDGES[::-1], relax_bins(GA_TRUE), sig)
+
+
+def test_alignment_from_a_transient_record():
+    """The results.json record (orientation_evolution: strain_edges, S as {value, error}) gives the
+    same fit as the arrays; no S bins: None (no orientation transient)."""
+    mu = relax_bins(GA_TRUE)
+    oe = {"strain_edges": list(EDGES), "S": [{"value": float(x), "error": 0.02, "unit": "1"} for x in mu]}
+    a, b = alignment_from_transient(oe), fit_alignment(EDGES, mu, np.full(20, 0.02))
+    assert a.ok and a.gamma_align == b.gamma_align and a.gamma_align_err == b.gamma_align_err
+    assert alignment_from_transient({"note": "not measured: no tracers in the zone"}) is None
+    assert alignment_from_transient(None) is None
 
 
 # --------------------------------------------------------------------------- inertial correction
