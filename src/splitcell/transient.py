@@ -457,10 +457,7 @@ class AlignmentFit:
              "unit": "1", "method": ALIGN_METHOD}
         if not self.ok:
             q["note"] = self.reason
-        if self.upper_bound is not None:
-            q["upper_bound"] = self.upper_bound
-        if self.lower_bound is not None:
-            q["lower_bound"] = self.lower_bound
+        q["upper_bound"], q["lower_bound"] = self.upper_bound, self.lower_bound  # always there: one key tree
         d = {"reason": self.reason, "model": "S(gamma) = S_inf - (S_inf - S_0) exp(-gamma / gamma_align), bin-averaged",
              "S_0": {"value": self.S_0, "error": self.S_0_err, "unit": "1"},
              "S_inf": {"value": self.S_inf, "error": self.S_inf_err, "unit": "1"},
