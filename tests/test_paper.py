@@ -393,7 +393,7 @@ def test_paper_figures_campaign_plans():
 def test_band_rate_slope_and_raw_torque_left_out(tmp_path):
     """Bands: theta_av flat in the shear rate agrees, theta_av = 15 + 4 log10(rate) does not.
     A torque fitted without the mustard subtraction does not enter gamma_trans."""
-    rates = [4.0, 8.0, 16.0, 32.0]
+    rates = [2.0, 4.0, 8.0, 16.0, 32.0]  # 1.2 decades: enough span for a verdict (paper.MIN_RATE_DECADES)
     for s in (1, 2):
         d = write_run(tmp_path / "flat", f"r{s}", seed=s, bands=rates, t_window=(0.0, 10.0),
                       torque={"gamma_trans": _q(1.0, 0.1), "M_max_over_M_inf": _q(2.5, 0.1)})
@@ -410,12 +410,27 @@ def test_band_rate_slope_and_raw_torque_left_out(tmp_path):
     pts = paper.point_table(runs)
     rows = paper.claims(runs, pts)
     r = _claim(rows, "theta_band_rate_slope[rice 3.4]")
-    assert r["verdict"] == "agree" and r["ours"] == pytest.approx(0.0, abs=1e-9) and r["n_runs"] == 4
+    assert r["verdict"] == "agree" and r["ours"] == pytest.approx(0.0, abs=1e-9) and r["n_runs"] == 5
     assert pts[0]["gamma_trans"]["value"] is None and "without the mustard subtraction" in pts[0]["gamma_trans"]["method"]
     assert _claim(rows, "gamma_trans_rice")["verdict"] == "not measured"
     runs = paper.find_runs([tmp_path / "rate"])
     r = _claim(paper.claims(runs, paper.point_table(runs)), "theta_band_rate_slope[rice 3.4]")
     assert r["verdict"] == "disagree" and r["ours"] == pytest.approx(4.0) and r["statistic"]["p"] < 1e-6
+
+
+def test_band_rate_slope_short_span_inconclusive(tmp_path):
+    """Flat bands over 0.6 decades of shear rate: no slope detected, but too short a lever arm for 'agree'."""
+    rates = [4.0, 6.0, 9.0, 16.0]
+    for s in (1, 2):
+        d = write_run(tmp_path, f"r{s}", seed=s, bands=rates, t_window=(0.0, 10.0))
+        res = json.loads((d / "results.json").read_text())
+        for b in res["bands"]["bands"]:
+            b["tracers"]["theta_av_deg"] = _q(15.0 + 0.3 * (s - 1.5), 0.5)
+        (d / "results.json").write_text(json.dumps(res))
+    runs = paper.find_runs([tmp_path])
+    r = _claim(paper.claims(runs, paper.point_table(runs)), "theta_band_rate_slope[rice 3.4]")
+    assert r["statistic"]["p"] >= paper.P_TREND and r["statistic"]["span_decades"] == pytest.approx(math.log10(4.0))
+    assert r["verdict"] == paper.INCONCLUSIVE and "0.6 decades" in r["note"]
 
 
 def test_duplicate_seed_warned(tmp_path, capsys):

@@ -52,6 +52,8 @@ NEIGHBOUR_STRAIN = 1.0  # strain per neighbour passed: relative displacement d b
 TARGET_DEG = 0.5  # the theta_av error the time budget aims for (deg)
 SIGMAS = 2.0  # agreement: within SIGMAS combined standard errors
 P_TREND = 0.05  # a trend is detected when its one-sided p-value is below this
+MIN_RATE_DECADES = 1.0  # a rate-independence test over fewer decades of shear rate has no verdict (the paper: three)
+INCONCLUSIVE = "inconclusive"
 DPI = 110
 
 # The paper's statements (Borzsonyi et al.). "About" values carry a reading uncertainty of one
@@ -955,7 +957,8 @@ def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour
         row = _row(f"theta_band_rate_slope[{mat} {ar}]", f"theta_av of the surface bands independent of the shear rate ({mat} L/d {ar})",
                    "theta_av roughly constant across three decades of shear rate",
                    f"weighted slope of band theta_av against log10(band shear rate), qualified bands of every rate (seeds "
-                   f"combined per band); agree if the two-sided p of a nonzero slope >= {P_TREND}")
+                   f"combined per band); agree if the two-sided p of a nonzero slope >= {P_TREND} over at least "
+                   f"{MIN_RATE_DECADES:g} decade(s), else {INCONCLUSIVE}")
         pts = []
         for om in sorted({r.omega for r in runs if (r.material, r.aspect) == (mat, ar) and r.omega is not None}):
             rs = [r for r in runs if (r.material, r.aspect, r.omega) == (mat, ar, om)]
@@ -967,9 +970,14 @@ def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour
         p2 = float(2 * norm.sf(abs(t["z"])))
         t["p"] = p2
         span = math.log10(max(p[0] for p in pts) / min(p[0] for p in pts))
+        t["span_decades"] = span
         row.update(ours=t["slope"], ours_error=t["slope_error"], statistic=t, n_runs=len(pts),
                    ours_label=f"deg per decade of shear rate over {span:.1f} decades, {len(pts)} bands",
                    verdict="agree" if p2 >= P_TREND else "disagree")
+        if span < MIN_RATE_DECADES and row["verdict"] == "agree":  # no detected slope, but too short a lever arm to say
+            row["verdict"] = INCONCLUSIVE
+            row["note"] = (f"the qualified bands span {span:.2g} decades of shear rate (< {MIN_RATE_DECADES:g}): a slope of "
+                           f"{2 * t['slope_error']:.2g} deg per decade is not excluded; bands of another rate widen the span")
         if row["verdict"] == "disagree":
             row["note"] = "the bands' theta_av changes with the local shear rate beyond its errors: a rate (inertial number) dependence of the alignment in these runs"
         rows.append(row)
@@ -1771,9 +1779,9 @@ def main_paper(paths: list[str], out: str, *, k: float, neighbour_strain: float,
     for p in res["points"]:
         if p.get("warning"):
             print(f"warning: {p['material']} L/d {p['aspect_ratio']} at {p['omega_rad_s']} rad/s: {p['warning']}", file=sys.stderr)
-    n = {v: sum(r["verdict"] == v for r in res["claims"]) for v in ("agree", "disagree", NOT_MEASURED)}
+    n = {v: sum(r["verdict"] == v for r in res["claims"]) for v in ("agree", "disagree", INCONCLUSIVE, NOT_MEASURED)}
     print(f"{len(res['figures'])} figure(s), {len(res['claims'])} claims ({n['agree']} agree, {n['disagree']} disagree, "
-          f"{n[NOT_MEASURED]} not measured) -> {out}/README.md")
+          f"{n[INCONCLUSIVE]} inconclusive, {n[NOT_MEASURED]} not measured) -> {out}/README.md")
     for g in res["checks"]:
         verdicts = [q["verdict"] for c in g["comparisons"] for q in c["quantities"].values()]
         print(f"checks at {g['sample']}: {len(g['comparisons'])} variant(s) against the reference, "
