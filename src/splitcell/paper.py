@@ -1397,6 +1397,12 @@ def plot_orientation_transient(runs: list[Run], path: Path, neighbour_strain: fl
             continue
         axis = axis or b.twinx()
         axis.errorbar(x, v, np.nan_to_num(e), fmt="o-", ms=4, color=c, capsize=2, label=f"{lab} (N = {n})")
+        if what == "S":  # each run's relaxation fit (the alignment strain of band qualification)
+            fits = [f for f in (alignment_from_transient(_first(r.res, KEYS["oe"])) for r in tr) if f is not None and f.ok]
+            g = np.linspace(0.0, float(x[-1]), 200)
+            for i, f in enumerate(fits):
+                axis.plot(g, f.S_inf - (f.S_inf - f.S_0) * np.exp(-g / f.gamma_align), "--", color=c, lw=0.8, alpha=0.7,
+                          label=(r"fits: $\gamma_{align}$ = " + ", ".join(f"{q.gamma_align:.2g}" for q in fits)) if i == 0 else None)
         axis.set_ylabel(lab, color=c)
         axis.legend(fontsize=8, loc="center right" if what == "S" else "upper right")
     eq = equilibrium_strain(tr)
