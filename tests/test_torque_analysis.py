@@ -180,6 +180,21 @@ def test_ensemble_of_three_seeds(tmp_path):
         ensemble_runs([dirs[0], other])
 
 
+def test_ensemble_combines_the_alignment_strain(tmp_path):
+    """orientation_evolution.alignment_strain (the S relaxation fit) is combined over seeds; a seed whose
+    fit gave only a bound (value None) is left out and N says so."""
+    dirs = _seed_runs(tmp_path)
+    for d, g in zip(dirs, (1.3, 1.6, None)):
+        rj = d / "results.json"
+        res = analyze_run(d, plots=False)
+        res.setdefault("orientation_evolution", {})["alignment_strain"] = {"value": g, "error": None if g is None else 0.3,
+                                                                           "unit": "1", "upper_bound": None if g else 0.9}
+        rj.write_text(json.dumps(res))
+    v = ensemble_runs(dirs)["values"]["alignment_strain"]
+    assert v["n"] == 2 and v["per_run"] == [1.3, 1.6, None] and v["unit"] == "1"
+    assert v["value"] == pytest.approx(1.45) and v["error"] == pytest.approx(np.std([1.3, 1.6], ddof=1) / math.sqrt(2))
+
+
 def test_campaign_seed_average_is_the_ensemble_value():
     from splitcell.campaign import aggregate
     from splitcell.transient import ensemble_value

@@ -163,6 +163,7 @@ ENSEMBLE_VALUES = [  # (name, section path, key, unit): scalars combined over se
     ("M_max_measured", ("torque",), "M_max_measured", "1"),
     ("gamma_trans_raw", ("torque", "raw"), "gamma_trans", "1"),
     ("M_max_fit_raw", ("torque", "raw"), "M_max_fit", "1"),
+    ("alignment_strain", ("orientation_evolution",), "alignment_strain", "1"),  # a strain: the S relaxation fit
     ("surface_optical_theta_av_deg", ("orientation", "surface_optical"), "theta_av_deg", "deg"),
     ("bulk_xray_theta_av_deg", ("orientation", "bulk_xray"), "theta_av_deg", "deg"),
     ("surface_S", ("surface",), "S", "1"),
