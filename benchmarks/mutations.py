@@ -252,6 +252,15 @@ MUTATIONS = [
      "        fit = alignment_from_transient(oe)", "        fit = None",
      ["tests/test_paper.py::test_alignment_strain_prefers_the_measured_relaxation"],
      "band qualification: an older results.json's S bins not fitted (the torque gamma_trans used instead)"),
+    ("rate_slope_span_ignored", "src/splitcell/paper.py",
+     '        if span < MIN_RATE_DECADES and row["verdict"] == "agree":', '        if False:',
+     ["tests/test_paper.py::test_band_rate_slope_short_span_inconclusive"],
+     "the bands' rate slope: 'agree' over any span (a short lever arm read as rate independence)"),
+    ("ensemble_alignment_path", "src/splitcell/analysis.py",
+     '    ("alignment_strain", ("orientation_evolution",), "alignment_strain", "1"),',
+     '    ("alignment_strain", ("orientation",), "alignment_strain", "1"),',
+     ["tests/test_torque_analysis.py::test_ensemble_combines_the_alignment_strain"],
+     "ensemble: the alignment strain looked up outside orientation_evolution (silently missing)"),
 ]
 
 COPY = ["src", "kernels", "tests", "scenes", "campaigns", "benchmarks", "pyproject.toml"]  # campaigns: tests read campaigns/*.yaml
