@@ -228,7 +228,7 @@ def relax_bins(ga, S0=S0_TRUE, Sinf=SINF_TRUE, edges=EDGES):
 def test_alignment_fit_of_exact_bins_returns_the_model():
     """Noise-free bin means of S = 0.65 - 0.6 exp(-gamma / 1.5): the fit gives the three parameters
     (to the accuracy of the 2001-point bin averages), chi2 about 0 and dof = 20 - 3. The first bin's
-    mean (0.39) is far from S_0 = 0.05; the bin mean of an exponential is its value at the bin centre
+    mean (0.199) is far from S_0 = 0.05; the bin mean of an exponential is its value at the bin centre
     times (2 g / w) sinh(w / 2 g), so a model taken at the centres would return the same gamma_align
     but S_0 0.041."""
     f = fit_alignment(EDGES, relax_bins(GA_TRUE), np.full(20, 0.03))
@@ -265,6 +265,22 @@ def test_alignment_fit_recovers_gamma_align_over_seeds():
     lo, hi = band(expect, 200)
     assert lo < c_rep < hi, (c_rep, expect)
     assert abs(np.mean([f.chi2_red for f in fits]) - 1) < 3 * math.sqrt(2 / k / 200)
+
+
+def test_alignment_fit_of_a_slow_relaxation_is_never_laxer():
+    """gamma_align = 60 over 18 strain units (S still far from its plateau at the end), noise 0.03, 200
+    seeds: no seed ends without a bound (the one-neighbour fallback would qualify still-relaxing
+    bands), none takes the first bin's end as its bound (the flat-plateau rule needs every bin on
+    the plateau), and every bound or value used is at least 2 strain units; S_0 never negative."""
+    rng = np.random.default_rng(7)
+    mu, sig = relax_bins(60.0), 0.03
+    for _ in range(200):
+        f = fit_alignment(EDGES, mu + sig * rng.standard_normal(20), np.full(20, sig))
+        used = f.gamma_align if f.ok else (f.upper_bound if f.upper_bound is not None else f.lower_bound)
+        assert used is not None, f.reason
+        assert f.upper_bound != pytest.approx(EDGES[1]), f.reason
+        assert used >= 2.0, f.reason
+        assert f.S_0 is None or f.S_0 >= 0.0
 
 
 def test_alignment_fit_errors_absolute_or_scaled():

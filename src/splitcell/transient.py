@@ -468,6 +468,9 @@ class AlignmentFit:
         return q, d
 
 
+P_FLAT = 0.05  # fit_alignment: the bins count as one plateau when their chi2 about it has p >= this
+
+
 def fit_alignment(strain_edges, S, S_err, *, sigmas: float = ALIGN_SIGMAS, min_bins: int = ALIGN_MIN_BINS) -> AlignmentFit:
     """gamma_align of the orientational relaxation from the isotropic start (see AlignmentFit).
 
@@ -477,15 +480,17 @@ def fit_alignment(strain_edges, S, S_err, *, sigmas: float = ALIGN_SIGMAS, min_b
     value is the order of all its tracer samples), so S_0 is the value at strain 0, not the first
     bin's. Refused (ok False, the reason):
     - fewer than min_bins bins;
-    - the first bin already at the plateau: its S within `sigmas` combined errors of the mean of the
-      last quarter of the bins. The relaxation then happens inside the first bin (or S does not
+    - the first bin already at the plateau: every bin consistent with the mean of the last quarter
+      of the bins (chi2 p >= P_FLAT) and the first within `sigmas` combined errors of it. The relaxation then happens inside the first bin (or S does not
       change at all) and no fit can separate S_0 from gamma_align; upper_bound = the first bin's
       end strain (gamma_align is smaller: for an isotropic start S_0 ~ 0, a first bin within
       2 errors of S_inf puts gamma_align well below its width);
     - curve_fit failing or a singular covariance;
     - gamma_align >= the strain covered (S still relaxing at the end): lower_bound = strain covered;
     - gamma_align < the first bin's width (only the first bin on the transient): upper_bound = its end;
-    - gamma_align within `sigmas` of its errors of 0 (not resolved from the noise)."""
+    - gamma_align within `sigmas` of its errors of 0 (not resolved from the noise): upper_bound =
+      gamma_align + `sigmas` errors, or lower_bound = the strain covered where that is beyond it.
+    S_0 and S_inf are bounded to [0, 1] (S is the order tensor's largest eigenvalue)."""
     from scipy.stats import chi2 as _chi2
 
     e = np.asarray(strain_edges, float)
@@ -510,7 +515,11 @@ def fit_alignment(strain_edges, S, S_err, *, sigmas: float = ALIGN_SIGMAS, min_b
     plat = float(np.sum(wq * v[-q:]) / np.sum(wq))
     plat_err = max(float(np.std(v[-q:], ddof=1)), float(np.sqrt(np.mean(s[-q:] ** 2)))) / math.sqrt(q)
     base.update(plateau=plat, plateau_err=plat_err)
-    if abs(v[0] - plat) <= sigmas * math.hypot(s[0], plat_err):
+    # "at the plateau from the first bin" only where every bin is consistent with that plateau: a slow
+    # relaxation whose first bin happens to lie near the late mean is fitted, not bounded by the first bin
+    c2_flat = float(np.sum((v - plat) ** 2 / (s**2 + plat_err**2)))
+    flat = float(_chi2.sf(c2_flat, m - 1)) >= P_FLAT
+    if flat and abs(v[0] - plat) <= sigmas * math.hypot(s[0], plat_err):
         return AlignmentFit(False, f"not measured: S of the first strain bin ({lo[0]:.3g} to {first_end:.3g}: {v[0]:.3g} +- "
                                    f"{s[0]:.2g}) already equals the plateau of the last {q} bins ({plat:.3g} +- {plat_err:.2g}) "
                                    f"within {sigmas:g} combined errors: the orientation relaxes within the first bin "
@@ -521,8 +530,10 @@ def fit_alignment(strain_edges, S, S_err, *, sigmas: float = ALIGN_SIGMAS, min_b
     best, why = None, "no start converged"
     for g0 in np.geomspace(0.5 * w1, covered, 6):
         try:
-            p, cov = curve_fit(model, x, v, p0=(float(v[0]), plat, float(g0)), sigma=s, absolute_sigma=True,
-                               bounds=([-np.inf, -np.inf, 1e-3 * w1], [np.inf, np.inf, 1e3 * covered]), maxfev=20000)
+            # S is the order tensor's largest eigenvalue: 0 <= S <= 1 at the start and on the plateau
+            p, cov = curve_fit(model, x, v, p0=(float(np.clip(v[0], 0.0, 1.0)), float(np.clip(plat, 0.0, 1.0)), float(g0)),
+                               sigma=s, absolute_sigma=True,
+                               bounds=([0.0, 0.0, 1e-3 * w1], [1.0, 1.0, 1e3 * covered]), maxfev=20000)
         except (RuntimeError, ValueError) as exc:
             why = str(exc)
             continue
@@ -549,8 +560,14 @@ def fit_alignment(strain_edges, S, S_err, *, sigmas: float = ALIGN_SIGMAS, min_b
         return AlignmentFit(False, f"not measured: {txt} is below the first strain bin's width ({w1:.3g}): only that bin lies "
                                    f"on the transient (gamma_align < {first_end:.3g}, an upper bound)", upper_bound=first_end,
                             **base, **fit)
-    if ga <= sigmas * err[2]:
-        return AlignmentFit(False, f"not measured: {txt} is within {sigmas:g} errors of 0: not resolved", **base, **fit)
+    if ga <= sigmas * err[2]:  # not resolved: bounded above by gamma + sigmas x error, never by one neighbour
+        bound = ga + sigmas * float(err[2])
+        if bound >= covered:
+            return AlignmentFit(False, f"not measured: {txt} is within {sigmas:g} errors of 0 and its upper end "
+                                       f"({bound:.3g}) beyond the strain covered: not resolved (a lower bound {covered:.3g})",
+                                lower_bound=covered, **base, **fit)
+        return AlignmentFit(False, f"not measured: {txt} is within {sigmas:g} errors of 0: not resolved (gamma_align < "
+                                   f"{bound:.3g}, an upper bound)", upper_bound=bound, **base, **fit)
     return AlignmentFit(True, "fitted", ga, float(err[2]), **base, **fit)
 
 
@@ -567,7 +584,10 @@ def alignment_from_transient(oe: dict) -> AlignmentFit | None:
     edges = oe["strain_edges"]
     if len(edges) != len(S) + 1:
         return AlignmentFit(False, f"not measured: {len(S)} S bins for {len(edges) - 1} strain bins")
-    return fit_alignment(edges, [part(x, "value") for x in S], [part(x, "error") for x in S])
+    try:
+        return fit_alignment(edges, [part(x, "value") for x in S], [part(x, "error") for x in S])
+    except (TypeError, ValueError) as exc:  # a hand-edited or damaged record: say so, do not stop the figure set
+        return AlignmentFit(False, f"not measured: {exc}")
 
 
 # --------------------------------------------------------------------------- inertial correction
