@@ -245,3 +245,21 @@ def block_error_tau(x, tau_int: float | None = None, *, min_block_tau: float = M
     used = nb * (n // nb)  # equal blocks from the end (the steady part), the first n % nb samples unused
     m = x[n - used:].reshape(nb, -1).mean(axis=1)
     return BlockError(float(m.std(ddof=1) / math.sqrt(nb)), nb, used // nb, tau_int)
+
+
+def best_curve_fit(model, x, y, sigma, starts, bounds, maxfev: int):
+    """scipy curve_fit (absolute_sigma) from each start p0 in `starts`; the fit of the smallest chi2.
+    Returns (p, cov, chi2, None), or (None, None, None, the last error) when no start converged."""
+    from scipy.optimize import curve_fit
+
+    best, why = None, "no start converged"
+    for p0 in starts:
+        try:
+            p, cov = curve_fit(model, x, y, p0=p0, sigma=sigma, absolute_sigma=True, bounds=bounds, maxfev=maxfev)
+        except (RuntimeError, ValueError) as exc:
+            why = str(exc)
+            continue
+        c2 = float(np.sum(((y - model(x, *p)) / sigma) ** 2))
+        if best is None or c2 < best[2]:
+            best = (p, cov, c2)
+    return (*best, None) if best is not None else (None, None, None, why)

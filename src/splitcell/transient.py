@@ -18,7 +18,7 @@ import numpy as np
 from scipy.optimize import curve_fit
 from scipy.signal import savgol_filter
 
-from .stats import autocorr_time, detrended_autocorr_time
+from .stats import autocorr_time, best_curve_fit, detrended_autocorr_time
 
 
 def _arr(name: str, v, n: int | None = None) -> np.ndarray:
@@ -527,22 +527,12 @@ def fit_alignment(strain_edges, S, S_err, *, sigmas: float = ALIGN_SIGMAS, min_b
                             upper_bound=first_end, **base)
     model = _relax_bins(lo, hi)
     x = np.arange(m, dtype=float)
-    best, why = None, "no start converged"
-    for g0 in np.geomspace(0.5 * w1, covered, 6):
-        try:
-            # S is the order tensor's largest eigenvalue: 0 <= S <= 1 at the start and on the plateau
-            p, cov = curve_fit(model, x, v, p0=(float(np.clip(v[0], 0.0, 1.0)), float(np.clip(plat, 0.0, 1.0)), float(g0)),
-                               sigma=s, absolute_sigma=True,
-                               bounds=([0.0, 0.0, 1e-3 * w1], [1.0, 1.0, 1e3 * covered]), maxfev=20000)
-        except (RuntimeError, ValueError) as exc:
-            why = str(exc)
-            continue
-        c2 = float(np.sum(((v - model(x, *p)) / s) ** 2))
-        if best is None or c2 < best[0]:
-            best = (c2, p, cov)
-    if best is None:
+    # S is the order tensor's largest eigenvalue: 0 <= S <= 1 at the start and on the plateau
+    s0, sinf = float(np.clip(v[0], 0.0, 1.0)), float(np.clip(plat, 0.0, 1.0))
+    p, cov, c2, why = best_curve_fit(model, x, v, s, [(s0, sinf, float(g0)) for g0 in np.geomspace(0.5 * w1, covered, 6)],
+                                     ([0.0, 0.0, 1e-3 * w1], [1.0, 1.0, 1e3 * covered]), 20000)
+    if p is None:
         return AlignmentFit(False, f"not measured: curve_fit failed ({why})", **base)
-    c2, p, cov = best
     dof = m - 3
     red = c2 / dof
     scale = math.sqrt(max(1.0, red))

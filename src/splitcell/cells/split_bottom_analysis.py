@@ -70,7 +70,7 @@ from ..stats import jackknife as _jackknife
 from ..stats import max_err as _max_err
 from ..stats import se as _se
 from ..steady import Window, steady_window
-from ..stats import autocorr_time, block_error_tau, detrended_autocorr_time
+from ..stats import autocorr_time, best_curve_fit, block_error_tau, detrended_autocorr_time
 from ..transient import alignment_from_transient, find_plateau, fit_transient, inertial_correction
 
 THETA_EDGES = np.linspace(-90.0, 90.0, 37)
@@ -311,19 +311,10 @@ def fit_erf(r, y, sigma, *, d: float, r_max: float) -> dict:
     rc0 = 0.5 * (r[above[-1]] + r[below[below > above[0]][0]]) if np.any(below > above[0]) else r[np.argmin(abs(y - 0.5))]
     rc0 = float(np.clip(rc0, 0.0, r_max))
     lo, hi = [0.0, 0.05 * d], [r_max, r_max]
-    best = None
-    for w0 in (d, 3 * d, 10 * d):
-        try:
-            p, cov = curve_fit(erf_profile, r, y, p0=(rc0, min(w0, 0.5 * r_max)), sigma=sigma, absolute_sigma=True, bounds=(lo, hi), maxfev=10000)
-        except (RuntimeError, ValueError) as exc:
-            last = str(exc)
-            continue
-        chi2 = float(np.sum(((y - erf_profile(r, *p)) / sigma) ** 2))
-        if best is None or chi2 < best[2]:
-            best = (p, cov, chi2)
-    if best is None:
+    p, cov, chi2, last = best_curve_fit(erf_profile, r, y, sigma, [(rc0, min(w0, 0.5 * r_max)) for w0 in (d, 3 * d, 10 * d)],
+                                        (lo, hi), 10000)
+    if p is None:
         return {"ok": False, "reason": f"curve_fit failed ({last})"}
-    p, cov, chi2 = best
     dof = len(r) - 2
     chi2_red = chi2 / dof if dof > 0 else math.inf
     rc, w = float(p[0]), float(p[1])
