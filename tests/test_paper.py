@@ -179,6 +179,9 @@ def test_alignment_strain_prefers_the_measured_relaxation(tmp_path):
     lb = {**oe, "alignment_strain": {"value": None, "error": None, "unit": "1", "note": "not measured: x", "lower_bound": 18.0}}
     g, src = paper.alignment_strain(paper.load_run(write_run(tmp_path, "lb", torque=tq, oe=lb)))
     assert g == 18.0 and src.startswith("lower bound") and "not measured: x" in src
+    # ... and its bands' extra costs are minimums, said so (measured alignment above: not)
+    assert paper.qualify_bands(paper.load_run(tmp_path / "lb"), k=3.0)["costs_are_lower_bounds"] is True
+    assert q["costs_are_lower_bounds"] is False
     # too few bins to fit: one neighbour, with the fit's reason (not the torque: the run has a transient)
     short = {"strain_edges": oe["strain_edges"][:4], "S": oe["S"][:3]}
     g, src = paper.alignment_strain(paper.load_run(write_run(tmp_path, "short", torque=tq, oe=short)), neighbour_strain=1.0)

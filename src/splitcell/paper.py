@@ -493,7 +493,9 @@ def qualify_bands(run: Run, k: float = K_ALIGN, neighbour_strain: float = NEIGHB
     return {"run": run.id, "sample": run.sample, "omega_rad_s": run.omega, "k": k, "alignment_strain": g_align,
             "alignment_source": source, "required_strain": need, "steady_window_s": T, "bands": out,
             "qualifying": sum(b["qualifies"] for b in out), "of": len(out), "device": run.device,
-            "extra_wall_s_all_bands": max((b["extra_wall_s"] for b in slow), default=0.0) if out else None}
+            "extra_wall_s_all_bands": max((b["extra_wall_s"] for b in slow), default=0.0) if out else None,
+            # an alignment strain that is only a lower bound makes every extra strain, time and wall a minimum
+            "costs_are_lower_bounds": source.startswith("lower bound")}
 
 
 # ----------------------------------------------------------------------------- error against run time
@@ -1717,7 +1719,7 @@ def readme(meta: dict, rows: list[dict], points: list[dict], bands: list[dict], 
           "| run | alignment strain (source) | required strain | bands qualifying | extra wall for all bands (s) |", "| --- | --- | --- | --- | --- |"]
     for b in bands:
         L.append(f"| {b['run']} | {_fmt(b['alignment_strain'])} ({b['alignment_source']}) | {_fmt(b['required_strain'])} | "
-                 f"{b['qualifying']} of {b['of']} | {_fmt(b['extra_wall_s_all_bands'], '.0f')} ({b['device']}) |")
+                 f"{b['qualifying']} of {b['of']} | {'>= ' if b.get('costs_are_lower_bounds') else ''}{_fmt(b['extra_wall_s_all_bands'], '.0f')} ({b['device']}) |")
     L += ["", f"## Error against run time (theta_av to +-{meta['target_deg']:g} deg, error ~ 1/sqrt(steady window))", "",
           "| sample | Omega | layer | theta_av (deg) | N | wall now (s) | wall needed (s) | met |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for b in budget:
