@@ -42,8 +42,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from .runfolder import run_scene
-from .stats import detrended_autocorr_time
-from .transient import alignment_from_transient, ensemble_curve, ensemble_value
+from .transient import alignment_from_transient, ensemble_curve, ensemble_value, plateau_noise
 
 # ----------------------------------------------------------------------------- constants
 
@@ -1444,7 +1443,7 @@ def excess_bins(run: Run) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     sigma sqrt(2 tau_int) / sqrt(rows in the bin) (correlated rows count as 1 / (2 tau_int)
     independent ones), sigma sqrt(2 tau_int) being torque.fit.per_point_sigma (the excess's noise on
     the plateau) or, where the run has no such record (a failed fit, an older run), the same from the
-    later half of the run's own excess rows with a line fitted out (stats.autocorr_time); NaN with
+    later half of the run's own excess rows with a line fitted out (transient.plateau_noise); NaN with
     fewer than 16 rows there."""
     cur = _torque_excess(run)
     if cur is None:
@@ -1452,7 +1451,7 @@ def excess_bins(run: Run) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     x, y = cur
     sig = _num(_get(run.res, "torque.fit.per_point_sigma"))
     if sig is None:
-        sig = _point_sigma(y[len(y) // 2:])
+        sig = _point_sigma(x[len(x) // 2:], y[len(y) // 2:])
     edges = np.r_[np.arange(0.0, EXCESS_FINE_TO, EXCESS_FINE),
                   np.arange(EXCESS_FINE_TO, math.floor(float(x.max())) + 1.0 + EXCESS_COARSE, EXCESS_COARSE)]
     idx = np.searchsorted(edges, x, side="right") - 1
@@ -1467,13 +1466,14 @@ def excess_bins(run: Run) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     return np.asarray(mids), np.asarray(means), np.asarray(errs)
 
 
-def _point_sigma(y: np.ndarray) -> float | None:
-    """sigma sqrt(2 tau_int) of rows y (a line fitted out): the per-row error of correlated rows."""
-    y = y[np.isfinite(y)]
+def _point_sigma(x: np.ndarray, y: np.ndarray) -> float | None:
+    """sigma sqrt(2 tau_int) of rows y at strains x (a line fitted out: transient.plateau_noise, the
+    noise the fit's per_point_sigma comes from): the per-row error of correlated rows; None with
+    fewer than 16 rows."""
     if len(y) < 16:
         return None
-    ac, _ = detrended_autocorr_time(y)
-    v = math.sqrt(2.0 * max(ac.tau_int, 0.5) * ac.variance)
+    nz = plateau_noise(x, y, float(x[0]))
+    v = math.sqrt(nz.S / nz.spacing)
     return v if math.isfinite(v) and v > 0 else None
 
 

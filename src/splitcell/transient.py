@@ -395,6 +395,7 @@ def fit_transient(strain, M, *, M_inf: float, plateau_from: float, fit_from: flo
 
 ALIGN_SIGMAS = 2.0  # resolution and "already at the plateau" tests of fit_alignment, in combined standard errors
 ALIGN_MIN_BINS = 5  # three parameters and at least two degrees of freedom
+P_FLAT = 0.05  # fit_alignment: the bins count as one plateau when their chi2 about it has p >= this
 ALIGN_METHOD = ("weighted least squares (scipy curve_fit, absolute_sigma) of S(gamma) = S_inf - (S_inf - S_0) "
                 "exp(-gamma / gamma_align), averaged over each strain bin, to the binned S of the orientation "
                 "transient with their bootstrap errors; errors x sqrt(chi2/dof) where chi2/dof > 1 (transient.fit_alignment)")
@@ -468,9 +469,6 @@ class AlignmentFit:
         return q, d
 
 
-P_FLAT = 0.05  # fit_alignment: the bins count as one plateau when their chi2 about it has p >= this
-
-
 def fit_alignment(strain_edges, S, S_err, *, sigmas: float = ALIGN_SIGMAS, min_bins: int = ALIGN_MIN_BINS) -> AlignmentFit:
     """gamma_align of the orientational relaxation from the isotropic start (see AlignmentFit).
 
@@ -481,8 +479,9 @@ def fit_alignment(strain_edges, S, S_err, *, sigmas: float = ALIGN_SIGMAS, min_b
     bin's. Refused (ok False, the reason):
     - fewer than min_bins bins;
     - the first bin already at the plateau: every bin consistent with the mean of the last quarter
-      of the bins (chi2 p >= P_FLAT) and the first within `sigmas` combined errors of it. The relaxation then happens inside the first bin (or S does not
-      change at all) and no fit can separate S_0 from gamma_align; upper_bound = the first bin's
+      of the bins (chi2 p >= P_FLAT) and the first within `sigmas` combined errors of it. The
+      relaxation then happens inside the first bin (or S does not change at all) and no fit can
+      separate S_0 from gamma_align; upper_bound = the first bin's
       end strain (gamma_align is smaller: for an isotropic start S_0 ~ 0, a first bin within
       2 errors of S_inf puts gamma_align well below its width);
     - curve_fit failing or a singular covariance;
@@ -491,7 +490,7 @@ def fit_alignment(strain_edges, S, S_err, *, sigmas: float = ALIGN_SIGMAS, min_b
     - gamma_align within `sigmas` of its errors of 0 (not resolved from the noise): upper_bound =
       gamma_align + `sigmas` errors, or lower_bound = the strain covered where that is beyond it.
     S_0 and S_inf are bounded to [0, 1] (S is the order tensor's largest eigenvalue)."""
-    from scipy.stats import chi2 as _chi2
+    from scipy.stats import chi2 as _chi2  # here: scipy.stats costs import time the runner does not need
 
     e = np.asarray(strain_edges, float)
     if e.ndim != 1 or len(e) < 2 or not np.all(np.isfinite(e)) or not np.all(np.diff(e) > 0):
