@@ -14,7 +14,7 @@ from scipy.signal import lfilter
 from scipy.stats import t as student_t
 
 from splitcell.transient import (alignment_from_transient, drift_test, ensemble_curve, ensemble_value, find_plateau,
-                                 fit_alignment, fit_transient, inertial_correction, running_mean)
+                                 fit_alignment, fit_transient, inertial_correction, running_mean, with_grain_bootstrap)
 
 P1 = math.erf(1 / math.sqrt(2))
 
@@ -341,6 +341,75 @@ def test_alignment_from_a_transient_record():
     assert a.ok and a.gamma_align == b.gamma_align and a.gamma_align_err == b.gamma_align_err
     assert alignment_from_transient({"note": "not measured: no tracers in the zone"}) is None
     assert alignment_from_transient(None) is None
+
+
+
+def _followed_grains(rng, n_grains=300, ga=2.0, n_samples=60, g_max=15.0, n_bins=15):
+    """Tracer grains followed along the strain axis (each grain in every sample): grain g keeps an
+    isotropic random axis until its own switching strain t_g = ga x Exp(1), then an axis aligned near
+    the flow (theta 10 +- 12 deg, elevation 0 +- 8 deg) for good. The aligned fraction is
+    1 - exp(-gamma / ga): the model of fit_alignment, with every bin's deviation shared by the later
+    ones (the same t_g draws): bins are strongly correlated. Returns (axes, grain ids, bin of each,
+    edges)."""
+    v = rng.standard_normal((n_grains, 3))
+    a = v / np.linalg.norm(v, axis=1, keepdims=True)
+    phi, psi = np.radians(10 + 12 * rng.standard_normal(n_grains)), np.radians(8 * rng.standard_normal(n_grains))
+    b = np.stack([np.cos(psi) * np.cos(phi), np.cos(psi) * np.sin(phi), np.sin(psi)], 1)
+    t_sw = ga * rng.exponential(1.0, n_grains)
+    edges = np.linspace(0.0, g_max, n_bins + 1)
+    g_s = g_max * (np.arange(n_samples) + 0.5) / n_samples
+    L = np.concatenate([np.where((g > t_sw)[:, None], b, a) for g in g_s])
+    return L, np.tile(np.arange(n_grains), n_samples), np.repeat(np.searchsorted(edges, g_s) - 1, n_grains), edges
+
+
+def test_binned_bootstrap_draws_the_grains_once_for_all_bins():
+    """Grains with one fixed axis each, all seen in every bin: every bin holds the same axes, so a
+    joint resample gives the same S in every bin (a bin-by-bin bootstrap would not); the point S
+    per bin is the order of the bin's axes; a bin no resample can fill is NaN."""
+    from splitcell.order import binned_S_bootstrap, order_from_axes
+
+    rng = np.random.default_rng(3)
+    ax = rng.standard_normal((40, 3)) * [3.0, 1.0, 0.5]
+    L, G, K = np.tile(ax, (6, 1)), np.tile(np.arange(40), 6), np.repeat(np.arange(6) // 2, 40)  # 3 bins
+    S, Sb, n = binned_S_bootstrap(L, G, K, 4, 50, rng)  # a 4th bin without axes
+    assert n == 40 and Sb.shape == (50, 4) and np.all(np.isnan(S[3])) and np.all(np.isnan(Sb[:, 3]))
+    assert S[:3] == pytest.approx([order_from_axes(ax)["S"]] * 3, rel=1e-12)
+    np.testing.assert_allclose(Sb[:, 1:3], Sb[:, :1].repeat(2, 1), rtol=1e-12)
+    assert np.std(Sb[:, 0]) > 0
+    # grains split between bins: a bin's resampled S uses only its own grains' axes
+    S2, Sb2, _ = binned_S_bootstrap(ax, np.arange(40), np.arange(40) % 2, 2, 200, rng)
+    assert S2 == pytest.approx([order_from_axes(ax[0::2])["S"], order_from_axes(ax[1::2])["S"]], rel=1e-12)
+    assert abs(np.corrcoef(Sb2[:, 0], Sb2[:, 1])[0, 1]) < 0.3  # disjoint grains: resampled independently
+
+
+def test_grain_bootstrap_error_covers_followed_grains():
+    """Over 20 fills of the followed-grain model, the spread of the fitted gamma_align against the
+    mean bootstrap-widened error: within 0.65-1.6 of it (the spread of 20 values is known to about
+    16%); the error is the larger of the fit's own and the resamples' sd, the fit's own kept."""
+    from splitcell.order import binned_S_bootstrap
+
+    rng = np.random.default_rng(11)
+    fits = []
+    for _ in range(20):
+        L, G, K, edges = _followed_grains(rng)
+        S, Sb, _ = binned_S_bootstrap(L, G, K, len(edges) - 1, 40, rng)
+        err = np.nanstd(Sb, axis=0, ddof=1)
+        f0 = fit_alignment(edges, S, err)
+        f = with_grain_bootstrap(f0, edges, Sb, err)
+        assert f.ok and f.gamma_align == f0.gamma_align and f.error_fit == f0.gamma_align_err
+        assert f.bootstrap["resamples"] == 40 and f.bootstrap["resolved"] >= 32
+        assert f.gamma_align_err == max(f0.gamma_align_err, f.bootstrap["sd"])
+        fits.append(f)
+    spread = np.std([f.gamma_align for f in fits], ddof=1)
+    assert np.mean([f.gamma_align for f in fits]) == pytest.approx(2.0, abs=3 * spread / math.sqrt(20))
+    assert 0.65 < np.mean([f.gamma_align_err for f in fits]) / spread < 1.6
+
+
+def test_grain_bootstrap_leaves_a_bound_alone():
+    """An unresolved fit (a bound) comes back unchanged: its bound is the data's, not a spread."""
+    f = fit_alignment(EDGES, np.full(20, 0.5), np.full(20, 0.02))
+    assert not f.ok
+    assert with_grain_bootstrap(f, EDGES, np.full((10, 20), 0.5), np.full(20, 0.02)) is f
 
 
 # --------------------------------------------------------------------------- inertial correction

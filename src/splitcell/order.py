@@ -62,3 +62,41 @@ def order_tensor_of_axes(axes: np.ndarray) -> tuple[np.ndarray, float, float, np
     l = np.asarray(axes, float)
     l = l / np.linalg.norm(l, axis=1, keepdims=True)
     return order_tensor_from_moment(l.T @ l / len(l))
+
+
+def binned_S_bootstrap(l: np.ndarray, grain: np.ndarray, bin_index: np.ndarray, n_bins: int, resamples: int,
+                       rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, int]:
+    """S per bin of the axes l (N x 3, normalised here) and a joint bootstrap of it over the grains.
+
+    grain: each axis' grain id, bin_index: its bin (0 .. n_bins - 1). One resample draws the distinct
+    grains with replacement ONCE for all bins, so a grain seen in several bins (a tracer followed
+    along the strain axis) enters them all together or not at all: the resampled curves keep the
+    correlation between bins that shared grains give, which a bin-by-bin bootstrap loses.
+    Returns (S: n_bins, NaN where a bin has no axes; S_boot: resamples x n_bins, NaN where a
+    resample leaves a bin empty; the number of distinct grains)."""
+    ell = np.asarray(l, float)
+    ell = ell / np.linalg.norm(ell, axis=1, keepdims=True)
+    ug, inv = np.unique(np.asarray(grain), return_inverse=True)
+    kb = np.asarray(bin_index, int)
+    g = len(ug)
+    per = np.zeros((n_bins, g, 3, 3))  # per bin and grain: the sum of l l^T over its samples
+    np.add.at(per, (kb, inv), ell[:, :, None] * ell[:, None, :])
+    cnt = np.zeros((n_bins, g))
+    np.add.at(cnt, (kb, inv), 1.0)
+
+    def S_of(m_sum, n):  # (..., 3, 3), (...): the largest eigenvalue of T, NaN where n = 0
+        with np.errstate(invalid="ignore", divide="ignore"):
+            m = m_sum / n[..., None, None]
+        ok = n > 0
+        out = np.full(n.shape, np.nan)
+        if np.any(ok):
+            t = order_tensor(m[ok])
+            out[ok] = np.linalg.eigvalsh(0.5 * (t + np.swapaxes(t, -1, -2)))[..., 2]
+        return out
+
+    S = S_of(per.sum(1), cnt.sum(1))
+    w = np.stack([np.bincount(rng.integers(0, g, g), minlength=g) for _ in range(resamples)]).astype(float) if g else \
+        np.zeros((resamples, 0))
+    S_boot = S_of(np.einsum("bg,kgij->bkij", w, per), w @ cnt.T)
+    return S, S_boot, g
+

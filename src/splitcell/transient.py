@@ -12,7 +12,7 @@ splitcell.stats only.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import curve_fit
@@ -422,8 +422,9 @@ class AlignmentFit:
     gamma_align below that bin's end strain) or lower_bound (S still relaxing at the end: gamma_align
     beyond the strain covered). Errors: curve_fit's covariance with the bins' errors taken as
     absolute, times error_scale = sqrt(max(1, chi2/dof)) (a model that misses the data by more than
-    the errors, e.g. an overshoot of S, widens them); the bins are taken as independent (neighbouring
-    bins share tracer grains, so the errors are if anything too small). bins: the bins fitted (those
+    the errors, e.g. an overshoot of S, widens them). That error takes the bins as independent, while
+    neighbouring bins share tracer grains: the analysis widens it with with_grain_bootstrap (error_fit
+    keeps the fit's own, bootstrap the resamples' spread). bins: the bins fitted (those
     with a finite S and error > 0), dropped: the others; strain_covered: the end of the last bin
     fitted; first_bin_end: the end of the first; plateau, plateau_err: the weighted mean of the last
     quarter of the bins (at least 2) and its error (the larger of the scatter and the own errors over
@@ -450,6 +451,8 @@ class AlignmentFit:
     plateau_err: float | None = None
     upper_bound: float | None = None
     lower_bound: float | None = None
+    error_fit: float | None = None
+    bootstrap: dict | None = None
 
     def record(self) -> tuple[dict, dict]:
         """(the results.json quantity orientation_evolution.alignment_strain, the fit's details
@@ -466,10 +469,15 @@ class AlignmentFit:
              "bins": self.bins, "bins_dropped": self.dropped, "strain_covered": self.strain_covered,
              "first_bin_end": self.first_bin_end, "plateau_S": {"value": self.plateau, "error": self.plateau_err, "unit": "1"},
              "sigmas": ALIGN_SIGMAS}
+        if self.bootstrap is not None:
+            q["method"] = ALIGN_METHOD + "; " + ALIGN_BOOTSTRAP_METHOD
+            d["gamma_align_error_fit"] = self.error_fit
+            d["grain_bootstrap"] = self.bootstrap
         return q, d
 
 
-def fit_alignment(strain_edges, S, S_err, *, sigmas: float = ALIGN_SIGMAS, min_bins: int = ALIGN_MIN_BINS) -> AlignmentFit:
+def fit_alignment(strain_edges, S, S_err, *, sigmas: float = ALIGN_SIGMAS, min_bins: int = ALIGN_MIN_BINS,
+                  start: tuple | None = None) -> AlignmentFit:
     """gamma_align of the orientational relaxation from the isotropic start (see AlignmentFit).
 
     strain_edges: the n + 1 edges of the strain bins (the orientation transient's strain axis), S
@@ -489,7 +497,9 @@ def fit_alignment(strain_edges, S, S_err, *, sigmas: float = ALIGN_SIGMAS, min_b
     - gamma_align < the first bin's width (only the first bin on the transient): upper_bound = its end;
     - gamma_align within `sigmas` of its errors of 0 (not resolved from the noise): upper_bound =
       gamma_align + `sigmas` errors, or lower_bound = the strain covered where that is beyond it.
-    S_0 and S_inf are bounded to [0, 1] (S is the order tensor's largest eigenvalue)."""
+    S_0 and S_inf are bounded to [0, 1] (S is the order tensor's largest eigenvalue). start: one
+    (S_0, S_inf, gamma_align) to start curve_fit from instead of the six gamma_align starts spread
+    over the strain covered (with_grain_bootstrap refits resamples from the fit's own optimum)."""
     from scipy.stats import chi2 as _chi2  # here: scipy.stats costs import time the runner does not need
 
     e = np.asarray(strain_edges, float)
@@ -528,7 +538,8 @@ def fit_alignment(strain_edges, S, S_err, *, sigmas: float = ALIGN_SIGMAS, min_b
     x = np.arange(m, dtype=float)
     # S is the order tensor's largest eigenvalue: 0 <= S <= 1 at the start and on the plateau
     s0, sinf = float(np.clip(v[0], 0.0, 1.0)), float(np.clip(plat, 0.0, 1.0))
-    p, cov, c2, why = best_curve_fit(model, x, v, s, [(s0, sinf, float(g0)) for g0 in np.geomspace(0.5 * w1, covered, 6)],
+    starts = [tuple(start)] if start is not None else [(s0, sinf, float(g0)) for g0 in np.geomspace(0.5 * w1, covered, 6)]
+    p, cov, c2, why = best_curve_fit(model, x, v, s, starts,
                                      ([0.0, 0.0, 1e-3 * w1], [1.0, 1.0, 1e3 * covered]), 20000)
     if p is None:
         return AlignmentFit(False, f"not measured: curve_fit failed ({why})", **base)
@@ -558,6 +569,47 @@ def fit_alignment(strain_edges, S, S_err, *, sigmas: float = ALIGN_SIGMAS, min_b
         return AlignmentFit(False, f"not measured: {txt} is within {sigmas:g} errors of 0: not resolved (gamma_align < "
                                    f"{bound:.3g}, an upper bound)", upper_bound=bound, **base, **fit)
     return AlignmentFit(True, "fitted", ga, float(err[2]), **base, **fit)
+
+
+ALIGN_BOOTSTRAP_METHOD = ("error the larger of that and the standard deviation of gamma_align refitted to joint "
+                          "grain-bootstrap resamples of the S bins (one draw of the tracer grains for all bins: the "
+                          "bins share grains; transient.with_grain_bootstrap)")
+ALIGN_MIN_RESOLVED = 0.8  # with_grain_bootstrap: below this fraction of resolved resamples the spread is flagged
+
+
+def with_grain_bootstrap(fit: AlignmentFit, strain_edges, S_boot, S_err) -> AlignmentFit:
+    """fit with its gamma_align error widened to the spread over grain-bootstrap resamples.
+
+    S_boot: resamples x bins of S (order.binned_S_bootstrap: the grains drawn once for all bins),
+    S_err: the bins' errors, as given to fit_alignment. Each resample is refitted by fit_alignment
+    with the same errors, started from the fit's optimum; gamma_align_err becomes max(the fit's own error, the standard deviation of
+    the resolved resamples' gamma_align), the fit's own error is kept as error_fit and the spread in
+    bootstrap (resamples, resolved, sd, the 16th and 84th percentiles). The fit's error treats the
+    bins as independent; tracer grains seen in several bins make them correlated (a grain that
+    aligns late lowers every bin it is in), which only the joint resampling sees. A fit that is
+    not resolved is returned unchanged (its bounds come from the data, not the spread); fewer than
+    ALIGN_MIN_RESOLVED of the resamples resolved is said in reason (the spread then leaves out the
+    resamples the fit refused)."""
+    if not fit.ok:
+        return fit
+    S_boot = np.atleast_2d(np.asarray(S_boot, float))
+    ga = []
+    start = (fit.S_0, fit.S_inf, fit.gamma_align)
+    for row in S_boot:
+        f = fit_alignment(strain_edges, row, S_err, start=start)
+        if f.ok:
+            ga.append(f.gamma_align)
+    n, k = len(S_boot), len(ga)
+    boot = {"resamples": n, "resolved": k, "sd": None, "p16": None, "p84": None}
+    err, reason = fit.gamma_align_err, fit.reason
+    if k >= 2:
+        sd = float(np.std(ga, ddof=1))
+        boot.update(sd=sd, p16=float(np.percentile(ga, 16)), p84=float(np.percentile(ga, 84)))
+        err = max(err, sd)
+    if k < ALIGN_MIN_RESOLVED * n:
+        reason += (f"; the grain bootstrap resolved gamma_align in only {k} of {n} resamples (its spread leaves "
+                   "the others out)")
+    return replace(fit, gamma_align_err=err, error_fit=fit.gamma_align_err, bootstrap=boot, reason=reason)
 
 
 def alignment_from_transient(oe: dict) -> AlignmentFit | None:

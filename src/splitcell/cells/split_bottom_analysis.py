@@ -57,7 +57,7 @@ from scipy.special import erf
 from ..drive import effective_time
 from ..frames import bulk_region
 from ..order import moment_from_sums as _moment_from_sum
-from ..order import order_from_axes, order_parameters, order_tensor, wrap_deg
+from ..order import binned_S_bootstrap, order_from_axes, order_parameters, order_tensor, wrap_deg
 from ..quantities import clean as _clean
 from ..quantities import finite as _f
 from ..quantities import json_default as _json_default
@@ -71,7 +71,7 @@ from ..stats import max_err as _max_err
 from ..stats import se as _se
 from ..steady import Window, steady_window
 from ..stats import autocorr_time, best_curve_fit, block_error_tau, detrended_autocorr_time
-from ..transient import alignment_from_transient, find_plateau, fit_transient, inertial_correction
+from ..transient import alignment_from_transient, find_plateau, fit_transient, inertial_correction, with_grain_bootstrap
 
 THETA_EDGES = np.linspace(-90.0, 90.0, 37)
 MIN_BIN_COUNT = 3  # grain-samples a field bin needs to enter a profile
@@ -1474,7 +1474,10 @@ class Orientation(Measurement):
         counts = np.zeros((nsb, len(THETA_EDGES) - 1), int)
         dens = np.full(counts.shape, np.nan)
         th_av, s_av = [], []
-        rng = np.random.default_rng(12345)
+        # the S bins' errors and the alignment strain's spread from one bootstrap over the zone's
+        # tracer grains, drawn once for all bins (a grain followed along the strain axis is in many)
+        _, S_boot, n_grains = binned_S_bootstrap(tr.l[sel], tr.grain[sel], ib[sel], nsb, BOOTSTRAP,
+                                                 np.random.default_rng(12345))
         for k in range(nsb):
             m = sel & (ib == k)
             n = int(m.sum())
@@ -1485,16 +1488,10 @@ class Orientation(Measurement):
             th_av.append(_q(f["theta"], f["theta_err"], "deg", method="Gaussian fit covariance") if f["ok"] else _not_fitted("deg", f["reason"]))
             if n >= 2:
                 o = order_from_axes(tr.l[m])
-                ug, inv = np.unique(tr.grain[m], return_inverse=True)
-                lm = tr.l[m] / np.linalg.norm(tr.l[m], axis=1, keepdims=True)
-                per = np.zeros((len(ug), 3, 3))
-                np.add.at(per, inv, lm[:, :, None] * lm[:, None, :])
-                cnt = np.bincount(inv, minlength=len(ug)).astype(float)
-                bs = []
-                for _ in range(BOOTSTRAP):
-                    pick = rng.integers(0, len(ug), len(ug))
-                    bs.append(order_parameters(order_tensor(per[pick].sum(0) / cnt[pick].sum()))["S"])
-                s_av.append(_q(o["S"], float(np.std(bs, ddof=1)), "1", method=f"bootstrap over the {len(ug)} tracer grains ({BOOTSTRAP} resamples)"))
+                bs = S_boot[:, k][np.isfinite(S_boot[:, k])]
+                s_av.append(_q(o["S"], float(np.std(bs, ddof=1)) if len(bs) >= 2 else None, "1",
+                               method=f"bootstrap over the zone's {n_grains} tracer grains, {len(np.unique(tr.grain[m]))} of "
+                                      f"them in this bin ({BOOTSTRAP} resamples, drawn once for all bins)"))
             else:
                 s_av.append(_not_fitted("1", f"{n} tracer samples"))
         out.update({
@@ -1509,6 +1506,7 @@ class Orientation(Measurement):
         # one fit the paper also applies to older results.json without it)
         fit = alignment_from_transient(out)
         if fit is not None:
+            fit = with_grain_bootstrap(fit, edges, S_boot, [x.get("error") for x in s_av])
             q, details = fit.record()
             out["alignment_strain"] = {**q, "strain": out["strain"]}
             out["alignment_fit"] = details
