@@ -81,7 +81,7 @@ def test_falling_trend_detected_flat_not(tmp_path):
 
 
 def test_rate_independence_and_combined_errors(tmp_path):
-    runs = _rice_set(tmp_path / "flat", lambda ar, om: 30.0 - 4.0 * ar, omegas=(4.2, 0.52))
+    runs = _rice_set(tmp_path / "flat", lambda ar, om: 30.0 - 4.0 * ar, omegas=(4.2, 0.26))  # 1.2 decades of Omega
     pts = paper.point_table(runs)
     p = next(p for p in pts if p["aspect_ratio"] == 3.4 and p["omega_rad_s"] == 4.2)
     assert p["bulk_theta"]["n_runs"] == 3
@@ -94,6 +94,39 @@ def test_rate_independence_and_combined_errors(tmp_path):
     runs = _rice_set(tmp_path / "rate", lambda ar, om: 30.0 - 4.0 * ar + 3.0 * math.log10(om), omegas=(4.2, 0.52))
     r = _claim(paper.claims(runs, paper.point_table(runs)), "theta_rate_independent[rice 3.4 bulk]")
     assert r["verdict"] == "disagree" and r["statistic"]["p"] < 1e-6 and r["note"]
+
+
+def test_rate_independence_short_span_inconclusive(tmp_path):
+    """theta_rate_independent compares the points by Omega: over 4.2 and 0.52 rad/s (log10(4.2/0.52) =
+    0.907 decades < MIN_RATE_DECADES) an undetected difference is inconclusive, the note giving the
+    span and what is needed (the bands' rule, min_span_rule); a detected one stays "disagree"."""
+    span = math.log10(4.2 / 0.52)
+    runs = _rice_set(tmp_path / "flat", lambda ar, om: 30.0 - 4.0 * ar, omegas=(4.2, 0.52))
+    rows = paper.claims(runs, paper.point_table(runs))
+    for lay in ("surface", "bulk"):
+        r = _claim(rows, f"theta_rate_independent[rice 3.4 {lay}]")
+        assert r["statistic"]["p"] >= paper.P_TREND  # the chi2 alone would say "agree"
+        assert r["verdict"] == paper.INCONCLUSIVE and r["statistic"]["span_decades"] == pytest.approx(span)
+        # the change not excluded: 2 x the error of the slope against log10(Omega), two points of error 0.3/sqrt(3)
+        e_slope = math.hypot(0.3 / math.sqrt(3), 0.3 / math.sqrt(3)) / span
+        assert f"span {span:.2g} decades of Omega" in r["note"] and f"{2 * e_slope:.2g} deg per decade" in r["note"]
+        assert "at least 1 decade" in r["note"]
+    runs = _rice_set(tmp_path / "rate", lambda ar, om: 30.0 - 4.0 * ar + 3.0 * math.log10(om), omegas=(4.2, 0.52))
+    r = _claim(paper.claims(runs, paper.point_table(runs)), "theta_rate_independent[rice 3.4 bulk]")
+    assert r["verdict"] == "disagree" and r["statistic"]["span_decades"] == pytest.approx(span)
+
+
+def test_min_span_rule_one_rule():
+    """The shared rule: under MIN_RATE_DECADES an "agree" becomes inconclusive, a "disagree" stands,
+    at or above it nothing changes."""
+    def row(verdict):
+        return {"verdict": verdict, "statistic": {}, "note": ""}
+
+    kw = dict(spanned="x", rate="y", excluded="z", needed="w")
+    assert paper.min_span_rule(row("agree"), 0.99, **kw)["verdict"] == paper.INCONCLUSIVE
+    assert paper.min_span_rule(row("disagree"), 0.1, **kw)["verdict"] == "disagree"
+    r = paper.min_span_rule(row("agree"), 1.0, **kw)
+    assert r["verdict"] == "agree" and r["note"] == "" and r["statistic"]["span_decades"] == 1.0
 
 
 def test_combine_seeds_that_agree_keep_own_errors():

@@ -51,7 +51,7 @@ NEIGHBOUR_STRAIN = 1.0  # strain per neighbour passed: relative displacement d b
 TARGET_DEG = 0.5  # the theta_av error the time budget aims for (deg)
 SIGMAS = 2.0  # agreement: within SIGMAS combined standard errors
 P_TREND = 0.05  # a trend is detected when its one-sided p-value is below this
-MIN_RATE_DECADES = 1.0  # a rate-independence test over fewer decades of shear rate has no verdict (the paper: three)
+MIN_RATE_DECADES = 1.0  # a rate-independence test over fewer decades of rate (the bands' shear rate; Omega across runs) has no verdict (the paper: three of shear rate)
 INCONCLUSIVE = "inconclusive"
 DPI = 110
 
@@ -407,6 +407,20 @@ def constancy_test(y, err) -> dict | None:
     c2 = float(np.sum(w * (y - m) ** 2))
     return {"chi2": c2, "dof": len(y) - 1, "p": float(chi2.sf(c2, len(y) - 1)), "mean": float(m),
             "spread": float(np.max(y) - np.min(y))}
+
+
+def min_span_rule(row: dict, span: float, *, spanned: str, rate: str, excluded: str, needed: str) -> dict:
+    """The rate-independence claims' minimum lever arm (MIN_RATE_DECADES), one rule for every such row:
+    a difference not detected ("agree") over fewer than MIN_RATE_DECADES decades of rate becomes
+    INCONCLUSIVE with a note giving the span (`spanned`: what spans it; `rate`: the rate whose decades
+    it counts), what is not excluded and what is `needed`; a detected difference ("disagree") stands,
+    however short the span.
+    The span goes into the row's statistic (span_decades). Returns the row."""
+    row["statistic"]["span_decades"] = span
+    if span < MIN_RATE_DECADES and row["verdict"] == "agree":
+        row["verdict"] = INCONCLUSIVE
+        row["note"] = f"{spanned} span {span:.2g} decades of {rate} (< {MIN_RATE_DECADES:g}): {excluded} is not excluded; {needed}"
+    return row
 
 
 def z_compare(ours: Value, paper: tuple[float, float]) -> dict | None:
@@ -935,7 +949,8 @@ def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour
     for (mat, ar), lay in [(s, lay) for s in (samples or [("elongated", None)]) for lay in LAYERS]:
         row = _row(f"theta_rate_independent[{mat} {ar} {lay}]", f"{lay} theta_av independent of the rate ({mat} L/d {ar})",
                    "roughly constant across three decades of shear rate (0.26-4.2 rad/s; optical, surface)",
-                   f"chi2 of the seed-combined {lay} theta_av over the rates about their weighted mean: agree if p >= {P_TREND}")
+                   f"chi2 of the seed-combined {lay} theta_av over the rates about their weighted mean: agree if p >= {P_TREND} "
+                   f"over at least {MIN_RATE_DECADES:g} decade(s) of Omega, else {INCONCLUSIVE}")
         ps = [p for p in el if (p["material"], p["aspect_ratio"]) == (mat, ar)]
         ps = [p for p in ps if _V(p.get(f"{lay}_theta")).error]  # an error of 0 (identical seeds) allows no test
         if len(ps) < 2:
@@ -951,6 +966,16 @@ def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour
         row["verdict"] = "agree" if t["p"] >= P_TREND else "disagree"
         row["note"] = ("theta_av changes with the rate beyond its errors: in these runs the alignment angle depends on the "
                        "rate (inertial number), or the errors are underestimated") if row["verdict"] == "disagree" else ""
+        # the points are compared by the drive rate Omega: its decades are the span (at a given radius the
+        # shear rate scales with Omega where the flow profile does not change with the rate)
+        oms = [p["omega_rad_s"] for p in ps]
+        slope = weighted_slope([math.log10(om) for om in oms], [v.value for v in vs], [v.error for v in vs])
+        min_span_rule(row, math.log10(max(oms) / min(oms)),
+                      spanned=f"the compared drive rates (Omega = {min(oms):g}-{max(oms):g} rad/s)",
+                      rate="Omega (the drive rate compared here, not a band's shear rate, which scales with it)",
+                      excluded=f"a change of {2 * slope[1]:.2g} deg per decade of Omega",
+                      needed=f"needs rates spanning at least {MIN_RATE_DECADES:g} decade(s) of Omega (the paper's 0.26-4.2 rad/s: "
+                             f"{math.log10(4.2 / 0.26):.2g})")
         rows.append(row)
 
     # 1b. the same across the qualified surface bands: slope of theta_av against log10(shear rate)
@@ -971,14 +996,12 @@ def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour
         p2 = float(2 * norm.sf(abs(t["z"])))
         t["p"] = p2
         span = math.log10(max(p[0] for p in pts) / min(p[0] for p in pts))
-        t["span_decades"] = span
         row.update(ours=t["slope"], ours_error=t["slope_error"], statistic=t, n_runs=len(pts),
                    ours_label=f"deg per decade of shear rate over {span:.1f} decades, {len(pts)} bands",
                    verdict="agree" if p2 >= P_TREND else "disagree")
-        if span < MIN_RATE_DECADES and row["verdict"] == "agree":  # no detected slope, but too short a lever arm to say
-            row["verdict"] = INCONCLUSIVE
-            row["note"] = (f"the qualified bands span {span:.2g} decades of shear rate (< {MIN_RATE_DECADES:g}): a slope of "
-                           f"{2 * t['slope_error']:.2g} deg per decade is not excluded; bands of another rate widen the span")
+        min_span_rule(row, span, spanned="the qualified bands", rate="shear rate",
+                      excluded=f"a slope of {2 * t['slope_error']:.2g} deg per decade",
+                      needed="bands of another rate widen the span")
         if row["verdict"] == "disagree":
             row["note"] = "the bands' theta_av changes with the local shear rate beyond its errors: a rate (inertial number) dependence of the alignment in these runs"
         rows.append(row)
