@@ -227,6 +227,44 @@ def test_alignment_strain_prefers_the_measured_relaxation(tmp_path):
     assert g == 1.0 and "spheres" in src
 
 
+def test_transient_figure_draws_the_stored_fit(tmp_path, monkeypatch):
+    """The orientation-transient figure draws each run's stored relaxation fit (alignment_strain's
+    gamma_align, alignment_fit's S_0 and S_inf: AlignmentFit.record()), refits only an older
+    results.json without alignment_fit (said in the legend) and never refits a stored fit that
+    resolved nothing. The stored parameters here (3.0, 0.1, 0.6) differ from what the bins give
+    (1.5, 0.05, 0.65), so a refit would show."""
+    import numpy as np
+
+    from splitcell.transient import alignment_from_transient
+
+    th = {"theta_av_deg": [_q(20.0, 0.5)] * 20}
+    stored = {**_relax_oe(), **th, "alignment_strain": {**_q(3.0, 0.2), "strain": "local"},
+              "alignment_fit": {"reason": "", "S_0": _q(0.1, 0.01), "S_inf": _q(0.6, 0.01)}}
+    failed = {**_relax_oe(), **th, "alignment_strain": {**_q(None), "note": "not measured: x"},
+              "alignment_fit": {"reason": "not measured: x", "S_0": _q(None), "S_inf": _q(None)}}
+    write_run(tmp_path, "new", seed=1, oe=stored)
+    write_run(tmp_path, "old", seed=2, oe={**_relax_oe(), **th})
+    write_run(tmp_path, "failed", seed=3, oe=failed)
+    runs = paper.find_runs([tmp_path])
+    fits = {f["run"]: f for f in paper.transient_fits(runs)}
+    assert fits["new"] == {"run": "new", "gamma_align": 3.0, "S_0": 0.1, "S_inf": 0.6, "source": "results.json"}
+    ref = alignment_from_transient(_relax_oe())
+    assert fits["old"]["source"] == "refitted" and fits["old"]["gamma_align"] == ref.gamma_align == pytest.approx(1.5, rel=1e-4)
+    assert fits["failed"]["source"] == "not fitted" and fits["failed"]["gamma_align"] is None
+    # the figure's curves: the stored model dashed, the refit dotted, the legend saying which is which
+    figs = []
+    monkeypatch.setattr(paper, "_save", lambda fig, path: figs.append(fig) or str(path))
+    assert paper.plot_orientation_transient(runs, tmp_path / "t.png", 1.0)
+    lines = {ln.get_label(): ln for a in figs[0].axes for ln in a.get_lines()}
+    (lab_s,) = [k for k in lines if "(results.json)" in k]
+    (lab_r,) = [k for k in lines if "refitted here: results.json without alignment_fit" in k]
+    assert "3" in lab_s and lines[lab_s].get_linestyle() == "--" and lines[lab_r].get_linestyle() == ":"
+    g = np.asarray(lines[lab_s].get_xdata())
+    assert np.allclose(lines[lab_s].get_ydata(), 0.6 - 0.5 * np.exp(-g / 3.0))
+    assert np.allclose(lines[lab_r].get_ydata(), ref.S_inf - (ref.S_inf - ref.S_0) * np.exp(-g / ref.gamma_align))
+    assert any("1 run(s) without a resolved fit" in k for k in lines)
+
+
 def test_time_budget(tmp_path):
     # one run, theta error 1 deg, window 1 s of 2 s simulated (wall 100 s, 2e4 steps of 1e-4 s: 50 wall s per sim s)
     write_run(tmp_path, "r", err=1.0, t_window=(1.0, 2.0), wall=100.0, steps=20000, dt=1e-4)

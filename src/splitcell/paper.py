@@ -1398,6 +1398,36 @@ def plot_theta_vs_S(points: list[dict], path: Path) -> str | None:
     return _save(fig, path)
 
 
+def transient_fits(runs: list[Run]) -> list[dict]:
+    """Each run's relaxation fit S(gamma) = S_inf - (S_inf - S_0) exp(-gamma / gamma_align) as the
+    orientation-transient figure draws it: the analysis' own, read from results.json
+    (orientation_evolution.alignment_strain for gamma_align, orientation_evolution.alignment_fit for
+    S_0 and S_inf: AlignmentFit.record()), source "results.json"; for an older results.json without
+    alignment_fit the same fit of its S bins here (transient.alignment_from_transient), source
+    "refitted". A stored fit that resolved no gamma_align (value null) is not refitted: the run has
+    no curve (source "not fitted", with the analysis' reason)."""
+    out = []
+    for r in runs:
+        oe = _first(r.res, KEYS["oe"])
+        if not isinstance(oe, dict):
+            continue
+        det = oe.get("alignment_fit")
+        if isinstance(det, dict):
+            g = _num((oe.get("alignment_strain") or {}).get("value")) if isinstance(oe.get("alignment_strain"), dict) else None
+            s0, sinf = _q(det, "S_0")[0], _q(det, "S_inf")[0]
+            if g is not None and g > 0 and s0 is not None and sinf is not None:
+                out.append({"run": r.id, "gamma_align": g, "S_0": s0, "S_inf": sinf, "source": "results.json"})
+            else:
+                out.append({"run": r.id, "gamma_align": None, "source": "not fitted", "reason": det.get("reason")})
+            continue
+        f = alignment_from_transient(oe)
+        if f is not None and f.ok:
+            out.append({"run": r.id, "gamma_align": f.gamma_align, "S_0": f.S_0, "S_inf": f.S_inf, "source": "refitted"})
+        elif f is not None:
+            out.append({"run": r.id, "gamma_align": None, "source": "not fitted", "reason": f.reason})
+    return out
+
+
 def plot_orientation_transient(runs: list[Run], path: Path, neighbour_strain: float) -> str | None:
     tr = transient_sample(runs)
     if tr is None:
@@ -1421,12 +1451,19 @@ def plot_orientation_transient(runs: list[Run], path: Path, neighbour_strain: fl
             continue
         axis = axis or b.twinx()
         axis.errorbar(x, v, np.nan_to_num(e), fmt="o-", ms=4, color=c, capsize=2, label=f"{lab} (N = {n})")
-        if what == "S":  # each run's relaxation fit (the alignment strain of band qualification)
-            fits = [f for f in (alignment_from_transient(_first(r.res, KEYS["oe"])) for r in tr) if f is not None and f.ok]
+        if what == "S":  # each run's relaxation fit (the alignment strain of band qualification): the stored one
+            fits = transient_fits(tr)
             g = np.linspace(0.0, float(x[-1]), 200)
-            for i, f in enumerate(fits):
-                axis.plot(g, f.S_inf - (f.S_inf - f.S_0) * np.exp(-g / f.gamma_align), "--", color=c, lw=0.8, alpha=0.7,
-                          label=(r"fits: $\gamma_{align}$ = " + ", ".join(f"{q.gamma_align:.2g}" for q in fits)) if i == 0 else None)
+            for src, ls, text in (("results.json", "--", "results.json"),
+                                  ("refitted", ":", "refitted here: results.json without alignment_fit")):
+                mine = [f for f in fits if f["source"] == src]
+                for i, f in enumerate(mine):
+                    axis.plot(g, f["S_inf"] - (f["S_inf"] - f["S_0"]) * np.exp(-g / f["gamma_align"]), ls, color=c, lw=0.8,
+                              alpha=0.7, label=(r"fits: $\gamma_{align}$ = " + ", ".join(f"{q['gamma_align']:.2g}" for q in mine)
+                                                + f" ({text})") if i == 0 else None)
+            unfitted = sum(f["source"] == "not fitted" for f in fits)
+            if unfitted:
+                axis.plot([], [], " ", label=f"{unfitted} run(s) without a resolved fit")
         axis.set_ylabel(lab, color=c)
         axis.legend(fontsize=8, loc="center right" if what == "S" else "upper right")
     eq = equilibrium_strain(tr)
