@@ -427,6 +427,21 @@ def test_excess_points_combine_seeds(tmp_path):
     assert np.all(np.isfinite(short)) and np.all((short / full > 0.5) & (short / full < 2.0))
 
 
+def test_one_value_error_formatter(tmp_path, monkeypatch):
+    """One formatter (_pm) for every 'value +- error' of paper.py: its formats are arguments, a
+    missing error says so; the torque-excess legend is written by it (.2f), the alignment source (.3g/.2g)."""
+    assert paper._pm(1.2345, 0.0567) == "1.23 +- 0.057"
+    assert paper._pm(1.2345, 0.0567, ".2f", ".2f") == "1.23 +- 0.06"
+    assert paper._pm(1.5, None, ".2f", ".2f") == "1.50 (no error)" and paper._pm(0.5, None) == "0.5 (no error)"
+    _excess_run(tmp_path, "r1", 1, 0.5, 0.8, 0.05)
+    runs = paper.find_runs([tmp_path])
+    figs = []
+    monkeypatch.setattr(paper, "_save", lambda fig, path: figs.append(fig) or str(path))
+    assert paper.plot_torque_excess(runs, tmp_path / "t.png")
+    (lab,) = [ln.get_label() for a in figs[0].axes for ln in a.get_lines() if ln.get_label().startswith("fit:")]
+    assert lab == "fit: M~_max = 1.50 +- 0.05, gamma_trans = 0.80 +- 0.05"  # _excess_run's M_max/M_inf and gamma_trans
+
+
 def test_bad_input_refused(tmp_path, capsys):
     assert main(["paper", str(tmp_path / "nothing"), "--out", str(tmp_path / "o")]) == 2
     assert "no such folder" in capsys.readouterr().err

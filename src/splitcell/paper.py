@@ -474,8 +474,9 @@ def alignment_strain(run: Run, neighbour_strain: float = NEIGHBOUR_STRAIN) -> tu
                               f"no orientation transient{': spheres' if run.material == 'spheres' else ''})")
 
 
-def _pm(v: float, e: float | None) -> str:
-    return f"{v:.3g} +- {e:.2g}" if e is not None else f"{v:.3g}"
+def _pm(v: float, e: float | None, fmt: str = ".3g", err_fmt: str = ".2g") -> str:
+    """'value +- error' in the given formats; ' (no error)' where there is none (Value.text's words)."""
+    return f"{v:{fmt}} +- {e:{err_fmt}}" if e is not None else f"{v:{fmt}} (no error)"
 
 
 def qualify_bands(run: Run, k: float = K_ALIGN, neighbour_strain: float = NEIGHBOUR_STRAIN) -> dict:
@@ -1592,10 +1593,7 @@ def plot_torque_excess(runs: list[Run], path: Path) -> str | None:
             g = np.linspace(min(f0) if f0 else float(x[0]), float(x[-1]), 200)
             amp = mm.value - 1.0
             fit = amp * np.exp(-g / gt.value)
-            def pm(v):
-                return f"{v.value:.2f}" + (f" +- {v.error:.2f}" if v.error is not None else " (no error)")
-
-            lab = f"fit: M~_max = {pm(mm)}, gamma_trans = {pm(gt)}"
+            lab = f"fit: M~_max = {_pm(mm.value, mm.error, '.2f', '.2f')}, gamma_trans = {_pm(gt.value, gt.error, '.2f', '.2f')}"
             a.plot(g, fit, "-", color=c, lw=1.2, alpha=0.8, label=lab)
             if amp > 0:
                 b.semilogy(g, fit, "-", color=c, lw=1.2, alpha=0.8)
