@@ -227,6 +227,36 @@ def test_alignment_strain_prefers_the_measured_relaxation(tmp_path):
     assert g == 1.0 and "spheres" in src
 
 
+def test_nominal_axis_alignment_strain_not_used(tmp_path):
+    """An orientation transient on the nominal strain axis (the shear-zone erf fit failed) is not
+    compared with the bands' local strain: neither its measured alignment strain, nor a refit of its
+    bins, nor its bounds; the chain goes on to the torque gamma_trans on the local axis, else one
+    neighbour, saying why. The same bins on the local axis are used (the control)."""
+    tq = {"strain": "local", "gamma_trans": _q(0.4, 0.05), "reference_M_inf_Nm": 0.1}
+    nom = {**_relax_oe(), "strain": "nominal", "alignment_strain": {**_q(2.0, 0.1), "strain": "nominal"}}
+    run = paper.load_run(write_run(tmp_path, "nom", torque=tq, oe=nom, bands=[0.5, 2.0, 5.0]))
+    g, src = paper.alignment_strain(run)
+    assert g == 0.4 and src.startswith("torque gamma_trans") and "nominal strain axis" in src
+    q = paper.qualify_bands(run, k=3.0)  # 3 x 0.4 = 1.2 needed (with the nominal 2.0: 6, no band would qualify)
+    assert q["required_strain"] == pytest.approx(1.2) and q["qualifying"] == 2
+    # the torque on the nominal axis too (what a failed erf fit gives): one neighbour
+    g, src = paper.alignment_strain(paper.load_run(write_run(tmp_path, "nom_tq", torque={**tq, "strain": "nominal"}, oe=nom)),
+                                    neighbour_strain=1.0)
+    assert g == 1.0 and src.startswith("one neighbour") and "nominal strain axis" in src and "torque.strain" in src
+    # an older results.json (no alignment_strain) on the nominal axis: its bins are not refitted either
+    old = {k: v for k, v in nom.items() if k != "alignment_strain"}
+    g, src = paper.alignment_strain(paper.load_run(write_run(tmp_path, "nom_old", oe=old)), neighbour_strain=1.0)
+    assert g == 1.0 and "nominal strain axis" in src
+    # nor its bounds: "not measured" with an upper bound on the nominal axis
+    ub = {**nom, "alignment_strain": {"value": None, "error": None, "note": "not measured: y", "upper_bound": 0.9, "strain": "nominal"}}
+    g, src = paper.alignment_strain(paper.load_run(write_run(tmp_path, "nom_ub", oe=ub)), neighbour_strain=1.0)
+    assert g == 1.0 and "nominal strain axis" in src
+    # the control: the same record on the local axis is the measured value
+    loc = {**nom, "strain": "local", "alignment_strain": {**_q(2.0, 0.1), "strain": "local"}}
+    g, src = paper.alignment_strain(paper.load_run(write_run(tmp_path, "loc", torque=tq, oe=loc)))
+    assert g == 2.0 and src.startswith("measured")
+
+
 def test_transient_figure_draws_the_stored_fit(tmp_path, monkeypatch):
     """The orientation-transient figure draws each run's stored relaxation fit (alignment_strain's
     gamma_align, alignment_fit's S_0 and S_inf: AlignmentFit.record()), refits only an older
@@ -263,6 +293,12 @@ def test_transient_figure_draws_the_stored_fit(tmp_path, monkeypatch):
     assert np.allclose(lines[lab_s].get_ydata(), 0.6 - 0.5 * np.exp(-g / 3.0))
     assert np.allclose(lines[lab_r].get_ydata(), ref.S_inf - (ref.S_inf - ref.S_0) * np.exp(-g / ref.gamma_align))
     assert any("1 run(s) without a resolved fit" in k for k in lines)
+    assert {a.get_xlabel() for a in figs[0].axes if a.get_xlabel()} == {"local strain"}  # _relax_oe's axis
+    # a transient on the nominal axis (the erf fit failed) is labelled so
+    nom = tmp_path / "nominal"
+    write_run(nom, "n", oe={**_relax_oe(), **th, "strain": "nominal"})
+    assert paper.plot_orientation_transient(paper.find_runs([nom]), tmp_path / "n.png", 1.0)
+    assert {a.get_xlabel() for a in figs[1].axes if a.get_xlabel()} == {"nominal strain"}
 
 
 def test_time_budget(tmp_path):

@@ -444,12 +444,25 @@ def alignment_strain(run: Run, neighbour_strain: float = NEIGHBOUR_STRAIN) -> tu
        strain when S is at its plateau from the first bin (an upper bound: qualification is
        stricter than needed, never laxer) or the strain covered when S still relaxes at the end
        (a lower bound: nothing of such a run is steady);
-    3. runs with no orientation transient (no S bins; spheres): the torque gamma_trans of a
-       non-sphere run after the mustard subtraction;
-    4. one neighbour passed (neighbour_strain), with the reason the above did not apply."""
+    3. runs with no orientation transient (no S bins; spheres), or one on the nominal strain axis:
+       the torque gamma_trans of a non-sphere run after the mustard subtraction, unless that too is
+       on the nominal axis (torque.strain);
+    4. one neighbour passed (neighbour_strain), with the reason the above did not apply.
+
+    The bands' steady strains are local (|gamma_dot_band| x window). A transient on the nominal
+    axis (orientation_evolution.strain "nominal": |Omega| R_p t_eff / H, written where the surface
+    erf fit failed) is not used, its bounds neither: local / nominal = gamma_dot_max H / (|Omega| R_p)
+    needs the fitted gamma_dot_max that such a run lacks, and its zone (|r - R_p| < d) is not the
+    shear zone's centre, so no conversion is exact."""
     oe = _first(run.res, KEYS["oe"])
     rec = _first(run.res, KEYS["alignment_strain"])
     strain = f", {oe['strain']} strain" if isinstance(oe, dict) and isinstance(oe.get("strain"), str) else ""
+    has_transient = isinstance(rec, dict) or _num(rec) is not None or alignment_from_transient(oe) is not None
+    if has_transient and _nominal_axis(rec, oe):
+        why = ("the orientation transient is on the nominal strain axis (orientation_evolution.strain: the shear-zone erf fit "
+               "failed), not the bands' local strain, and no conversion is exact (it needs the fitted gamma_dot_max): its "
+               "alignment strain and bounds are not used")
+        return _torque_or_neighbour(run, neighbour_strain, why)
     if isinstance(rec, dict) or _num(rec) is not None:
         v, e = run.value("alignment_strain")
         if v is not None and v > 0:
@@ -467,11 +480,25 @@ def alignment_strain(run: Run, neighbour_strain: float = NEIGHBOUR_STRAIN) -> tu
         if _num(q.get("lower_bound")) is not None:
             return _num(q["lower_bound"]), f"lower bound from the S relaxation ({where}): {why}"
         return neighbour_strain, f"one neighbour passed (strain {neighbour_strain:g}; S relaxation ({where}): {why})"
+    return _torque_or_neighbour(run, neighbour_strain,
+                                f"no orientation transient{': spheres' if run.material == 'spheres' else ''}")
+
+
+def _nominal_axis(*records: Any) -> bool:
+    """A record (alignment_strain, orientation_evolution, torque) says its strain axis is the nominal one."""
+    return any(isinstance(r, dict) and r.get("strain") == "nominal" for r in records)
+
+
+def _torque_or_neighbour(run: Run, neighbour_strain: float, why: str) -> tuple[float, str]:
+    """alignment_strain's steps 3 and 4: the run's torque gamma_trans (after the mustard subtraction,
+    not spheres, on the local strain axis), else one neighbour passed; `why`: why the orientation
+    transient gave nothing."""
     v, _ = run.value("gamma_trans")
     if v is not None and 0 < v < 50 and run.material != "spheres" and run.torque_subtracted:
-        return v, "torque gamma_trans of this run (after the mustard subtraction; no orientation transient)"
-    return neighbour_strain, (f"one neighbour passed (strain {neighbour_strain:g}, paper: equilibrium after 3-4; "
-                              f"no orientation transient{': spheres' if run.material == 'spheres' else ''})")
+        if not _nominal_axis(_get(run.res, "torque")):
+            return v, f"torque gamma_trans of this run (after the mustard subtraction; {why})"
+        why += "; the torque gamma_trans is on the nominal strain axis too (torque.strain)"
+    return neighbour_strain, f"one neighbour passed (strain {neighbour_strain:g}, paper: equilibrium after 3-4; {why})"
 
 
 def _pm(v: float, e: float | None, fmt: str = ".3g", err_fmt: str = ".2g") -> str:
@@ -1435,6 +1462,9 @@ def plot_orientation_transient(runs: list[Run], path: Path, neighbour_strain: fl
         return None
     oe = _first(tr[0].res, KEYS["oe"])
     dens = oe.get("density_per_deg")
+    axes_ = {_first(r.res, KEYS["oe"]).get("strain") for r in tr}  # the transients' strain axes (local where the erf fit succeeded)
+    xlab = ("nominal strain" if axes_ == {"nominal"} else
+            "strain (local and nominal axes mixed)" if "nominal" in axes_ else "local strain")
     fig, ax = _fig(11, 4.4, 1, 2)
     a, b = ax[0]
     if dens and oe.get("theta_edges_deg") and oe.get("strain_edges"):
@@ -1443,7 +1473,7 @@ def plot_orientation_transient(runs: list[Run], path: Path, neighbour_strain: fl
         m = np.mean(mats, axis=0)
         im = a.pcolormesh(oe["strain_edges"], oe["theta_edges_deg"], m.T, cmap="viridis", shading="flat")
         fig.colorbar(im, ax=a, label="probability density (1/deg)")
-        a.set_xlabel("local strain")
+        a.set_xlabel(xlab)
         a.set_ylabel(r"orientation $\theta$ (deg)")
         a.set_title(f"{tr[0].sample}: orientation distribution ({len(mats)} run{'s' if len(mats) > 1 else ''})", fontsize=10)
     for what, axis, c, lab in (("theta_av_deg", b, "tab:blue", r"$\theta_{av}$ (deg)"), ("S", None, "tab:red", "S")):
@@ -1470,7 +1500,7 @@ def plot_orientation_transient(runs: list[Run], path: Path, neighbour_strain: fl
     eq = equilibrium_strain(tr)
     if eq is not None:
         b.axvline(eq[0], color="k", ls=":")
-    b.set_xlabel("local strain")
+    b.set_xlabel(xlab)
     b.set_title("from the isotropic start" + (f"; dotted: equilibrium at strain {eq[0]:.1f} ({eq[0] / neighbour_strain:.1f} neighbours)"
                                               if eq is not None else ""), fontsize=9)
     b.grid(alpha=0.3)
