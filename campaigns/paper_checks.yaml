@@ -1,6 +1,9 @@
 # Checks of the paper scenes' cost-saving choices (issue 18, items 3 and 6), at one point: rice L/d 3.4
-# (scenes/paper/rice34.yaml) at Omega = 4.2 rad/s, one fill (seed 1), every run under the same
+# (scenes/paper/rice34.yaml) at Omega = 4.2 rad/s, two fills (seeds 1 and 2), every run under the same
 # preparation protocol and a shorter drive (nominal strain 8; the steady window is its second half).
+# Two seeds, not one: the Couette dt and stiffness ladders on the CPU (docs/paper.md, Checks) gave a
+# seed-to-seed sd of theta_av about 2x a run's own error, so one fill per variant can read
+# "sensitive" from the fill alone; `splitcell paper` combines each variant's seeds (and the reference's).
 #   - the time step: run.dt_fraction 0.05, 0.1 (the scenes' value, the reference), 0.2 (the schema's upper bound)
 #   - the softened stiffness: material.youngs_modulus 5 MPa (the scenes' value: the reference run above) and
 #     1.25 MPa (a quarter: the Rayleigh time and dt double; dt_fraction stays 0.1)
@@ -8,21 +11,23 @@
 #     and its taps at 0.2 x min(t_c, t_R); settling and drive at the run's 0.1) against null (the scenes': the
 #     compaction at the run's dt, the reference run above)
 # A ladder is not a Cartesian product: three entries of the one scene file, each with a grid of its own
-# (docs/campaigns.md), so 3 + 1 + 1 = 5 runs and no combined variant. Every run differs from the
-# reference (dt_fraction 0.1, E 5 MPa, compaction dt null) only in the one key: same seed, same fill, same
-# protocol; `splitcell paper` finds them by comparing the runs' resolved scene.yaml (docs/paper.md, Checks).
-# No mustard run: the torque reference is switched off in all five alike (M_inf is the raw plateau).
-#   splitcell campaign campaigns/paper_checks.yaml --validate        # the 5 runs checked on the CPU (~5 s)
+# (docs/campaigns.md), so (3 + 1 + 1) variants x 2 seeds = 10 runs and no combined variant. Every run differs
+# from the reference of its seed (dt_fraction 0.1, E 5 MPa, compaction dt null) only in the one key: same
+# seed, same protocol; `splitcell paper` finds them by comparing the runs' resolved scene.yaml with the seed
+# left out (docs/paper.md, Checks) and compares each variant's two seeds, combined, with the reference's two.
+# No mustard run: the torque reference is switched off in all ten alike (M_inf is the raw plateau).
+#   splitcell campaign campaigns/paper_checks.yaml --validate        # the 10 runs checked on the CPU (~2 s)
 #   splitcell campaign campaigns/paper_checks.yaml                   # the runs (GPU)
 #   splitcell paper runs/paper_figures runs/paper_checks --out docs/paper   # the checks section, error_vs_time.png
 # Expected cost on one H200 (from docs/examples/protocol_h200, strain 15: setup 17 s, compaction 16 s and
 # settling 8 s at dt_fraction 0.1, 0.82 ms of loop per drive step, 117k drive steps): at strain 8 about
 # 95 s for the reference, 170 s at dt_fraction 0.05 (twice the steps of the preparation and drive), 60 s at
 # dt_fraction 0.2 and 60 s at 1.25 MPa; compaction_dt_fraction 0.2 halves the compaction's steps (~29.7k ->
-# ~14.9k at L/d 3.4): about 95 - 8 = 87 s; about 8 min in all, plus the kernel compilation on a cold cache.
+# ~14.9k at L/d 3.4): about 95 - 8 = 87 s; about 8 min per seed, 16 min for the two, plus the kernel
+# compilation on a cold cache.
 # An H100 has not timed this set; the costs `splitcell paper` reports are those of the card each run records.
 name: paper_checks
-description: dt ladder (dt_fraction 0.05, 0.1, 0.2), softer grains (E 1.25 MPa) and the compaction at dt_fraction 0.2 for rice L/d 3.4 at 4.2 rad/s, one fill, strain 8
+description: dt ladder (dt_fraction 0.05, 0.1, 0.2), softer grains (E 1.25 MPa) and the compaction at dt_fraction 0.2 for rice L/d 3.4 at 4.2 rad/s, two fills (seeds 1, 2), strain 8
 scenes:
   - scene: ../scenes/paper/rice34.yaml   # the dt ladder; 0.1 is the reference (the scenes' value)
     grid:
@@ -37,5 +42,5 @@ set:
   run.duration.strain: 8.0               # nominal strain (the scenes: 15); steady window = its second half
   outputs.vtk.every: null                # HDF5 only: GPU servers often lack pyvista
   measurements.torque_reference: null    # no mustard run in this set: the same (none) for every run
-seeds: [1]                               # fill.seed: one fill, the same for every run
+seeds: [1, 2]                            # fill.seed: two fills, each variant run with both
 out: ../runs/paper_checks                # relative to this file

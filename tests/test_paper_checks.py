@@ -4,8 +4,8 @@ that differ from the reference only in run.dt_fraction or material.youngs_modulu
 runs differing in anything else are not); differences, combined errors and verdicts against their
 closed forms, including a dt ladder that differs beyond its errors ('sensitive', claim 'disagree');
 the check runs stay out of the figure points; the error-against-time curve and the cost of
-+-0.5 deg against the closed form; the committed campaign plans four runs that differ from the
-reference in one key each, and the default reference is the paper scenes' values."""
++-0.5 deg against the closed form; the committed campaign plans five variants x two seeds, each differing from the
+reference in one key, and the default reference is the paper scenes' values."""
 
 import copy
 import json
@@ -220,24 +220,55 @@ def test_paper_command_writes_checks(tmp_path, capsys):
 
 
 def test_paper_checks_campaign_plans():
-    """campaigns/paper_checks.yaml: five runs of rice34 at 4.2 rad/s, one seed, each differing from the
-    reference (the scenes' dt_fraction 0.1, E 5 MPa, compaction dt null) in one key only, found as one
-    check group."""
+    """campaigns/paper_checks.yaml: five variants of rice34 at 4.2 rad/s, each with seeds 1 and 2 (10 runs),
+    each differing from the reference (the scenes' dt_fraction 0.1, E 5 MPa, compaction dt null) in one
+    key only, found as one check group whose every variant (the reference too) holds both seeds."""
     from splitcell.campaign import plan
 
     pl = plan(ROOT / "campaigns" / "paper_checks.yaml")
-    assert len(pl.runs) == 5
+    assert len(pl.runs) == 10
     scenes = [yaml.safe_load(r.yaml_text) for r in pl.runs]
-    assert len({paper.check_scene_key(s) for s in scenes}) == 1  # the same scene, seed, protocol apart from the keys
-    vals = sorted((s["run"]["dt_fraction"], s["material"]["youngs_modulus"], s["preparation"]["compaction_dt_fraction"] or 0.0)
-                  for s in scenes)
-    assert vals == [(0.05, 5e6, 0.0), (0.1, 1.25e6, 0.0), (0.1, 5e6, 0.0), (0.1, 5e6, 0.2), (0.2, 5e6, 0.0)]
+    assert len({paper.check_scene_key(s) for s in scenes}) == 1  # the same scene and protocol apart from the keys and seed
+    vals = sorted((s["run"]["dt_fraction"], s["material"]["youngs_modulus"], s["preparation"]["compaction_dt_fraction"] or 0.0,
+                   s["fill"]["seed"]) for s in scenes)
+    assert vals == [(*v, seed) for v in [(0.05, 5e6, 0.0), (0.1, 1.25e6, 0.0), (0.1, 5e6, 0.0), (0.1, 5e6, 0.2), (0.2, 5e6, 0.0)]
+                    for seed in (1, 2)]
     assert all(s["fill"]["compaction_dt_fraction"] == s["preparation"]["compaction_dt_fraction"] for s in scenes)
-    assert {s["fill"]["seed"] for s in scenes} == {1} and {s["drive"]["omega"] for s in scenes} == {4.2}
+    assert {s["drive"]["omega"] for s in scenes} == {4.2}
     assert all(s["measurements"]["torque_reference"] is None for s in scenes)
-    runs = [paper.Run(Path(r.id), r.id, {}, {}, {}, "rice", "rice", 3.4, 4.2, 1, s) for r, s in zip(pl.runs, scenes)]
+    runs = [paper.Run(Path(r.id), r.id, {}, {}, {}, "rice", "rice", 3.4, 4.2, s["fill"]["seed"], s) for r, s in zip(pl.runs, scenes)]
     (g,) = paper.check_table(paper.find_checks(runs))
     assert sorted(c["check"] for c in g["comparisons"]) == ["compaction_dt", "dt", "dt", "stiffness"]
+    seed_of = {r.id: r.seed for r in runs}
+    assert sorted(seed_of[i] for i in g["reference"]["runs"]) == [1, 2]
+    assert all(sorted(seed_of[i] for i in c["runs"]) == [1, 2] for c in g["comparisons"])
+
+
+def test_two_seeds_per_variant(tmp_path):
+    """Two seeds per variant (the campaign's seeds: [1, 2]): each variant's seeds are combined, and
+    the reference's, before the difference (paper.combine: the larger of the seed s.e. and the own
+    error / sqrt(2)); the reference's two seeds stay one figure point with no duplicate-seed warning."""
+    for seed, (ref, var) in ((1, (14.0, 14.5)), (2, (14.6, 14.7))):
+        check_run(tmp_path, f"ref_s{seed}", seed=seed, theta=(15.0, ref))
+        check_run(tmp_path, f"dt02_s{seed}", dtf=0.2, seed=seed, theta=(15.0, var))
+    runs, checks = _checks(tmp_path)
+    (g,) = checks
+    assert sorted(g["reference"]["runs"]) == ["ref_s1", "ref_s2"]
+    (c,) = g["comparisons"]
+    assert sorted(c["runs"]) == ["dt02_s1", "dt02_s2"] and c["check"] == "dt"
+    q = c["quantities"]["theta_bulk"]
+    # reference 14.3, seed s.e. 0.3 (> 0.15 / sqrt 2); variant 14.6, seed s.e. 0.1 < 0.15 / sqrt 2 = 0.106
+    e_ref, e_var = 0.3, 0.15 / math.sqrt(2)
+    assert q["reference"]["value"] == pytest.approx(14.3) and q["reference"]["error"] == pytest.approx(e_ref)
+    assert q["variant"]["value"] == pytest.approx(14.6) and q["variant"]["error"] == pytest.approx(e_var)
+    assert q["reference"]["n_runs"] == q["variant"]["n_runs"] == 2
+    assert q["difference"] == pytest.approx(0.3) and q["error"] == pytest.approx(math.hypot(e_ref, e_var))
+    assert q["verdict"] == "insensitive"
+    figs, _ = paper.split_checks(runs, paper.find_checks(runs))
+    (pt,) = paper.point_table(figs)
+    assert sorted(pt["seeds"]) == [1, 2] and "warning" not in pt
+    r = _claim(paper.claims(runs, paper.point_table(figs)), "theta_insensitive_dt")
+    assert r["n_runs"] == 4 and r["statistic"]["comparisons"] == 2 and r["verdict"] == "agree"
 
 
 def test_default_reference_is_the_paper_scenes():
