@@ -287,7 +287,7 @@ def test_transient_figure_draws_the_stored_fit(tmp_path, monkeypatch):
     assert paper.plot_orientation_transient(runs, tmp_path / "t.png", 1.0)
     lines = {ln.get_label(): ln for a in figs[0].axes for ln in a.get_lines()}
     (lab_s,) = [k for k in lines if "(results.json)" in k]
-    (lab_r,) = [k for k in lines if "refitted here: results.json without alignment_fit" in k]
+    (lab_r,) = [k for k in lines if "(refitted: no alignment_fit)" in k]
     assert "3" in lab_s and lines[lab_s].get_linestyle() == "--" and lines[lab_r].get_linestyle() == ":"
     g = np.asarray(lines[lab_s].get_xdata())
     assert np.allclose(lines[lab_s].get_ydata(), 0.6 - 0.5 * np.exp(-g / 3.0))

@@ -1486,7 +1486,7 @@ def plot_orientation_transient(runs: list[Run], path: Path, neighbour_strain: fl
             fits = transient_fits(tr)
             g = np.linspace(0.0, float(x[-1]), 200)
             for src, ls, text in (("results.json", "--", "results.json"),
-                                  ("refitted", ":", "refitted here: results.json without alignment_fit")):
+                                  ("refitted", ":", "refitted: no alignment_fit")):
                 mine = [f for f in fits if f["source"] == src]
                 for i, f in enumerate(mine):
                     axis.plot(g, f["S_inf"] - (f["S_inf"] - f["S_0"]) * np.exp(-g / f["gamma_align"]), ls, color=c, lw=0.8,
