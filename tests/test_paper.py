@@ -81,7 +81,7 @@ def test_falling_trend_detected_flat_not(tmp_path):
 
 
 def test_rate_independence_and_combined_errors(tmp_path):
-    runs = _rice_set(tmp_path / "flat", lambda ar, om: 30.0 - 4.0 * ar, omegas=(4.2, 0.52))
+    runs = _rice_set(tmp_path / "flat", lambda ar, om: 30.0 - 4.0 * ar, omegas=(4.2, 0.26))  # 1.2 decades of Omega
     pts = paper.point_table(runs)
     p = next(p for p in pts if p["aspect_ratio"] == 3.4 and p["omega_rad_s"] == 4.2)
     assert p["bulk_theta"]["n_runs"] == 3
@@ -94,6 +94,39 @@ def test_rate_independence_and_combined_errors(tmp_path):
     runs = _rice_set(tmp_path / "rate", lambda ar, om: 30.0 - 4.0 * ar + 3.0 * math.log10(om), omegas=(4.2, 0.52))
     r = _claim(paper.claims(runs, paper.point_table(runs)), "theta_rate_independent[rice 3.4 bulk]")
     assert r["verdict"] == "disagree" and r["statistic"]["p"] < 1e-6 and r["note"]
+
+
+def test_rate_independence_short_span_inconclusive(tmp_path):
+    """theta_rate_independent compares the points by Omega: over 4.2 and 0.52 rad/s (log10(4.2/0.52) =
+    0.907 decades < MIN_RATE_DECADES) an undetected difference is inconclusive, the note giving the
+    span and what is needed (the bands' rule, min_span_rule); a detected one stays "disagree"."""
+    span = math.log10(4.2 / 0.52)
+    runs = _rice_set(tmp_path / "flat", lambda ar, om: 30.0 - 4.0 * ar, omegas=(4.2, 0.52))
+    rows = paper.claims(runs, paper.point_table(runs))
+    for lay in ("surface", "bulk"):
+        r = _claim(rows, f"theta_rate_independent[rice 3.4 {lay}]")
+        assert r["statistic"]["p"] >= paper.P_TREND  # the chi2 alone would say "agree"
+        assert r["verdict"] == paper.INCONCLUSIVE and r["statistic"]["span_decades"] == pytest.approx(span)
+        # the change not excluded: 2 x the error of the slope against log10(Omega), two points of error 0.3/sqrt(3)
+        e_slope = math.hypot(0.3 / math.sqrt(3), 0.3 / math.sqrt(3)) / span
+        assert f"span {span:.2g} decades of Omega" in r["note"] and f"{2 * e_slope:.2g} deg per decade" in r["note"]
+        assert "at least 1 decade" in r["note"]
+    runs = _rice_set(tmp_path / "rate", lambda ar, om: 30.0 - 4.0 * ar + 3.0 * math.log10(om), omegas=(4.2, 0.52))
+    r = _claim(paper.claims(runs, paper.point_table(runs)), "theta_rate_independent[rice 3.4 bulk]")
+    assert r["verdict"] == "disagree" and r["statistic"]["span_decades"] == pytest.approx(span)
+
+
+def test_min_span_rule_one_rule():
+    """The shared rule: under MIN_RATE_DECADES an "agree" becomes inconclusive, a "disagree" stands,
+    at or above it nothing changes."""
+    def row(verdict):
+        return {"verdict": verdict, "statistic": {}, "note": ""}
+
+    kw = dict(spanned="x", rate="y", excluded="z", needed="w")
+    assert paper.min_span_rule(row("agree"), 0.99, **kw)["verdict"] == paper.INCONCLUSIVE
+    assert paper.min_span_rule(row("disagree"), 0.1, **kw)["verdict"] == "disagree"
+    r = paper.min_span_rule(row("agree"), 1.0, **kw)
+    assert r["verdict"] == "agree" and r["note"] == "" and r["statistic"]["span_decades"] == 1.0
 
 
 def test_combine_seeds_that_agree_keep_own_errors():
@@ -192,6 +225,80 @@ def test_alignment_strain_prefers_the_measured_relaxation(tmp_path):
     g, src = paper.alignment_strain(paper.load_run(write_run(tmp_path, "mustard", shape="sphere", aspect=1.0, torque=tq)),
                                     neighbour_strain=1.0)
     assert g == 1.0 and "spheres" in src
+
+
+def test_nominal_axis_alignment_strain_not_used(tmp_path):
+    """An orientation transient on the nominal strain axis (the shear-zone erf fit failed) is not
+    compared with the bands' local strain: neither its measured alignment strain, nor a refit of its
+    bins, nor its bounds; the chain goes on to the torque gamma_trans on the local axis, else one
+    neighbour, saying why. The same bins on the local axis are used (the control)."""
+    tq = {"strain": "local", "gamma_trans": _q(0.4, 0.05), "reference_M_inf_Nm": 0.1}
+    nom = {**_relax_oe(), "strain": "nominal", "alignment_strain": {**_q(2.0, 0.1), "strain": "nominal"}}
+    run = paper.load_run(write_run(tmp_path, "nom", torque=tq, oe=nom, bands=[0.5, 2.0, 5.0]))
+    g, src = paper.alignment_strain(run)
+    assert g == 0.4 and src.startswith("torque gamma_trans") and "nominal strain axis" in src
+    q = paper.qualify_bands(run, k=3.0)  # 3 x 0.4 = 1.2 needed (with the nominal 2.0: 6, no band would qualify)
+    assert q["required_strain"] == pytest.approx(1.2) and q["qualifying"] == 2
+    # the torque on the nominal axis too (what a failed erf fit gives): one neighbour
+    g, src = paper.alignment_strain(paper.load_run(write_run(tmp_path, "nom_tq", torque={**tq, "strain": "nominal"}, oe=nom)),
+                                    neighbour_strain=1.0)
+    assert g == 1.0 and src.startswith("one neighbour") and "nominal strain axis" in src and "torque.strain" in src
+    # an older results.json (no alignment_strain) on the nominal axis: its bins are not refitted either
+    old = {k: v for k, v in nom.items() if k != "alignment_strain"}
+    g, src = paper.alignment_strain(paper.load_run(write_run(tmp_path, "nom_old", oe=old)), neighbour_strain=1.0)
+    assert g == 1.0 and "nominal strain axis" in src
+    # nor its bounds: "not measured" with an upper bound on the nominal axis
+    ub = {**nom, "alignment_strain": {"value": None, "error": None, "note": "not measured: y", "upper_bound": 0.9, "strain": "nominal"}}
+    g, src = paper.alignment_strain(paper.load_run(write_run(tmp_path, "nom_ub", oe=ub)), neighbour_strain=1.0)
+    assert g == 1.0 and "nominal strain axis" in src
+    # the control: the same record on the local axis is the measured value
+    loc = {**nom, "strain": "local", "alignment_strain": {**_q(2.0, 0.1), "strain": "local"}}
+    g, src = paper.alignment_strain(paper.load_run(write_run(tmp_path, "loc", torque=tq, oe=loc)))
+    assert g == 2.0 and src.startswith("measured")
+
+
+def test_transient_figure_draws_the_stored_fit(tmp_path, monkeypatch):
+    """The orientation-transient figure draws each run's stored relaxation fit (alignment_strain's
+    gamma_align, alignment_fit's S_0 and S_inf: AlignmentFit.record()), refits only an older
+    results.json without alignment_fit (said in the legend) and never refits a stored fit that
+    resolved nothing. The stored parameters here (3.0, 0.1, 0.6) differ from what the bins give
+    (1.5, 0.05, 0.65), so a refit would show."""
+    import numpy as np
+
+    from splitcell.transient import alignment_from_transient
+
+    th = {"theta_av_deg": [_q(20.0, 0.5)] * 20}
+    stored = {**_relax_oe(), **th, "alignment_strain": {**_q(3.0, 0.2), "strain": "local"},
+              "alignment_fit": {"reason": "", "S_0": _q(0.1, 0.01), "S_inf": _q(0.6, 0.01)}}
+    failed = {**_relax_oe(), **th, "alignment_strain": {**_q(None), "note": "not measured: x"},
+              "alignment_fit": {"reason": "not measured: x", "S_0": _q(None), "S_inf": _q(None)}}
+    write_run(tmp_path, "new", seed=1, oe=stored)
+    write_run(tmp_path, "old", seed=2, oe={**_relax_oe(), **th})
+    write_run(tmp_path, "failed", seed=3, oe=failed)
+    runs = paper.find_runs([tmp_path])
+    fits = {f["run"]: f for f in paper.transient_fits(runs)}
+    assert fits["new"] == {"run": "new", "gamma_align": 3.0, "S_0": 0.1, "S_inf": 0.6, "source": "results.json"}
+    ref = alignment_from_transient(_relax_oe())
+    assert fits["old"]["source"] == "refitted" and fits["old"]["gamma_align"] == ref.gamma_align == pytest.approx(1.5, rel=1e-4)
+    assert fits["failed"]["source"] == "not fitted" and fits["failed"]["gamma_align"] is None
+    # the figure's curves: the stored model dashed, the refit dotted, the legend saying which is which
+    figs = []
+    monkeypatch.setattr(paper, "_save", lambda fig, path: figs.append(fig) or str(path))
+    assert paper.plot_orientation_transient(runs, tmp_path / "t.png", 1.0)
+    lines = {ln.get_label(): ln for a in figs[0].axes for ln in a.get_lines()}
+    (lab_s,) = [k for k in lines if "(results.json)" in k]
+    (lab_r,) = [k for k in lines if "(refitted: no alignment_fit)" in k]
+    assert "3" in lab_s and lines[lab_s].get_linestyle() == "--" and lines[lab_r].get_linestyle() == ":"
+    g = np.asarray(lines[lab_s].get_xdata())
+    assert np.allclose(lines[lab_s].get_ydata(), 0.6 - 0.5 * np.exp(-g / 3.0))
+    assert np.allclose(lines[lab_r].get_ydata(), ref.S_inf - (ref.S_inf - ref.S_0) * np.exp(-g / ref.gamma_align))
+    assert any("1 run(s) without a resolved fit" in k for k in lines)
+    assert {a.get_xlabel() for a in figs[0].axes if a.get_xlabel()} == {"local strain"}  # _relax_oe's axis
+    # a transient on the nominal axis (the erf fit failed) is labelled so
+    nom = tmp_path / "nominal"
+    write_run(nom, "n", oe={**_relax_oe(), **th, "strain": "nominal"})
+    assert paper.plot_orientation_transient(paper.find_runs([nom]), tmp_path / "n.png", 1.0)
+    assert {a.get_xlabel() for a in figs[1].axes if a.get_xlabel()} == {"nominal strain"}
 
 
 def test_time_budget(tmp_path):
@@ -354,6 +461,21 @@ def test_excess_points_combine_seeds(tmp_path):
         assert v.value == pytest.approx(np.mean([p[1][np.isclose(p[0], xi)][0] for p in have]))
     short, full = per["r3"][2], per["r1"][2][: len(per["r3"][2])]
     assert np.all(np.isfinite(short)) and np.all((short / full > 0.5) & (short / full < 2.0))
+
+
+def test_one_value_error_formatter(tmp_path, monkeypatch):
+    """One formatter (_pm) for every 'value +- error' of paper.py: its formats are arguments, a
+    missing error says so; the torque-excess legend is written by it (.2f), the alignment source (.3g/.2g)."""
+    assert paper._pm(1.2345, 0.0567) == "1.23 +- 0.057"
+    assert paper._pm(1.2345, 0.0567, ".2f", ".2f") == "1.23 +- 0.06"
+    assert paper._pm(1.5, None, ".2f", ".2f") == "1.50 (no error)" and paper._pm(0.5, None) == "0.5 (no error)"
+    _excess_run(tmp_path, "r1", 1, 0.5, 0.8, 0.05)
+    runs = paper.find_runs([tmp_path])
+    figs = []
+    monkeypatch.setattr(paper, "_save", lambda fig, path: figs.append(fig) or str(path))
+    assert paper.plot_torque_excess(runs, tmp_path / "t.png")
+    (lab,) = [ln.get_label() for a in figs[0].axes for ln in a.get_lines() if ln.get_label().startswith("fit:")]
+    assert lab == "fit: M~_max = 1.50 +- 0.05, gamma_trans = 0.80 +- 0.05"  # _excess_run's M_max/M_inf and gamma_trans
 
 
 def test_bad_input_refused(tmp_path, capsys):

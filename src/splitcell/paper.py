@@ -51,7 +51,7 @@ NEIGHBOUR_STRAIN = 1.0  # strain per neighbour passed: relative displacement d b
 TARGET_DEG = 0.5  # the theta_av error the time budget aims for (deg)
 SIGMAS = 2.0  # agreement: within SIGMAS combined standard errors
 P_TREND = 0.05  # a trend is detected when its one-sided p-value is below this
-MIN_RATE_DECADES = 1.0  # a rate-independence test over fewer decades of shear rate has no verdict (the paper: three)
+MIN_RATE_DECADES = 1.0  # a rate-independence test over fewer decades of rate (the bands' shear rate; Omega across runs) has no verdict (the paper: three of shear rate)
 INCONCLUSIVE = "inconclusive"
 DPI = 110
 
@@ -409,6 +409,20 @@ def constancy_test(y, err) -> dict | None:
             "spread": float(np.max(y) - np.min(y))}
 
 
+def min_span_rule(row: dict, span: float, *, spanned: str, rate: str, excluded: str, needed: str) -> dict:
+    """The rate-independence claims' minimum lever arm (MIN_RATE_DECADES), one rule for every such row:
+    a difference not detected ("agree") over fewer than MIN_RATE_DECADES decades of rate becomes
+    INCONCLUSIVE with a note giving the span (`spanned`: what spans it; `rate`: the rate whose decades
+    it counts), what is not excluded and what is `needed`; a detected difference ("disagree") stands,
+    however short the span.
+    The span goes into the row's statistic (span_decades). Returns the row."""
+    row["statistic"]["span_decades"] = span
+    if span < MIN_RATE_DECADES and row["verdict"] == "agree":
+        row["verdict"] = INCONCLUSIVE
+        row["note"] = f"{spanned} span {span:.2g} decades of {rate} (< {MIN_RATE_DECADES:g}): {excluded} is not excluded; {needed}"
+    return row
+
+
 def z_compare(ours: Value, paper: tuple[float, float]) -> dict | None:
     if ours.value is None or ours.error is None:
         return None
@@ -430,12 +444,25 @@ def alignment_strain(run: Run, neighbour_strain: float = NEIGHBOUR_STRAIN) -> tu
        strain when S is at its plateau from the first bin (an upper bound: qualification is
        stricter than needed, never laxer) or the strain covered when S still relaxes at the end
        (a lower bound: nothing of such a run is steady);
-    3. runs with no orientation transient (no S bins; spheres): the torque gamma_trans of a
-       non-sphere run after the mustard subtraction;
-    4. one neighbour passed (neighbour_strain), with the reason the above did not apply."""
+    3. runs with no orientation transient (no S bins; spheres), or one on the nominal strain axis:
+       the torque gamma_trans of a non-sphere run after the mustard subtraction, unless that too is
+       on the nominal axis (torque.strain);
+    4. one neighbour passed (neighbour_strain), with the reason the above did not apply.
+
+    The bands' steady strains are local (|gamma_dot_band| x window). A transient on the nominal
+    axis (orientation_evolution.strain "nominal": |Omega| R_p t_eff / H, written where the surface
+    erf fit failed) is not used, its bounds neither: local / nominal = gamma_dot_max H / (|Omega| R_p)
+    needs the fitted gamma_dot_max that such a run lacks, and its zone (|r - R_p| < d) is not the
+    shear zone's centre, so no conversion is exact."""
     oe = _first(run.res, KEYS["oe"])
     rec = _first(run.res, KEYS["alignment_strain"])
     strain = f", {oe['strain']} strain" if isinstance(oe, dict) and isinstance(oe.get("strain"), str) else ""
+    has_transient = isinstance(rec, dict) or _num(rec) is not None or alignment_from_transient(oe) is not None
+    if has_transient and _nominal_axis(rec, oe):
+        why = ("the orientation transient is on the nominal strain axis (orientation_evolution.strain: the shear-zone erf fit "
+               "failed), not the bands' local strain, and no conversion is exact (it needs the fitted gamma_dot_max): its "
+               "alignment strain and bounds are not used")
+        return _torque_or_neighbour(run, neighbour_strain, why)
     if isinstance(rec, dict) or _num(rec) is not None:
         v, e = run.value("alignment_strain")
         if v is not None and v > 0:
@@ -453,15 +480,30 @@ def alignment_strain(run: Run, neighbour_strain: float = NEIGHBOUR_STRAIN) -> tu
         if _num(q.get("lower_bound")) is not None:
             return _num(q["lower_bound"]), f"lower bound from the S relaxation ({where}): {why}"
         return neighbour_strain, f"one neighbour passed (strain {neighbour_strain:g}; S relaxation ({where}): {why})"
+    return _torque_or_neighbour(run, neighbour_strain,
+                                f"no orientation transient{': spheres' if run.material == 'spheres' else ''}")
+
+
+def _nominal_axis(*records: Any) -> bool:
+    """A record (alignment_strain, orientation_evolution, torque) says its strain axis is the nominal one."""
+    return any(isinstance(r, dict) and r.get("strain") == "nominal" for r in records)
+
+
+def _torque_or_neighbour(run: Run, neighbour_strain: float, why: str) -> tuple[float, str]:
+    """alignment_strain's steps 3 and 4: the run's torque gamma_trans (after the mustard subtraction,
+    not spheres, on the local strain axis), else one neighbour passed; `why`: why the orientation
+    transient gave nothing."""
     v, _ = run.value("gamma_trans")
     if v is not None and 0 < v < 50 and run.material != "spheres" and run.torque_subtracted:
-        return v, "torque gamma_trans of this run (after the mustard subtraction; no orientation transient)"
-    return neighbour_strain, (f"one neighbour passed (strain {neighbour_strain:g}, paper: equilibrium after 3-4; "
-                              f"no orientation transient{': spheres' if run.material == 'spheres' else ''})")
+        if not _nominal_axis(_get(run.res, "torque")):
+            return v, f"torque gamma_trans of this run (after the mustard subtraction; {why})"
+        why += "; the torque gamma_trans is on the nominal strain axis too (torque.strain)"
+    return neighbour_strain, f"one neighbour passed (strain {neighbour_strain:g}, paper: equilibrium after 3-4; {why})"
 
 
-def _pm(v: float, e: float | None) -> str:
-    return f"{v:.3g} +- {e:.2g}" if e is not None else f"{v:.3g}"
+def _pm(v: float, e: float | None, fmt: str = ".3g", err_fmt: str = ".2g") -> str:
+    """'value +- error' in the given formats; ' (no error)' where there is none (Value.text's words)."""
+    return f"{v:{fmt}} +- {e:{err_fmt}}" if e is not None else f"{v:{fmt}} (no error)"
 
 
 def qualify_bands(run: Run, k: float = K_ALIGN, neighbour_strain: float = NEIGHBOUR_STRAIN) -> dict:
@@ -935,7 +977,8 @@ def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour
     for (mat, ar), lay in [(s, lay) for s in (samples or [("elongated", None)]) for lay in LAYERS]:
         row = _row(f"theta_rate_independent[{mat} {ar} {lay}]", f"{lay} theta_av independent of the rate ({mat} L/d {ar})",
                    "roughly constant across three decades of shear rate (0.26-4.2 rad/s; optical, surface)",
-                   f"chi2 of the seed-combined {lay} theta_av over the rates about their weighted mean: agree if p >= {P_TREND}")
+                   f"chi2 of the seed-combined {lay} theta_av over the rates about their weighted mean: agree if p >= {P_TREND} "
+                   f"over at least {MIN_RATE_DECADES:g} decade(s) of Omega, else {INCONCLUSIVE}")
         ps = [p for p in el if (p["material"], p["aspect_ratio"]) == (mat, ar)]
         ps = [p for p in ps if _V(p.get(f"{lay}_theta")).error]  # an error of 0 (identical seeds) allows no test
         if len(ps) < 2:
@@ -951,6 +994,16 @@ def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour
         row["verdict"] = "agree" if t["p"] >= P_TREND else "disagree"
         row["note"] = ("theta_av changes with the rate beyond its errors: in these runs the alignment angle depends on the "
                        "rate (inertial number), or the errors are underestimated") if row["verdict"] == "disagree" else ""
+        # the points are compared by the drive rate Omega: its decades are the span (at a given radius the
+        # shear rate scales with Omega where the flow profile does not change with the rate)
+        oms = [p["omega_rad_s"] for p in ps]
+        slope = weighted_slope([math.log10(om) for om in oms], [v.value for v in vs], [v.error for v in vs])
+        min_span_rule(row, math.log10(max(oms) / min(oms)),
+                      spanned=f"the compared drive rates (Omega = {min(oms):g}-{max(oms):g} rad/s)",
+                      rate="Omega (the drive rate compared here, not a band's shear rate, which scales with it)",
+                      excluded=f"a change of {2 * slope[1]:.2g} deg per decade of Omega",
+                      needed=f"needs rates spanning at least {MIN_RATE_DECADES:g} decade(s) of Omega (the paper's 0.26-4.2 rad/s: "
+                             f"{math.log10(4.2 / 0.26):.2g})")
         rows.append(row)
 
     # 1b. the same across the qualified surface bands: slope of theta_av against log10(shear rate)
@@ -971,14 +1024,12 @@ def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour
         p2 = float(2 * norm.sf(abs(t["z"])))
         t["p"] = p2
         span = math.log10(max(p[0] for p in pts) / min(p[0] for p in pts))
-        t["span_decades"] = span
         row.update(ours=t["slope"], ours_error=t["slope_error"], statistic=t, n_runs=len(pts),
                    ours_label=f"deg per decade of shear rate over {span:.1f} decades, {len(pts)} bands",
                    verdict="agree" if p2 >= P_TREND else "disagree")
-        if span < MIN_RATE_DECADES and row["verdict"] == "agree":  # no detected slope, but too short a lever arm to say
-            row["verdict"] = INCONCLUSIVE
-            row["note"] = (f"the qualified bands span {span:.2g} decades of shear rate (< {MIN_RATE_DECADES:g}): a slope of "
-                           f"{2 * t['slope_error']:.2g} deg per decade is not excluded; bands of another rate widen the span")
+        min_span_rule(row, span, spanned="the qualified bands", rate="shear rate",
+                      excluded=f"a slope of {2 * t['slope_error']:.2g} deg per decade",
+                      needed="bands of another rate widen the span")
         if row["verdict"] == "disagree":
             row["note"] = "the bands' theta_av changes with the local shear rate beyond its errors: a rate (inertial number) dependence of the alignment in these runs"
         rows.append(row)
@@ -1375,12 +1426,45 @@ def plot_theta_vs_S(points: list[dict], path: Path) -> str | None:
     return _save(fig, path)
 
 
+def transient_fits(runs: list[Run]) -> list[dict]:
+    """Each run's relaxation fit S(gamma) = S_inf - (S_inf - S_0) exp(-gamma / gamma_align) as the
+    orientation-transient figure draws it: the analysis' own, read from results.json
+    (orientation_evolution.alignment_strain for gamma_align, orientation_evolution.alignment_fit for
+    S_0 and S_inf: AlignmentFit.record()), source "results.json"; for an older results.json without
+    alignment_fit the same fit of its S bins here (transient.alignment_from_transient), source
+    "refitted". A stored fit that resolved no gamma_align (value null) is not refitted: the run has
+    no curve (source "not fitted", with the analysis' reason)."""
+    out = []
+    for r in runs:
+        oe = _first(r.res, KEYS["oe"])
+        if not isinstance(oe, dict):
+            continue
+        det = oe.get("alignment_fit")
+        if isinstance(det, dict):
+            g = _num((oe.get("alignment_strain") or {}).get("value")) if isinstance(oe.get("alignment_strain"), dict) else None
+            s0, sinf = _q(det, "S_0")[0], _q(det, "S_inf")[0]
+            if g is not None and g > 0 and s0 is not None and sinf is not None:
+                out.append({"run": r.id, "gamma_align": g, "S_0": s0, "S_inf": sinf, "source": "results.json"})
+            else:
+                out.append({"run": r.id, "gamma_align": None, "source": "not fitted", "reason": det.get("reason")})
+            continue
+        f = alignment_from_transient(oe)
+        if f is not None and f.ok:
+            out.append({"run": r.id, "gamma_align": f.gamma_align, "S_0": f.S_0, "S_inf": f.S_inf, "source": "refitted"})
+        elif f is not None:
+            out.append({"run": r.id, "gamma_align": None, "source": "not fitted", "reason": f.reason})
+    return out
+
+
 def plot_orientation_transient(runs: list[Run], path: Path, neighbour_strain: float) -> str | None:
     tr = transient_sample(runs)
     if tr is None:
         return None
     oe = _first(tr[0].res, KEYS["oe"])
     dens = oe.get("density_per_deg")
+    axes_ = {_first(r.res, KEYS["oe"]).get("strain") for r in tr}  # the transients' strain axes (local where the erf fit succeeded)
+    xlab = ("nominal strain" if axes_ == {"nominal"} else
+            "strain (local and nominal axes mixed)" if "nominal" in axes_ else "local strain")
     fig, ax = _fig(11, 4.4, 1, 2)
     a, b = ax[0]
     if dens and oe.get("theta_edges_deg") and oe.get("strain_edges"):
@@ -1389,7 +1473,7 @@ def plot_orientation_transient(runs: list[Run], path: Path, neighbour_strain: fl
         m = np.mean(mats, axis=0)
         im = a.pcolormesh(oe["strain_edges"], oe["theta_edges_deg"], m.T, cmap="viridis", shading="flat")
         fig.colorbar(im, ax=a, label="probability density (1/deg)")
-        a.set_xlabel("local strain")
+        a.set_xlabel(xlab)
         a.set_ylabel(r"orientation $\theta$ (deg)")
         a.set_title(f"{tr[0].sample}: orientation distribution ({len(mats)} run{'s' if len(mats) > 1 else ''})", fontsize=10)
     for what, axis, c, lab in (("theta_av_deg", b, "tab:blue", r"$\theta_{av}$ (deg)"), ("S", None, "tab:red", "S")):
@@ -1398,18 +1482,25 @@ def plot_orientation_transient(runs: list[Run], path: Path, neighbour_strain: fl
             continue
         axis = axis or b.twinx()
         axis.errorbar(x, v, np.nan_to_num(e), fmt="o-", ms=4, color=c, capsize=2, label=f"{lab} (N = {n})")
-        if what == "S":  # each run's relaxation fit (the alignment strain of band qualification)
-            fits = [f for f in (alignment_from_transient(_first(r.res, KEYS["oe"])) for r in tr) if f is not None and f.ok]
+        if what == "S":  # each run's relaxation fit (the alignment strain of band qualification): the stored one
+            fits = transient_fits(tr)
             g = np.linspace(0.0, float(x[-1]), 200)
-            for i, f in enumerate(fits):
-                axis.plot(g, f.S_inf - (f.S_inf - f.S_0) * np.exp(-g / f.gamma_align), "--", color=c, lw=0.8, alpha=0.7,
-                          label=(r"fits: $\gamma_{align}$ = " + ", ".join(f"{q.gamma_align:.2g}" for q in fits)) if i == 0 else None)
+            for src, ls, text in (("results.json", "--", "results.json"),
+                                  ("refitted", ":", "refitted: no alignment_fit")):
+                mine = [f for f in fits if f["source"] == src]
+                for i, f in enumerate(mine):
+                    axis.plot(g, f["S_inf"] - (f["S_inf"] - f["S_0"]) * np.exp(-g / f["gamma_align"]), ls, color=c, lw=0.8,
+                              alpha=0.7, label=(r"fits: $\gamma_{align}$ = " + ", ".join(f"{q['gamma_align']:.2g}" for q in mine)
+                                                + f" ({text})") if i == 0 else None)
+            unfitted = sum(f["source"] == "not fitted" for f in fits)
+            if unfitted:
+                axis.plot([], [], " ", label=f"{unfitted} run(s) without a resolved fit")
         axis.set_ylabel(lab, color=c)
         axis.legend(fontsize=8, loc="center right" if what == "S" else "upper right")
     eq = equilibrium_strain(tr)
     if eq is not None:
         b.axvline(eq[0], color="k", ls=":")
-    b.set_xlabel("local strain")
+    b.set_xlabel(xlab)
     b.set_title("from the isotropic start" + (f"; dotted: equilibrium at strain {eq[0]:.1f} ({eq[0] / neighbour_strain:.1f} neighbours)"
                                               if eq is not None else ""), fontsize=9)
     b.grid(alpha=0.3)
@@ -1532,10 +1623,7 @@ def plot_torque_excess(runs: list[Run], path: Path) -> str | None:
             g = np.linspace(min(f0) if f0 else float(x[0]), float(x[-1]), 200)
             amp = mm.value - 1.0
             fit = amp * np.exp(-g / gt.value)
-            def pm(v):
-                return f"{v.value:.2f}" + (f" +- {v.error:.2f}" if v.error is not None else " (no error)")
-
-            lab = f"fit: M~_max = {pm(mm)}, gamma_trans = {pm(gt)}"
+            lab = f"fit: M~_max = {_pm(mm.value, mm.error, '.2f', '.2f')}, gamma_trans = {_pm(gt.value, gt.error, '.2f', '.2f')}"
             a.plot(g, fit, "-", color=c, lw=1.2, alpha=0.8, label=lab)
             if amp > 0:
                 b.semilogy(g, fit, "-", color=c, lw=1.2, alpha=0.8)
