@@ -116,6 +116,25 @@ def test_rate_independence_short_span_inconclusive(tmp_path):
     assert r["verdict"] == "disagree" and r["statistic"]["span_decades"] == pytest.approx(span)
 
 
+def test_rate_independence_skips_a_point_without_its_rate(tmp_path):
+    """A point without its drive rate (omega_rad_s None: a run whose scene states none) is left off
+    the rate axis rather than stopping the table; a clockwise drive (Omega < 0) spans by |Omega|."""
+    import copy
+
+    runs = _rice_set(tmp_path / "flat", lambda ar, om: 30.0 - 4.0 * ar, omegas=(4.2, 0.52))
+    pts = paper.point_table(runs)
+    ref = _claim(paper.claims(runs, pts), "theta_rate_independent[rice 3.4 surface]")
+    extra = copy.deepcopy(next(p for p in pts if p["aspect_ratio"] == 3.4))
+    extra["omega_rad_s"] = None
+    r = _claim(paper.claims(runs, pts + [extra]), "theta_rate_independent[rice 3.4 surface]")
+    assert r["statistic"] == ref["statistic"] and r["verdict"] == ref["verdict"] == paper.INCONCLUSIVE
+    neg = copy.deepcopy(pts)
+    for p in neg:
+        p["omega_rad_s"] = -p["omega_rad_s"]
+    r = _claim(paper.claims(runs, neg), "theta_rate_independent[rice 3.4 surface]")
+    assert r["statistic"]["span_decades"] == pytest.approx(math.log10(4.2 / 0.52)) and r["verdict"] == paper.INCONCLUSIVE
+
+
 def test_min_span_rule_one_rule():
     """The shared rule: under MIN_RATE_DECADES an "agree" becomes inconclusive, a "disagree" stands,
     at or above it nothing changes."""

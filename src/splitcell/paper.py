@@ -981,6 +981,7 @@ def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour
                    f"over at least {MIN_RATE_DECADES:g} decade(s) of Omega, else {INCONCLUSIVE}")
         ps = [p for p in el if (p["material"], p["aspect_ratio"]) == (mat, ar)]
         ps = [p for p in ps if _V(p.get(f"{lay}_theta")).error]  # an error of 0 (identical seeds) allows no test
+        ps = [p for p in ps if p["omega_rad_s"]]  # a point without its drive rate (None, 0) has no place on the rate axis
         if len(ps) < 2:
             rows.append(_missing(row, f"{lay} theta_av with errors at two or more rates"))
             continue
@@ -996,7 +997,7 @@ def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour
                        "rate (inertial number), or the errors are underestimated") if row["verdict"] == "disagree" else ""
         # the points are compared by the drive rate Omega: its decades are the span (at a given radius the
         # shear rate scales with Omega where the flow profile does not change with the rate)
-        oms = [p["omega_rad_s"] for p in ps]
+        oms = [abs(p["omega_rad_s"]) for p in ps]  # the sense of rotation is not a rate
         slope = weighted_slope([math.log10(om) for om in oms], [v.value for v in vs], [v.error for v in vs])
         min_span_rule(row, math.log10(max(oms) / min(oms)),
                       spanned=f"the compared drive rates (Omega = {min(oms):g}-{max(oms):g} rad/s)",
