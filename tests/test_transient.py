@@ -371,38 +371,86 @@ def test_binned_bootstrap_draws_the_grains_once_for_all_bins():
     rng = np.random.default_rng(3)
     ax = rng.standard_normal((40, 3)) * [3.0, 1.0, 0.5]
     L, G, K = np.tile(ax, (6, 1)), np.tile(np.arange(40), 6), np.repeat(np.arange(6) // 2, 40)  # 3 bins
-    S, Sb, n = binned_S_bootstrap(L, G, K, 4, 50, rng)  # a 4th bin without axes
+    S, Sb, per_bin, n = binned_S_bootstrap(L, G, K, 4, 50, rng)  # a 4th bin without axes
     assert n == 40 and Sb.shape == (50, 4) and np.all(np.isnan(S[3])) and np.all(np.isnan(Sb[:, 3]))
+    assert list(per_bin) == [40, 40, 40, 0]
     assert S[:3] == pytest.approx([order_from_axes(ax)["S"]] * 3, rel=1e-12)
     np.testing.assert_allclose(Sb[:, 1:3], Sb[:, :1].repeat(2, 1), rtol=1e-12)
     assert np.std(Sb[:, 0]) > 0
     # grains split between bins: a bin's resampled S uses only its own grains' axes
-    S2, Sb2, _ = binned_S_bootstrap(ax, np.arange(40), np.arange(40) % 2, 2, 200, rng)
+    S2, Sb2, _, _ = binned_S_bootstrap(ax, np.arange(40), np.arange(40) % 2, 2, 200, rng)
     assert S2 == pytest.approx([order_from_axes(ax[0::2])["S"], order_from_axes(ax[1::2])["S"]], rel=1e-12)
     assert abs(np.corrcoef(Sb2[:, 0], Sb2[:, 1])[0, 1]) < 0.3  # disjoint grains: resampled independently
+    for bad in (dict(bin_index=np.arange(40) - 1), dict(bin_index=np.arange(40) % 3), dict(resamples=0),
+                dict(grain=np.arange(39))):
+        kw = dict(grain=np.arange(40), bin_index=np.arange(40) % 2, resamples=5) | bad
+        with pytest.raises(ValueError, match="binned_S_bootstrap"):
+            binned_S_bootstrap(ax, kw["grain"], kw["bin_index"], 2, kw["resamples"], rng)
 
 
 def test_grain_bootstrap_error_covers_followed_grains():
-    """Over 20 fills of the followed-grain model, the spread of the fitted gamma_align against the
-    mean bootstrap-widened error: within 0.65-1.6 of it (the spread of 20 values is known to about
-    16%); the error is the larger of the fit's own and the resamples' sd, the fit's own kept."""
+    """Over 20 fills of the followed-grain model (300 grains): the fit's own error is widened (paired,
+    mean widened / mean own > 1.15: the correlation the shared grains give is there and seen), and the
+    widened error matches the spread of the fitted gamma_align over the fills within 0.7-1.4 (the sd
+    of 20 values is known to +-16%, so this is a 2-sigma band about 1); the fit's own error is kept."""
     from splitcell.order import binned_S_bootstrap
 
     rng = np.random.default_rng(11)
     fits = []
     for _ in range(20):
         L, G, K, edges = _followed_grains(rng)
-        S, Sb, _ = binned_S_bootstrap(L, G, K, len(edges) - 1, 40, rng)
+        S, Sb, *_ = binned_S_bootstrap(L, G, K, len(edges) - 1, 40, rng)
         err = np.nanstd(Sb, axis=0, ddof=1)
         f0 = fit_alignment(edges, S, err)
         f = with_grain_bootstrap(f0, edges, Sb, err)
         assert f.ok and f.gamma_align == f0.gamma_align and f.error_fit == f0.gamma_align_err
         assert f.bootstrap["resamples"] == 40 and f.bootstrap["resolved"] >= 32
-        assert f.gamma_align_err == max(f0.gamma_align_err, f.bootstrap["sd"])
+        assert f.gamma_align_err >= max(f0.gamma_align_err, f.bootstrap["sd"], 0.5 * (f.bootstrap["p84"] - f.bootstrap["p16"]))
         fits.append(f)
     spread = np.std([f.gamma_align for f in fits], ddof=1)
     assert np.mean([f.gamma_align for f in fits]) == pytest.approx(2.0, abs=3 * spread / math.sqrt(20))
-    assert 0.65 < np.mean([f.gamma_align_err for f in fits]) / spread < 1.6
+    assert np.mean([f.gamma_align_err for f in fits]) / np.mean([f.error_fit for f in fits]) > 1.15
+    assert 0.7 < np.mean([f.gamma_align_err for f in fits]) / spread < 1.4
+
+
+def _bootstrap_of(rows_a, rows_b, ga=GA_TRUE, err=0.02):
+    """with_grain_bootstrap of the exact bins of ga (error err), resamples: rows_a exact bins of
+    their own gamma_align, then the rows_b given as S arrays."""
+    f0 = fit_alignment(EDGES, relax_bins(ga), np.full(20, err))
+    assert f0.ok
+    Sb = [relax_bins(g) for g in rows_a] + list(rows_b)
+    return f0, with_grain_bootstrap(f0, EDGES, Sb, np.full(20, err))
+
+
+def test_grain_bootstrap_counts_resamples_at_their_bounds():
+    """Resamples the fit bounds count at their bounds: 25 resolved, 15 still rising at the end
+    (beyond the strain covered): 25/40 < ALIGN_MIN_RESOLVED, so not resolved, the strain covered a
+    lower bound (the note in the record); 15 flat from the first bin (an upper bound each) instead:
+    not resolved, gamma_align + 2 widened errors an upper bound; 39 resolved and 1 beyond: resolved."""
+    from splitcell.transient import ALIGN_MIN_RESOLVED
+
+    rising = [np.linspace(0.05, 0.6, 20)] * 15  # no plateau: gamma_align beyond the strain covered
+    f0, f = _bootstrap_of([GA_TRUE] * 25, rising)
+    assert 25 / 40 < ALIGN_MIN_RESOLVED and not f.ok and f.gamma_align is None
+    assert f.lower_bound == f0.strain_covered == 18.0 and f.upper_bound is None
+    assert f.bootstrap["resolved"] == 25 and f.bootstrap["beyond_covered"] == 15 and f.error_fit == f0.gamma_align_err
+    q, d = f.record()
+    assert q["value"] is None and "25 of 40" in q["note"] and q["lower_bound"] == 18.0 and d["grain_bootstrap"]["resolved"] == 25
+    flat = [np.full(20, 0.6)] * 15  # at the plateau from the first bin: an upper bound (the first bin's end)
+    f0, f = _bootstrap_of([GA_TRUE] * 25, flat)
+    assert not f.ok and f.lower_bound is None and f.bootstrap["below"] == 15
+    assert f.upper_bound == pytest.approx(f0.gamma_align + 2 * 0.5 * (f.bootstrap["p84"] - f.bootstrap["p16"]))
+    f0, f = _bootstrap_of([GA_TRUE] * 39, rising[:1])
+    assert f.ok and f.bootstrap["beyond_covered"] == 1 and f.gamma_align_err == pytest.approx(f0.gamma_align_err)
+
+
+def test_grain_bootstrap_widened_error_retested():
+    """A gamma_align the widened error no longer resolves from 0 (resamples at 0.95 to 15) is not
+    resolved: fit_alignment's test applied again, an upper bound gamma_align + 2 widened errors."""
+    f0, f = _bootstrap_of(np.geomspace(0.95, 15.0, 40), [])
+    assert f.bootstrap["resolved"] == 40 and f0.gamma_align < 2 * 0.5 * (f.bootstrap["p84"] - f.bootstrap["p16"])
+    assert not f.ok and "widened by the grain bootstrap" in f.reason and f.upper_bound is not None
+    assert f.upper_bound == pytest.approx(f0.gamma_align + 2 * max(f.bootstrap["sd"], 0.5 * (f.bootstrap["p84"] - f.bootstrap["p16"])))
 
 
 def test_grain_bootstrap_leaves_a_bound_alone():

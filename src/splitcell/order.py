@@ -73,11 +73,16 @@ def binned_S_bootstrap(l: np.ndarray, grain: np.ndarray, bin_index: np.ndarray, 
     along the strain axis) enters them all together or not at all: the resampled curves keep the
     correlation between bins that shared grains give, which a bin-by-bin bootstrap loses.
     Returns (S: n_bins, NaN where a bin has no axes; S_boot: resamples x n_bins, NaN where a
-    resample leaves a bin empty; the number of distinct grains)."""
-    ell = np.asarray(l, float)
+    resample leaves a bin empty; grains per bin: n_bins distinct grains; the distinct grains in all)."""
+    ell = np.asarray(l, float).reshape(-1, 3)
     ell = ell / np.linalg.norm(ell, axis=1, keepdims=True)
     ug, inv = np.unique(np.asarray(grain), return_inverse=True)
     kb = np.asarray(bin_index, int)
+    if len(kb) != len(ell) or len(inv) != len(ell):
+        raise ValueError(f"binned_S_bootstrap: {len(ell)} axes, {len(inv)} grain ids and {len(kb)} bin indices (one each)")
+    if n_bins < 1 or resamples < 1 or (len(kb) and (kb.min() < 0 or kb.max() >= n_bins)):
+        raise ValueError(f"binned_S_bootstrap: bins 0..{n_bins - 1} and at least 1 resample (got bin indices "
+                         f"{kb.min() if len(kb) else '-'}..{kb.max() if len(kb) else '-'}, {resamples} resamples)")
     g = len(ug)
     per = np.zeros((n_bins, g, 3, 3))  # per bin and grain: the sum of l l^T over its samples
     np.add.at(per, (kb, inv), ell[:, :, None] * ell[:, None, :])
@@ -98,5 +103,5 @@ def binned_S_bootstrap(l: np.ndarray, grain: np.ndarray, bin_index: np.ndarray, 
     w = np.stack([np.bincount(rng.integers(0, g, g), minlength=g) for _ in range(resamples)]).astype(float) if g else \
         np.zeros((resamples, 0))
     S_boot = S_of(np.einsum("bg,kgij->bkij", w, per), w @ cnt.T)
-    return S, S_boot, g
+    return S, S_boot, (cnt > 0).sum(1), g
 

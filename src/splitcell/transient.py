@@ -552,64 +552,103 @@ def fit_alignment(strain_edges, S, S_err, *, sigmas: float = ALIGN_SIGMAS, min_b
     if not np.all(np.isfinite(err)):
         return AlignmentFit(False, f"not measured: singular covariance (gamma_align {ga:.3g} not determined by the bins)", **base, **fit)
     fit.update(S_0_err=float(err[0]), S_inf_err=float(err[1]))
-    txt = f"gamma_align {ga:.3g} +- {err[2]:.2g}"
+    ok, why, upper, lower = _judge_alignment(ga, float(err[2]), covered, w1, first_end, sigmas)
+    return AlignmentFit(ok, why, ga if ok else None, float(err[2]) if ok else None, upper_bound=upper, lower_bound=lower,
+                        **base, **fit)
+
+
+def _judge_alignment(ga: float, e: float, covered: float, w1: float, first_end: float, sigmas: float):
+    """fit_alignment's verdict on a fitted gamma_align with error e: (ok, reason, upper_bound,
+    lower_bound); see fit_alignment for the rules. with_grain_bootstrap applies it again to the
+    widened error."""
+    txt = f"gamma_align {ga:.3g} +- {e:.2g}"
     if ga >= covered:
-        return AlignmentFit(False, f"not measured: {txt} is not below the strain covered ({covered:.3g}): S has not reached "
-                                   f"its plateau (gamma_align > {covered:.3g}, a lower bound)", lower_bound=covered, **base, **fit)
+        return (False, f"not measured: {txt} is not below the strain covered ({covered:.3g}): S has not reached its "
+                       f"plateau (gamma_align > {covered:.3g}, a lower bound)", None, covered)
     if ga < w1:
-        return AlignmentFit(False, f"not measured: {txt} is below the first strain bin's width ({w1:.3g}): only that bin lies "
-                                   f"on the transient (gamma_align < {first_end:.3g}, an upper bound)", upper_bound=first_end,
-                            **base, **fit)
-    if ga <= sigmas * err[2]:  # not resolved: bounded above by gamma + sigmas x error, never by one neighbour
-        bound = ga + sigmas * float(err[2])
+        return (False, f"not measured: {txt} is below the first strain bin's width ({w1:.3g}): only that bin lies on the "
+                       f"transient (gamma_align < {first_end:.3g}, an upper bound)", first_end, None)
+    if ga <= sigmas * e:  # not resolved: bounded above by gamma + sigmas x error, never by one neighbour
+        bound = ga + sigmas * e
         if bound >= covered:
-            return AlignmentFit(False, f"not measured: {txt} is within {sigmas:g} errors of 0 and its upper end "
-                                       f"({bound:.3g}) beyond the strain covered: not resolved (a lower bound {covered:.3g})",
-                                lower_bound=covered, **base, **fit)
-        return AlignmentFit(False, f"not measured: {txt} is within {sigmas:g} errors of 0: not resolved (gamma_align < "
-                                   f"{bound:.3g}, an upper bound)", upper_bound=bound, **base, **fit)
-    return AlignmentFit(True, "fitted", ga, float(err[2]), **base, **fit)
+            return (False, f"not measured: {txt} is within {sigmas:g} errors of 0 and its upper end ({bound:.3g}) beyond "
+                           f"the strain covered: not resolved (a lower bound {covered:.3g})", None, covered)
+        return (False, f"not measured: {txt} is within {sigmas:g} errors of 0: not resolved (gamma_align < {bound:.3g}, an "
+                       "upper bound)", bound, None)
+    return True, "fitted", None, None
 
 
-ALIGN_BOOTSTRAP_METHOD = ("error the larger of that and the standard deviation of gamma_align refitted to joint "
-                          "grain-bootstrap resamples of the S bins (one draw of the tracer grains for all bins: the "
-                          "bins share grains; transient.with_grain_bootstrap)")
-ALIGN_MIN_RESOLVED = 0.8  # with_grain_bootstrap: below this fraction of resolved resamples the spread is flagged
+ALIGN_BOOTSTRAP_METHOD = ("error the largest of that, the standard deviation of gamma_align refitted to joint "
+                          "grain-bootstrap resamples of the S bins (one draw of the tracer grains for all bins: the bins "
+                          "share grains) and half their 16-84% range with the resamples the fit bounds counted at their "
+                          "bounds (transient.with_grain_bootstrap)")
+ALIGN_MIN_RESOLVED = 0.8  # with_grain_bootstrap: a fit resolved in fewer of its resamples is not resolved
 
 
-def with_grain_bootstrap(fit: AlignmentFit, strain_edges, S_boot, S_err) -> AlignmentFit:
+def with_grain_bootstrap(fit: AlignmentFit, strain_edges, S_boot, S_err, *, sigmas: float = ALIGN_SIGMAS) -> AlignmentFit:
     """fit with its gamma_align error widened to the spread over grain-bootstrap resamples.
 
     S_boot: resamples x bins of S (order.binned_S_bootstrap: the grains drawn once for all bins),
-    S_err: the bins' errors, as given to fit_alignment. Each resample is refitted by fit_alignment
-    with the same errors, started from the fit's optimum; gamma_align_err becomes max(the fit's own error, the standard deviation of
-    the resolved resamples' gamma_align), the fit's own error is kept as error_fit and the spread in
-    bootstrap (resamples, resolved, sd, the 16th and 84th percentiles). The fit's error treats the
-    bins as independent; tracer grains seen in several bins make them correlated (a grain that
-    aligns late lowers every bin it is in), which only the joint resampling sees. A fit that is
-    not resolved is returned unchanged (its bounds come from the data, not the spread); fewer than
-    ALIGN_MIN_RESOLVED of the resamples resolved is said in reason (the spread then leaves out the
-    resamples the fit refused)."""
+    S_err: the bins' errors, as given to fit_alignment, strain_edges the same edges. The fit's error
+    takes the bins as independent; tracer grains seen in several bins make them correlated (a grain
+    that aligns late lowers every bin it is in), which only the joint resampling sees. Each
+    resample is refitted by fit_alignment with the same errors, started from the fit's optimum (and
+    from fit_alignment's own starts where that start is not resolved). A resample the fit refuses
+    with a lower bound (gamma_align beyond the strain covered) or an upper bound counts at that
+    bound, one that fails outright is left out. Then:
+    - fewer than ALIGN_MIN_RESOLVED of the counted resamples resolved: not resolved, with the strain
+      covered as a lower bound when more resamples run beyond it than fall below, else
+      gamma_align + `sigmas` widened errors as an upper bound (never laxer than the fit);
+    - else gamma_align_err = the largest of the fit's own error, the resolved resamples' standard
+      deviation and half the 16-84% range of the counted ones, and fit_alignment's tests are applied
+      again with it (a gamma_align within `sigmas` widened errors of 0 is not resolved).
+    The fit's own error is kept as error_fit and the spread in bootstrap (resamples, resolved,
+    beyond_covered, below, failed, sd, p16, p84). A fit that is not resolved comes back unchanged
+    (its bounds come from the data, not the spread)."""
     if not fit.ok:
         return fit
     S_boot = np.atleast_2d(np.asarray(S_boot, float))
-    ga = []
     start = (fit.S_0, fit.S_inf, fit.gamma_align)
+    ga, beyond, below, failed = [], [], [], 0
     for row in S_boot:
-        f = fit_alignment(strain_edges, row, S_err, start=start)
+        f = fit_alignment(strain_edges, row, S_err, sigmas=sigmas, start=start)
+        if not f.ok:
+            f = fit_alignment(strain_edges, row, S_err, sigmas=sigmas)
         if f.ok:
             ga.append(f.gamma_align)
-    n, k = len(S_boot), len(ga)
-    boot = {"resamples": n, "resolved": k, "sd": None, "p16": None, "p84": None}
-    err, reason = fit.gamma_align_err, fit.reason
-    if k >= 2:
-        sd = float(np.std(ga, ddof=1))
-        boot.update(sd=sd, p16=float(np.percentile(ga, 16)), p84=float(np.percentile(ga, 84)))
-        err = max(err, sd)
-    if k < ALIGN_MIN_RESOLVED * n:
-        reason += (f"; the grain bootstrap resolved gamma_align in only {k} of {n} resamples (its spread leaves "
-                   "the others out)")
-    return replace(fit, gamma_align_err=err, error_fit=fit.gamma_align_err, bootstrap=boot, reason=reason)
+        elif f.lower_bound is not None:
+            beyond.append(f.lower_bound)
+        elif f.upper_bound is not None:
+            below.append(f.upper_bound)
+        else:
+            failed += 1
+    counted = np.array(ga + beyond + below, float)
+    n, k = len(counted), len(ga)
+    boot = {"resamples": len(S_boot), "resolved": k, "beyond_covered": len(beyond), "below": len(below), "failed": failed,
+            "sd": float(np.std(ga, ddof=1)) if k >= 2 else None,
+            "p16": float(np.percentile(counted, 16)) if n else None, "p84": float(np.percentile(counted, 84)) if n else None}
+    covered = fit.strain_covered
+    e = np.asarray(strain_edges, float)
+    i1 = int(np.argmin(np.abs(e - fit.first_bin_end)))  # the first bin fitted: its width, as fit_alignment took it
+    w1 = float(e[i1] - e[i1 - 1])
+    err = max([fit.gamma_align_err] + [x for x in (boot["sd"],) if x is not None]
+              + ([0.5 * (boot["p84"] - boot["p16"])] if n else []))
+    kept = dict(error_fit=fit.gamma_align_err, bootstrap=boot)
+    if k < ALIGN_MIN_RESOLVED * n or n == 0:
+        head = (f"not measured: gamma_align {fit.gamma_align:.3g} is resolved in only {k} of {n} grain-bootstrap resamples "
+                f"({len(beyond)} beyond the strain covered, {len(below)} below the resolution, {failed} failed)")
+        if len(beyond) > len(below):
+            return replace(fit, ok=False, reason=f"{head}: S may still be relaxing at the end (gamma_align > {covered:.3g}, "
+                                                 "a lower bound)", gamma_align=None, gamma_align_err=None, lower_bound=covered,
+                           **kept)
+        bound = fit.gamma_align + sigmas * err
+        return replace(fit, ok=False, reason=f"{head}: not resolved (gamma_align < {bound:.3g}, an upper bound)",
+                       gamma_align=None, gamma_align_err=None, upper_bound=bound, **kept)
+    ok, why, upper, lower = _judge_alignment(fit.gamma_align, err, covered, w1, fit.first_bin_end, sigmas)
+    if not ok:
+        return replace(fit, ok=False, reason=why + " (the error widened by the grain bootstrap)", gamma_align=None,
+                       gamma_align_err=None, upper_bound=upper, lower_bound=lower, **kept)
+    return replace(fit, gamma_align_err=err, **kept)
 
 
 def alignment_from_transient(oe: dict) -> AlignmentFit | None:

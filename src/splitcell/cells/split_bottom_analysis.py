@@ -1476,7 +1476,7 @@ class Orientation(Measurement):
         th_av, s_av = [], []
         # the S bins' errors and the alignment strain's spread from one bootstrap over the zone's
         # tracer grains, drawn once for all bins (a grain followed along the strain axis is in many)
-        _, S_boot, n_grains = binned_S_bootstrap(tr.l[sel], tr.grain[sel], ib[sel], nsb, BOOTSTRAP,
+        S_bins, S_boot, grains_in, n_grains = binned_S_bootstrap(tr.l[sel], tr.grain[sel], ib[sel], nsb, BOOTSTRAP,
                                                  np.random.default_rng(12345))
         for k in range(nsb):
             m = sel & (ib == k)
@@ -1487,11 +1487,10 @@ class Orientation(Measurement):
             f = fit_theta(tr.theta[m], tr.grain[m])
             th_av.append(_q(f["theta"], f["theta_err"], "deg", method="Gaussian fit covariance") if f["ok"] else _not_fitted("deg", f["reason"]))
             if n >= 2:
-                o = order_from_axes(tr.l[m])
                 bs = S_boot[:, k][np.isfinite(S_boot[:, k])]
-                s_av.append(_q(o["S"], float(np.std(bs, ddof=1)) if len(bs) >= 2 else None, "1",
-                               method=f"bootstrap over the zone's {n_grains} tracer grains, {len(np.unique(tr.grain[m]))} of "
-                                      f"them in this bin ({BOOTSTRAP} resamples, drawn once for all bins)"))
+                s_av.append(_q(S_bins[k], float(np.std(bs, ddof=1)) if len(bs) >= 2 else None, "1",
+                               method=f"bootstrap over the zone's {n_grains} tracer grains, {grains_in[k]} of them in "
+                                      f"this bin ({BOOTSTRAP} resamples, drawn once for all bins)"))
             else:
                 s_av.append(_not_fitted("1", f"{n} tracer samples"))
         out.update({
@@ -1506,7 +1505,7 @@ class Orientation(Measurement):
         # one fit the paper also applies to older results.json without it)
         fit = alignment_from_transient(out)
         if fit is not None:
-            fit = with_grain_bootstrap(fit, edges, S_boot, [x.get("error") for x in s_av])
+            fit = with_grain_bootstrap(fit, out["strain_edges"], S_boot, [x.get("error") for x in s_av])
             q, details = fit.record()
             out["alignment_strain"] = {**q, "strain": out["strain"]}
             out["alignment_fit"] = details
