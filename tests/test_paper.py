@@ -135,6 +135,55 @@ def test_rate_independence_skips_a_point_without_its_rate(tmp_path):
     assert r["statistic"]["span_decades"] == pytest.approx(math.log10(4.2 / 0.52)) and r["verdict"] == paper.INCONCLUSIVE
 
 
+def test_rate_independence_bad_points_left_out(tmp_path):
+    """theta_rate_independent takes only points with a finite value and a finite error > 0: a negative
+    or NaN error, or an error without a value, is left out (it stopped the table, or gave p = NaN and a
+    silent "disagree"); +0.52 and -0.52 rad/s are one rate: with no other the row is "not measured"
+    (it stopped the table in the slope), with another both points enter the chi2."""
+    import copy
+
+    runs = _rice_set(tmp_path / "flat", lambda ar, om: 30.0 - 4.0 * ar, omegas=(4.2, 0.52))
+    pts = paper.point_table(runs)
+    cid = "theta_rate_independent[rice 3.4 surface]"
+    ref = _claim(paper.claims(runs, pts), cid)
+    assert ref["verdict"] == paper.INCONCLUSIVE
+    for bad in ({"error": -0.3}, {"error": float("nan")}, {"value": None}):
+        extra = copy.deepcopy(next(p for p in pts if p["aspect_ratio"] == 3.4))
+        extra["omega_rad_s"] = 1.0
+        extra["surface_theta"].update(bad)
+        r = _claim(paper.claims(runs, pts + [extra]), cid)
+        assert r["statistic"] == ref["statistic"] and r["verdict"] == ref["verdict"], bad
+    sym = [p for p in copy.deepcopy(pts) if p["omega_rad_s"] == 0.52]
+    mirrored = copy.deepcopy(sym)
+    for p in mirrored:
+        p["omega_rad_s"] = -0.52
+    r = _claim(paper.claims(runs, sym + mirrored), cid)
+    assert r["verdict"] == paper.NOT_MEASURED and "two or more rates" in r["note"]
+    r = _claim(paper.claims(runs, pts + mirrored), cid)  # 4.2, 0.52, -0.52: three points, two rates
+    assert r["statistic"]["dof"] == 2 and r["statistic"]["span_decades"] == pytest.approx(math.log10(4.2 / 0.52))
+    assert r["verdict"] == paper.INCONCLUSIVE
+
+
+def test_band_rate_slope_bad_points_left_out(tmp_path):
+    """The bands' rate slope takes the same points as theta_rate_independent (paper._measured): a band
+    with a negative error is left out, not a reason to drop the row; bands all at one shear rate are
+    "not measured" (no slope)."""
+    def bands_set(root, rates, bad=None):  # one seed: each band keeps its run's own error
+        d = write_run(root, "r1", bands=rates, t_window=(0.0, 10.0))
+        res = json.loads((d / "results.json").read_text())
+        for i, b in enumerate(res["bands"]["bands"]):
+            b["tracers"]["theta_av_deg"] = _q(15.0, -0.5 if i == bad else 0.5)
+        (d / "results.json").write_text(json.dumps(res))
+        runs = paper.find_runs([root])
+        return _claim(paper.claims(runs, paper.point_table(runs)), "theta_band_rate_slope[rice 3.4]")
+
+    rates = [2.0, 4.0, 8.0, 16.0, 32.0]
+    r = bands_set(tmp_path / "bad", rates, bad=2)  # the 8/s band's errors are negative: 4 bands, 2-32/s
+    assert r["verdict"] == "agree" and r["n_runs"] == 4 and r["statistic"]["span_decades"] == pytest.approx(math.log10(16.0))
+    r = bands_set(tmp_path / "one", [8.0, 8.0, 8.0])
+    assert r["verdict"] == paper.NOT_MEASURED and "two or more shear rates" in r["note"]
+
+
 def test_min_span_rule_one_rule():
     """The shared rule: under MIN_RATE_DECADES an "agree" becomes inconclusive, a "disagree" stands,
     at or above it nothing changes."""

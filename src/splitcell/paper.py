@@ -32,7 +32,7 @@ import math
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 import yaml
@@ -409,16 +409,36 @@ def constancy_test(y, err) -> dict | None:
             "spread": float(np.max(y) - np.min(y))}
 
 
-def min_span_rule(row: dict, span: float, *, spanned: str, rate: str, excluded: str, needed: str) -> dict:
+def _measured(v: Value) -> bool:
+    """A value the z, chi2 and slope tests can take: a finite value with a finite error > 0 (a
+    negative, NaN or zero error, or an error without a value, is left out of the test)."""
+    return _num(v.value) is not None and _num(v.error) is not None and v.error > 0
+
+
+def _distinct_rates(rates) -> int:
+    """How many distinct |rate| (the sense of rotation is not a rate: +-Omega count once)."""
+    return len({abs(float(x)) for x in rates})
+
+
+def _slope_not_excluded(x, vs: list[Value], what: str, unit: str) -> str:
+    """min_span_rule's `excluded` text of a rate-independence row: 2 x the error of the weighted slope
+    of the values against x (log10 rate) is not excluded."""
+    s = weighted_slope(x, [v.value for v in vs], [v.error for v in vs])
+    return f"{what} of {2 * s[1]:.2g} {unit}" if s is not None else f"{what} with the rate (no slope: fewer than two distinct rates)"
+
+
+def min_span_rule(row: dict, span: float, *, spanned: str, rate: str, excluded: str | Callable[[], str], needed: str) -> dict:
     """The rate-independence claims' minimum lever arm (MIN_RATE_DECADES), one rule for every such row:
     a difference not detected ("agree") over fewer than MIN_RATE_DECADES decades of rate becomes
     INCONCLUSIVE with a note giving the span (`spanned`: what spans it; `rate`: the rate whose decades
-    it counts), what is not excluded and what is `needed`; a detected difference ("disagree") stands,
+    it counts), what is not excluded (`excluded`, a text or a function giving it, called only for the
+    note) and what is `needed`; a detected difference ("disagree") stands,
     however short the span.
     The span goes into the row's statistic (span_decades). Returns the row."""
     row["statistic"]["span_decades"] = span
     if span < MIN_RATE_DECADES and row["verdict"] == "agree":
         row["verdict"] = INCONCLUSIVE
+        excluded = excluded() if callable(excluded) else excluded
         row["note"] = f"{spanned} span {span:.2g} decades of {rate} (< {MIN_RATE_DECADES:g}): {excluded} is not excluded; {needed}"
     return row
 
@@ -980,10 +1000,11 @@ def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour
                    f"chi2 of the seed-combined {lay} theta_av over the rates about their weighted mean: agree if p >= {P_TREND} "
                    f"over at least {MIN_RATE_DECADES:g} decade(s) of Omega, else {INCONCLUSIVE}")
         ps = [p for p in el if (p["material"], p["aspect_ratio"]) == (mat, ar)]
-        ps = [p for p in ps if _V(p.get(f"{lay}_theta")).error]  # an error of 0 (identical seeds) allows no test
-        ps = [p for p in ps if p["omega_rad_s"]]  # a point without its drive rate (None, 0) has no place on the rate axis
-        if len(ps) < 2:
-            rows.append(_missing(row, f"{lay} theta_av with errors at two or more rates"))
+        # a finite value with a finite error > 0 only (an error of 0, identical seeds, allows no test), and a
+        # drive rate (a point without one, None or 0, has no place on the rate axis)
+        ps = [p for p in ps if _measured(_V(p.get(f"{lay}_theta"))) and _num(p["omega_rad_s"])]
+        if len(ps) < 2 or _distinct_rates([p["omega_rad_s"] for p in ps]) < 2:  # +-Omega: one rate, two senses
+            rows.append(_missing(row, f"{lay} theta_av with errors at two or more rates (+-Omega count as one)"))
             continue
         vs = [_V(p[f"{lay}_theta"]) for p in ps]
         t = constancy_test([v.value for v in vs], [v.error for v in vs])
@@ -998,11 +1019,10 @@ def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour
         # the points are compared by the drive rate Omega: its decades are the span (at a given radius the
         # shear rate scales with Omega where the flow profile does not change with the rate)
         oms = [abs(p["omega_rad_s"]) for p in ps]  # the sense of rotation is not a rate
-        slope = weighted_slope([math.log10(om) for om in oms], [v.value for v in vs], [v.error for v in vs])
         min_span_rule(row, math.log10(max(oms) / min(oms)),
                       spanned=f"the compared drive rates (Omega = {min(oms):g}-{max(oms):g} rad/s)",
                       rate="Omega (the drive rate compared here, not a band's shear rate, which scales with it)",
-                      excluded=f"a change of {2 * slope[1]:.2g} deg per decade of Omega",
+                      excluded=lambda: _slope_not_excluded([math.log10(om) for om in oms], vs, "a change", "deg per decade of Omega"),
                       needed=f"needs rates spanning at least {MIN_RATE_DECADES:g} decade(s) of Omega (the paper's 0.26-4.2 rad/s: "
                              f"{math.log10(4.2 / 0.26):.2g})")
         rows.append(row)
@@ -1017,10 +1037,11 @@ def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour
         pts = []
         for om in sorted({r.omega for r in runs if (r.material, r.aspect) == (mat, ar) and r.omega is not None}):
             rs = [r for r in runs if (r.material, r.aspect, r.omega) == (mat, ar, om)]
-            pts += [p for p in _band_points(rs, k, neighbour_strain, "band.gamma_dot") if p[1].error and p[0] > 0]
-        t = trend_test([math.log10(p[0]) for p in pts], [p[1].value for p in pts], [p[1].error for p in pts], +1) if len(pts) >= 3 else None
+            pts += [p for p in _band_points(rs, k, neighbour_strain, "band.gamma_dot") if _measured(p[1]) and p[0] > 0]
+        t = (trend_test([math.log10(p[0]) for p in pts], [p[1].value for p in pts], [p[1].error for p in pts], +1)
+             if len(pts) >= 3 and _distinct_rates([p[0] for p in pts]) >= 2 else None)
         if t is None:
-            rows.append(_missing(row, "theta_av of three or more qualified surface bands with errors"))
+            rows.append(_missing(row, "theta_av of three or more qualified surface bands with errors, at two or more shear rates"))
             continue
         p2 = float(2 * norm.sf(abs(t["z"])))
         t["p"] = p2
@@ -1029,7 +1050,7 @@ def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour
                    ours_label=f"deg per decade of shear rate over {span:.1f} decades, {len(pts)} bands",
                    verdict="agree" if p2 >= P_TREND else "disagree")
         min_span_rule(row, span, spanned="the qualified bands", rate="shear rate",
-                      excluded=f"a slope of {2 * t['slope_error']:.2g} deg per decade",
+                      excluded=lambda: f"a slope of {2 * t['slope_error']:.2g} deg per decade",
                       needed="bands of another rate widen the span")
         if row["verdict"] == "disagree":
             row["note"] = "the bands' theta_av changes with the local shear rate beyond its errors: a rate (inertial number) dependence of the alignment in these runs"
