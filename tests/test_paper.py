@@ -295,6 +295,28 @@ def test_alignment_strain_prefers_the_measured_relaxation(tmp_path):
     assert g == 1.0 and "spheres" in src
 
 
+def test_alignment_strain_fits_an_old_record_once(tmp_path, monkeypatch):
+    """alignment_strain tests for S bins without fitting them: a results.json from before
+    alignment_strain is fitted once (it was fitted twice, the first only to test for bins), one with
+    the stored alignment_strain or without S bins not at all; the result is that of the fit."""
+    calls = []
+    real = paper.alignment_from_transient
+
+    def counting(oe):
+        calls.append(1)
+        return real(oe)
+
+    monkeypatch.setattr(paper, "alignment_from_transient", counting)
+    old = paper.find_runs([write_run(tmp_path, "old", oe=_relax_oe(ga=1.5))])[0]
+    v, src = paper.alignment_strain(old)
+    assert len(calls) == 1 and "fitted here" in src and v == real(_relax_oe(ga=1.5)).gamma_align
+    calls.clear()
+    oe = {**_relax_oe(ga=1.5), "alignment_strain": _q(2.0, 0.1)}
+    assert paper.alignment_strain(paper.find_runs([write_run(tmp_path, "new", oe=oe)])[0])[0] == 2.0 and not calls
+    none = paper.find_runs([write_run(tmp_path, "none", oe={"theta_av_deg": [_q(20.0, 1.0)]})])[0]
+    assert "no orientation transient" in paper.alignment_strain(none)[1] and not calls
+
+
 def test_nominal_axis_alignment_strain_not_used(tmp_path):
     """An orientation transient on the nominal strain axis (the shear-zone erf fit failed) is not
     compared with the bands' local strain: neither its measured alignment strain, nor a refit of its

@@ -477,7 +477,7 @@ def alignment_strain(run: Run, neighbour_strain: float = NEIGHBOUR_STRAIN) -> tu
     oe = _first(run.res, KEYS["oe"])
     rec = _first(run.res, KEYS["alignment_strain"])
     strain = f", {oe['strain']} strain" if isinstance(oe, dict) and isinstance(oe.get("strain"), str) else ""
-    has_transient = isinstance(rec, dict) or _num(rec) is not None or alignment_from_transient(oe) is not None
+    has_transient = isinstance(rec, dict) or _num(rec) is not None or _has_s_bins(oe)  # the fit runs once, below
     if has_transient and _nominal_axis(rec, oe):
         why = ("the orientation transient is on the nominal strain axis (orientation_evolution.strain: the shear-zone erf fit "
                "failed), not the bands' local strain, and no conversion is exact (it needs the fitted gamma_dot_max): its "
@@ -489,7 +489,7 @@ def alignment_strain(run: Run, neighbour_strain: float = NEIGHBOUR_STRAIN) -> tu
             return v, f"measured: S relaxation fit {_pm(v, e)}{strain} (results.json)"
         q, where = (rec if isinstance(rec, dict) else {}), "results.json"
     else:
-        fit = alignment_from_transient(oe)
+        fit = alignment_from_transient(oe) if has_transient else None  # here has_transient is: S bins
         q, where = (fit.record()[0] if fit is not None else None), "fitted here to results.json's S bins"
         if q is not None and q["value"] is not None and q["value"] > 0:
             return q["value"], f"measured: S relaxation fit {_pm(q['value'], q['error'])}{strain} ({where})"
@@ -502,6 +502,12 @@ def alignment_strain(run: Run, neighbour_strain: float = NEIGHBOUR_STRAIN) -> tu
         return neighbour_strain, f"one neighbour passed (strain {neighbour_strain:g}; S relaxation ({where}): {why})"
     return _torque_or_neighbour(run, neighbour_strain,
                                 f"no orientation transient{': spheres' if run.material == 'spheres' else ''}")
+
+
+def _has_s_bins(oe: Any) -> bool:
+    """The orientation_evolution record has S bins (strain_edges and S): what
+    transient.alignment_from_transient fits, tested without fitting."""
+    return isinstance(oe, dict) and bool(oe.get("S")) and bool(oe.get("strain_edges"))
 
 
 def _nominal_axis(*records: Any) -> bool:
