@@ -246,8 +246,9 @@ def test_paper_checks_campaign_plans():
 
 def test_two_seeds_per_variant(tmp_path):
     """Two seeds per variant (the campaign's seeds: [1, 2]): each variant's seeds are combined, and
-    the reference's, before the difference (paper.combine: the larger of the seed s.e. and the own
-    error / sqrt(2)); the reference's two seeds stay one figure point with no duplicate-seed warning."""
+    the reference's, before the difference (paper.pooled_means: the seed sd pooled over both variants,
+    2 dof, or the own error where larger, / sqrt(2)), judged against the Student-t quantile at 2 dof;
+    the reference's two seeds stay one figure point with no duplicate-seed warning."""
     for seed, (ref, var) in ((1, (14.0, 14.5)), (2, (14.6, 14.7))):
         check_run(tmp_path, f"ref_s{seed}", seed=seed, theta=(15.0, ref))
         check_run(tmp_path, f"dt02_s{seed}", dtf=0.2, seed=seed, theta=(15.0, var))
@@ -257,13 +258,14 @@ def test_two_seeds_per_variant(tmp_path):
     (c,) = g["comparisons"]
     assert sorted(c["runs"]) == ["dt02_s1", "dt02_s2"] and c["check"] == "dt"
     q = c["quantities"]["theta_bulk"]
-    # reference 14.3, seed s.e. 0.3 (> 0.15 / sqrt 2); variant 14.6, seed s.e. 0.1 < 0.15 / sqrt 2 = 0.106
-    e_ref, e_var = 0.3, 0.15 / math.sqrt(2)
+    # reference 14.3 (seeds 14.0, 14.6), variant 14.6 (14.5, 14.7): pooled sd^2 = (0.18 + 0.02) / 2 = 0.1 (> 0.15^2)
+    e_ref = e_var = math.sqrt(0.1) / math.sqrt(2)
     assert q["reference"]["value"] == pytest.approx(14.3) and q["reference"]["error"] == pytest.approx(e_ref)
     assert q["variant"]["value"] == pytest.approx(14.6) and q["variant"]["error"] == pytest.approx(e_var)
     assert q["reference"]["n_runs"] == q["variant"]["n_runs"] == 2
     assert q["difference"] == pytest.approx(0.3) and q["error"] == pytest.approx(math.hypot(e_ref, e_var))
-    assert q["verdict"] == "insensitive"
+    assert q["dof"] == 2 and q["threshold"] == pytest.approx(4.527, abs=1e-3) and q["verdict"] == "insensitive"
+    assert checks[0]["pooled"]["theta_bulk"]["pooled_seed_sd"] == pytest.approx(math.sqrt(0.1))
     figs, _ = paper.split_checks(runs, paper.find_checks(runs))
     (pt,) = paper.point_table(figs)
     assert sorted(pt["seeds"]) == [1, 2] and "warning" not in pt
@@ -291,8 +293,8 @@ def test_compaction_dt_check(tmp_path):
     iso = {"preparation__orientation": "isotropic"}
     check_run(tmp_path, "ref", **iso)  # an older scene: the keys absent
     check_run(tmp_path, "dt02", dtf=0.2, preparation__compaction_dt_fraction=None, fill__compaction_dt_fraction=None, **iso)
-    check_run(tmp_path, "cdt02", theta=(15.1, 14.9), preparation__compaction_dt_fraction=0.2, fill__compaction_dt_fraction=0.2, **iso)
-    check_run(tmp_path, "cdt02f", theta=(15.1, 14.9), preparation__compaction_dt_fraction=None, fill__compaction_dt_fraction=0.2,
+    check_run(tmp_path, "cdt02", theta=(15.1, 17.0), preparation__compaction_dt_fraction=0.2, fill__compaction_dt_fraction=0.2, **iso)
+    check_run(tmp_path, "cdt02f", theta=(15.1, 17.0), preparation__compaction_dt_fraction=None, fill__compaction_dt_fraction=0.2,
               seed=7, **iso)
     runs, checks = _checks(tmp_path)
     (g,) = checks
@@ -304,12 +306,55 @@ def test_compaction_dt_check(tmp_path):
     assert "cdt02f" in c["runs"]  # the fill-only run is the same variant (another seed), not pooled with the reference
     assert by["dt02"]["check"] == "dt" and by["dt02"]["keys"] == ["run.dt_fraction"]
     q = c["quantities"]["theta_bulk"]
-    # the variant's two seeds agree exactly: its error is their own 0.15 / sqrt(2) (paper.combine)
-    assert q["difference"] == pytest.approx(0.9) and q["z"] == pytest.approx(0.9 / math.hypot(0.15, 0.15 / math.sqrt(2)))
-    assert q["verdict"] == "sensitive"
+    # the variant's two seeds agree exactly (pooled seed sd 0, 1 dof): its error is their own 0.15 / sqrt(2), the
+    # threshold the Student-t quantile at 1 dof for a two-sided 4.55% (13.97: one dof of seed scatter says little)
+    assert q["difference"] == pytest.approx(3.0) and q["z"] == pytest.approx(3.0 / math.hypot(0.15, 0.15 / math.sqrt(2)))
+    assert q["dof"] == 1 and q["threshold"] == pytest.approx(13.97, abs=0.01) and q["verdict"] == "sensitive"
     rows = paper.claims(runs, paper.point_table(runs))
     r = _claim(rows, "theta_insensitive_compaction_dt")
     assert r["verdict"] == "disagree" and r["statistic"]["comparisons"] == 2 and "null (the run's dt)" in r["paper"]
     assert _claim(rows, "theta_insensitive_dt")["verdict"] == "agree"
     md = "\n".join(paper.checks_markdown(checks, {"check_sigmas": 2.0}))
     assert "fill.compaction_dt_fraction = null (the run's dt)" in md and "| cdt02 | 0.1 | 5e+06 | 0.2 |" in md
+
+
+def _mc_check_sets(n_sets, seed_sd, own, seeds=2, rng_seed=20261215):
+    """n_sets synthetic check sets of campaigns/paper_checks.yaml's shape (the reference and four
+    variants: dt_fraction 0.05 and 0.2, E 1.25 MPa, compaction dt_fraction 0.2), `seeds` runs each,
+    no effect of any variant: every theta_av = 15 deg + N(0, seed_sd), each run's own error `own`."""
+    import numpy as np
+
+    rng = np.random.default_rng(rng_seed)
+    variants = [(0.1, 5.0e6, None), (0.05, 5.0e6, None), (0.2, 5.0e6, None), (0.1, 1.25e6, None), (0.1, 5.0e6, 0.2)]
+    for _ in range(n_sets):
+        vs = {}
+        for v in variants:
+            rs = []
+            for s in range(1, seeds + 1):
+                th = 15.0 + rng.normal(0.0, seed_sd, 2)
+                res = {"surface": {"theta_av_deg": _q(float(th[0]), own)}, "bulk": {"theta_av_deg": _q(float(th[1]), own)}}
+                scene = {"run": {"dt_fraction": v[0]}, "material": {"youngs_modulus": v[1]}, "fill": {"compaction_dt_fraction": v[2]}}
+                rs.append(paper.Run(Path("mc"), f"v{v}_s{s}", res, {}, {}, "rice", "rice", 3.4, 4.2, s, scene))
+            vs[v] = rs
+        yield paper.CheckGroup([r for rs in vs.values() for r in rs], vs, variants[0])
+
+
+def test_chance_sensitive_rate_is_the_stated_one():
+    """Monte Carlo of the checks with no effect (2000 check sets, N = 2 seeds per variant, seed sd =
+    2x a run's own error, as measured in the Couette ladders): the false 'sensitive' rate per
+    difference is the stated two-sided 4.55% (2 normal sigma) within 3 binomial sigma, and the chance
+    'disagree' of theta_insensitive_dt (4 differences) at most 1 - 0.9545^4 (17%). With the seed
+    standard error of two seeds floored at own / sqrt(2) (paper.combine) this test measured 12.3% and 39%."""
+    from scipy.stats import norm
+
+    n, alpha = 2000, 2 * norm.sf(2.0)
+    sens = disagree = 0
+    for g in _mc_check_sets(n, seed_sd=0.3, own=0.15):
+        (row,) = paper.check_table([g])
+        c = next(c for c in row["comparisons"] if c["variant"] == "dt_fraction 0.2, E 5 MPa")
+        sens += sum(c["quantities"][q]["verdict"] == "sensitive" for q in ("theta_surface", "theta_bulk"))  # independent layers
+        disagree += paper._check_claim([row], "dt", "run.dt_fraction", 2.0)["verdict"] == "disagree"
+    rate, sigma = sens / (2 * n), math.sqrt(alpha * (1 - alpha) / (2 * n))
+    assert abs(rate - alpha) <= 3 * sigma, (rate, alpha, sigma)
+    p4 = 1 - (1 - alpha) ** 4
+    assert disagree / n <= p4 + 3 * math.sqrt(p4 * (1 - p4) / n), (disagree / n, p4)

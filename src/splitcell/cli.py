@@ -335,7 +335,8 @@ def main(argv: list[str] | None = None) -> int:
     pp.add_argument("--target", type=float, default=0.5, help="theta_av error (deg) the run-time table aims for (default 0.5)")
     pp.add_argument("--label", help="a line for the README saying where the runs came from")
     pp.add_argument("--check-sigmas", type=float, default=2.0,
-                    help="checks of dt, stiffness and compaction dt: insensitive when |variant - reference| <= this many combined standard errors (default 2)")
+                    help="checks of dt, stiffness and compaction dt: insensitive when |z| of variant - reference is within the Student-t "
+                         "threshold (seed dof pooled over the check's variants) for the two-sided tail of this many normal sigma (default 2: 4.55%%)")
     pp.add_argument("--check-reference", action="append", metavar="KEY=VALUE",
                     help="the reference run of the checks (default run.dt_fraction=0.1, material.youngs_modulus=5e6 and "
                     "fill.compaction_dt_fraction null, the paper scenes')")

@@ -37,6 +37,7 @@ from typing import Any, Callable
 import numpy as np
 import yaml
 from scipy.stats import chi2, norm
+from scipy.stats import t as student_t
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
@@ -746,10 +747,47 @@ def _ref_text(v: float | None) -> str:
     return "null (the run's dt)" if v is None else f"{v:g}"
 
 
+def pooled_means(sets: list[list[tuple[float | None, float | None]]], sigmas: float = CHECK_SIGMAS) -> tuple[list[Value], dict]:
+    """The means of the variants of one check set (the reference among them) with errors from the seed
+    variance pooled over all of them: s_p^2 = sum_i sum_j (x_ij - mean_i)^2 / dof, dof = sum_i (N_i - 1)
+    (two seeds alone give 1 degree of freedom each: their own standard error is as likely a third as
+    twice the true scatter). Each mean's error is max(s_p, its runs' mean own error) / sqrt(N_i). A
+    difference of two means is judged against the Student-t quantile at dof for the two-sided tail of
+    `sigmas` normal sigma (2: 4.55%): `threshold`; without seed scatter (every variant one seed, dof 0)
+    the own errors alone and `sigmas` itself (the rate then holds only if the own errors hold the fill
+    scatter too). Returns (one Value per set, {pooled_seed_sd, dof, threshold, alpha})."""
+    clean = [[(float(v), _num(e)) for v, e in ps if _num(v) is not None] for ps in sets]
+    dof = sum(len(c) - 1 for c in clean if c)
+    ss = sum(float(np.sum((np.array([v for v, _ in c]) - np.mean([v for v, _ in c])) ** 2)) for c in clean if len(c) > 1)
+    sd = math.sqrt(ss / dof) if dof else None
+    alpha = float(2 * norm.sf(sigmas))
+    pool = {"pooled_seed_sd": sd, "dof": dof, "alpha": alpha,
+            "threshold": float(student_t.isf(alpha / 2, dof)) if dof else float(sigmas)}
+    out = []
+    for c in clean:
+        if not c:
+            out.append(Value(None, None, 0, "no run has the value"))
+            continue
+        n, mean = len(c), float(np.mean([v for v, _ in c]))
+        own = [e for _, e in c if e is not None and e > 0]
+        own_m = float(np.mean(own)) if own else None
+        if sd is None and own_m is None:
+            out.append(Value(mean, None, n, "no seed scatter and no own error"))
+            continue
+        by_sd = sd is not None and (own_m is None or sd >= own_m)
+        err = (sd if by_sd else own_m) / math.sqrt(n)
+        how = (f"the seed sd pooled over the check's {len(clean)} variants ({dof} dof)" if by_sd else
+               "the runs' mean own error" + (f" (larger than the seed sd pooled over {dof} dof)" if sd is not None else " (one seed per variant: no seed scatter)"))
+        out.append(Value(mean, err, n, f"mean over N = {n} seed(s) +- {how} / sqrt(N)"))
+    return out, pool
+
+
 def check_table(groups: list[CheckGroup], sigmas: float = CHECK_SIGMAS, reference: dict | None = None) -> list[dict]:
     """Per group: every variant against the reference, for surface and bulk theta_av, S and M_inf:
-    value +- error of each (seeds combined), the difference and its combined error, z and the verdict
-    (insensitive when |z| <= sigmas), and the cost of every run. `reference`: the values the groups
+    value +- error of each (seeds combined with the seed variance pooled over the group's variants:
+    pooled_means), the difference and its combined error, z, the Student-t threshold at the pooled dof
+    for the two-sided tail of `sigmas` normal sigma, p and the verdict (insensitive when |z| <=
+    threshold), and the cost of every run. `reference`: the values the groups
     were found with (find_checks; default CHECK_REFERENCE), named where no run has them."""
     ref_values = {**CHECK_REFERENCE, **(reference or {})}
     out = []
@@ -768,6 +806,11 @@ def check_table(groups: list[CheckGroup], sigmas: float = CHECK_SIGMAS, referenc
             out.append(row)
             continue
         ref_runs = g.variants[g.reference]
+        pooled = {}  # quantity -> ({variant: Value}, pool): the seed variance of all the group's variants
+        for qid, label, layer, what, unit in CHECK_QUANTITIES:
+            vals, pool = pooled_means([[_quantity(r, layer, what) for r in rs] for rs in g.variants.values()], sigmas)
+            pooled[qid] = (dict(zip(g.variants, vals)), pool)
+        row["pooled"] = {qid: pool for qid, (_, pool) in pooled.items()}
         row["reference"] = {"dt_fraction": g.reference[0], "youngs_modulus_Pa": g.reference[1],
                             "compaction_dt_fraction": g.reference[2], "runs": [r.id for r in ref_runs],
                             "dirs": [str(r.dir) for r in ref_runs]}
@@ -781,18 +824,20 @@ def check_table(groups: list[CheckGroup], sigmas: float = CHECK_SIGMAS, referenc
                                     "reference_values": {k: g.reference[keys.index(k)] for k in diff_keys},
                                     "runs": [r.id for r in rs], "dirs": [str(r.dir) for r in rs], "quantities": {}}
             for qid, label, layer, what, unit in CHECK_QUANTITIES:
-                a = combine([_quantity(r, layer, what) for r in ref_runs])
-                b = combine([_quantity(r, layer, what) for r in rs])
+                vals, pool = pooled[qid]
+                a, b = vals[g.reference], vals[v]
                 q: dict[str, Any] = {"label": label, "unit": unit, "reference": a.as_dict(), "variant": b.as_dict()}
                 if a.value is None or b.value is None:
                     q["verdict"] = NOT_MEASURED
                 elif not a.error or not b.error:
                     q.update(difference=b.value - a.value, verdict="no error")
                 else:
-                    d, e = b.value - a.value, math.hypot(a.error, b.error)
-                    q.update(difference=d, error=e, z=d / e, bound=abs(d) + sigmas * e,
+                    d, e, thr, dof = b.value - a.value, math.hypot(a.error, b.error), pool["threshold"], pool["dof"]
+                    z = d / e
+                    q.update(difference=d, error=e, z=z, dof=dof, threshold=thr,
+                             p=float(2 * (student_t.sf(abs(z), dof) if dof else norm.sf(abs(z)))), bound=abs(d) + thr * e,
                              verdict="two keys differ: no verdict" if len(diff_keys) > 1
-                             else ("insensitive" if abs(d) <= sigmas * e else "sensitive"))
+                             else ("insensitive" if abs(z) <= thr else "sensitive"))
                 comp["quantities"][qid] = q
             row["comparisons"].append(comp)
         out.append(row)
@@ -805,8 +850,11 @@ def _check_claim(checks: list[dict], check: str, key: str, sigmas: float, refere
     whose = "the scenes'" if _close(value, CHECK_REFERENCE[key]) else "the reference (--check-reference)"
     row = _row(f"theta_insensitive_{check}", f"theta_av insensitive to {what}",
                f"- (a cost-saving choice of the simulation: {whose} {key} = {_ref_text(value)})",
-               f"every surface and bulk theta_av of a run differing from the reference only in {key} within {sigmas:g} combined "
-               f"sigma of the reference's; with n such differences a chance 'disagree' has probability 1 - {norm.cdf(sigmas) - norm.sf(sigmas):.3f}^n")
+               f"every surface and bulk theta_av difference of the seed means of a variant differing from the reference only in "
+               f"{key}: abs(z) within the Student-t threshold at the seed dof pooled over the check's variants for a two-sided "
+               f"{2 * norm.sf(sigmas):.2%} ({sigmas:g} normal sigma; errors max(pooled seed sd, mean own error) / sqrt(N)); with "
+               f"n such differences a chance 'disagree' has probability at most 1 - {norm.cdf(sigmas) - norm.sf(sigmas):.3f}^n")
+    row["rule"] = row["rule"].removesuffix(f" ({SEED_ERROR_RULE})")  # the checks pool the seed variance (pooled_means), not combine
     zs = []
     for g in checks:
         for c in g["comparisons"]:
@@ -819,15 +867,16 @@ def _check_claim(checks: list[dict], check: str, key: str, sigmas: float, refere
     if not zs:
         return _missing(row, f"theta_av of runs differing from a reference only in {key} (campaigns/paper_checks.yaml)")
     q, c, qid = max(zs, key=lambda t: abs(t[0]["z"]))
-    ok = all(abs(t[0]["z"]) <= sigmas for t in zs)
+    ok = all(abs(t[0]["z"]) <= t[0].get("threshold", sigmas) for t in zs)
     # run folders, not ids: an id (the campaign's run name) can repeat across campaigns' folders
     used = {d for g in checks for c_ in g["comparisons"] if c_["check"] == check for d in c_["dirs"] + g["reference"]["dirs"]}
     row.update(ours=q["difference"], ours_error=q["error"], n_runs=len(used),
-               ours_label=f"largest |z|: {qid.replace('_', ' ')} ({c['variant']}) - ({c['reference']}), deg; {len(zs)} difference(s)",
-               statistic={"z": q["z"], "p": float(2 * norm.sf(abs(q["z"]))), "comparisons": len(zs)},
+               ours_label=f"largest abs(z): {qid.replace('_', ' ')} ({c['variant']}) - ({c['reference']}), deg; {len(zs)} difference(s)",
+               statistic={"z": q["z"], "p": q.get("p", float(2 * norm.sf(abs(q["z"])))), "threshold": q.get("threshold", sigmas),
+                          "dof": q.get("dof"), "comparisons": len(zs)},
                verdict="agree" if ok else "disagree")
     if not ok:
-        row["note"] = (f"theta_av changes with {key} beyond {sigmas:g} combined sigma: the scenes' choice shifts the result "
+        row["note"] = (f"theta_av changes with {key} beyond the check's threshold (abs(z) {abs(q['z']):.2f} > {q.get('threshold', sigmas):.2f}): the scenes' choice shifts the result "
                        "(or the errors are underestimated); the figure set inherits the shift")
     return row
 
@@ -1732,7 +1781,7 @@ def claims_markdown(rows: list[dict]) -> str:
         ours = NOT_MEASURED if r["ours"] is None else (_fmt(r["ours"]) + (f" +- {_fmt(r['ours_error'], '.2g')}" if r["ours_error"] is not None else "")
                                                      + (f" ({r.get('ours_label')})" if r.get("ours_label") else "") + (f", N = {r['n_runs']}" if r["n_runs"] else ""))
         st = r["statistic"] or {}
-        stat = ", ".join(f"{k} = {_fmt(v)}" for k, v in st.items() if k in ("z", "p", "chi2", "dof")) or "-"
+        stat = ", ".join(f"{k} = {_fmt(v)}" for k, v in st.items() if k in ("z", "p", "chi2", "dof", "threshold")) or "-"
         out.append(f"| {r['claim']} | {r['paper']} | {ours} | {r['rule']} | {stat} | **{r['verdict']}** | {r['note'] or '-'} |")
     return "\n".join(out)
 
@@ -1847,11 +1896,14 @@ def readme(meta: dict, rows: list[dict], points: list[dict], bands: list[dict], 
 
 def checks_markdown(checks: list[dict], meta: dict) -> list[str]:
     ref = meta.get("check_reference") or CHECK_REFERENCE
-    L = ["", f"## Checks of the cost-saving choices (insensitive: |difference| <= {meta.get('check_sigmas', CHECK_SIGMAS):g} combined sigma)", "",
+    ks = meta.get('check_sigmas', CHECK_SIGMAS)
+    L = ["", f"## Checks of the cost-saving choices (insensitive: |z| <= the Student-t threshold for a two-sided {2 * norm.sf(ks):.2%}, {ks:g} normal sigma)", "",
          "Runs that differ from a reference (" + ", ".join(f"{k} = {_ref_text(v)}" for k, v in ref.items()) + ") only in one of these keys "
-         "and the seed (their scene.yaml compared); campaigns/paper_checks.yaml makes them. Errors: each variant's seeds combined "
-         "as the figure points'; combined error sqrt(e_ref^2 + e_var^2) (the runs are independent fills: same seed and "
-         "protocol, but the trajectories part with dt or E)."]
+         "and the seed (their scene.yaml compared); campaigns/paper_checks.yaml makes them. Errors: each variant's seed mean +- "
+         "max(seed sd pooled over the check's variants, the runs' mean own error) / sqrt(N); combined error sqrt(e_ref^2 + e_var^2) "
+         "(the runs are independent fills: same seed and protocol, but the trajectories part with dt or E); z judged against the "
+         "Student-t quantile at the pooled degrees of freedom (the threshold column; one seed per variant: no pooled scatter, "
+         f"the own errors and {ks:g})."]
     if not checks:
         return L + ["", "No such runs among the inputs: not measured (`splitcell campaign campaigns/paper_checks.yaml`)."]
     for g in checks:
@@ -1859,12 +1911,14 @@ def checks_markdown(checks: list[dict], meta: dict) -> list[str]:
         if g.get("reference") is None:
             L.append(g["note"])
             continue
-        L += ["| check | variant | quantity | reference | variant | difference | z | verdict |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+        L += ["| check | variant | quantity | reference | variant | difference | z | threshold (dof) | verdict |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
         for c in g["comparisons"]:
             for q in c["quantities"].values():
                 d = "-" if q.get("difference") is None else _fmt(q["difference"]) + (f" +- {_fmt(q['error'], '.2g')}" if q.get("error") else "")
                 L.append(f"| {c['check']} | {c['variant']} | {q['label']} ({q['unit']}) | {_V(q['reference']).text()} | "
-                         f"{_V(q['variant']).text()} | {d} | {_fmt(q.get('z'), '.2f')} | **{q['verdict']}** |")
+                         f"{_V(q['variant']).text()} | {d} | {_fmt(q.get('z'), '.2f')} | "
+                         + (f"{q['threshold']:.2f} ({q['dof']})" if q.get("threshold") is not None else "-") + f" | **{q['verdict']}** |")
         L += ["", "| run | dt_fraction | E (Pa) | compaction dt_fraction | dt (s) | steps | loop wall (s) | time to result (s) | "
               "wall s per simulated s | max overlap / d | device |",
               "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
