@@ -391,6 +391,43 @@ def test_transient_figure_draws_the_stored_fit(tmp_path, monkeypatch):
     assert {a.get_xlabel() for a in figs[1].axes if a.get_xlabel()} == {"nominal strain"}
 
 
+def test_transient_axes_not_mixed(tmp_path, monkeypatch):
+    """A transient without orientation_evolution.strain is on an unknown axis, not assumed local; the
+    averaged transient (curve, fits, equilibrium) takes only the runs of one axis (the most runs, ties
+    local first), the others left out and said so; transient_fits reads gamma_align through KEYS, so a
+    plain-number alignment_strain is a fit, not "not fitted"."""
+    import numpy as np
+
+    th = {"theta_av_deg": [_q(20.0, 0.5)] * 20}
+    write_run(tmp_path / "u", "u1", oe={k: v for k, v in {**_relax_oe(), **th}.items() if k != "strain"})
+    figs = []
+    monkeypatch.setattr(paper, "_save", lambda fig, path: figs.append(fig) or str(path))
+    assert paper.plot_orientation_transient(paper.find_runs([tmp_path / "u"]), tmp_path / "u.png", 1.0)
+    assert {a.get_xlabel() for a in figs[0].axes if a.get_xlabel()} == {"strain (axis not recorded)"}
+
+    write_run(tmp_path / "m", "loc", seed=1, oe={**_relax_oe(ga=1.5), **th})
+    write_run(tmp_path / "m", "nom", seed=2, oe={**_relax_oe(ga=6.0, S0=0.3), **th, "strain": "nominal"})
+    runs = paper.find_runs([tmp_path / "m"])
+    averaged = []
+    real = paper.transient_curve
+    monkeypatch.setattr(paper, "transient_curve", lambda rs, what: averaged.append([r.id for r in rs]) or real(rs, what))
+    assert paper.plot_orientation_transient(runs, tmp_path / "m.png", 1.0)
+    assert averaged and all(ids == ["loc"] for ids in averaged)
+    assert {a.get_xlabel() for a in figs[1].axes if a.get_xlabel()} == {"local strain"}
+    labels = [ln.get_label() for a in figs[1].axes for ln in a.get_lines()]
+    assert any("1 run(s) on the nominal strain axis" in k for k in labels)
+    (fit_label,) = [k for k in labels if k.startswith("fits:")]
+    assert "," not in fit_label.split("(")[0] and "1.5" in fit_label  # the local run's fit only (gamma_align 1.5, not 6)
+    x, v, _, n = real([r for r in runs if r.id == "loc"], "S")
+    assert n == 1 and np.allclose(v, [p["value"] for p in _relax_oe(ga=1.5)["S"]])
+    r = _claim(paper.claims(runs, paper.point_table(runs)), "equilibrium_neighbours")
+    assert r["n_runs"] == 1 and "nominal strain axis left out" in r["ours_label"]
+
+    oe = {**_relax_oe(), **th, "alignment_strain": 2.5, "alignment_fit": {"reason": "", "S_0": _q(0.1), "S_inf": _q(0.6)}}
+    (f,) = paper.transient_fits(paper.find_runs([write_run(tmp_path / "p", "p", oe=oe)]))
+    assert f["source"] == "results.json" and f["gamma_align"] == 2.5
+
+
 def test_time_budget(tmp_path):
     # one run, theta error 1 deg, window 1 s of 2 s simulated (wall 100 s, 2e4 steps of 1e-4 s: 50 wall s per sim s)
     write_run(tmp_path, "r", err=1.0, t_window=(1.0, 2.0), wall=100.0, steps=20000, dt=1e-4)

@@ -1285,13 +1285,16 @@ def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour
                f"{SIGMAS:g} combined sigma of 3.5 +- 0.5")
     tr = transient_sample(runs)
     if tr is not None:
+        tr, axis, left = same_axis_runs(tr)  # transients on different strain axes are not averaged
         eq = equilibrium_strain(tr)
         if eq is not None:
             g, ge = eq
             v = Value(g / neighbour_strain, ge / neighbour_strain, len(tr))
             zc = z_compare(v, PAPER["equilibrium_neighbours"])
+            extra = ("" if axis == "local" else f", {STRAIN_AXIS_LABEL.get(axis, axis + ' strain')}") + "".join(
+                f"; {n} run(s) on the {a} strain axis left out" for a, n in left.items())
             row.update(ours=v.value, ours_error=v.error, n_runs=len(tr), statistic=zc,
-                       ours_label=f"neighbours passed at equilibrium, {tr[0].sample} (strain {g:.2f})",
+                       ours_label=f"neighbours passed at equilibrium, {tr[0].sample} (strain {g:.2f}{extra})",
                        verdict="agree" if abs(zc["z"]) <= SIGMAS else "disagree")
             if row["verdict"] == "disagree":
                 row["note"] = "the simulated orientation settles after a different number of neighbour passes than the experiment's"
@@ -1518,7 +1521,7 @@ def transient_fits(runs: list[Run]) -> list[dict]:
             continue
         det = oe.get("alignment_fit")
         if isinstance(det, dict):
-            g = _num((oe.get("alignment_strain") or {}).get("value")) if isinstance(oe.get("alignment_strain"), dict) else None
+            g = r.value("alignment_strain")[0]  # KEYS: a {value, error} record or a plain number
             s0, sinf = _q(det, "S_0")[0], _q(det, "S_inf")[0]
             if g is not None and g > 0 and s0 is not None and sinf is not None:
                 out.append({"run": r.id, "gamma_align": g, "S_0": s0, "S_inf": sinf, "source": "results.json"})
@@ -1533,17 +1536,46 @@ def transient_fits(runs: list[Run]) -> list[dict]:
     return out
 
 
+# the x label of a transient on each strain axis (orientation_evolution.strain); no key: "unknown"
+STRAIN_AXIS_LABEL = {"local": "local strain", "nominal": "nominal strain", "unknown": "strain (axis not recorded)"}
+
+
+def strain_axis(run: Run) -> str:
+    """The strain axis of the run's orientation transient: orientation_evolution.strain ("local" where
+    the shear-zone erf fit succeeded, "nominal" where it failed), "unknown" where the record has no
+    such key (a results.json from before it: not assumed local)."""
+    oe = _first(run.res, KEYS["oe"])
+    a = oe.get("strain") if isinstance(oe, dict) else None
+    return a if isinstance(a, str) and a else "unknown"
+
+
+def same_axis_runs(runs: list[Run]) -> tuple[list[Run], str, dict[str, int]]:
+    """The runs whose transients are averaged into one curve: those on one strain axis (curves on
+    different axes, or on an unknown one beside known ones, mean nothing averaged), the axis with
+    most runs (ties: local, nominal, unknown). Returns (runs, axis, {other axis: runs left out})."""
+    axes_ = [strain_axis(r) for r in runs]
+    rank = {"local": 0, "nominal": 1, "unknown": 2}
+    axis = min(set(axes_), key=lambda a: (-axes_.count(a), rank.get(a, 3), a))
+    left = {a: axes_.count(a) for a in sorted(set(axes_) - {axis})}
+    return [r for r, a in zip(runs, axes_) if a == axis], axis, left
+
+
 def plot_orientation_transient(runs: list[Run], path: Path, neighbour_strain: float) -> str | None:
+    """The orientation distribution and theta_av, S against strain from the isotropic start (the
+    transient sample's runs averaged: only those on one strain axis, same_axis_runs; the others are
+    left out, said in the legend and the title)."""
     tr = transient_sample(runs)
     if tr is None:
         return None
+    tr, axis, left = same_axis_runs(tr)
     oe = _first(tr[0].res, KEYS["oe"])
     dens = oe.get("density_per_deg")
-    axes_ = {_first(r.res, KEYS["oe"]).get("strain") for r in tr}  # the transients' strain axes (local where the erf fit succeeded)
-    xlab = ("nominal strain" if axes_ == {"nominal"} else
-            "strain (local and nominal axes mixed)" if "nominal" in axes_ else "local strain")
+    xlab = STRAIN_AXIS_LABEL.get(axis, f"{axis} strain")
+    left_text = ", ".join(f"{n} run(s) on the {a} strain axis" for a, n in left.items())
     fig, ax = _fig(11, 4.4, 1, 2)
     a, b = ax[0]
+    if left:
+        b.plot([], [], " ", label=f"left out: {left_text} (axes not averaged)")
     if dens and oe.get("theta_edges_deg") and oe.get("strain_edges"):
         mats = [np.asarray(_first(r.res, KEYS["oe"]).get("density_per_deg"), float) for r in tr
                 if np.shape(_first(r.res, KEYS["oe"]).get("density_per_deg")) == np.shape(dens)]
@@ -1579,7 +1611,7 @@ def plot_orientation_transient(runs: list[Run], path: Path, neighbour_strain: fl
         b.axvline(eq[0], color="k", ls=":")
     b.set_xlabel(xlab)
     b.set_title("from the isotropic start" + (f"; dotted: equilibrium at strain {eq[0]:.1f} ({eq[0] / neighbour_strain:.1f} neighbours)"
-                                              if eq is not None else ""), fontsize=9)
+                                              if eq is not None else "") + (f"\n{left_text} left out" if left else ""), fontsize=9)
     b.grid(alpha=0.3)
     return _save(fig, path)
 
