@@ -5,7 +5,9 @@ runs differing in anything else are not); differences, combined errors and verdi
 closed forms, including a dt ladder that differs beyond its errors ('sensitive', claim 'disagree');
 the check runs stay out of the figure points; the error-against-time curve and the cost of
 +-0.5 deg against the closed form; the committed campaign plans five variants x two seeds, each differing from the
-reference in one key, and the default reference is the paper scenes' values."""
+reference in one key, and the default reference is the paper scenes' values; a seeded Monte Carlo
+of check sets with no effect gives the stated chance 'sensitive' rate (pooled seed variance,
+Student-t threshold)."""
 
 import copy
 import json
