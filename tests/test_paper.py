@@ -135,6 +135,55 @@ def test_rate_independence_skips_a_point_without_its_rate(tmp_path):
     assert r["statistic"]["span_decades"] == pytest.approx(math.log10(4.2 / 0.52)) and r["verdict"] == paper.INCONCLUSIVE
 
 
+def test_rate_independence_bad_points_left_out(tmp_path):
+    """theta_rate_independent takes only points with a finite value and a finite error > 0: a negative
+    or NaN error, or an error without a value, is left out (it stopped the table, or gave p = NaN and a
+    silent "disagree"); +0.52 and -0.52 rad/s are one rate: with no other the row is "not measured"
+    (it stopped the table in the slope), with another both points enter the chi2."""
+    import copy
+
+    runs = _rice_set(tmp_path / "flat", lambda ar, om: 30.0 - 4.0 * ar, omegas=(4.2, 0.52))
+    pts = paper.point_table(runs)
+    cid = "theta_rate_independent[rice 3.4 surface]"
+    ref = _claim(paper.claims(runs, pts), cid)
+    assert ref["verdict"] == paper.INCONCLUSIVE
+    for bad in ({"error": -0.3}, {"error": float("nan")}, {"value": None}):
+        extra = copy.deepcopy(next(p for p in pts if p["aspect_ratio"] == 3.4))
+        extra["omega_rad_s"] = 1.0
+        extra["surface_theta"].update(bad)
+        r = _claim(paper.claims(runs, pts + [extra]), cid)
+        assert r["statistic"] == ref["statistic"] and r["verdict"] == ref["verdict"], bad
+    sym = [p for p in copy.deepcopy(pts) if p["omega_rad_s"] == 0.52]
+    mirrored = copy.deepcopy(sym)
+    for p in mirrored:
+        p["omega_rad_s"] = -0.52
+    r = _claim(paper.claims(runs, sym + mirrored), cid)
+    assert r["verdict"] == paper.NOT_MEASURED and "two or more rates" in r["note"]
+    r = _claim(paper.claims(runs, pts + mirrored), cid)  # 4.2, 0.52, -0.52: three points, two rates
+    assert r["statistic"]["dof"] == 2 and r["statistic"]["span_decades"] == pytest.approx(math.log10(4.2 / 0.52))
+    assert r["verdict"] == paper.INCONCLUSIVE
+
+
+def test_band_rate_slope_bad_points_left_out(tmp_path):
+    """The bands' rate slope takes the same points as theta_rate_independent (paper._measured): a band
+    with a negative error is left out, not a reason to drop the row; bands all at one shear rate are
+    "not measured" (no slope)."""
+    def bands_set(root, rates, bad=None):  # one seed: each band keeps its run's own error
+        d = write_run(root, "r1", bands=rates, t_window=(0.0, 10.0))
+        res = json.loads((d / "results.json").read_text())
+        for i, b in enumerate(res["bands"]["bands"]):
+            b["tracers"]["theta_av_deg"] = _q(15.0, -0.5 if i == bad else 0.5)
+        (d / "results.json").write_text(json.dumps(res))
+        runs = paper.find_runs([root])
+        return _claim(paper.claims(runs, paper.point_table(runs)), "theta_band_rate_slope[rice 3.4]")
+
+    rates = [2.0, 4.0, 8.0, 16.0, 32.0]
+    r = bands_set(tmp_path / "bad", rates, bad=2)  # the 8/s band's errors are negative: 4 bands, 2-32/s
+    assert r["verdict"] == "agree" and r["n_runs"] == 4 and r["statistic"]["span_decades"] == pytest.approx(math.log10(16.0))
+    r = bands_set(tmp_path / "one", [8.0, 8.0, 8.0])
+    assert r["verdict"] == paper.NOT_MEASURED and "two or more shear rates" in r["note"]
+
+
 def test_min_span_rule_one_rule():
     """The shared rule: under MIN_RATE_DECADES an "agree" becomes inconclusive, a "disagree" stands,
     at or above it nothing changes."""
@@ -246,6 +295,28 @@ def test_alignment_strain_prefers_the_measured_relaxation(tmp_path):
     assert g == 1.0 and "spheres" in src
 
 
+def test_alignment_strain_fits_an_old_record_once(tmp_path, monkeypatch):
+    """alignment_strain tests for S bins without fitting them: a results.json from before
+    alignment_strain is fitted once (it was fitted twice, the first only to test for bins), one with
+    the stored alignment_strain or without S bins not at all; the result is that of the fit."""
+    calls = []
+    real = paper.alignment_from_transient
+
+    def counting(oe):
+        calls.append(1)
+        return real(oe)
+
+    monkeypatch.setattr(paper, "alignment_from_transient", counting)
+    old = paper.find_runs([write_run(tmp_path, "old", oe=_relax_oe(ga=1.5))])[0]
+    v, src = paper.alignment_strain(old)
+    assert len(calls) == 1 and "fitted here" in src and v == real(_relax_oe(ga=1.5)).gamma_align
+    calls.clear()
+    oe = {**_relax_oe(ga=1.5), "alignment_strain": _q(2.0, 0.1)}
+    assert paper.alignment_strain(paper.find_runs([write_run(tmp_path, "new", oe=oe)])[0])[0] == 2.0 and not calls
+    none = paper.find_runs([write_run(tmp_path, "none", oe={"theta_av_deg": [_q(20.0, 1.0)]})])[0]
+    assert "no orientation transient" in paper.alignment_strain(none)[1] and not calls
+
+
 def test_nominal_axis_alignment_strain_not_used(tmp_path):
     """An orientation transient on the nominal strain axis (the shear-zone erf fit failed) is not
     compared with the bands' local strain: neither its measured alignment strain, nor a refit of its
@@ -318,6 +389,43 @@ def test_transient_figure_draws_the_stored_fit(tmp_path, monkeypatch):
     write_run(nom, "n", oe={**_relax_oe(), **th, "strain": "nominal"})
     assert paper.plot_orientation_transient(paper.find_runs([nom]), tmp_path / "n.png", 1.0)
     assert {a.get_xlabel() for a in figs[1].axes if a.get_xlabel()} == {"nominal strain"}
+
+
+def test_transient_axes_not_mixed(tmp_path, monkeypatch):
+    """A transient without orientation_evolution.strain is on an unknown axis, not assumed local; the
+    averaged transient (curve, fits, equilibrium) takes only the runs of one axis (the most runs, ties
+    local first), the others left out and said so; transient_fits reads gamma_align through KEYS, so a
+    plain-number alignment_strain is a fit, not "not fitted"."""
+    import numpy as np
+
+    th = {"theta_av_deg": [_q(20.0, 0.5)] * 20}
+    write_run(tmp_path / "u", "u1", oe={k: v for k, v in {**_relax_oe(), **th}.items() if k != "strain"})
+    figs = []
+    monkeypatch.setattr(paper, "_save", lambda fig, path: figs.append(fig) or str(path))
+    assert paper.plot_orientation_transient(paper.find_runs([tmp_path / "u"]), tmp_path / "u.png", 1.0)
+    assert {a.get_xlabel() for a in figs[0].axes if a.get_xlabel()} == {"strain (axis not recorded)"}
+
+    write_run(tmp_path / "m", "loc", seed=1, oe={**_relax_oe(ga=1.5), **th})
+    write_run(tmp_path / "m", "nom", seed=2, oe={**_relax_oe(ga=6.0, S0=0.3), **th, "strain": "nominal"})
+    runs = paper.find_runs([tmp_path / "m"])
+    averaged = []
+    real = paper.transient_curve
+    monkeypatch.setattr(paper, "transient_curve", lambda rs, what: averaged.append([r.id for r in rs]) or real(rs, what))
+    assert paper.plot_orientation_transient(runs, tmp_path / "m.png", 1.0)
+    assert averaged and all(ids == ["loc"] for ids in averaged)
+    assert {a.get_xlabel() for a in figs[1].axes if a.get_xlabel()} == {"local strain"}
+    labels = [ln.get_label() for a in figs[1].axes for ln in a.get_lines()]
+    assert any("1 run(s) on the nominal strain axis" in k for k in labels)
+    (fit_label,) = [k for k in labels if k.startswith("fits:")]
+    assert "," not in fit_label.split("(")[0] and "1.5" in fit_label  # the local run's fit only (gamma_align 1.5, not 6)
+    x, v, _, n = real([r for r in runs if r.id == "loc"], "S")
+    assert n == 1 and np.allclose(v, [p["value"] for p in _relax_oe(ga=1.5)["S"]])
+    r = _claim(paper.claims(runs, paper.point_table(runs)), "equilibrium_neighbours")
+    assert r["n_runs"] == 1 and "nominal strain axis left out" in r["ours_label"]
+
+    oe = {**_relax_oe(), **th, "alignment_strain": 2.5, "alignment_fit": {"reason": "", "S_0": _q(0.1), "S_inf": _q(0.6)}}
+    (f,) = paper.transient_fits(paper.find_runs([write_run(tmp_path / "p", "p", oe=oe)]))
+    assert f["source"] == "results.json" and f["gamma_align"] == 2.5
 
 
 def test_time_budget(tmp_path):

@@ -32,11 +32,12 @@ import math
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 import yaml
 from scipy.stats import chi2, norm
+from scipy.stats import t as student_t
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
@@ -409,16 +410,36 @@ def constancy_test(y, err) -> dict | None:
             "spread": float(np.max(y) - np.min(y))}
 
 
-def min_span_rule(row: dict, span: float, *, spanned: str, rate: str, excluded: str, needed: str) -> dict:
+def _measured(v: Value) -> bool:
+    """A value the z, chi2 and slope tests can take: a finite value with a finite error > 0 (a
+    negative, NaN or zero error, or an error without a value, is left out of the test)."""
+    return _num(v.value) is not None and _num(v.error) is not None and v.error > 0
+
+
+def _distinct_rates(rates) -> int:
+    """How many distinct |rate| (the sense of rotation is not a rate: +-Omega count once)."""
+    return len({abs(float(x)) for x in rates})
+
+
+def _slope_not_excluded(x, vs: list[Value], what: str, unit: str) -> str:
+    """min_span_rule's `excluded` text of a rate-independence row: 2 x the error of the weighted slope
+    of the values against x (log10 rate) is not excluded."""
+    s = weighted_slope(x, [v.value for v in vs], [v.error for v in vs])
+    return f"{what} of {2 * s[1]:.2g} {unit}" if s is not None else f"{what} with the rate (no slope: fewer than two distinct rates)"
+
+
+def min_span_rule(row: dict, span: float, *, spanned: str, rate: str, excluded: str | Callable[[], str], needed: str) -> dict:
     """The rate-independence claims' minimum lever arm (MIN_RATE_DECADES), one rule for every such row:
     a difference not detected ("agree") over fewer than MIN_RATE_DECADES decades of rate becomes
     INCONCLUSIVE with a note giving the span (`spanned`: what spans it; `rate`: the rate whose decades
-    it counts), what is not excluded and what is `needed`; a detected difference ("disagree") stands,
+    it counts), what is not excluded (`excluded`, a text or a function giving it, called only for the
+    note) and what is `needed`; a detected difference ("disagree") stands,
     however short the span.
     The span goes into the row's statistic (span_decades). Returns the row."""
     row["statistic"]["span_decades"] = span
     if span < MIN_RATE_DECADES and row["verdict"] == "agree":
         row["verdict"] = INCONCLUSIVE
+        excluded = excluded() if callable(excluded) else excluded
         row["note"] = f"{spanned} span {span:.2g} decades of {rate} (< {MIN_RATE_DECADES:g}): {excluded} is not excluded; {needed}"
     return row
 
@@ -457,7 +478,7 @@ def alignment_strain(run: Run, neighbour_strain: float = NEIGHBOUR_STRAIN) -> tu
     oe = _first(run.res, KEYS["oe"])
     rec = _first(run.res, KEYS["alignment_strain"])
     strain = f", {oe['strain']} strain" if isinstance(oe, dict) and isinstance(oe.get("strain"), str) else ""
-    has_transient = isinstance(rec, dict) or _num(rec) is not None or alignment_from_transient(oe) is not None
+    has_transient = isinstance(rec, dict) or _num(rec) is not None or _has_s_bins(oe)  # the fit runs once, below
     if has_transient and _nominal_axis(rec, oe):
         why = ("the orientation transient is on the nominal strain axis (orientation_evolution.strain: the shear-zone erf fit "
                "failed), not the bands' local strain, and no conversion is exact (it needs the fitted gamma_dot_max): its "
@@ -469,7 +490,7 @@ def alignment_strain(run: Run, neighbour_strain: float = NEIGHBOUR_STRAIN) -> tu
             return v, f"measured: S relaxation fit {_pm(v, e)}{strain} (results.json)"
         q, where = (rec if isinstance(rec, dict) else {}), "results.json"
     else:
-        fit = alignment_from_transient(oe)
+        fit = alignment_from_transient(oe) if has_transient else None  # here has_transient is: S bins
         q, where = (fit.record()[0] if fit is not None else None), "fitted here to results.json's S bins"
         if q is not None and q["value"] is not None and q["value"] > 0:
             return q["value"], f"measured: S relaxation fit {_pm(q['value'], q['error'])}{strain} ({where})"
@@ -482,6 +503,12 @@ def alignment_strain(run: Run, neighbour_strain: float = NEIGHBOUR_STRAIN) -> tu
         return neighbour_strain, f"one neighbour passed (strain {neighbour_strain:g}; S relaxation ({where}): {why})"
     return _torque_or_neighbour(run, neighbour_strain,
                                 f"no orientation transient{': spheres' if run.material == 'spheres' else ''}")
+
+
+def _has_s_bins(oe: Any) -> bool:
+    """The orientation_evolution record has S bins (strain_edges and S): what
+    transient.alignment_from_transient fits, tested without fitting."""
+    return isinstance(oe, dict) and bool(oe.get("S")) and bool(oe.get("strain_edges"))
 
 
 def _nominal_axis(*records: Any) -> bool:
@@ -720,10 +747,47 @@ def _ref_text(v: float | None) -> str:
     return "null (the run's dt)" if v is None else f"{v:g}"
 
 
+def pooled_means(sets: list[list[tuple[float | None, float | None]]], sigmas: float = CHECK_SIGMAS) -> tuple[list[Value], dict]:
+    """The means of the variants of one check set (the reference among them) with errors from the seed
+    variance pooled over all of them: s_p^2 = sum_i sum_j (x_ij - mean_i)^2 / dof, dof = sum_i (N_i - 1)
+    (two seeds alone give 1 degree of freedom each: their own standard error is as likely a third as
+    twice the true scatter). Each mean's error is max(s_p, its runs' mean own error) / sqrt(N_i). A
+    difference of two means is judged against the Student-t quantile at dof for the two-sided tail of
+    `sigmas` normal sigma (2: 4.55%): `threshold`; without seed scatter (every variant one seed, dof 0)
+    the own errors alone and `sigmas` itself (the rate then holds only if the own errors hold the fill
+    scatter too). Returns (one Value per set, {pooled_seed_sd, dof, threshold, alpha})."""
+    clean = [[(float(v), _num(e)) for v, e in ps if _num(v) is not None] for ps in sets]
+    dof = sum(len(c) - 1 for c in clean if c)
+    ss = sum(float(np.sum((np.array([v for v, _ in c]) - np.mean([v for v, _ in c])) ** 2)) for c in clean if len(c) > 1)
+    sd = math.sqrt(ss / dof) if dof else None
+    alpha = float(2 * norm.sf(sigmas))
+    pool = {"pooled_seed_sd": sd, "dof": dof, "alpha": alpha,
+            "threshold": float(student_t.isf(alpha / 2, dof)) if dof else float(sigmas)}
+    out = []
+    for c in clean:
+        if not c:
+            out.append(Value(None, None, 0, "no run has the value"))
+            continue
+        n, mean = len(c), float(np.mean([v for v, _ in c]))
+        own = [e for _, e in c if e is not None and e > 0]
+        own_m = float(np.mean(own)) if own else None
+        if sd is None and own_m is None:
+            out.append(Value(mean, None, n, "no seed scatter and no own error"))
+            continue
+        by_sd = sd is not None and (own_m is None or sd >= own_m)
+        err = (sd if by_sd else own_m) / math.sqrt(n)
+        how = (f"the seed sd pooled over the check's {len(clean)} variants ({dof} dof)" if by_sd else
+               "the runs' mean own error" + (f" (larger than the seed sd pooled over {dof} dof)" if sd is not None else " (one seed per variant: no seed scatter)"))
+        out.append(Value(mean, err, n, f"mean over N = {n} seed(s) +- {how} / sqrt(N)"))
+    return out, pool
+
+
 def check_table(groups: list[CheckGroup], sigmas: float = CHECK_SIGMAS, reference: dict | None = None) -> list[dict]:
     """Per group: every variant against the reference, for surface and bulk theta_av, S and M_inf:
-    value +- error of each (seeds combined), the difference and its combined error, z and the verdict
-    (insensitive when |z| <= sigmas), and the cost of every run. `reference`: the values the groups
+    value +- error of each (seeds combined with the seed variance pooled over the group's variants:
+    pooled_means), the difference and its combined error, z, the Student-t threshold at the pooled dof
+    for the two-sided tail of `sigmas` normal sigma, p and the verdict (insensitive when |z| <=
+    threshold), and the cost of every run. `reference`: the values the groups
     were found with (find_checks; default CHECK_REFERENCE), named where no run has them."""
     ref_values = {**CHECK_REFERENCE, **(reference or {})}
     out = []
@@ -742,6 +806,11 @@ def check_table(groups: list[CheckGroup], sigmas: float = CHECK_SIGMAS, referenc
             out.append(row)
             continue
         ref_runs = g.variants[g.reference]
+        pooled = {}  # quantity -> ({variant: Value}, pool): the seed variance of all the group's variants
+        for qid, label, layer, what, unit in CHECK_QUANTITIES:
+            vals, pool = pooled_means([[_quantity(r, layer, what) for r in rs] for rs in g.variants.values()], sigmas)
+            pooled[qid] = (dict(zip(g.variants, vals)), pool)
+        row["pooled"] = {qid: pool for qid, (_, pool) in pooled.items()}
         row["reference"] = {"dt_fraction": g.reference[0], "youngs_modulus_Pa": g.reference[1],
                             "compaction_dt_fraction": g.reference[2], "runs": [r.id for r in ref_runs],
                             "dirs": [str(r.dir) for r in ref_runs]}
@@ -755,18 +824,20 @@ def check_table(groups: list[CheckGroup], sigmas: float = CHECK_SIGMAS, referenc
                                     "reference_values": {k: g.reference[keys.index(k)] for k in diff_keys},
                                     "runs": [r.id for r in rs], "dirs": [str(r.dir) for r in rs], "quantities": {}}
             for qid, label, layer, what, unit in CHECK_QUANTITIES:
-                a = combine([_quantity(r, layer, what) for r in ref_runs])
-                b = combine([_quantity(r, layer, what) for r in rs])
+                vals, pool = pooled[qid]
+                a, b = vals[g.reference], vals[v]
                 q: dict[str, Any] = {"label": label, "unit": unit, "reference": a.as_dict(), "variant": b.as_dict()}
                 if a.value is None or b.value is None:
                     q["verdict"] = NOT_MEASURED
                 elif not a.error or not b.error:
                     q.update(difference=b.value - a.value, verdict="no error")
                 else:
-                    d, e = b.value - a.value, math.hypot(a.error, b.error)
-                    q.update(difference=d, error=e, z=d / e, bound=abs(d) + sigmas * e,
+                    d, e, thr, dof = b.value - a.value, math.hypot(a.error, b.error), pool["threshold"], pool["dof"]
+                    z = d / e
+                    q.update(difference=d, error=e, z=z, dof=dof, threshold=thr,
+                             p=float(2 * (student_t.sf(abs(z), dof) if dof else norm.sf(abs(z)))), bound=abs(d) + thr * e,
                              verdict="two keys differ: no verdict" if len(diff_keys) > 1
-                             else ("insensitive" if abs(d) <= sigmas * e else "sensitive"))
+                             else ("insensitive" if abs(z) <= thr else "sensitive"))
                 comp["quantities"][qid] = q
             row["comparisons"].append(comp)
         out.append(row)
@@ -779,8 +850,11 @@ def _check_claim(checks: list[dict], check: str, key: str, sigmas: float, refere
     whose = "the scenes'" if _close(value, CHECK_REFERENCE[key]) else "the reference (--check-reference)"
     row = _row(f"theta_insensitive_{check}", f"theta_av insensitive to {what}",
                f"- (a cost-saving choice of the simulation: {whose} {key} = {_ref_text(value)})",
-               f"every surface and bulk theta_av of a run differing from the reference only in {key} within {sigmas:g} combined "
-               f"sigma of the reference's; with n such differences a chance 'disagree' has probability 1 - {norm.cdf(sigmas) - norm.sf(sigmas):.3f}^n")
+               f"every surface and bulk theta_av difference of the seed means of a variant differing from the reference only in "
+               f"{key}: abs(z) within the Student-t threshold at the seed dof pooled over the check's variants for a two-sided "
+               f"{2 * norm.sf(sigmas):.2%} ({sigmas:g} normal sigma; errors max(pooled seed sd, mean own error) / sqrt(N)); with "
+               f"n such differences a chance 'disagree' has probability at most 1 - {norm.cdf(sigmas) - norm.sf(sigmas):.3f}^n")
+    row["rule"] = row["rule"].removesuffix(f" ({SEED_ERROR_RULE})")  # the checks pool the seed variance (pooled_means), not combine
     zs = []
     for g in checks:
         for c in g["comparisons"]:
@@ -793,15 +867,16 @@ def _check_claim(checks: list[dict], check: str, key: str, sigmas: float, refere
     if not zs:
         return _missing(row, f"theta_av of runs differing from a reference only in {key} (campaigns/paper_checks.yaml)")
     q, c, qid = max(zs, key=lambda t: abs(t[0]["z"]))
-    ok = all(abs(t[0]["z"]) <= sigmas for t in zs)
+    ok = all(abs(t[0]["z"]) <= t[0].get("threshold", sigmas) for t in zs)
     # run folders, not ids: an id (the campaign's run name) can repeat across campaigns' folders
     used = {d for g in checks for c_ in g["comparisons"] if c_["check"] == check for d in c_["dirs"] + g["reference"]["dirs"]}
     row.update(ours=q["difference"], ours_error=q["error"], n_runs=len(used),
-               ours_label=f"largest |z|: {qid.replace('_', ' ')} ({c['variant']}) - ({c['reference']}), deg; {len(zs)} difference(s)",
-               statistic={"z": q["z"], "p": float(2 * norm.sf(abs(q["z"]))), "comparisons": len(zs)},
+               ours_label=f"largest abs(z): {qid.replace('_', ' ')} ({c['variant']}) - ({c['reference']}), deg; {len(zs)} difference(s)",
+               statistic={"z": q["z"], "p": q.get("p", float(2 * norm.sf(abs(q["z"])))), "threshold": q.get("threshold", sigmas),
+                          "dof": q.get("dof"), "comparisons": len(zs)},
                verdict="agree" if ok else "disagree")
     if not ok:
-        row["note"] = (f"theta_av changes with {key} beyond {sigmas:g} combined sigma: the scenes' choice shifts the result "
+        row["note"] = (f"theta_av changes with {key} beyond the check's threshold (abs(z) {abs(q['z']):.2f} > {q.get('threshold', sigmas):.2f}): the scenes' choice shifts the result "
                        "(or the errors are underestimated); the figure set inherits the shift")
     return row
 
@@ -980,10 +1055,11 @@ def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour
                    f"chi2 of the seed-combined {lay} theta_av over the rates about their weighted mean: agree if p >= {P_TREND} "
                    f"over at least {MIN_RATE_DECADES:g} decade(s) of Omega, else {INCONCLUSIVE}")
         ps = [p for p in el if (p["material"], p["aspect_ratio"]) == (mat, ar)]
-        ps = [p for p in ps if _V(p.get(f"{lay}_theta")).error]  # an error of 0 (identical seeds) allows no test
-        ps = [p for p in ps if p["omega_rad_s"]]  # a point without its drive rate (None, 0) has no place on the rate axis
-        if len(ps) < 2:
-            rows.append(_missing(row, f"{lay} theta_av with errors at two or more rates"))
+        # a finite value with a finite error > 0 only (an error of 0, identical seeds, allows no test), and a
+        # drive rate (a point without one, None or 0, has no place on the rate axis)
+        ps = [p for p in ps if _measured(_V(p.get(f"{lay}_theta"))) and _num(p["omega_rad_s"])]
+        if len(ps) < 2 or _distinct_rates([p["omega_rad_s"] for p in ps]) < 2:  # +-Omega: one rate, two senses
+            rows.append(_missing(row, f"{lay} theta_av with errors at two or more rates (+-Omega count as one)"))
             continue
         vs = [_V(p[f"{lay}_theta"]) for p in ps]
         t = constancy_test([v.value for v in vs], [v.error for v in vs])
@@ -998,11 +1074,10 @@ def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour
         # the points are compared by the drive rate Omega: its decades are the span (at a given radius the
         # shear rate scales with Omega where the flow profile does not change with the rate)
         oms = [abs(p["omega_rad_s"]) for p in ps]  # the sense of rotation is not a rate
-        slope = weighted_slope([math.log10(om) for om in oms], [v.value for v in vs], [v.error for v in vs])
         min_span_rule(row, math.log10(max(oms) / min(oms)),
                       spanned=f"the compared drive rates (Omega = {min(oms):g}-{max(oms):g} rad/s)",
                       rate="Omega (the drive rate compared here, not a band's shear rate, which scales with it)",
-                      excluded=f"a change of {2 * slope[1]:.2g} deg per decade of Omega",
+                      excluded=lambda: _slope_not_excluded([math.log10(om) for om in oms], vs, "a change", "deg per decade of Omega"),
                       needed=f"needs rates spanning at least {MIN_RATE_DECADES:g} decade(s) of Omega (the paper's 0.26-4.2 rad/s: "
                              f"{math.log10(4.2 / 0.26):.2g})")
         rows.append(row)
@@ -1017,10 +1092,11 @@ def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour
         pts = []
         for om in sorted({r.omega for r in runs if (r.material, r.aspect) == (mat, ar) and r.omega is not None}):
             rs = [r for r in runs if (r.material, r.aspect, r.omega) == (mat, ar, om)]
-            pts += [p for p in _band_points(rs, k, neighbour_strain, "band.gamma_dot") if p[1].error and p[0] > 0]
-        t = trend_test([math.log10(p[0]) for p in pts], [p[1].value for p in pts], [p[1].error for p in pts], +1) if len(pts) >= 3 else None
+            pts += [p for p in _band_points(rs, k, neighbour_strain, "band.gamma_dot") if _measured(p[1]) and p[0] > 0]
+        t = (trend_test([math.log10(p[0]) for p in pts], [p[1].value for p in pts], [p[1].error for p in pts], +1)
+             if len(pts) >= 3 and _distinct_rates([p[0] for p in pts]) >= 2 else None)
         if t is None:
-            rows.append(_missing(row, "theta_av of three or more qualified surface bands with errors"))
+            rows.append(_missing(row, "theta_av of three or more qualified surface bands with errors, at two or more shear rates"))
             continue
         p2 = float(2 * norm.sf(abs(t["z"])))
         t["p"] = p2
@@ -1029,7 +1105,7 @@ def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour
                    ours_label=f"deg per decade of shear rate over {span:.1f} decades, {len(pts)} bands",
                    verdict="agree" if p2 >= P_TREND else "disagree")
         min_span_rule(row, span, spanned="the qualified bands", rate="shear rate",
-                      excluded=f"a slope of {2 * t['slope_error']:.2g} deg per decade",
+                      excluded=lambda: f"a slope of {2 * t['slope_error']:.2g} deg per decade",
                       needed="bands of another rate widen the span")
         if row["verdict"] == "disagree":
             row["note"] = "the bands' theta_av changes with the local shear rate beyond its errors: a rate (inertial number) dependence of the alignment in these runs"
@@ -1209,13 +1285,16 @@ def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour
                f"{SIGMAS:g} combined sigma of 3.5 +- 0.5")
     tr = transient_sample(runs)
     if tr is not None:
+        tr, axis, left = same_axis_runs(tr)  # transients on different strain axes are not averaged
         eq = equilibrium_strain(tr)
         if eq is not None:
             g, ge = eq
             v = Value(g / neighbour_strain, ge / neighbour_strain, len(tr))
             zc = z_compare(v, PAPER["equilibrium_neighbours"])
+            extra = ("" if axis == "local" else f", {STRAIN_AXIS_LABEL.get(axis, axis + ' strain')}") + "".join(
+                f"; {n} run(s) on the {a} strain axis left out" for a, n in left.items())
             row.update(ours=v.value, ours_error=v.error, n_runs=len(tr), statistic=zc,
-                       ours_label=f"neighbours passed at equilibrium, {tr[0].sample} (strain {g:.2f})",
+                       ours_label=f"neighbours passed at equilibrium, {tr[0].sample} (strain {g:.2f}{extra})",
                        verdict="agree" if abs(zc["z"]) <= SIGMAS else "disagree")
             if row["verdict"] == "disagree":
                 row["note"] = "the simulated orientation settles after a different number of neighbour passes than the experiment's"
@@ -1442,7 +1521,7 @@ def transient_fits(runs: list[Run]) -> list[dict]:
             continue
         det = oe.get("alignment_fit")
         if isinstance(det, dict):
-            g = _num((oe.get("alignment_strain") or {}).get("value")) if isinstance(oe.get("alignment_strain"), dict) else None
+            g = r.value("alignment_strain")[0]  # KEYS: a {value, error} record or a plain number
             s0, sinf = _q(det, "S_0")[0], _q(det, "S_inf")[0]
             if g is not None and g > 0 and s0 is not None and sinf is not None:
                 out.append({"run": r.id, "gamma_align": g, "S_0": s0, "S_inf": sinf, "source": "results.json"})
@@ -1457,17 +1536,46 @@ def transient_fits(runs: list[Run]) -> list[dict]:
     return out
 
 
+# the x label of a transient on each strain axis (orientation_evolution.strain); no key: "unknown"
+STRAIN_AXIS_LABEL = {"local": "local strain", "nominal": "nominal strain", "unknown": "strain (axis not recorded)"}
+
+
+def strain_axis(run: Run) -> str:
+    """The strain axis of the run's orientation transient: orientation_evolution.strain ("local" where
+    the shear-zone erf fit succeeded, "nominal" where it failed), "unknown" where the record has no
+    such key (a results.json from before it: not assumed local)."""
+    oe = _first(run.res, KEYS["oe"])
+    a = oe.get("strain") if isinstance(oe, dict) else None
+    return a if isinstance(a, str) and a else "unknown"
+
+
+def same_axis_runs(runs: list[Run]) -> tuple[list[Run], str, dict[str, int]]:
+    """The runs whose transients are averaged into one curve: those on one strain axis (curves on
+    different axes, or on an unknown one beside known ones, mean nothing averaged), the axis with
+    most runs (ties: local, nominal, unknown). Returns (runs, axis, {other axis: runs left out})."""
+    axes_ = [strain_axis(r) for r in runs]
+    rank = {"local": 0, "nominal": 1, "unknown": 2}
+    axis = min(set(axes_), key=lambda a: (-axes_.count(a), rank.get(a, 3), a))
+    left = {a: axes_.count(a) for a in sorted(set(axes_) - {axis})}
+    return [r for r, a in zip(runs, axes_) if a == axis], axis, left
+
+
 def plot_orientation_transient(runs: list[Run], path: Path, neighbour_strain: float) -> str | None:
+    """The orientation distribution and theta_av, S against strain from the isotropic start (the
+    transient sample's runs averaged: only those on one strain axis, same_axis_runs; the others are
+    left out, said in the legend and the title)."""
     tr = transient_sample(runs)
     if tr is None:
         return None
+    tr, axis, left = same_axis_runs(tr)
     oe = _first(tr[0].res, KEYS["oe"])
     dens = oe.get("density_per_deg")
-    axes_ = {_first(r.res, KEYS["oe"]).get("strain") for r in tr}  # the transients' strain axes (local where the erf fit succeeded)
-    xlab = ("nominal strain" if axes_ == {"nominal"} else
-            "strain (local and nominal axes mixed)" if "nominal" in axes_ else "local strain")
+    xlab = STRAIN_AXIS_LABEL.get(axis, f"{axis} strain")
+    left_text = ", ".join(f"{n} run(s) on the {a} strain axis" for a, n in left.items())
     fig, ax = _fig(11, 4.4, 1, 2)
     a, b = ax[0]
+    if left:
+        b.plot([], [], " ", label=f"left out: {left_text} (axes not averaged)")
     if dens and oe.get("theta_edges_deg") and oe.get("strain_edges"):
         mats = [np.asarray(_first(r.res, KEYS["oe"]).get("density_per_deg"), float) for r in tr
                 if np.shape(_first(r.res, KEYS["oe"]).get("density_per_deg")) == np.shape(dens)]
@@ -1503,7 +1611,7 @@ def plot_orientation_transient(runs: list[Run], path: Path, neighbour_strain: fl
         b.axvline(eq[0], color="k", ls=":")
     b.set_xlabel(xlab)
     b.set_title("from the isotropic start" + (f"; dotted: equilibrium at strain {eq[0]:.1f} ({eq[0] / neighbour_strain:.1f} neighbours)"
-                                              if eq is not None else ""), fontsize=9)
+                                              if eq is not None else "") + (f"\n{left_text} left out" if left else ""), fontsize=9)
     b.grid(alpha=0.3)
     return _save(fig, path)
 
@@ -1705,7 +1813,7 @@ def claims_markdown(rows: list[dict]) -> str:
         ours = NOT_MEASURED if r["ours"] is None else (_fmt(r["ours"]) + (f" +- {_fmt(r['ours_error'], '.2g')}" if r["ours_error"] is not None else "")
                                                      + (f" ({r.get('ours_label')})" if r.get("ours_label") else "") + (f", N = {r['n_runs']}" if r["n_runs"] else ""))
         st = r["statistic"] or {}
-        stat = ", ".join(f"{k} = {_fmt(v)}" for k, v in st.items() if k in ("z", "p", "chi2", "dof")) or "-"
+        stat = ", ".join(f"{k} = {_fmt(v)}" for k, v in st.items() if k in ("z", "p", "chi2", "dof", "threshold")) or "-"
         out.append(f"| {r['claim']} | {r['paper']} | {ours} | {r['rule']} | {stat} | **{r['verdict']}** | {r['note'] or '-'} |")
     return "\n".join(out)
 
@@ -1820,11 +1928,14 @@ def readme(meta: dict, rows: list[dict], points: list[dict], bands: list[dict], 
 
 def checks_markdown(checks: list[dict], meta: dict) -> list[str]:
     ref = meta.get("check_reference") or CHECK_REFERENCE
-    L = ["", f"## Checks of the cost-saving choices (insensitive: |difference| <= {meta.get('check_sigmas', CHECK_SIGMAS):g} combined sigma)", "",
+    ks = meta.get('check_sigmas', CHECK_SIGMAS)
+    L = ["", f"## Checks of the cost-saving choices (insensitive: |z| <= the Student-t threshold for a two-sided {2 * norm.sf(ks):.2%}, {ks:g} normal sigma)", "",
          "Runs that differ from a reference (" + ", ".join(f"{k} = {_ref_text(v)}" for k, v in ref.items()) + ") only in one of these keys "
-         "and the seed (their scene.yaml compared); campaigns/paper_checks.yaml makes them. Errors: each variant's seeds combined "
-         "as the figure points'; combined error sqrt(e_ref^2 + e_var^2) (the runs are independent fills: same seed and "
-         "protocol, but the trajectories part with dt or E)."]
+         "and the seed (their scene.yaml compared); campaigns/paper_checks.yaml makes them. Errors: each variant's seed mean +- "
+         "max(seed sd pooled over the check's variants, the runs' mean own error) / sqrt(N); combined error sqrt(e_ref^2 + e_var^2) "
+         "(the runs are independent fills: same seed and protocol, but the trajectories part with dt or E); z judged against the "
+         "Student-t quantile at the pooled degrees of freedom (the threshold column; one seed per variant: no pooled scatter, "
+         f"the own errors and {ks:g})."]
     if not checks:
         return L + ["", "No such runs among the inputs: not measured (`splitcell campaign campaigns/paper_checks.yaml`)."]
     for g in checks:
@@ -1832,12 +1943,14 @@ def checks_markdown(checks: list[dict], meta: dict) -> list[str]:
         if g.get("reference") is None:
             L.append(g["note"])
             continue
-        L += ["| check | variant | quantity | reference | variant | difference | z | verdict |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+        L += ["| check | variant | quantity | reference | variant | difference | z | threshold (dof) | verdict |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
         for c in g["comparisons"]:
             for q in c["quantities"].values():
                 d = "-" if q.get("difference") is None else _fmt(q["difference"]) + (f" +- {_fmt(q['error'], '.2g')}" if q.get("error") else "")
                 L.append(f"| {c['check']} | {c['variant']} | {q['label']} ({q['unit']}) | {_V(q['reference']).text()} | "
-                         f"{_V(q['variant']).text()} | {d} | {_fmt(q.get('z'), '.2f')} | **{q['verdict']}** |")
+                         f"{_V(q['variant']).text()} | {d} | {_fmt(q.get('z'), '.2f')} | "
+                         + (f"{q['threshold']:.2f} ({q['dof']})" if q.get("threshold") is not None else "-") + f" | **{q['verdict']}** |")
         L += ["", "| run | dt_fraction | E (Pa) | compaction dt_fraction | dt (s) | steps | loop wall (s) | time to result (s) | "
               "wall s per simulated s | max overlap / d | device |",
               "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
