@@ -208,6 +208,18 @@ def test_combine_seeds_that_agree_keep_own_errors():
     assert paper.z_compare(paper.combine([(20.0, 1.0)] * 3), (21.0, 0.0))["z"] == pytest.approx(-math.sqrt(3))
 
 
+def test_combine_drops_own_errors_that_are_not_positive():
+    """A run's own error that is negative, zero or NaN (a damaged record) counts as no error: one
+    such run has no error, and among seeds it does not enter the mean own error."""
+    for bad in (-1.0, 0.0, float("nan")):
+        v = paper.combine([(20.0, bad)])
+        assert v.value == 20.0 and v.error is None
+        v = paper.combine([(19.5, 1.0), (20.5, bad), (20.0, 1.0)])
+        # seed se 0.5 / sqrt(3) below the good own errors' 1 / sqrt(3) (a bad error averaged in:
+        # 0.67 / sqrt(3) for 0, the seed se for -1, NaN: kept out already)
+        assert v.n == 3 and v.error == pytest.approx(1.0 / math.sqrt(3))
+
+
 def test_missing_data_not_measured(tmp_path):
     write_run(tmp_path, "mustard", shape="sphere", aspect=1.0)
     write_run(tmp_path, "rice34", layers=False, bands=[1.0, 2.0])

@@ -321,13 +321,14 @@ def combine(pairs: list[tuple[float | None, float | None]]) -> Value:
     the standard error over the seeds and the runs' mean own error / sqrt(N) (two or three seeds
     that agree by chance would otherwise give a tiny error, then taken as a known sigma in the z
     and chi2 tests); one seed keeps its run's own error."""
-    pairs = [(v, e) for v, e in pairs if v is not None]
+    # an own error that is not a finite positive number (a damaged or hand-edited record) counts as none
+    pairs = [(v, e if e is not None and math.isfinite(e) and e > 0 else None) for v, e in pairs if v is not None]
     if not pairs:
         return Value(None, None, 0, "no run has the value")
     if len(pairs) == 1:
         return Value(pairs[0][0], pairs[0][1], 1, "one run: its own error")
     ev = ensemble_value([v for v, _ in pairs])
-    own = [e for _, e in pairs if e is not None and math.isfinite(e)]
+    own = [e for _, e in pairs if e is not None]
     own_se = float(np.mean(own)) / math.sqrt(ev.n) if own else None
     if own_se is not None and own_se > ev.se:
         return Value(ev.mean, own_se, ev.n, f"mean over N = {ev.n} seeds +- the runs' mean own error / sqrt(N) "
