@@ -434,6 +434,10 @@ def test_transient_axes_not_mixed(tmp_path, monkeypatch):
     assert n == 1 and np.allclose(v, [p["value"] for p in _relax_oe(ga=1.5)["S"]])
     r = _claim(paper.claims(runs, paper.point_table(runs)), "equilibrium_neighbours")
     assert r["n_runs"] == 1 and "nominal strain axis left out" in r["ours_label"]
+    # only nominal-axis transients: neighbours passed (a local strain) are not measured, not converted
+    runs = [r for r in runs if r.id == "nom"]
+    r = _claim(paper.claims(runs, paper.point_table(runs)), "equilibrium_neighbours")
+    assert r["ours"] is None and r["verdict"] == "not measured" and "on the nominal strain axis" in r["note"], r
 
     oe = {**_relax_oe(), **th, "alignment_strain": 2.5, "alignment_fit": {"reason": "", "S_0": _q(0.1), "S_inf": _q(0.6)}}
     (f,) = paper.transient_fits(paper.find_runs([write_run(tmp_path / "p", "p", oe=oe)]))

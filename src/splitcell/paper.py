@@ -1285,21 +1285,26 @@ def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour
                f"in neighbours passed ({neighbour_strain:g} strain per neighbour), error half a bin; agree if within "
                f"{SIGMAS:g} combined sigma of 3.5 +- 0.5")
     tr = transient_sample(runs)
+    need = "an orientation transient (orientation_evolution) of an elongated sample"
     if tr is not None:
         tr, axis, left = same_axis_runs(tr)  # transients on different strain axes are not averaged
-        eq = equilibrium_strain(tr)
+        # neighbours passed are a local strain (d of relative displacement between layers d apart):
+        # a nominal (disc-angle) or unrecorded axis has no exact conversion (its zone is not the shear zone's)
+        eq = equilibrium_strain(tr) if axis == "local" else None
+        if axis != "local":
+            need = (f"an orientation transient on the local strain axis (neighbours passed = local strain / {neighbour_strain:g}); "
+                    f"the runs' transient is on the {STRAIN_AXIS_LABEL.get(axis, axis)} axis, which has no exact conversion")
         if eq is not None:
             g, ge = eq
             v = Value(g / neighbour_strain, ge / neighbour_strain, len(tr))
             zc = z_compare(v, PAPER["equilibrium_neighbours"])
-            extra = ("" if axis == "local" else f", {STRAIN_AXIS_LABEL.get(axis, axis + ' strain')}") + "".join(
-                f"; {n} run(s) on the {a} strain axis left out" for a, n in left.items())
+            extra = "".join(f"; {n} run(s) on the {a} strain axis left out" for a, n in left.items())
             row.update(ours=v.value, ours_error=v.error, n_runs=len(tr), statistic=zc,
                        ours_label=f"neighbours passed at equilibrium, {tr[0].sample} (strain {g:.2f}{extra})",
                        verdict="agree" if abs(zc["z"]) <= SIGMAS else "disagree")
             if row["verdict"] == "disagree":
                 row["note"] = "the simulated orientation settles after a different number of neighbour passes than the experiment's"
-    rows.append(row if row["ours"] is not None else _missing(row, "an orientation transient (orientation_evolution) of an elongated sample"))
+    rows.append(row if row["ours"] is not None else _missing(row, need))
 
     # 8. the cost-saving choices: theta_av insensitive to dt and to the stiffness (campaigns/paper_checks.yaml)
     for key, check in CHECK_KEYS.items():
