@@ -75,6 +75,21 @@ def test_outputs_read_back(full_run):
     np.testing.assert_allclose(parts["disc"].points, rot, atol=1e-9)
 
 
+def test_resolved_scene_beside_the_results(full_run):
+    """scene_as_run.yaml is the resolved scene, the same text as run.h5 /provenance, and what a folder
+    kept without its run.h5 is read by (runfolder.run_scene)."""
+    import yaml
+
+    from splitcell.runfolder import run_scene
+
+    out, _ = full_run
+    with h5py.File(out / "run.h5", "r") as f:
+        prov = f["provenance"].attrs["scene_yaml"]
+    prov = prov.decode() if isinstance(prov, bytes) else str(prov)
+    assert (out / "scene_as_run.yaml").read_text() == prov
+    assert run_scene(out, h5=False) == yaml.safe_load(prov) and run_scene(out, h5=False)["name"] == load_scene(TINY).name
+
+
 def test_resume_equals_uninterrupted(full_run, tmp_path):
     out_full, summary = full_run
     out = tmp_path / "resumed"

@@ -266,6 +266,9 @@ class Runner:
                 # the compacted bed is what settles and is driven: checked again (its overlaps, its elastic energy)
                 self.stability = self._preflight(printed, where="the compacted bed (fill.orientation: isotropic)")
         self.out.mkdir(parents=True, exist_ok=True)  # only once the scene is known to be runnable
+        # the resolved scene (defaults and --set overrides in) beside the results, for a folder kept
+        # without its run.h5 (runfolder.run_scene reads it; run.h5 /provenance holds the same text)
+        checkpoint.write_text_atomic(self.out / "scene_as_run.yaml", scene_to_yaml(self.scene))
         self._sampled = False
         self._at: dict = {}  # host copies of the current step, shared by its observers (_grains)
         self._members = len(self.sim.model.host_clumps["owner"]) if self.sim.model.clump_count else 0
