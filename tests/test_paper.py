@@ -485,7 +485,7 @@ def test_time_budget_is_error_curves(tmp_path):
 def _transient_oe():
     edges = [0.5 * i for i in range(21)]
     th = [12.0 + 40.0 * math.exp(-(0.5 * i + 0.25) / 0.8) for i in range(20)]
-    return {"strain_edges": edges, "theta_edges_deg": [-90 + 5 * i for i in range(37)],
+    return {"strain": "local", "strain_edges": edges, "theta_edges_deg": [-90 + 5 * i for i in range(37)],
             "density_per_deg": [[1 / 180] * 36 for _ in range(20)],
             "theta_av_deg": [_q(t, 0.5) for t in th], "S": [_q(0.3 + 0.02 * i, 0.02) for i in range(20)]}
 
