@@ -16,6 +16,8 @@ from pathlib import Path
 
 import pytest
 import yaml
+from scipy.stats import norm
+from scipy.stats import t as student_t
 
 from plotcheck import assert_drawn
 from splitcell import paper
@@ -55,54 +57,84 @@ def check_run(root: Path, name: str, *, dtf=0.1, E=5.0e6, theta=(15.0, 14.0), er
     return d
 
 
+def check_pair(root: Path, name: str, **kw):
+    """check_run for seeds 1 and 2 with the same values (NAME_s1, NAME_s2): a pooled seed sd of 0, so
+    each variant's mean carries its own error / sqrt(2) and the check has seed dof (one per variant)."""
+    return [check_run(root, f"{name}_s{s}", seed=s, **kw) for s in (1, 2)]
+
+
 def _checks(root):
     runs = paper.find_runs([root])
     return runs, paper.check_table(paper.find_checks(runs))
 
 
 def test_insensitive_ladder_and_stiffness(tmp_path):
-    check_run(tmp_path, "ref")
-    check_run(tmp_path, "dt005", dtf=0.05, theta=(15.1, 13.9))
-    check_run(tmp_path, "dt02", dtf=0.2, theta=(14.9, 14.2), M=(0.079, 0.001))
-    check_run(tmp_path, "soft", E=1.25e6, theta=(15.2, 14.1))
+    """Two seeds per variant (equal values: pooled seed sd 0): each mean's error is its own / sqrt(2),
+    the difference's the two combined, judged at the Student-t threshold of the 4 pooled dof."""
+    check_pair(tmp_path, "ref")
+    check_pair(tmp_path, "dt005", dtf=0.05, theta=(15.1, 13.9))
+    check_pair(tmp_path, "dt02", dtf=0.2, theta=(14.9, 14.2), M=(0.079, 0.001))
+    check_pair(tmp_path, "soft", E=1.25e6, theta=(15.2, 14.1))
     check_run(tmp_path, "other_rate", dtf=0.2, drive__omega=0.52)  # differs in the rate too: no check
     runs, checks = _checks(tmp_path)
     (g,) = checks
-    assert g["reference"]["runs"] == ["ref"] and len(g["comparisons"]) == 3
+    assert g["reference"]["runs"] == ["ref_s1", "ref_s2"] and len(g["comparisons"]) == 3
     by = {c["variant"]: c for c in g["comparisons"]}
     c = by["dt_fraction 0.2, E 5 MPa"]
-    assert c["check"] == "dt" and c["keys"] == ["run.dt_fraction"] and c["runs"] == ["dt02"]
+    assert c["check"] == "dt" and c["keys"] == ["run.dt_fraction"] and c["runs"] == ["dt02_s1", "dt02_s2"]
     q = c["quantities"]["theta_bulk"]
-    assert q["difference"] == pytest.approx(0.2) and q["error"] == pytest.approx(math.hypot(0.15, 0.15))
-    assert q["z"] == pytest.approx(0.2 / math.hypot(0.15, 0.15)) and q["verdict"] == "insensitive"
+    e = math.hypot(0.15, 0.15) / math.sqrt(2)
+    assert q["difference"] == pytest.approx(0.2) and q["error"] == pytest.approx(e) and q["dof"] == 4
+    assert q["z"] == pytest.approx(0.2 / e) and q["threshold"] == pytest.approx(student_t.isf(norm.sf(2.0), 4))
+    assert q["verdict"] == "insensitive"
     assert c["quantities"]["M_inf"]["difference"] == pytest.approx(0.001) and c["quantities"]["M_inf"]["verdict"] == "insensitive"
     assert by["dt_fraction 0.1, E 1.25 MPa"]["check"] == "stiffness"
     rows = paper.claims(runs, paper.point_table(runs))
     r = _claim(rows, "theta_insensitive_dt")
-    assert r["verdict"] == "agree" and r["statistic"]["comparisons"] == 4 and r["n_runs"] == 3  # 2 dt x (surface, bulk); ref + 2
-    assert r["ours"] == pytest.approx(0.2) and r["ours_error"] == pytest.approx(math.hypot(0.15, 0.15))  # the largest |z|
+    assert r["verdict"] == "agree" and r["statistic"]["comparisons"] == 4 and r["n_runs"] == 6  # 2 dt x (surface, bulk); ref + 2, 2 seeds
+    assert r["ours"] == pytest.approx(0.2) and r["ours_error"] == pytest.approx(e)  # the largest |z|
     assert _claim(rows, "theta_insensitive_stiffness")["verdict"] == "agree"
 
 
 def test_sensitive_ladder_fails(tmp_path):
-    """dt_fraction 0.2 shifts the bulk theta_av by 1 deg at errors of 0.15: 4.7 combined sigma -> sensitive."""
-    check_run(tmp_path, "ref")
-    check_run(tmp_path, "dt005", dtf=0.05)
-    check_run(tmp_path, "dt02", dtf=0.2, theta=(15.0, 15.0))
+    """dt_fraction 0.2 shifts the bulk theta_av by 1 deg at errors of 0.15 over two seeds each: 6.7
+    combined sigma, past the Student-t threshold at 3 dof (3.3) -> sensitive."""
+    check_pair(tmp_path, "ref")
+    check_pair(tmp_path, "dt005", dtf=0.05)
+    check_pair(tmp_path, "dt02", dtf=0.2, theta=(15.0, 15.0))
     runs, checks = _checks(tmp_path)
-    c = next(c for c in checks[0]["comparisons"] if c["runs"] == ["dt02"])
+    c = next(c for c in checks[0]["comparisons"] if c["runs"] == ["dt02_s1", "dt02_s2"])
     q = c["quantities"]["theta_bulk"]
-    assert q["z"] == pytest.approx(1.0 / math.hypot(0.15, 0.15)) and q["verdict"] == "sensitive"
+    z = 1.0 / (math.hypot(0.15, 0.15) / math.sqrt(2))
+    assert q["z"] == pytest.approx(z) and q["dof"] == 3 and q["verdict"] == "sensitive"
     assert c["quantities"]["theta_surface"]["verdict"] == "insensitive"
     rows = paper.claims(runs, paper.point_table(runs))
     r = _claim(rows, "theta_insensitive_dt")
     assert r["verdict"] == "disagree" and r["ours"] == pytest.approx(1.0) and r["note"]
-    assert r["statistic"]["p"] == pytest.approx(math.erfc(1.0 / math.hypot(0.15, 0.15) / math.sqrt(2)))
+    assert r["statistic"]["p"] == pytest.approx(2 * student_t.sf(z, 3))
     s = _claim(rows, "theta_insensitive_stiffness")  # no E variant among the runs
     assert s["verdict"] == "not measured" and s["ours"] is None and "youngs_modulus" in s["note"]
-    # a wider tolerance passes what 2 sigma does not: 4.7 sigma < 5
+    # a wider tolerance passes what 2 sigma does not: 5 normal sigma at 3 dof is a t of about 60 > 6.7
     r5 = _claim(paper.claims(runs, [], checks=paper.check_table(paper.find_checks(runs), 5.0), check_sigmas=5.0), "theta_insensitive_dt")
     assert r5["verdict"] == "agree"
+
+
+def test_one_seed_per_variant_gives_no_verdict(tmp_path):
+    """One fill per variant (pooled seed dof 0): the runs' own errors leave out the fill-to-fill
+    scatter, so no difference is judged, however large its z: every quantity 'no verdict', the claim
+    inconclusive with the z and what is needed; a second seed of one variant gives the check dof."""
+    check_run(tmp_path, "ref")
+    check_run(tmp_path, "dt02", dtf=0.2, theta=(15.0, 15.0))  # bulk +1 deg at own errors 0.15: z 4.7
+    runs, checks = _checks(tmp_path)
+    (c,) = checks[0]["comparisons"]
+    assert all(q["verdict"] == paper.NO_SCATTER for q in c["quantities"].values() if "z" in q)
+    assert c["quantities"]["theta_bulk"]["z"] == pytest.approx(1.0 / math.hypot(0.15, 0.15)) and c["quantities"]["theta_bulk"]["dof"] == 0
+    r = _claim(paper.claims(runs, paper.point_table(runs)), "theta_insensitive_dt")
+    assert r["verdict"] == paper.INCONCLUSIVE and "one seed per variant" in r["note"] and "4.71" in r["note"]
+    check_run(tmp_path, "dt02_s2", dtf=0.2, theta=(15.0, 15.0), seed=2)
+    runs, checks = _checks(tmp_path)
+    assert checks[0]["comparisons"][0]["quantities"]["theta_bulk"]["dof"] == 1
+    assert _claim(paper.claims(runs, paper.point_table(runs)), "theta_insensitive_dt")["verdict"] in ("agree", "disagree")
 
 
 def test_check_claim_counts_run_folders_not_ids(tmp_path):
@@ -191,9 +223,9 @@ def test_time_to_result_is_never_less_than_the_loops_wall_time(tmp_path):
 
 def test_paper_command_writes_checks(tmp_path, capsys):
     runs = tmp_path / "runs"
-    check_run(runs, "ref")
-    check_run(runs, "dt02", dtf=0.2, theta=(15.0, 15.0))
-    check_run(runs, "soft", E=1.25e6)
+    check_pair(runs, "ref")
+    check_pair(runs, "dt02", dtf=0.2, theta=(15.0, 15.0))
+    check_pair(runs, "soft", E=1.25e6)
     out = tmp_path / "o"
     assert main(["paper", str(runs), "--out", str(out)]) == 0
     assert "1 sensitive" in capsys.readouterr().out

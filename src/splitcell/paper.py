@@ -52,6 +52,7 @@ NEIGHBOUR_STRAIN = 1.0  # strain per neighbour passed: relative displacement d b
 TARGET_DEG = 0.5  # the theta_av error the time budget aims for (deg)
 SIGMAS = 2.0  # agreement: within SIGMAS combined standard errors
 P_TREND = 0.05  # a trend is detected when its one-sided p-value is below this
+NO_SCATTER = "one seed per variant: no verdict"  # a check whose variants have one seed each (pooled dof 0)
 MIN_RATE_DECADES = 1.0  # a rate-independence test over fewer decades of rate (the bands' shear rate; Omega across runs) has no verdict (the paper: three of shear rate)
 INCONCLUSIVE = "inconclusive"
 DPI = 110
@@ -838,7 +839,7 @@ def check_table(groups: list[CheckGroup], sigmas: float = CHECK_SIGMAS, referenc
                     q.update(difference=d, error=e, z=z, dof=dof, threshold=thr,
                              p=float(2 * (student_t.sf(abs(z), dof) if dof else norm.sf(abs(z)))), bound=abs(d) + thr * e,
                              verdict="two keys differ: no verdict" if len(diff_keys) > 1
-                             else ("insensitive" if abs(z) <= thr else "sensitive"))
+                             else NO_SCATTER if not dof else ("insensitive" if abs(z) <= thr else "sensitive"))
                 comp["quantities"][qid] = q
             row["comparisons"].append(comp)
         out.append(row)
@@ -867,16 +868,22 @@ def _check_claim(checks: list[dict], check: str, key: str, sigmas: float, refere
                     zs.append((q, c, qid))
     if not zs:
         return _missing(row, f"theta_av of runs differing from a reference only in {key} (campaigns/paper_checks.yaml)")
-    q, c, qid = max(zs, key=lambda t: abs(t[0]["z"]))
-    ok = all(abs(t[0]["z"]) <= t[0].get("threshold", sigmas) for t in zs)
+    judged = [t for t in zs if t[0].get("verdict") in ("insensitive", "sensitive")]
+    q, c, qid = max(judged or zs, key=lambda t: abs(t[0]["z"]))
+    ok = all(t[0]["verdict"] == "insensitive" for t in judged)
     # run folders, not ids: an id (the campaign's run name) can repeat across campaigns' folders
     used = {d for g in checks for c_ in g["comparisons"] if c_["check"] == check for d in c_["dirs"] + g["reference"]["dirs"]}
     row.update(ours=q["difference"], ours_error=q["error"], n_runs=len(used),
                ours_label=f"largest abs(z): {qid.replace('_', ' ')} ({c['variant']}) - ({c['reference']}), deg; {len(zs)} difference(s)",
                statistic={"z": q["z"], "p": q.get("p", float(2 * norm.sf(abs(q["z"])))), "threshold": q.get("threshold", sigmas),
                           "dof": q.get("dof"), "comparisons": len(zs)},
-               verdict="agree" if ok else "disagree")
-    if not ok:
+               verdict=INCONCLUSIVE if not judged else "agree" if ok else "disagree")
+    if not judged:
+        row["note"] = (f"one seed per variant: no seed scatter to judge abs(z) {abs(q['z']):.2f} by. A run's own errors leave "
+                       "out the fill-to-fill scatter (docs/paper.md, Checks: Couette seed sd ~2x own errors; the paper cell's "
+                       "surface theta_av ~9x), so a one-fill difference says nothing either way; needs two or more seeds of a "
+                       "variant (campaigns/paper_checks.yaml runs two)")
+    elif not ok:
         row["note"] = (f"theta_av changes with {key} beyond the check's threshold (abs(z) {abs(q['z']):.2f} > {q.get('threshold', sigmas):.2f}): the scenes' choice shifts the result "
                        "(or the errors are underestimated); the figure set inherits the shift")
     return row
@@ -2002,5 +2009,6 @@ def main_paper(paths: list[str], out: str, *, k: float, neighbour_strain: float,
         verdicts = [q["verdict"] for c in g["comparisons"] for q in c["quantities"].values()]
         print(f"checks at {g['sample']}: {len(g['comparisons'])} variant(s) against the reference, "
               f"{verdicts.count('insensitive')} insensitive, {verdicts.count('sensitive')} sensitive"
+              + (f", {verdicts.count(NO_SCATTER)} without a verdict (one seed per variant)" if NO_SCATTER in verdicts else "")
               + (f"; {g['note']}" if g.get("note") else ""))
     return 0
