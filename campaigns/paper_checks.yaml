@@ -6,7 +6,12 @@
 # "sensitive" from the fill alone; `splitcell paper` combines each variant's seeds (and the reference's).
 #   - the time step: run.dt_fraction 0.05, 0.1 (the scenes' value, the reference), 0.2 (the schema's upper bound)
 #   - the softened stiffness: material.youngs_modulus 5 MPa (the scenes' value: the reference run above) and
-#     1.25 MPa (a quarter: the Rayleigh time and dt double; dt_fraction stays 0.1)
+#     2.5 MPa (a half: the Rayleigh time and dt x sqrt(2); dt_fraction stays 0.1). Not a quarter: on one H100
+#     (2026-12-15, docs/examples/checks_h100/refused) 1.25 MPa was refused by the preflight (a head-on landing
+#     of two grains at the pour's 1.36 m/s overlaps by 0.101 d > run.guard.max_overlap 0.1), and 1.3 MPa was
+#     stopped by the guard during the pour's landing (t = 0.34 s, overlap 0.106 d). At 2.5 MPa the preflight's
+#     equal-grain landing is 0.077 d; its worst case, a grain on a glued one head-on, is 0.11 d (a warning; the
+#     1.3 MPa run's actual 0.106 d scales to about 0.08 d), so the run should pass, not certainly
 #   - the isotropic compaction's time step (issue 19): preparation.compaction_dt_fraction 0.2 (the compaction
 #     and its taps at 0.2 x min(t_c, t_R); settling and drive at the run's 0.1) against null (the scenes': the
 #     compaction at the run's dt, the reference run above)
@@ -22,19 +27,20 @@
 # Expected cost on one H200 (from docs/examples/protocol_h200, strain 15: setup 17 s, compaction 16 s and
 # settling 8 s at dt_fraction 0.1, 0.82 ms of loop per drive step, 117k drive steps): at strain 8 about
 # 95 s for the reference, 170 s at dt_fraction 0.05 (twice the steps of the preparation and drive), 60 s at
-# dt_fraction 0.2 and 60 s at 1.25 MPa; compaction_dt_fraction 0.2 halves the compaction's steps (~29.7k ->
+# dt_fraction 0.2 and 70 s at 2.5 MPa; compaction_dt_fraction 0.2 halves the compaction's steps (~29.7k ->
 # ~14.9k at L/d 3.4): about 95 - 8 = 87 s; about 8 min per seed, 16 min for the two, plus the kernel
 # compilation on a cold cache.
-# An H100 has not timed this set; the costs `splitcell paper` reports are those of the card each run records.
+# Measured on one H100 (docs/examples/checks_h100, seed 1, tree bbb990a): the reference 79.9 s (cold kernel
+# cache) and dt_fraction 0.2 47.6 s (warm); the costs `splitcell paper` reports are those of the card each run records.
 name: paper_checks
-description: dt ladder (dt_fraction 0.05, 0.1, 0.2), softer grains (E 1.25 MPa) and the compaction at dt_fraction 0.2 for rice L/d 3.4 at 4.2 rad/s, two fills (seeds 1, 2), strain 8
+description: dt ladder (dt_fraction 0.05, 0.1, 0.2), softer grains (E 2.5 MPa) and the compaction at dt_fraction 0.2 for rice L/d 3.4 at 4.2 rad/s, two fills (seeds 1, 2), strain 8
 scenes:
   - scene: ../scenes/paper/rice34.yaml   # the dt ladder; 0.1 is the reference (the scenes' value)
     grid:
       run.dt_fraction: [0.05, 0.1, 0.2]
   - scene: ../scenes/paper/rice34.yaml   # the stiffness check, at the scenes' dt_fraction 0.1
     grid:
-      material.youngs_modulus: [1.25e+6] # Pa (YAML needs the exponent sign for a float); the reference is the 5 MPa run of the ladder
+      material.youngs_modulus: [2.5e+6]  # Pa (YAML needs the exponent sign for a float); the reference is the 5 MPa run of the ladder
   - scene: ../scenes/paper/rice34.yaml   # the compaction's own time step; the reference is the ladder's 0.1 run (null)
     grid:
       preparation.compaction_dt_fraction: [0.2]  # x min(t_c, t_R), dimensionless; the drive stays at run.dt_fraction 0.1

@@ -265,7 +265,7 @@ def test_paper_checks_campaign_plans():
     assert len({paper.check_scene_key(s) for s in scenes}) == 1  # the same scene and protocol apart from the keys and seed
     vals = sorted((s["run"]["dt_fraction"], s["material"]["youngs_modulus"], s["preparation"]["compaction_dt_fraction"] or 0.0,
                    s["fill"]["seed"]) for s in scenes)
-    assert vals == [(*v, seed) for v in [(0.05, 5e6, 0.0), (0.1, 1.25e6, 0.0), (0.1, 5e6, 0.0), (0.1, 5e6, 0.2), (0.2, 5e6, 0.0)]
+    assert vals == [(*v, seed) for v in [(0.05, 5e6, 0.0), (0.1, 2.5e6, 0.0), (0.1, 5e6, 0.0), (0.1, 5e6, 0.2), (0.2, 5e6, 0.0)]
                     for seed in (1, 2)]
     assert all(s["fill"]["compaction_dt_fraction"] == s["preparation"]["compaction_dt_fraction"] for s in scenes)
     assert {s["drive"]["omega"] for s in scenes} == {4.2}
@@ -354,12 +354,12 @@ def test_compaction_dt_check(tmp_path):
 
 def _mc_check_sets(n_sets, seed_sd, own, seeds=2, rng_seed=20261215):
     """n_sets synthetic check sets of campaigns/paper_checks.yaml's shape (the reference and four
-    variants: dt_fraction 0.05 and 0.2, E 1.25 MPa, compaction dt_fraction 0.2), `seeds` runs each,
+    variants: dt_fraction 0.05 and 0.2, E 2.5 MPa, compaction dt_fraction 0.2), `seeds` runs each,
     no effect of any variant: every theta_av = 15 deg + N(0, seed_sd), each run's own error `own`."""
     import numpy as np
 
     rng = np.random.default_rng(rng_seed)
-    variants = [(0.1, 5.0e6, None), (0.05, 5.0e6, None), (0.2, 5.0e6, None), (0.1, 1.25e6, None), (0.1, 5.0e6, 0.2)]
+    variants = [(0.1, 5.0e6, None), (0.05, 5.0e6, None), (0.2, 5.0e6, None), (0.1, 2.5e6, None), (0.1, 5.0e6, 0.2)]
     for _ in range(n_sets):
         vs = {}
         for v in variants:
