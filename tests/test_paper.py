@@ -434,6 +434,10 @@ def test_transient_axes_not_mixed(tmp_path, monkeypatch):
     assert n == 1 and np.allclose(v, [p["value"] for p in _relax_oe(ga=1.5)["S"]])
     r = _claim(paper.claims(runs, paper.point_table(runs)), "equilibrium_neighbours")
     assert r["n_runs"] == 1 and "nominal strain axis left out" in r["ours_label"]
+    # more nominal-axis runs than local ones: the equilibrium still comes from the local run alone
+    write_run(tmp_path / "m", "nom2", seed=3, oe={**_relax_oe(ga=6.0, S0=0.3), **th, "strain": "nominal"})
+    r = _claim(paper.claims(paper.find_runs([tmp_path / "m"]), []), "equilibrium_neighbours")
+    assert r["n_runs"] == 1 and r["ours"] is not None and "2 run(s) on the nominal strain axis left out" in r["ours_label"]
     # only nominal-axis transients: neighbours passed (a local strain) are not measured, not converted
     runs = [r for r in runs if r.id == "nom"]
     r = _claim(paper.claims(runs, paper.point_table(runs)), "equilibrium_neighbours")

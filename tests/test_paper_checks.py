@@ -128,13 +128,48 @@ def test_one_seed_per_variant_gives_no_verdict(tmp_path):
     runs, checks = _checks(tmp_path)
     (c,) = checks[0]["comparisons"]
     assert all(q["verdict"] == paper.NO_SCATTER for q in c["quantities"].values() if "z" in q)
-    assert c["quantities"]["theta_bulk"]["z"] == pytest.approx(1.0 / math.hypot(0.15, 0.15)) and c["quantities"]["theta_bulk"]["dof"] == 0
+    qb = c["quantities"]["theta_bulk"]
+    assert qb["z"] == pytest.approx(1.0 / math.hypot(0.15, 0.15)) and qb["dof"] == 0
+    assert qb["threshold"] is None and qb["p"] is None and qb["bound"] is None  # nothing judged on the own errors
     r = _claim(paper.claims(runs, paper.point_table(runs)), "theta_insensitive_dt")
     assert r["verdict"] == paper.INCONCLUSIVE and "one seed per variant" in r["note"] and "4.71" in r["note"]
+    assert r["statistic"]["comparisons"] == 0 and r["statistic"]["without_verdict"] == 2 and r["statistic"]["p"] is None
+    # a second seed of the variant: 1 pooled dof, threshold t_1 for 4.55% = 13.97; the bulk z with the
+    # variant's mean error 0.15 / sqrt(2) and the reference's own 0.15: 1 / 0.184 = 5.4 < 13.97: insensitive
     check_run(tmp_path, "dt02_s2", dtf=0.2, theta=(15.0, 15.0), seed=2)
     runs, checks = _checks(tmp_path)
-    assert checks[0]["comparisons"][0]["quantities"]["theta_bulk"]["dof"] == 1
-    assert _claim(paper.claims(runs, paper.point_table(runs)), "theta_insensitive_dt")["verdict"] in ("agree", "disagree")
+    qb = checks[0]["comparisons"][0]["quantities"]["theta_bulk"]
+    assert qb["dof"] == 1 and qb["threshold"] == pytest.approx(student_t.isf(norm.sf(2.0), 1)) == pytest.approx(13.97, abs=0.01)
+    assert qb["z"] == pytest.approx(1.0 / math.hypot(0.15, 0.15 / math.sqrt(2))) and qb["verdict"] == "insensitive"
+    assert _claim(paper.claims(runs, paper.point_table(runs)), "theta_insensitive_dt")["verdict"] == "agree"
+
+
+def test_check_claim_with_judged_and_unjudged_differences(tmp_path):
+    """Two check groups of one kind: at 4.2 rad/s two seeds per variant (insensitive), at 0.52 rad/s
+    one seed per variant with a 4 deg shift (z ~19 on the own errors, not judged). The claim is not
+    "agree": inconclusive, the unjudged named in the note; a judged sensitive one makes it "disagree"."""
+    check_pair(tmp_path / "a", "ref")
+    check_pair(tmp_path / "a", "dt02", dtf=0.2, theta=(15.1, 14.1))
+    check_run(tmp_path / "b", "ref52", drive__omega=0.52)
+    check_run(tmp_path / "b", "dt02_52", dtf=0.2, theta=(19.0, 18.0), drive__omega=0.52)
+    runs, checks = _checks(tmp_path)
+    assert len(checks) == 2
+    r = _claim(paper.claims(runs, []), "theta_insensitive_dt")
+    assert r["verdict"] == paper.INCONCLUSIVE and r["statistic"]["comparisons"] == 2 and r["statistic"]["without_verdict"] == 2
+    assert "2 of 4 difference(s) without a verdict" in r["note"] and "2 judged, 2 without a verdict" in r["ours_label"]
+    check_pair(tmp_path / "c", "ref", drive__omega=1.0)
+    check_pair(tmp_path / "c", "dt02", dtf=0.2, theta=(15.0, 16.0), drive__omega=1.0)  # judged: bulk +2 deg, z 13 > t_2 4.5
+    runs, checks = _checks(tmp_path)
+    r = _claim(paper.claims(runs, []), "theta_insensitive_dt")
+    assert r["verdict"] == "disagree" and r["ours"] == pytest.approx(2.0) and r["statistic"]["dof"] == 2
+
+
+def test_cli_line_counts_the_unjudged(tmp_path, capsys):
+    check_run(tmp_path, "ref")
+    check_run(tmp_path, "dt02", dtf=0.2)
+    assert main(["paper", str(tmp_path), "--out", str(tmp_path / "o")]) == 0
+    out = capsys.readouterr().out
+    assert "0 insensitive, 0 sensitive, 5 without a verdict (one seed per variant)" in out
 
 
 def test_check_claim_counts_run_folders_not_ids(tmp_path):

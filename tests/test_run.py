@@ -88,6 +88,12 @@ def test_resolved_scene_beside_the_results(full_run):
     prov = prov.decode() if isinstance(prov, bytes) else str(prov)
     assert (out / "scene_as_run.yaml").read_text() == prov
     assert run_scene(out, h5=False) == yaml.safe_load(prov) and run_scene(out, h5=False)["name"] == load_scene(TINY).name
+    # a user's own scene.yaml kept beside it (unresolved, other keys) does not win over the resolved one
+    (out / "scene.yaml").write_text("name: edited_by_hand\n")
+    try:
+        assert run_scene(out, h5=False)["name"] == load_scene(TINY).name
+    finally:
+        (out / "scene.yaml").unlink()
 
 
 def test_resume_equals_uninterrupted(full_run, tmp_path):

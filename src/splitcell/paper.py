@@ -321,7 +321,8 @@ def combine(pairs: list[tuple[float | None, float | None]]) -> Value:
     """Seeds of one point: the mean over N >= 2 seeds (ensemble_value), its error the larger of
     the standard error over the seeds and the runs' mean own error / sqrt(N) (two or three seeds
     that agree by chance would otherwise give a tiny error, then taken as a known sigma in the z
-    and chi2 tests); one seed keeps its run's own error."""
+    and chi2 tests); one seed keeps its run's own error. An own error that is not finite and > 0 counts
+    as none (an exact 0 too: a measured quantity has no exact error)."""
     # an own error that is not a finite positive number (a damaged or hand-edited record) counts as none
     pairs = [(v, e if e is not None and math.isfinite(e) and e > 0 else None) for v, e in pairs if v is not None]
     if not pairs:
@@ -836,10 +837,13 @@ def check_table(groups: list[CheckGroup], sigmas: float = CHECK_SIGMAS, referenc
                 else:
                     d, e, thr, dof = b.value - a.value, math.hypot(a.error, b.error), pool["threshold"], pool["dof"]
                     z = d / e
-                    q.update(difference=d, error=e, z=z, dof=dof, threshold=thr,
-                             p=float(2 * (student_t.sf(abs(z), dof) if dof else norm.sf(abs(z)))), bound=abs(d) + thr * e,
-                             verdict="two keys differ: no verdict" if len(diff_keys) > 1
-                             else NO_SCATTER if not dof else ("insensitive" if abs(z) <= thr else "sensitive"))
+                    q.update(difference=d, error=e, z=z, dof=dof)
+                    if not dof:  # no seed scatter: z on the own errors is listed, not judged (no threshold, p or bound)
+                        q.update(threshold=None, p=None, bound=None, verdict=NO_SCATTER)
+                    else:
+                        q.update(threshold=thr, p=float(2 * student_t.sf(abs(z), dof)), bound=abs(d) + thr * e,
+                                 verdict="two keys differ: no verdict" if len(diff_keys) > 1
+                                 else ("insensitive" if abs(z) <= thr else "sensitive"))
                 comp["quantities"][qid] = q
             row["comparisons"].append(comp)
         out.append(row)
@@ -869,22 +873,29 @@ def _check_claim(checks: list[dict], check: str, key: str, sigmas: float, refere
     if not zs:
         return _missing(row, f"theta_av of runs differing from a reference only in {key} (campaigns/paper_checks.yaml)")
     judged = [t for t in zs if t[0].get("verdict") in ("insensitive", "sensitive")]
-    q, c, qid = max(judged or zs, key=lambda t: abs(t[0]["z"]))
-    ok = all(t[0]["verdict"] == "insensitive" for t in judged)
+    unjudged = [t for t in zs if t not in judged]
+    sensitive = [t for t in judged if t[0]["verdict"] == "sensitive"]
+    q, c, qid = max(sensitive or judged or zs, key=lambda t: abs(t[0]["z"]))
     # run folders, not ids: an id (the campaign's run name) can repeat across campaigns' folders
     used = {d for g in checks for c_ in g["comparisons"] if c_["check"] == check for d in c_["dirs"] + g["reference"]["dirs"]}
+    of = "judged " if judged else ""
     row.update(ours=q["difference"], ours_error=q["error"], n_runs=len(used),
-               ours_label=f"largest abs(z): {qid.replace('_', ' ')} ({c['variant']}) - ({c['reference']}), deg; {len(zs)} difference(s)",
-               statistic={"z": q["z"], "p": q.get("p", float(2 * norm.sf(abs(q["z"])))), "threshold": q.get("threshold", sigmas),
-                          "dof": q.get("dof"), "comparisons": len(zs)},
-               verdict=INCONCLUSIVE if not judged else "agree" if ok else "disagree")
-    if not judged:
-        row["note"] = (f"one seed per variant: no seed scatter to judge abs(z) {abs(q['z']):.2f} by. A run's own errors leave "
-                       "out the fill-to-fill scatter (docs/paper.md, Checks: Couette seed sd ~2x own errors; the paper cell's "
-                       "surface theta_av ~9x), so a one-fill difference says nothing either way; needs two or more seeds of a "
-                       "variant (campaigns/paper_checks.yaml runs two)")
-    elif not ok:
-        row["note"] = (f"theta_av changes with {key} beyond the check's threshold (abs(z) {abs(q['z']):.2f} > {q.get('threshold', sigmas):.2f}): the scenes' choice shifts the result "
+               ours_label=(f"largest abs(z) of the {of}differences: {qid.replace('_', ' ')} ({c['variant']}) - ({c['reference']}), "
+                           f"deg; {len(judged)} judged, {len(unjudged)} without a verdict"),
+               statistic={"z": q["z"], "p": q.get("p"), "threshold": q.get("threshold"), "dof": q.get("dof"),
+                          "comparisons": len(judged), "without_verdict": len(unjudged)},
+               # agree only when every difference was judged and insensitive; one judged sensitive: disagree
+               verdict="disagree" if sensitive else "agree" if judged and not unjudged else INCONCLUSIVE)
+    if unjudged and not sensitive:
+        where = sorted({f"{t[1]['variant']}" for t in unjudged})
+        row["note"] = (f"{len(unjudged)} of {len(zs)} difference(s) without a verdict ({', '.join(t[0]['verdict'] for t in unjudged[:1])}: "
+                       f"{'; '.join(where)}): one seed per variant gives no seed scatter to judge a difference by (the largest "
+                       f"abs(z) on the own errors: {max(abs(t[0]['z']) for t in unjudged):.2f}). A run's own errors leave out the "
+                       "fill-to-fill scatter (docs/paper.md, Checks: seed sd ~2x own errors in the plane shear ladders; the paper cell's surface "
+                       "theta_av 1.5-9x), so a one-fill difference says nothing either way; needs two or more seeds of a variant "
+                       "(campaigns/paper_checks.yaml runs two)")
+    elif sensitive:
+        row["note"] = (f"theta_av changes with {key} beyond the check's threshold (abs(z) {abs(q['z']):.2f} > {q['threshold']:.2f}): the scenes' choice shifts the result "
                        "(or the errors are underestimated); the figure set inherits the shift")
     return row
 
@@ -1294,11 +1305,14 @@ def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour
     tr = transient_sample(runs)
     need = "an orientation transient (orientation_evolution) of an elongated sample"
     if tr is not None:
-        tr, axis, left = same_axis_runs(tr)  # transients on different strain axes are not averaged
-        # neighbours passed are a local strain (d of relative displacement between layers d apart):
-        # a nominal (disc-angle) or unrecorded axis has no exact conversion (its zone is not the shear zone's)
-        eq = equilibrium_strain(tr) if axis == "local" else None
-        if axis != "local":
+        # neighbours passed are a local strain (d of relative displacement between layers d apart): only
+        # local-axis transients count; a nominal (disc-angle) or unrecorded axis has no exact conversion
+        axes_ = [strain_axis(r) for r in tr]
+        left = {a: axes_.count(a) for a in sorted(set(axes_) - {"local"})}
+        tr = [r for r, a in zip(tr, axes_) if a == "local"]
+        axis = "local" if tr else min(left, key=lambda a: (-left[a], a))
+        eq = equilibrium_strain(tr) if tr else None
+        if not tr:
             need = (f"an orientation transient on the local strain axis (neighbours passed = local strain / {neighbour_strain:g}); "
                     f"the runs' transient is on the {STRAIN_AXIS_LABEL.get(axis, axis)} axis, which has no exact conversion")
         if eq is not None:
@@ -1947,8 +1961,8 @@ def checks_markdown(checks: list[dict], meta: dict) -> list[str]:
          "and the seed (their scene.yaml compared); campaigns/paper_checks.yaml makes them. Errors: each variant's seed mean +- "
          "max(seed sd pooled over the check's variants, the runs' mean own error) / sqrt(N); combined error sqrt(e_ref^2 + e_var^2) "
          "(the runs are independent fills: same seed and protocol, but the trajectories part with dt or E); z judged against the "
-         "Student-t quantile at the pooled degrees of freedom (the threshold column; one seed per variant: no pooled scatter, "
-         f"the own errors and {ks:g})."]
+         "Student-t quantile at the pooled degrees of freedom (the threshold column); one seed per variant: no pooled scatter "
+         "and no verdict (the own errors leave out the fill scatter; z on them is listed, no threshold or p)."]
     if not checks:
         return L + ["", "No such runs among the inputs: not measured (`splitcell campaign campaigns/paper_checks.yaml`)."]
     for g in checks:

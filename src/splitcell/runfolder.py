@@ -22,12 +22,14 @@ def scene_get(d: dict, path: str, default=None):
     return default if cur is None else cur
 
 
-SCENE_FILES = ("scene.yaml", "scene_as_run.yaml")  # a campaign's resolved scene; a run's edited scene
+# the runner's resolved scene (every run writes it), then a campaign's resolved scene.yaml: a user's own,
+# unresolved scene.yaml kept in a run folder does not win over what the run was made with
+SCENE_FILES = ("scene_as_run.yaml", "scene.yaml")
 
 
 def run_scene(run_dir, *, h5: bool = True) -> dict | None:
     """The scene a run was made with: run.h5's /provenance scene_yaml (h5=False: never opened),
-    else the folder's scene.yaml or scene_as_run.yaml (a folder kept without its run.h5, e.g.
+    else the folder's scene_as_run.yaml or scene.yaml (a folder kept without its run.h5, e.g.
     docs/examples); None where there is none."""
     d = Path(run_dir)
     sy = None

@@ -268,7 +268,8 @@ class Runner:
         self.out.mkdir(parents=True, exist_ok=True)  # only once the scene is known to be runnable
         # the resolved scene (defaults and --set overrides in) beside the results, for a folder kept
         # without its run.h5 (runfolder.run_scene reads it; run.h5 /provenance holds the same text)
-        checkpoint.write_text_atomic(self.out / "scene_as_run.yaml", scene_to_yaml(self.scene))
+        if self.resume_data is None or not (self.out / "scene_as_run.yaml").exists():  # a resumed run keeps its start's (= /provenance)
+            checkpoint.write_text_atomic(self.out / "scene_as_run.yaml", scene_to_yaml(self.scene))
         self._sampled = False
         self._at: dict = {}  # host copies of the current step, shared by its observers (_grains)
         self._members = len(self.sim.model.host_clumps["owner"]) if self.sim.model.clump_count else 0
