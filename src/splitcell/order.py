@@ -65,7 +65,7 @@ def order_tensor_of_axes(axes: np.ndarray) -> tuple[np.ndarray, float, float, np
 
 
 def binned_S_bootstrap(l: np.ndarray, grain: np.ndarray, bin_index: np.ndarray, n_bins: int, resamples: int,
-                       rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, int]:
+                       rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """S per bin of the axes l (N x 3, normalised here) and a joint bootstrap of it over the grains.
 
     grain: each axis' grain id, bin_index: its bin (0 .. n_bins - 1). One resample draws the distinct
@@ -95,8 +95,7 @@ def binned_S_bootstrap(l: np.ndarray, grain: np.ndarray, bin_index: np.ndarray, 
         ok = n > 0
         out = np.full(n.shape, np.nan)
         if np.any(ok):
-            t = order_tensor(m[ok])
-            out[ok] = np.linalg.eigvalsh(0.5 * (t + np.swapaxes(t, -1, -2)))[..., 2]
+            out[ok] = np.linalg.eigvalsh(order_tensor(m[ok]))[..., 2]  # sums of l l^T: symmetric already
         return out
 
     S = S_of(per.sum(1), cnt.sum(1))
@@ -104,4 +103,3 @@ def binned_S_bootstrap(l: np.ndarray, grain: np.ndarray, bin_index: np.ndarray, 
         np.zeros((resamples, 0))
     S_boot = S_of(np.einsum("bg,kgij->bkij", w, per), w @ cnt.T)
     return S, S_boot, (cnt > 0).sum(1), g
-

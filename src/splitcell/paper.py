@@ -757,8 +757,8 @@ def pooled_means(sets: list[list[tuple[float | None, float | None]]], sigmas: fl
     twice the true scatter). Each mean's error is max(s_p, its runs' mean own error) / sqrt(N_i). A
     difference of two means is judged against the Student-t quantile at dof for the two-sided tail of
     `sigmas` normal sigma (2: 4.55%): `threshold`; without seed scatter (every variant one seed, dof 0)
-    the own errors alone and `sigmas` itself (the rate then holds only if the own errors hold the fill
-    scatter too). Returns (one Value per set, {pooled_seed_sd, dof, threshold, alpha})."""
+    the errors are the own errors alone and check_table judges nothing (NO_SCATTER; the own errors
+    leave out the fill scatter; `threshold` is then `sigmas`, unused). Returns (one Value per set, {pooled_seed_sd, dof, threshold, alpha})."""
     clean = [[(float(v), _num(e)) for v, e in ps if _num(v) is not None] for ps in sets]
     dof = sum(len(c) - 1 for c in clean if c)
     ss = sum(float(np.sum((np.array([v for v, _ in c]) - np.mean([v for v, _ in c])) ** 2)) for c in clean if len(c) > 1)
@@ -887,9 +887,8 @@ def _check_claim(checks: list[dict], check: str, key: str, sigmas: float, refere
                # agree only when every difference was judged and insensitive; one judged sensitive: disagree
                verdict="disagree" if sensitive else "agree" if judged and not unjudged else INCONCLUSIVE)
     if unjudged and not sensitive:
-        where = sorted({f"{t[1]['variant']}" for t in unjudged})
-        row["note"] = (f"{len(unjudged)} of {len(zs)} difference(s) without a verdict ({', '.join(t[0]['verdict'] for t in unjudged[:1])}: "
-                       f"{'; '.join(where)}): one seed per variant gives no seed scatter to judge a difference by (the largest "
+        where = sorted({t[1]["variant"] for t in unjudged})
+        row["note"] = (f"{len(unjudged)} of {len(zs)} difference(s) without a verdict ({NO_SCATTER}: {'; '.join(where)}): one seed per variant gives no seed scatter to judge a difference by (the largest "
                        f"abs(z) on the own errors: {max(abs(t[0]['z']) for t in unjudged):.2f}). A run's own errors leave out the "
                        "fill-to-fill scatter (docs/paper.md, Checks: seed sd ~2x own errors in the plane shear ladders; the paper cell's surface "
                        "theta_av 1.5-9x), so a one-fill difference says nothing either way; needs two or more seeds of a variant "
@@ -1307,14 +1306,12 @@ def claims(runs: list[Run], points: list[dict], *, k: float = K_ALIGN, neighbour
     if tr is not None:
         # neighbours passed are a local strain (d of relative displacement between layers d apart): only
         # local-axis transients count; a nominal (disc-angle) or unrecorded axis has no exact conversion
-        axes_ = [strain_axis(r) for r in tr]
-        left = {a: axes_.count(a) for a in sorted(set(axes_) - {"local"})}
-        tr = [r for r, a in zip(tr, axes_) if a == "local"]
-        axis = "local" if tr else min(left, key=lambda a: (-left[a], a))
+        tr, _, left = same_axis_runs(tr, "local")
         eq = equilibrium_strain(tr) if tr else None
         if not tr:
+            axes = " and ".join(STRAIN_AXIS_LABEL.get(a, a) for a in left)
             need = (f"an orientation transient on the local strain axis (neighbours passed = local strain / {neighbour_strain:g}); "
-                    f"the runs' transient is on the {STRAIN_AXIS_LABEL.get(axis, axis)} axis, which has no exact conversion")
+                    f"the runs' transient is on the {axes} axis, which has no exact conversion")
         if eq is not None:
             g, ge = eq
             v = Value(g / neighbour_strain, ge / neighbour_strain, len(tr))
@@ -1576,13 +1573,14 @@ def strain_axis(run: Run) -> str:
     return a if isinstance(a, str) and a else "unknown"
 
 
-def same_axis_runs(runs: list[Run]) -> tuple[list[Run], str, dict[str, int]]:
+def same_axis_runs(runs: list[Run], axis: str | None = None) -> tuple[list[Run], str, dict[str, int]]:
     """The runs whose transients are averaged into one curve: those on one strain axis (curves on
-    different axes, or on an unknown one beside known ones, mean nothing averaged), the axis with
-    most runs (ties: local, nominal, unknown). Returns (runs, axis, {other axis: runs left out})."""
+    different axes, or on an unknown one beside known ones, mean nothing averaged), `axis` or else the
+    axis with most runs (ties: local, nominal, unknown). Returns (runs, axis, {other axis: runs left
+    out}); no run on a given axis: ([], axis, every run's axis)."""
     axes_ = [strain_axis(r) for r in runs]
     rank = {"local": 0, "nominal": 1, "unknown": 2}
-    axis = min(set(axes_), key=lambda a: (-axes_.count(a), rank.get(a, 3), a))
+    axis = axis or min(set(axes_), key=lambda a: (-axes_.count(a), rank.get(a, 3), a))
     left = {a: axes_.count(a) for a in sorted(set(axes_) - {axis})}
     return [r for r, a in zip(runs, axes_) if a == axis], axis, left
 

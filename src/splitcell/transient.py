@@ -426,7 +426,7 @@ class AlignmentFit:
     neighbouring bins share tracer grains: the analysis widens it with with_grain_bootstrap (error_fit
     keeps the fit's own, bootstrap the resamples' spread). bins: the bins fitted (those
     with a finite S and error > 0), dropped: the others; strain_covered: the end of the last bin
-    fitted; first_bin_end: the end of the first; plateau, plateau_err: the weighted mean of the last
+    fitted; first_bin_end, first_bin_width: the end and width of the first; plateau, plateau_err: the weighted mean of the last
     quarter of the bins (at least 2) and its error (the larger of the scatter and the own errors over
     sqrt(bins)), the model-free plateau of the "already at the plateau" test."""
 
@@ -451,6 +451,7 @@ class AlignmentFit:
     plateau_err: float | None = None
     upper_bound: float | None = None
     lower_bound: float | None = None
+    first_bin_width: float | None = None
     error_fit: float | None = None
     bootstrap: dict | None = None
 
@@ -518,7 +519,7 @@ def fit_alignment(strain_edges, S, S_err, *, sigmas: float = ALIGN_SIGMAS, min_b
         return AlignmentFit(False, f"not measured: {m} strain bins with S and an error (at least {min_bins}: three "
                                    "parameters and two degrees of freedom)", **base)
     covered, first_end, w1 = float(hi[-1]), float(hi[0]), float(hi[0] - lo[0])
-    base.update(strain_covered=covered, first_bin_end=first_end)
+    base.update(strain_covered=covered, first_bin_end=first_end, first_bin_width=w1)
     q = max(2, m // 4)
     wq = 1.0 / s[-q:] ** 2
     plat = float(np.sum(wq * v[-q:]) / np.sum(wq))
@@ -628,11 +629,12 @@ def with_grain_bootstrap(fit: AlignmentFit, strain_edges, S_boot, S_err, *, sigm
             "sd": float(np.std(ga, ddof=1)) if k >= 2 else None,
             "p16": float(np.percentile(counted, 16)) if n else None, "p84": float(np.percentile(counted, 84)) if n else None}
     covered = fit.strain_covered
-    e = np.asarray(strain_edges, float)
-    i1 = int(np.argmin(np.abs(e - fit.first_bin_end)))  # the first bin fitted: its width, as fit_alignment took it
-    w1 = float(e[i1] - e[i1 - 1])
-    err = max([fit.gamma_align_err] + [x for x in (boot["sd"],) if x is not None]
-              + ([0.5 * (boot["p84"] - boot["p16"])] if n else []))
+    spreads = [fit.gamma_align_err]
+    if boot["sd"] is not None:
+        spreads.append(boot["sd"])
+    if n:
+        spreads.append(0.5 * (boot["p84"] - boot["p16"]))
+    err = max(spreads)
     kept = dict(error_fit=fit.gamma_align_err, bootstrap=boot)
     if k < ALIGN_MIN_RESOLVED * n or n == 0:
         head = (f"not measured: gamma_align {fit.gamma_align:.3g} is resolved in only {k} of {n} grain-bootstrap resamples "
@@ -644,7 +646,7 @@ def with_grain_bootstrap(fit: AlignmentFit, strain_edges, S_boot, S_err, *, sigm
         bound = fit.gamma_align + sigmas * err
         return replace(fit, ok=False, reason=f"{head}: not resolved (gamma_align < {bound:.3g}, an upper bound)",
                        gamma_align=None, gamma_align_err=None, upper_bound=bound, **kept)
-    ok, why, upper, lower = _judge_alignment(fit.gamma_align, err, covered, w1, fit.first_bin_end, sigmas)
+    ok, why, upper, lower = _judge_alignment(fit.gamma_align, err, covered, fit.first_bin_width, fit.first_bin_end, sigmas)
     if not ok:
         return replace(fit, ok=False, reason=why + " (the error widened by the grain bootstrap)", gamma_align=None,
                        gamma_align_err=None, upper_bound=upper, lower_bound=lower, **kept)
